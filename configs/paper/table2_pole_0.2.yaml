@@ -1,0 +1,14 @@
+# Reproduces Table 2 / Fig. 6 (dash-dot line) of Tu & Lee (2004): poles -0.2, -5±5i, 4.8±5i
+# (Eqs. 29-30), one single-support step (θm = 30°, T_m = 0.5 s) from a 2° initial offset on
+# every joint. The paper reports PI = 0.0027 and rise times 0.575, 0.21, 0.21 s.
+name: table2_pole_0.2
+description: Table 2 - first pole at -0.2, one step from a 2 deg offset
+gait:
+  schedule:
+    - {from: 0.0, theta_m_deg: 30, T_m: 0.5}
+controller:
+  poles: [-0.2, "-5+5j", "-5-5j", "4.8+5j", "4.8-5j"]
+  gains: [1500, 1000, 1500]
+simulation:
+  duration: 0.5
+  initial_offset_deg: [2, 2, 2]

@@ -1,0 +1,224 @@
+"""The ``mlflc`` command line.
+
+Exit codes (all commands):
+
+====  ==========================================================================
+0     success; for ``run``: every experiment walked its whole duration
+1     anything else went wrong (a bug, a full disk, ...)
+2     invalid input: a bad experiment file, override, option or run file
+3     ``run``: an experiment fell or diverged (its run directory is still written)
+4     ``sweep-poles``: the sweep finished, but some designs failed
+====  ==========================================================================
+
+For several experiments, ``run`` validates them all before running any (exit 2 if one is
+invalid, nothing written), then exits with the worst code by severity 1 > 3 > 0.
+Heavy modules are imported inside the commands so that ``mlflc --help`` answers at once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+EXIT_OK, EXIT_ERROR, EXIT_INVALID, EXIT_FELL, EXIT_FAILED_DESIGNS = 0, 1, 2, 3, 4
+_SEVERITY = {EXIT_OK: 0, EXIT_FELL: 1, EXIT_ERROR: 2}
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
+    "validate, plot and sweep experiments.",
+)
+
+
+class UserError(Exception):
+    """Invalid input: printed as one line, exit code 2."""
+
+
+def _fail(message: str, code: int) -> None:
+    typer.echo(message, err=True)
+    raise typer.Exit(code)
+
+
+def _experiment_files(paths: List[str]) -> List[Path]:
+    files: List[Path] = []
+    for item in paths:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.suffix in (".yaml", ".yml") and p.is_file())
+            if not found:
+                raise UserError(f"{path}: folder has no .yaml experiment files")
+            files.extend(found)
+        else:
+            files.append(path)
+    return files
+
+
+def _format_vector(v) -> str:
+    return "[" + ", ".join("—" if x != x else f"{x:.4g}" for x in v) + "]"
+
+
+def _summary_single(run_dir: Path, result) -> str:
+    from .results import METRIC_UNITS
+
+    lines = [f"{result.experiment.name}: {result.status}   ({run_dir})"]
+    for name, value in result.metrics.items():
+        text = _format_vector(value) if hasattr(value, "__len__") else f"{value:.6g}"
+        lines.append(f"  {name:<20} {text:<40} {METRIC_UNITS[name]}")
+    return "\n".join(lines)
+
+
+def _summary_table(rows) -> str:
+    header = f"{'experiment':<24} {'status':<10} {'PI':>9} {'rms error θ1,θ2,θ3 (deg)':<28} {'steps':>5} " \
+             f"{'dist m':>7}  run"
+    lines = [header, "-" * len(header)]
+    for row in rows:
+        if row["status"] == "error":
+            lines.append(f"{row['name']:<24} {'error':<10} {row['message']}")
+            continue
+        m = row["metrics"]
+        lines.append(
+            f"{row['name']:<24} {row['status']:<10} {m['performance_index']:>9.4g} "
+            f"{_format_vector(m['rms_error_deg']):<28} {m['steps']:>5} {m['distance']:>7.3f}  {row['run_dir']}"
+        )
+    return "\n".join(lines)
+
+
+@app.command("run")
+def run_command(
+    items: List[str] = typer.Argument(..., metavar="CONFIG... [KEY=VALUE]...",
+                                      help="Experiment files or folders, then dotted overrides."),
+    out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
+):
+    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
+    from .config import ConfigError, load_config
+
+    overrides = [i for i in items if "=" in i]
+    paths = [i for i in items if "=" not in i]
+    try:
+        if not paths:
+            raise UserError("run: give at least one experiment file or folder")
+        files = _experiment_files(paths)
+        experiments, errors = [], []
+        for file in files:
+            try:
+                experiments.append(load_config(file, overrides))
+            except ConfigError as exc:
+                errors.append(str(exc))
+        if errors:
+            raise UserError("\n".join(errors))
+    except UserError as exc:
+        _fail(str(exc), EXIT_INVALID)
+
+    from .metrics import as_json as metrics_json
+    from .results import utc_now, write_run
+    from .simulation import simulate
+
+    rows, codes = [], []
+    for experiment in experiments:
+        started = utc_now()
+        try:
+            result = simulate(experiment)
+            run_dir = write_run(out, result, sys.argv, started)
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # one broken run must not hide the others in a batch
+            if os.environ.get("MLFLC_DEBUG"):
+                raise
+            rows.append({"name": experiment.name, "status": "error", "message": f"{type(exc).__name__}: {exc}",
+                         "run_dir": None, "metrics": None})
+            codes.append(EXIT_ERROR)
+            continue
+        rows.append({"name": experiment.name, "status": result.status, "run_dir": str(run_dir),
+                     "metrics": metrics_json(result.metrics)})
+        codes.append(EXIT_OK if result.status == "completed" else EXIT_FELL)
+        if not as_json and len(experiments) == 1:
+            typer.echo(_summary_single(run_dir, result), err=True)
+    if as_json:
+        typer.echo(json.dumps(rows[0] if len(rows) == 1 and len(paths) == 1 and not Path(paths[0]).is_dir()
+                              else rows))
+    elif len(experiments) > 1:
+        typer.echo(_summary_table(rows), err=True)
+    elif rows[0]["status"] == "error":
+        typer.echo(f"{rows[0]['name']}: error: {rows[0]['message']}", err=True)
+    raise typer.Exit(max(codes, key=lambda c: _SEVERITY[c]))
+
+
+@app.command("validate")
+def validate_command(
+    items: List[str] = typer.Argument(..., metavar="CONFIG... [KEY=VALUE]...",
+                                      help="Experiment files or folders, then dotted overrides."),
+):
+    """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
+    from .config import ConfigError, load_config
+
+    overrides = [i for i in items if "=" in i]
+    paths = [i for i in items if "=" not in i]
+    try:
+        if not paths:
+            raise UserError("validate: give at least one experiment file or folder")
+        files = _experiment_files(paths)
+    except UserError as exc:
+        _fail(str(exc), EXIT_INVALID)
+    bad = 0
+    for file in files:
+        try:
+            load_config(file, overrides)
+            typer.echo(f"ok: {file}", err=True)
+        except ConfigError as exc:
+            typer.echo(str(exc), err=True)
+            bad += 1
+    raise typer.Exit(EXIT_INVALID if bad else EXIT_OK)
+
+
+@app.command("design")
+def design_command(
+    poles: str = typer.Option(..., "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'),
+    normalization: float = typer.Option(62.8, "--normalization", help="Divisor of the coefficients (Eq. 30)."),
+    as_json: bool = typer.Option(False, "--json", help="Print {char_poly, scaling_factors, rhp_poles} as JSON."),
+):
+    """Characteristic polynomial and normalized scaling factors for five poles (Sections V–VI, E4)."""
+    from . import design
+
+    try:
+        parsed = [design.parse_pole(p) for p in poles.split(",") if p.strip()]
+        if len(parsed) != 5:
+            raise ValueError(f"five poles are needed, got {len(parsed)}")
+        if normalization == 0:
+            raise ValueError("--normalization must be non-zero")
+        coeff = design.characteristic_polynomial(parsed)
+        matrix = design.scaling_factors(parsed, normalization)
+    except ValueError as exc:
+        _fail(f"design: --poles: {exc}", EXIT_INVALID)
+    rhp = design.rhp_poles(parsed)
+    if as_json:
+        typer.echo(json.dumps({
+            "char_poly": coeff.tolist(),
+            "scaling_factors": matrix.tolist(),
+            "rhp_poles": [design.format_pole(p) for p in rhp],
+        }))
+        return
+    terms = " ".join(f"{c:+.6g}·ϑ^{5 - k}" if k < 5 else f"{c:+.6g}" for k, c in enumerate(coeff))
+    typer.echo(f"poles:             {', '.join(design.format_pole(p) for p in parsed)}")
+    typer.echo(f"characteristic:    {terms}")
+    typer.echo(f"scaling factors (÷ {normalization:g}), columns x1 ẋ1 x2 ẋ2 x3 ẋ3:")
+    for l, row in enumerate(matrix, start=1):
+        typer.echo(f"  S{l}  " + "  ".join(f"{v:10.5g}" for v in row))
+    if rhp:
+        typer.echo(f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
+                   "(as in the paper; they are not closed-loop poles, E4)", err=True)
+
+
+def main() -> None:
+    """Console entry point: user errors without tracebacks, documented exit codes."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)

@@ -1,0 +1,511 @@
+"""Experiment files: pydantic models, loading, dotted overrides and readable errors.
+
+An experiment is one YAML file::
+
+    name: fig09_small_error
+    robot: {m2: 49.0}                       # Table 1 and the E2 defaults
+    gait:
+      omega: 3.094                          # or "model" for the value of E2
+      schedule:                             # each step uses the segment in force when it starts
+        - {from: 0.0, theta_m_deg: 30, T_m: 0.5}
+    controller:
+      poles: [-0.1794, "-6+5j", "-6-5j", "6+5j", "6-5j"]   # or scaling_factors: 3 x 6
+      normalization: 62.8
+      gains: [1500, 1000, 1500]             # de-normalized scaling factors G_u, N·m
+      actuation: decoupled                  # or paper (E5)
+    simulation: {duration: 10, dt: 1.0e-4, control_period: 1.0e-3, impact: none}
+    disturbances:
+      - {type: touchdown_force, mass_kg: 3}
+
+Every error becomes one :class:`ConfigError` whose text names the file, the field path and
+what was expected, e.g. ``varying.yaml: gait.schedule[1].T_m: must be > 0``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    BeforeValidator,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from . import design
+
+
+class ConfigError(Exception):
+    """An invalid experiment file or override; the message is meant for the user as is."""
+
+
+def _pole(value):
+    return design.parse_pole(value)
+
+
+def _pole_text(z: complex):
+    return z.real if z.imag == 0 else design.format_pole(z)
+
+
+Pole = Annotated[complex, BeforeValidator(_pole), PlainSerializer(_pole_text)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, validate_default=True)
+
+
+class RobotParameters(_Model):
+    """Three-link biped (Table 1; E2 for what the paper leaves out). Lengths m, masses kg."""
+
+    l1: float = Field(0.933, gt=0, description="stance leg length, m")
+    l2: float = Field(0.28, gt=0, description="hip to torso centre of mass, m")
+    l3: float = Field(0.933, gt=0, description="swing leg length, m")
+    m1: float = Field(12.2, gt=0)
+    m2: float = Field(49.0, gt=0)
+    m3: float = Field(12.2, gt=0)
+    la1: float | None = Field(None, gt=0, description="hip to stance-leg CoM, m (default l1/2)")
+    la3: float | None = Field(None, gt=0, description="hip to swing-leg CoM, m (default l3/2)")
+    I1: float | None = Field(None, gt=0, description="stance-leg inertia about its CoM, kg m² (rod)")
+    I2: float | None = Field(None, gt=0, description="torso inertia about its CoM, kg m² (rod of 2 l2)")
+    I3: float | None = Field(None, gt=0, description="swing-leg inertia about its CoM, kg m² (rod)")
+    g: float = Field(9.81, gt=0, description="gravity, m/s²")
+
+    @model_validator(mode="after")
+    def _defaults(self):
+        # E2: uniform rods; the torso is a rod of length 2 l2 centred at l2.
+        if self.la1 is None:
+            self.la1 = self.l1 / 2
+        if self.la3 is None:
+            self.la3 = self.l3 / 2
+        if self.I1 is None:
+            self.I1 = self.m1 * self.l1**2 / 12
+        if self.I2 is None:
+            self.I2 = self.m2 * (2 * self.l2) ** 2 / 12
+        if self.I3 is None:
+            self.I3 = self.m3 * self.l3**2 / 12
+        if self.la1 > self.l1:
+            raise ValueError("la1 must not exceed l1")
+        if self.la3 > self.l3:
+            raise ValueError("la3 must not exceed l3")
+        return self
+
+    def to_array(self):
+        """The flat ``plant`` array of :mod:`mlflc.model`."""
+        import numpy as np
+
+        return np.array(
+            [self.m1, self.m2, self.m3, self.l1, self.l2, self.l3, self.la1, self.la3,
+             self.I1, self.I2, self.I3, self.g]
+        )
+
+
+class ScheduleSegment(_Model):
+    """One gait-speed segment: from time ``from`` (s) on, steps use θm and T_m."""
+
+    start: float = Field(0.0, alias="from", ge=0, description="s")
+    theta_m_deg: float = Field(gt=0, lt=90)
+    T_m: float = Field(gt=0, description="single-support period, s")
+
+
+class Gait(_Model):
+    """Reference gait, Eqs. (5)–(7) with E3."""
+
+    omega: float | Literal["model"] = Field(3.094, description="gait constant, 1/s, or 'model' (E2)")
+    schedule: list[ScheduleSegment] = Field(
+        default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=30.0, T_m=0.5)], min_length=1
+    )
+
+    @field_validator("omega")
+    @classmethod
+    def _omega_positive(cls, v):
+        if v != "model" and not v > 0:
+            raise ValueError("must be > 0 or 'model'")
+        return v
+
+    @field_validator("schedule")
+    @classmethod
+    def _ordered(cls, v):
+        if v[0].start != 0:
+            raise ValueError("the first segment must start at from: 0")
+        for a, b in zip(v, v[1:]):
+            if not b.start > a.start:
+                raise ValueError("segments must be in increasing 'from' order")
+        return v
+
+
+class Controller(_Model):
+    """The MLFLC: normalized scaling factors (from poles), gains G_u, FSC shape, actuation."""
+
+    poles: list[Pole] | None = Field(None, description="five poles of the switching surface")
+    normalization: float = 62.8
+    scaling_factors: list[list[float]] | None = Field(None, description="explicit 3 x 6; overrides poles")
+    gains: list[float] = Field([1500.0, 1000.0, 1500.0], min_length=3, max_length=3, description="G_u, N·m")
+    labels: int = Field(7, ge=3, description="fuzzy sets per FSC input (odd)")
+    output_levels: list[float] | None = None
+    actuation: Literal["decoupled", "paper"] = "decoupled"
+
+    @field_validator("normalization")
+    @classmethod
+    def _nonzero(cls, v):
+        if v == 0 or not math.isfinite(v):
+            raise ValueError("must be a non-zero number")
+        return v
+
+    @field_validator("poles")
+    @classmethod
+    def _pole_pairs(cls, v):
+        if v is None:
+            return v
+        if len(v) != 5:
+            raise ValueError(f"five poles are needed (one surface of degree 5), got {len(v)}")
+        design.check_conjugate_pairs(v)
+        return v
+
+    @field_validator("scaling_factors")
+    @classmethod
+    def _shape(cls, v):
+        if v is not None and (len(v) != 3 or any(len(row) != 6 for row in v)):
+            raise ValueError("must be a 3 x 6 matrix (one row per joint, over [x1, ẋ1, x2, ẋ2, x3, ẋ3])")
+        return v
+
+    @field_validator("labels")
+    @classmethod
+    def _odd(cls, v):
+        if v % 2 == 0:
+            raise ValueError("must be odd (the rule table needs a zero label)")
+        return v
+
+    @model_validator(mode="after")
+    def _levels(self):
+        if self.poles is not None and self.scaling_factors is not None:
+            raise ValueError("give either poles or scaling_factors, not both")
+        if self.poles is None and self.scaling_factors is None:
+            self.poles = list(design.PAPER_DESIGNS["fig09_small_error"])
+        if self.output_levels is not None:
+            lv = self.output_levels
+            if len(lv) != self.labels:
+                raise ValueError(f"output_levels must have {self.labels} values (one per label)")
+            if any(b < a for a, b in zip(lv, lv[1:])):
+                raise ValueError("output_levels must be non-decreasing")
+        return self
+
+    def design_matrix(self):
+        """Normalized scaling factors, shape (3, 6)."""
+        import numpy as np
+
+        if self.scaling_factors is not None:
+            return np.array(self.scaling_factors, dtype=float)
+        return design.scaling_factors(self.poles, self.normalization)
+
+
+class Simulation(_Model):
+    """Integration, control timing (E9), events (E8) and the end of a run."""
+
+    duration: float = Field(10.0, gt=0, description="s")
+    dt: float = Field(1e-4, gt=0, description="RK4 step, s")
+    control_period: float = Field(1e-3, gt=0, description="zero-order-hold controller period, s")
+    record_every: int = Field(10, ge=1, description="integration steps per stored sample")
+    initial_offset_deg: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
+    initial_rate_offset_deg_s: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
+    impact: Literal["none", "rigid"] = "none"
+    touchdown_fraction: float = Field(0.5, ge=0, le=1, description="of θm the stance leg must pass (E8)")
+    fall_hip_height: float = Field(0.4, description="m; a hip lower than this is a fall")
+    fall_angle_deg: float = Field(90.0, gt=0, le=180)
+
+    @model_validator(mode="after")
+    def _grid(self):
+        ratio = self.control_period / self.dt
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(
+                f"control_period ({self.control_period:g} s) must be a whole multiple of dt ({self.dt:g} s)"
+            )
+        if self.duration / self.dt > 2e9:
+            raise ValueError("duration / dt is too large")
+        return self
+
+    @property
+    def control_every(self) -> int:
+        return int(round(self.control_period / self.dt))
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+class Metrics(_Model):
+    """Weights of the performance index, Eq. (4): Q and R are diagonal (E6: Q = I6, R = I3)."""
+
+    state_weights: list[float] = Field([1.0] * 6, min_length=6, max_length=6)
+    torque_weights: list[float] = Field([1.0] * 3, min_length=3, max_length=3)
+
+
+class TouchdownForce(_Model):
+    """Ground reaction mass_kg·g on the trailing foot for ``duration`` after each touchdown (Figs. 11–12)."""
+
+    type: Literal["touchdown_force"]
+    mass_kg: float = Field(gt=0)
+    duration: float = Field(0.1, gt=0, description="s")
+    direction: list[float] | None = Field(None, min_length=2, max_length=2, description="[x, y]; default up")
+
+    @field_validator("direction")
+    @classmethod
+    def _unit(cls, v):
+        if v is not None and math.hypot(*v) == 0:
+            raise ValueError("must not be the zero vector")
+        return v
+
+
+class TorquePulse(_Model):
+    """Extra motor torque (N·m) on one joint from ``start`` for ``duration`` s."""
+
+    type: Literal["torque_pulse"]
+    joint: Literal["ankle", "hip_torso", "hip_swing"]
+    start: float = Field(ge=0)
+    duration: float = Field(gt=0)
+    torque: float
+
+
+class Push(_Model):
+    """Horizontal force (N, + forward) at the hip from ``start`` for ``duration`` s."""
+
+    type: Literal["push"]
+    start: float = Field(ge=0)
+    duration: float = Field(gt=0)
+    force: float
+
+
+class Payload(_Model):
+    """Extra torso mass the controller was not designed for, at ``position`` m from the hip."""
+
+    type: Literal["payload"]
+    mass_kg: float = Field(gt=0)
+    position: float | None = Field(None, ge=0, description="m from the hip along the torso; default its CoM")
+
+
+Disturbance = Annotated[Union[TouchdownForce, TorquePulse, Push, Payload], Field(discriminator="type")]
+DISTURBANCE_TYPES = ("touchdown_force", "torque_pulse", "push", "payload")
+
+
+class Experiment(_Model):
+    """One experiment file."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", max_length=100)
+    description: str = ""
+    robot: RobotParameters = Field(default_factory=RobotParameters)
+    gait: Gait = Field(default_factory=Gait)
+    controller: Controller = Field(default_factory=Controller)
+    simulation: Simulation = Field(default_factory=Simulation)
+    metrics: Metrics = Field(default_factory=Metrics)
+    disturbances: list[Disturbance] = Field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """The resolved experiment, every default filled in, as plain YAML-able data."""
+        return self.model_dump(mode="json", by_alias=True)
+
+    def to_yaml(self) -> str:
+        """The resolved experiment as YAML (what ``config.yaml`` in a run directory holds)."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def sha256(self) -> str:
+        """Hash of the resolved experiment: two files that mean the same run hash the same."""
+        return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- errors
+
+_TAGS = set(DISTURBANCE_TYPES)
+
+
+def _location(loc) -> str:
+    out = ""
+    previous_index = False
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+            previous_index = True
+            continue
+        if previous_index and part in _TAGS:
+            previous_index = False
+            continue
+        previous_index = False
+        if part == "start" and "schedule" in out and out.endswith("]"):
+            part = "from"
+        out += f".{part}" if out else str(part)
+    return out or "(top level)"
+
+
+def _expectation(err) -> str:
+    kind = err["type"]
+    ctx = err.get("ctx", {})
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']}"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']}"
+    if kind == "less_than":
+        return f"must be < {ctx['lt']}"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']}"
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required"
+    if kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
+        return f"must be a {'whole ' if kind.startswith('int') else ''}number, got {err.get('input')!r}"
+    if kind in ("too_short", "too_long"):
+        return f"must have {ctx.get('min_length', ctx.get('max_length'))} items, got {ctx.get('actual_length')}"
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected')}, got {err.get('input')!r}"
+    if kind == "union_tag_invalid":
+        return f"type must be one of {', '.join(DISTURBANCE_TYPES)}, got {ctx.get('tag')!r}"
+    if kind == "union_tag_not_found":
+        return f"needs a 'type' ({', '.join(DISTURBANCE_TYPES)})"
+    if kind == "string_pattern_mismatch":
+        return "must start with a letter or digit and use only letters, digits, '.', '_' and '-'"
+    if kind in ("list_type", "dict_type", "model_type"):
+        return f"must be a {'list' if kind == 'list_type' else 'mapping'}, got {type(err.get('input')).__name__}"
+    if kind == "value_error":
+        return str(ctx.get("error", err["msg"]))
+    return err["msg"]
+
+
+def format_validation_error(source: str, exc: ValidationError, overrides=()) -> str:
+    """One message naming the file (and override, if one is to blame), field paths and expectations."""
+    lines = []
+    for err in exc.errors():
+        where = _location(err["loc"])
+        blame = next((o for o in overrides if where == o.split("=", 1)[0].strip() or where.startswith(o.split("=", 1)[0].strip() + ".")), None)
+        prefix = f"{source}: override {blame!r}: " if blame else f"{source}: "
+        lines.append(f"{prefix}{where}: {_expectation(err)}")
+    return "\n".join(dict.fromkeys(lines))
+
+
+# ----------------------------------------------------------------------------- overrides
+
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def parse_key(key: str) -> list:
+    """``controller.gains[0]`` → ``['controller', 'gains', 0]``; raises ``ValueError`` if malformed."""
+    parts: list = []
+    for chunk in key.split("."):
+        pos = 0
+        if not chunk:
+            raise ValueError(f"malformed key {key!r}")
+        while pos < len(chunk):
+            m = _TOKEN.match(chunk, pos)
+            if not m or (m.group(1) and pos != 0):
+                raise ValueError(f"malformed key {key!r}")
+            parts.append(m.group(1) if m.group(1) else int(m.group(2)))
+            pos = m.end()
+    return parts
+
+
+def set_path(data: dict, parts: list, value, key: str) -> None:
+    """Set ``data[parts...] = value``, creating mappings; list indices must exist."""
+    node = data
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise ValueError(f"{key}: index [{part}] does not exist")
+            if last:
+                node[part] = value
+            else:
+                node = node[part]
+            continue
+        if not isinstance(node, dict):
+            raise ValueError(f"{key}: {part!r} is not inside a mapping")
+        if last:
+            node[part] = value
+        else:
+            if node.get(part) is None:
+                node[part] = {}
+            node = node[part]
+
+
+def apply_overrides(data: dict, overrides, source: str) -> dict:
+    """Apply ``KEY=VALUE`` strings (values parsed as YAML) to raw experiment data."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"{source}: override {item!r}: expected KEY=VALUE, e.g. simulation.duration=2")
+        key, text = (s.strip() for s in item.split("=", 1))
+        try:
+            value = yaml.safe_load(text) if text else None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{source}: override {item!r}: value is not valid YAML ({_yaml_problem(exc)})") from None
+        try:
+            set_path(data, parse_key(key), value, key)
+        except ValueError as exc:
+            raise ConfigError(f"{source}: override {item!r}: {exc}") from None
+    return data
+
+
+def _yaml_problem(exc) -> str:
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    if mark is not None:
+        return f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+    return problem
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file, turning every failure into a :class:`ConfigError` naming the file."""
+    if not path.exists():
+        raise ConfigError(f"{path}: no such file")
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, not an experiment file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read ({exc})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: YAML syntax error at {_yaml_problem(exc)}") from None
+
+
+def experiment_from_data(data: Any, source: str, default_name: str, overrides=()) -> Experiment:
+    """Validate raw data (after overrides) into an :class:`Experiment`."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the file must be a mapping of sections (robot, gait, controller, ...)")
+    apply_overrides(data, overrides, source)
+    data.setdefault("name", default_name)
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc, overrides)) from None
+
+
+def load_config(path, overrides=()) -> Experiment:
+    """Load and validate an experiment file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+    overrides : sequence of str, optional
+        Dotted ``KEY=VALUE`` items, values parsed as YAML (``controller.gains=[0,0,0]``,
+        ``controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]``, ``disturbances[0].mass_kg=5``).
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ConfigError
+        With one readable message naming the file, the field path and what was expected.
+    """
+    path = Path(path)
+    return experiment_from_data(read_yaml(path), str(path), path.stem, list(overrides))

@@ -1,0 +1,206 @@
+"""Fuzzy Suction Controller (FSC), the MISO cascade Γ and the MIMO MLFLC.
+
+FSC (Fig. 3, Lemmas 1–2, E10). Two normalized inputs E_e, E_c on the universe [−1, 1],
+each covered by N (default 7, odd) complement-type triangular fuzzy sets Ã_i, B̃_j with
+equally spaced centres (Appendix B: neighbouring grades sum to one). Rule (i, j), with
+labels i, j ∈ {−h, …, h}, h = (N − 1)/2, fires the singleton output U_clip(i+j): the
+diagonal U_0 is the switching line E_e + E_c = 0 of Lemma 1 and the parallel diagonals
+are the boundary layer. Product t-norm and centre-average defuzzification give
+
+    u(E_e, E_c) = Σ_ij μ_i(E_e) μ_j(E_c) U_clip(i+j) / Σ_ij μ_i(E_e) μ_j(E_c),
+
+which, because the grades of complement sets sum to one, is exactly the bilinear
+interpolation of the N × N rule table; it is *not* clip(E_e + E_c) (E10). Inputs outside
+the universe saturate. The output levels U_−h … U_h default to linear, U_k = k/h.
+
+Γ (Fig. 4, Eqs. 11–13). The first layer scales input j by its normalized scaling factor
+G_j and pairs neighbours into FSCs; each next layer pairs the previous outputs; an odd one
+passes straight to the next layer. The last output times the de-normalized factor G_u is
+the controller output, T = −G_u Γ (Eq. 16). Its switching surface is S = Σ_j G_j x_j.
+
+MIMO (Fig. 5, Eqs. 14–15). Γ_l, l = 1 … m, share the inputs x = Y − Y_d and differ in
+their scaling factors (row l of the 3 × 6 matrix from :mod:`mlflc.design`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+FAST = {"contract", "arcp", "nsz", "reassoc"}
+
+
+def output_levels(labels=7, levels=None):
+    """Singleton output levels U_−h … U_h of the FSC.
+
+    Parameters
+    ----------
+    labels : int
+        Number N of fuzzy sets per input (odd, ≥ 3).
+    levels : sequence of float, optional
+        Explicit levels (length N, non-decreasing, in [−1, 1]); ``None`` gives linear ones.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    if labels < 3 or labels % 2 == 0:
+        raise ValueError(f"labels must be an odd integer >= 3, got {labels}")
+    if levels is None:
+        return np.linspace(-1.0, 1.0, labels)
+    out = np.asarray(levels, dtype=float)
+    if out.shape != (labels,):
+        raise ValueError(f"expected {labels} output levels, got {out.size}")
+    return out
+
+
+def rule_table(levels):
+    """The FSC rule table of Fig. 3: entry (i, j) is U_clip(i+j).
+
+    Parameters
+    ----------
+    levels : ndarray, shape (N,)
+        Output levels U_−h … U_h.
+
+    Returns
+    -------
+    ndarray, shape (N, N)
+        Row i is the label of E_e (−h … h from index 0), column j that of E_c.
+    """
+    n = len(levels)
+    h = (n - 1) // 2
+    idx = np.clip(np.arange(n)[:, None] + np.arange(n)[None, :] - h, 0, n - 1)
+    return np.asarray(levels, dtype=float)[idx]
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def fsc_scalar(e, ec, table):
+    """One FSC inference for normalized inputs e = E_e, ec = E_c (saturating at ±1).
+
+    Only the (at most) four rules whose both premises have non-zero grade contribute, and
+    their product grades sum to one, so centre-average reduces to the weighted sum below.
+    """
+    n = table.shape[0]
+    span = 0.5 * (n - 1)
+    pe = (min(max(e, -1.0), 1.0) + 1.0) * span
+    pc = (min(max(ec, -1.0), 1.0) + 1.0) * span
+    i = min(int(pe), n - 2)
+    j = min(int(pc), n - 2)
+    we = pe - i
+    wc = pc - j
+    return (
+        (1.0 - we) * ((1.0 - wc) * table[i, j] + wc * table[i, j + 1])
+        + we * ((1.0 - wc) * table[i + 1, j] + wc * table[i + 1, j + 1])
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def cascade_scalar(scaled, table, work):
+    """Γ of Fig. 4 on already-scaled inputs G_j x_j; ``work`` is scratch of the same size."""
+    n = scaled.shape[0]
+    for k in range(n):
+        work[k] = scaled[k]
+    while n > 1:
+        m = 0
+        for k in range(0, n - 1, 2):
+            work[m] = fsc_scalar(work[k], work[k + 1], table)
+            m += 1
+        if n % 2 == 1:
+            work[m] = work[n - 1]
+            m += 1
+        n = m
+    if n == 1:
+        return work[0]
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def mlflc_update(error, scaling_factors, gains, table, scaled, work, control, surface):
+    """One update of the MIMO MLFLC (Fig. 5): control_l = −G_l,u Γ_l(x), Eq. (16).
+
+    Parameters
+    ----------
+    error : ndarray, shape (n,)
+        x = Y − Y_d in the paper's ordering [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3].
+    scaling_factors : ndarray, shape (m, n)
+        Normalized scaling factors G_l,j.
+    gains : ndarray, shape (m,)
+        De-normalized scaling factors G_l,u (N·m).
+    table : ndarray, shape (N, N)
+        FSC rule table.
+    scaled, work : ndarray, shape (n,)
+        Scratch.
+    control, surface : ndarray, shape (m,)
+        Written in place: −G_l,u Γ_l and the switching-surface values S_l = Σ_j G_l,j x_j.
+    """
+    m, n = scaling_factors.shape
+    for l in range(m):
+        s = 0.0
+        for j in range(n):
+            scaled[j] = scaling_factors[l, j] * error[j]
+            s += scaled[j]
+        surface[l] = s
+        control[l] = -gains[l] * cascade_scalar(scaled, table, work)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _fsc_array(e, ec, table, out):
+    for k in range(e.size):
+        out[k] = fsc_scalar(e[k], ec[k], table)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _cascade_array(scaled, table, out):
+    work = np.empty(scaled.shape[1])
+    for k in range(scaled.shape[0]):
+        out[k] = cascade_scalar(scaled[k], table, work)
+
+
+def fsc(e, ec, labels=7, levels=None):
+    """Fuzzy Suction Controller output for arrays of normalized inputs.
+
+    Parameters
+    ----------
+    e, ec : array_like
+        Normalized inputs E_e = G_1 x_1 and E_c = G_2 x_2 (Eq. 9); broadcast together.
+    labels : int, optional
+        Fuzzy sets per input (odd, default 7).
+    levels : sequence of float, optional
+        Output levels U_−h … U_h (default linear).
+
+    Returns
+    -------
+    ndarray
+        Normalized FSC output in [min(levels), max(levels)], shaped like the broadcast inputs.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3 and Lemma 1; ERRATA E10.
+    """
+    e_b, ec_b = np.broadcast_arrays(np.asarray(e, dtype=float), np.asarray(ec, dtype=float))
+    out = np.empty(e_b.size)
+    table = rule_table(output_levels(labels, levels))
+    _fsc_array(np.ascontiguousarray(e_b).ravel(), np.ascontiguousarray(ec_b).ravel(), table, out)
+    return out.reshape(e_b.shape)
+
+
+def cascade(scaled_inputs, labels=7, levels=None):
+    """The MISO cascade Γ (Fig. 4) over the last axis of already-scaled inputs G_j x_j.
+
+    Parameters
+    ----------
+    scaled_inputs : array_like, shape (..., n)
+        Normalized inputs, n ≥ 1 (odd n allowed: the odd one passes to the next layer).
+    labels, levels
+        As for :func:`fsc`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Γ before de-normalization (multiply by −G_u for the torque, Eq. 16).
+    """
+    arr = np.asarray(scaled_inputs, dtype=float)
+    flat = np.ascontiguousarray(arr.reshape(-1, arr.shape[-1]))
+    out = np.empty(flat.shape[0])
+    _cascade_array(flat, rule_table(output_levels(labels, levels)), out)
+    return out.reshape(arr.shape[:-1])

@@ -1,0 +1,159 @@
+"""Reference gait of Tu & Lee (2004), Eqs. (5)–(7) as corrected by E3.
+
+Within one single-support step of period T_m (s) and amplitude θm (rad), with τ the time
+since the step began:
+
+    θ1*(τ) = D1 cosh ωτ + D2 sinh ωτ,      D1 = −θm,  D2 = θm / tanh(ω T_m / 2)
+    θ2*(τ) = 0
+    θ3*(τ) = P0 + P1 τ + P2 τ² + P3 τ³
+
+with P0 = θm, P1 = θ̇1*(T_m) = ω D2, P2 = −(6θm + 3 P1 T_m)/T_m², P3 = (4θm + 2 P1 T_m)/T_m³,
+so that θ3*(0) = θm, θ3*(T_m) = −θm and θ̇3* = ω D2 at both ends (velocity continuity
+under the leg swap). The paper's C2 is D2, its T is T_m, and its P3 has "3P0" where "2P0"
+is right (E3). Past τ = T_m the reference holds its end position at zero velocity.
+
+The default ω = 3.094 1/s is the paper's; :func:`stance_frequency` gives the value this
+model implies (E2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+FAST = {"contract", "arcp", "nsz", "reassoc"}
+
+from .model import P_G, P_I1, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
+
+#: Length of the coefficient vector returned by :func:`step_coefficients`.
+N_COEFF = 8
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def step_coefficients(theta_m, step_period, omega):
+    """Coefficients of one step's reference, Eqs. (5)–(7) with E3.
+
+    Parameters
+    ----------
+    theta_m : float
+        Maximal swing angle θm, rad.
+    step_period : float
+        Single-support period T_m, s.
+    omega : float
+        Gait constant ω (the paper's 3.094), 1/s.
+
+    Returns
+    -------
+    ndarray, shape (8,)
+        [θm, T_m, ω, D1, D2, P1, P2, P3].
+    """
+    d1 = -theta_m
+    d2 = theta_m / np.tanh(0.5 * omega * step_period)
+    p1 = omega * (d1 * np.sinh(omega * step_period) + d2 * np.cosh(omega * step_period))
+    p2 = -(6.0 * theta_m + 3.0 * p1 * step_period) / step_period**2
+    p3 = (4.0 * theta_m + 2.0 * p1 * step_period) / step_period**3
+    out = np.empty(N_COEFF)
+    out[0] = theta_m
+    out[1] = step_period
+    out[2] = omega
+    out[3] = d1
+    out[4] = d2
+    out[5] = p1
+    out[6] = p2
+    out[7] = p3
+    return out
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def reference_state(tau, coeff, out):
+    """Desired state Y_d = [θ1*, θ̇1*, θ2*, θ̇2*, θ3*, θ̇3*] at time τ into the step.
+
+    Parameters
+    ----------
+    tau : float
+        Time since the step began, s.
+    coeff : ndarray, shape (8,)
+        From :func:`step_coefficients`.
+    out : ndarray, shape (6,)
+        Written in place (rad, rad/s), in the paper's ordering of Y.
+    """
+    theta_m = coeff[0]
+    period = coeff[1]
+    omega = coeff[2]
+    if tau >= period:
+        out[0] = theta_m
+        out[1] = 0.0
+        out[2] = 0.0
+        out[3] = 0.0
+        out[4] = -theta_m
+        out[5] = 0.0
+        return
+    e = np.exp(omega * tau)
+    ch = 0.5 * (e + 1.0 / e)
+    sh = 0.5 * (e - 1.0 / e)
+    d1 = coeff[3]
+    d2 = coeff[4]
+    p1 = coeff[5]
+    p2 = coeff[6]
+    p3 = coeff[7]
+    out[0] = d1 * ch + d2 * sh
+    out[1] = omega * (d1 * sh + d2 * ch)
+    out[2] = 0.0
+    out[3] = 0.0
+    out[4] = theta_m + tau * (p1 + tau * (p2 + tau * p3))
+    out[5] = p1 + tau * (2.0 * p2 + 3.0 * tau * p3)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def segment_at(schedule, t):
+    """Index of the schedule segment in force at time t (rows sorted by start time)."""
+    k = 0
+    for i in range(schedule.shape[0]):
+        if schedule[i, 0] <= t:
+            k = i
+    return k
+
+
+def reference(t, theta_m, step_period, omega=3.094):
+    """Desired joint angles and rates over one step, for plotting and notebooks.
+
+    Parameters
+    ----------
+    t : array_like
+        Times since the step began, s.
+    theta_m : float
+        θm, rad.
+    step_period : float
+        T_m, s.
+    omega : float, optional
+        Gait constant, 1/s.
+
+    Returns
+    -------
+    q_ref, qd_ref : ndarray, shape (n, 3)
+        [θ1*, θ2*, θ3*] in rad and their rates in rad/s.
+    """
+    times = np.atleast_1d(np.asarray(t, dtype=float))
+    coeff = step_coefficients(theta_m, step_period, omega)
+    y = np.empty(6)
+    q_ref = np.empty((times.size, 3))
+    qd_ref = np.empty((times.size, 3))
+    for k, tau in enumerate(times):
+        reference_state(tau, coeff, y)
+        q_ref[k] = y[0::2]
+        qd_ref[k] = y[1::2]
+    return q_ref, qd_ref
+
+
+def stance_frequency(plant):
+    """Stance-leg frequency ω (1/s) implied by the model (E2, a reconstruction).
+
+    ω² = g (m_tot ℓ1 − m1 ℓa1) / [I1 + m1(ℓ1 − ℓa1)² + m2 ℓ1(ℓ1 + ℓ2) + m3 ℓ1(ℓ1 − ℓa3)],
+    the linearized stance leg with the torso upright and the swing leg translating.
+    3.0950 for the default parameters (the paper prints 3.094).
+    """
+    m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
+    l1, l2, la1, la3 = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3]
+    num = plant[P_G] * ((m1 + m2 + m3) * l1 - m1 * la1)
+    den = plant[P_I1] + m1 * (l1 - la1) ** 2 + m2 * l1 * (l1 + l2) + m3 * l1 * (l1 - la3)
+    return float(np.sqrt(num / den))

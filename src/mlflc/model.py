@@ -1,0 +1,253 @@
+"""Planar three-link biped: dynamics, kinematics, energy and the impact map.
+
+The model of Tu & Lee (2004), Section II and Appendix A, in the conventions of ERRATA
+(stance foot pinned at the origin, walking towards +x, y up).
+
+State
+-----
+======  ==============================  =====  ===============================================
+index   quantity                        unit   sign convention
+======  ==============================  =====  ===============================================
+q[0]    θ1, stance leg (foot → hip)     rad    absolute, from the upward vertical, + towards +x
+q[1]    θ2, torso (hip → torso CoM)     rad    same
+q[2]    θ3, swing leg (foot → hip)      rad    same; swing foot at hip − ℓ3 (sin θ3, cos θ3)
+qd[i]   θ̇i                              rad/s  time derivative of q[i]
+======  ==============================  =====  ===============================================
+
+Controls are the motor torques T = [ankle, hip–torso, hip–swing] in N·m, entering as
+``M(q) q̈ + h(q, q̇) = B T`` (E1). A step starts with θ1 = −θm, θ3 = +θm and ends with
+θ1 = +θm, θ3 = −θm; the support exchange is the plain swap θ1 ↔ θ3.
+
+Paper versus corrected equations
+--------------------------------
+The printed Appendix A is garbled (E1); this module implements only the corrected
+Lagrangian, checked against MuJoCo in ``tests/test_model.py``. The place where the paper's
+printed choice and ours differ in behaviour is the actuation (E5), which is a switch of the
+simulation (``controller.actuation``), not of the dynamics.
+
+Parameters
+----------
+Every function takes the plant as a flat float array ``plant`` laid out by the ``P_*``
+indices below (``RobotParameters.to_array`` in :mod:`mlflc.config` builds it), so that the
+same compiled code serves the kernel and Python callers.
+
+References
+----------
+K.-Y. Tu and T.-T. Lee, "Design of a multi-layer fuzzy logic controller using pole
+assignment for bipedal walking at varying speeds", J. Chinese Inst. Eng. 27(1):55–68, 2004.
+Y. Hurmuzlu and D. B. Marghitu, "Rigid body collisions of planar kinematic chains with
+multiple contact points", Int. J. Robotics Research 13(1), 1994.
+E. R. Westervelt et al., *Feedback Control of Dynamic Bipedal Robot Locomotion*, 2007, ch. 3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+FAST = {"contract", "arcp", "nsz", "reassoc"}
+
+P_M1, P_M2, P_M3, P_L1, P_L2, P_L3, P_LA1, P_LA3, P_I1, P_I2, P_I3, P_G = range(12)
+N_PLANT = 12
+
+#: Input matrix of E1: virtual work T1·θ1 + T2·(θ2 − θ1) + T3·(θ2 − θ3).
+INPUT_MATRIX = np.array([[1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
+    """Joint accelerations q̈ = M⁻¹ (Q − h) for generalized forces Q = (f1, f2, f3).
+
+    Solves E1 in closed form using the sparsity of M (M23 = M32 = 0).
+
+    Parameters
+    ----------
+    q1, q2, q3 : float
+        θ1, θ2, θ3 in rad.
+    w1, w2, w3 : float
+        θ̇1, θ̇2, θ̇3 in rad/s.
+    f1, f2, f3 : float
+        Generalized forces on θ1, θ2, θ3 in N·m (``B @ T`` plus disturbances).
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    tuple of float
+        (θ̈1, θ̈2, θ̈3) in rad/s².
+    """
+    m1 = plant[P_M1]
+    m2 = plant[P_M2]
+    m3 = plant[P_M3]
+    l1 = plant[P_L1]
+    l2 = plant[P_L2]
+    la1 = plant[P_LA1]
+    la3 = plant[P_LA3]
+    g = plant[P_G]
+    s1 = np.sin(q1)
+    c1 = np.cos(q1)
+    s2 = np.sin(q2)
+    c2 = np.cos(q2)
+    s3 = np.sin(q3)
+    c3 = np.cos(q3)
+    c12 = c1 * c2 + s1 * s2
+    s12 = s1 * c2 - c1 * s2
+    c13 = c1 * c3 + s1 * s3
+    s13 = s1 * c3 - c1 * s3
+    a12 = m2 * l1 * l2
+    a13 = m3 * l1 * la3
+    d1 = plant[P_I1] + m1 * (l1 - la1) * (l1 - la1) + (m2 + m3) * l1 * l1
+    d2 = plant[P_I2] + m2 * l2 * l2
+    d3 = plant[P_I3] + m3 * la3 * la3
+    b = a12 * c12
+    c = -a13 * c13
+    h1 = -g * ((m1 + m2 + m3) * l1 - m1 * la1) * s1 + a12 * w2 * w2 * s12 - a13 * w3 * w3 * s13
+    h2 = -m2 * l2 * (g * s2 + l1 * w1 * w1 * s12)
+    h3 = m3 * la3 * (g * s3 + l1 * w1 * w1 * s13)
+    r1 = f1 - h1
+    r2 = f2 - h2
+    r3 = f3 - h3
+    acc1 = (r1 - b * r2 / d2 - c * r3 / d3) / (d1 - b * b / d2 - c * c / d3)
+    return acc1, (r2 - b * acc1) / d2, (r3 - c * acc1) / d3
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def mass_matrix(q, plant):
+    """Mass matrix M(q) of E1, shape (3, 3), in kg·m²."""
+    m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
+    l1, l2, la1, la3 = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3]
+    c12 = np.cos(q[0] - q[1])
+    c13 = np.cos(q[0] - q[2])
+    out = np.zeros((3, 3))
+    out[0, 0] = plant[P_I1] + m1 * (l1 - la1) ** 2 + (m2 + m3) * l1 * l1
+    out[1, 1] = plant[P_I2] + m2 * l2 * l2
+    out[2, 2] = plant[P_I3] + m3 * la3 * la3
+    out[0, 1] = out[1, 0] = m2 * l1 * l2 * c12
+    out[0, 2] = out[2, 0] = -m3 * l1 * la3 * c13
+    return out
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def bias_forces(q, qd, plant):
+    """Coriolis, centripetal and gravity terms h(q, q̇) of E1, shape (3,), in N·m."""
+    f = np.zeros(3)
+    acc = accelerations(q[0], q[1], q[2], qd[0], qd[1], qd[2], 0.0, 0.0, 0.0, plant)
+    m = mass_matrix(q, plant)
+    for i in range(3):
+        f[i] = -(m[i, 0] * acc[0] + m[i, 1] * acc[1] + m[i, 2] * acc[2])
+    return f
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def hip_position(q1, plant):
+    """Hip relative to the stance foot, (x, y) in m."""
+    l1 = plant[P_L1]
+    return l1 * np.sin(q1), l1 * np.cos(q1)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def swing_foot_position(q1, q3, plant):
+    """Swing foot relative to the stance foot, (x, y) in m."""
+    l1 = plant[P_L1]
+    l3 = plant[P_L3]
+    return l1 * np.sin(q1) - l3 * np.sin(q3), l1 * np.cos(q1) - l3 * np.cos(q3)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def world_points(q, stance_foot, plant):
+    """World-frame positions of the stance foot, hip, torso CoM and swing foot.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 3)
+        Joint angles in the current support frame, rad.
+    stance_foot : ndarray, shape (n, 2)
+        World position of the stance foot, m.
+    plant : ndarray, shape (12,)
+
+    Returns
+    -------
+    hip, torso_com, swing_foot : ndarray, shape (n, 2) each, m
+    """
+    n = q.shape[0]
+    hip = np.empty((n, 2))
+    torso = np.empty((n, 2))
+    swing = np.empty((n, 2))
+    l1, l2, l3 = plant[P_L1], plant[P_L2], plant[P_L3]
+    for k in range(n):
+        hx = stance_foot[k, 0] + l1 * np.sin(q[k, 0])
+        hy = stance_foot[k, 1] + l1 * np.cos(q[k, 0])
+        hip[k, 0] = hx
+        hip[k, 1] = hy
+        torso[k, 0] = hx + l2 * np.sin(q[k, 1])
+        torso[k, 1] = hy + l2 * np.cos(q[k, 1])
+        swing[k, 0] = hx - l3 * np.sin(q[k, 2])
+        swing[k, 1] = hy - l3 * np.cos(q[k, 2])
+    return hip, torso, swing
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def total_energy(q, qd, plant):
+    """Kinetic plus potential energy in J, potential measured from the stance foot height."""
+    m = mass_matrix(q, plant)
+    kinetic = 0.0
+    for i in range(3):
+        for j in range(3):
+            kinetic += 0.5 * qd[i] * m[i, j] * qd[j]
+    m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
+    l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
+    c1, c2, c3 = np.cos(q[0]), np.cos(q[1]), np.cos(q[2])
+    potential = g * (m1 * (l1 - la1) * c1 + m2 * (l1 * c1 + l2 * c2) + m3 * (l1 * c1 - la3 * c3))
+    return kinetic + potential
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def rigid_impact(q, qd, plant):
+    """Velocities just after a rigid, inelastic swing-foot impact, in the pre-impact frame.
+
+    Solves ``[[De, −Eᵀ], [E, 0]] [q̇e⁺; F] = [De q̇e⁻; 0]`` over the extended coordinates
+    (θ1, θ2, θ3, x, y) of the stance foot (E8; Westervelt et al. 2007, ch. 3). The caller
+    swaps the legs afterwards.
+
+    Parameters
+    ----------
+    q, qd : ndarray, shape (3,)
+        Pre-impact angles (rad) and velocities (rad/s), stance foot at rest.
+    plant : ndarray, shape (12,)
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        Post-impact θ̇ in rad/s, still in the pre-impact frame (θ1 = old stance leg).
+    """
+    m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
+    l1, l2, l3 = plant[P_L1], plant[P_L2], plant[P_L3]
+    la1, la3 = plant[P_LA1], plant[P_LA3]
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    s3, c3 = np.sin(q[2]), np.cos(q[2])
+    mtot = m1 + m2 + m3
+    a = np.zeros((7, 7))
+    a[:3, :3] = mass_matrix(q, plant)
+    # Coupling of the joint angles with the stance-foot translation: Σ m_i ∂p_i/∂θ.
+    mx = np.array([(mtot * l1 - m1 * la1) * c1, m2 * l2 * c2, -m3 * la3 * c3])
+    my = np.array([-(mtot * l1 - m1 * la1) * s1, -m2 * l2 * s2, m3 * la3 * s3])
+    a[:3, 3] = mx
+    a[:3, 4] = my
+    a[3, :3] = mx
+    a[4, :3] = my
+    a[3, 3] = mtot
+    a[4, 4] = mtot
+    jac = np.zeros((2, 5))
+    jac[0, 0] = l1 * c1
+    jac[0, 2] = -l3 * c3
+    jac[0, 3] = 1.0
+    jac[1, 0] = -l1 * s1
+    jac[1, 2] = l3 * s3
+    jac[1, 4] = 1.0
+    a[:5, 5:] = -jac.T
+    a[5:, :5] = jac
+    rhs = np.zeros(7)
+    rhs[:5] = a[:5, :3] @ qd
+    sol = np.linalg.solve(a, rhs)
+    return sol[:3].copy()
