@@ -215,6 +215,12 @@ def design_command(
                    "(as in the paper; they are not closed-loop poles, E4)", err=True)
 
 
+# --- plot command (issue 3) ---
+
+
+# --- sweep-poles command (issue 4) ---
+
+
 def main() -> None:
     """Console entry point: user errors without tracebacks, documented exit codes."""
     try:
