@@ -346,14 +346,11 @@ def _location(loc) -> str:
 def _expectation(err) -> str:
     kind = err["type"]
     ctx = err.get("ctx", {})
-    if kind == "greater_than":
-        return f"must be > {ctx['gt']}"
-    if kind == "greater_than_equal":
-        return f"must be >= {ctx['ge']}"
-    if kind == "less_than":
-        return f"must be < {ctx['lt']}"
-    if kind == "less_than_equal":
-        return f"must be <= {ctx['le']}"
+    bounds = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"), "less_than": ("<", "lt"),
+              "less_than_equal": ("<=", "le")}
+    if kind in bounds:
+        sign, key = bounds[kind]
+        return f"must be {sign} {ctx[key]:g}"
     if kind == "extra_forbidden":
         return "unknown key"
     if kind == "missing":

@@ -1,0 +1,213 @@
+"""The command line: the run-directory contract, JSON, batches, exit codes and every bad input."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from mlflc import design
+from mlflc.cli import app
+from mlflc.config import load_config
+from mlflc.results import DESIGN_UNITS, METRIC_UNITS, SERIES_UNITS, STEP_UNITS
+
+ROOT = Path(__file__).resolve().parents[1]
+FIG09 = str(ROOT / "configs/paper/fig09_small_error.yaml")
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    result = invoke("run", FIG09, "simulation.duration=1.2", "--out", out, "--json")
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), out
+
+
+def test_run_writes_the_documented_layout(short_run):
+    summary, out = short_run
+    run_dir = Path(summary["run_dir"])
+    assert run_dir.parent == out and run_dir.name.startswith("fig09_small_error-")
+    assert sorted(p.name for p in run_dir.iterdir()) == ["config.yaml", "meta.json", "result.h5"]
+    with h5py.File(run_dir / "result.h5") as f:
+        for key in ("mlflc_version", "created_utc", "config_yaml", "config_sha256", "status"):
+            assert key in f.attrs
+        assert f.attrs["status"] == "completed"
+        n = f["time"].shape[0]
+        assert f["time"].attrs["units"] == "s" and f["time"].is_scale
+        for name, units in SERIES_UNITS.items():
+            ds = f[name]
+            assert ds.attrs["units"] == units
+            assert ds.shape == (n, 2 if name in ("stance_foot", "hip", "torso_com", "swing_foot") else 3)
+            assert ds.dims[0][0] == f["time"]
+            assert ds.compression == "gzip"
+        for name, units in STEP_UNITS.items():
+            assert f["steps"][name].attrs["units"] == units
+            assert f["steps"][name].shape == (summary["metrics"]["steps"],)
+        for name, units in DESIGN_UNITS.items():
+            assert f["design"][name].attrs["units"] == units
+        assert f["design/scaling_factors"].shape == (3, 6)
+        np.testing.assert_allclose(f["design/scaling_factors"][()],
+                                   design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]))
+        assert set(f["metrics"].attrs) >= set(METRIC_UNITS)
+        assert f["metrics"].attrs["performance_index"] == pytest.approx(summary["metrics"]["performance_index"])
+        # record_every = 10 thins the series: 1.2 s / 1e-4 / 10 + the initial sample.
+        assert n == 1201
+        resolved = yaml.safe_load(f.attrs["config_yaml"])
+        assert resolved["simulation"]["duration"] == 1.2
+    assert (run_dir / "config.yaml").read_text() == h5py.File(run_dir / "result.h5").attrs["config_yaml"]
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["status"] == "completed" and "numpy" in meta["packages"] and meta["argv"]
+    assert set(summary) == {"name", "status", "run_dir", "metrics"}
+
+
+def test_resolved_config_reruns_identically(short_run, tmp_path):
+    summary, _ = short_run
+    again = load_config(Path(summary["run_dir"]) / "config.yaml")
+    original = load_config(FIG09, ["simulation.duration=1.2"])
+    assert again.sha256() == original.sha256()
+
+
+def test_pole_override_reaches_the_design(tmp_path):
+    result = invoke("run", FIG09, "simulation.duration=0.05", "controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]",
+                    "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    with h5py.File(Path(json.loads(result.stdout)["run_dir"]) / "result.h5") as f:
+        np.testing.assert_allclose(f["design/poles_re"][()], [-1, -6, -6, 6, 6])
+        np.testing.assert_allclose(f["design/poles_im"][()], [0, 5, -5, 5, -5])
+
+
+def test_fall_exits_3_and_still_writes(tmp_path):
+    result = invoke("run", FIG09, "controller.gains=[0,0,0]", "--out", tmp_path, "--json")
+    assert result.exit_code == 3
+    summary = json.loads(result.stdout)
+    assert summary["status"] == "fell"
+    with h5py.File(Path(summary["run_dir"]) / "result.h5") as f:
+        assert f.attrs["status"] == "fell"
+
+
+def test_batch_folder_prints_one_list_and_the_worst_code(tmp_path):
+    batch = tmp_path / "batch"
+    batch.mkdir()
+    (batch / "a.yaml").write_text("simulation: {duration: 0.05}\n")
+    (batch / "b.yaml").write_text("simulation: {duration: 1.0}\ncontroller: {gains: [0, 0, 0], poles: [-1, -2, -3, -4, -5]}\n")
+    result = invoke("run", batch, "--out", tmp_path / "runs", "--json")
+    rows = json.loads(result.stdout)
+    assert [r["name"] for r in rows] == ["a", "b"]
+    assert [r["status"] for r in rows] == ["completed", "fell"]
+    assert result.exit_code == 3
+    table = invoke("run", batch, "--out", tmp_path / "runs")
+    assert "a " in table.stderr and "fell" in table.stderr
+
+
+BAD_CASES = {
+    "schedule T_m": ("gait:\n  schedule:\n    - {from: 0, theta_m_deg: 30, T_m: 0.5}\n    - {from: 4, theta_m_deg: 15, T_m: 0}\n",
+                     "gait.schedule[1].T_m: must be > 0"),
+    "unknown key": ("controller: {gainz: [1, 2, 3]}\n", "controller.gainz: unknown key"),
+    "yaml syntax": ("controller:\n  gains: [1, 2\nsimulation: {}\n", "YAML syntax error at line"),
+    "not conjugate": ('controller: {poles: [-1, "-6+5j", "-6-4j", "6+5j", "6-5j"]}\n', "controller.poles: complex pole"),
+    "pole count": ("controller: {poles: [-1, -2]}\n", "controller.poles: five poles are needed"),
+    "pole text": ('controller: {poles: [-1, "abc", -3, -4, -5]}\n', "controller.poles[1]"),
+    "period grid": ("simulation: {dt: 1.0e-4, control_period: 2.5e-4}\n", "whole multiple of dt"),
+    "disturbance type": ("disturbances: [{type: earthquake}]\n", "disturbances[0]: type must be one of"),
+    "disturbance field": ("disturbances: [{type: touchdown_force, mass_kg: -3}]\n", "disturbances[0].mass_kg: must be > 0"),
+    "gains length": ("controller: {gains: [1, 2]}\n", "controller.gains: must have 3 items"),
+    "not a mapping": ("- 1\n- 2\n", "must be a mapping"),
+    "number type": ("simulation: {duration: soon}\n", "simulation.duration: must be a number"),
+    "both designs": ("controller: {poles: [-1, -2, -3, -4, -5], scaling_factors: [[1,1,1,1,1,1],[1,1,1,1,1,1],[1,1,1,1,1,1]]}\n",
+                     "either poles or scaling_factors"),
+    "pole pair": ("controller: {poles: [[-1, 0], [-6, 5], [-6, -5], [6, 5], [6, -4]]}\n", "conjugate"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CASES))
+def test_bad_files_give_one_clear_message_and_exit_2(case, tmp_path):
+    text, expected = BAD_CASES[case]
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    out = tmp_path / "runs"
+    result = invoke("run", path, "--out", out)
+    assert result.exit_code == 2
+    assert str(path) in result.stderr and expected in result.stderr, result.stderr
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    assert invoke("validate", path).exit_code == 2
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("controller.gainz=[1,2,3]", "override 'controller.gainz=[1,2,3]': controller.gainz: unknown key"),
+    ("simulation.duration=[1,", "override 'simulation.duration=[1,': value is not valid YAML"),
+    ("simulation..duration=1", "malformed key"),
+    ("disturbances[3].mass_kg=2", "index [3] does not exist"),
+    ("gait.schedule[0].T_m=-1", "gait.schedule[0].T_m: must be > 0"),
+])
+def test_bad_overrides_exit_2(override, expected, tmp_path):
+    result = invoke("run", FIG09, override, "--out", tmp_path / "runs")
+    assert result.exit_code == 2
+    assert expected in result.stderr and FIG09 in result.stderr, result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_missing_file_and_empty_folder(tmp_path):
+    result = invoke("run", tmp_path / "nope.yaml", "--out", tmp_path / "runs")
+    assert result.exit_code == 2 and "nope.yaml: no such file" in result.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert invoke("run", empty).exit_code == 2
+
+
+def test_one_bad_file_in_a_batch_runs_nothing(tmp_path):
+    batch = tmp_path / "batch"
+    batch.mkdir()
+    (batch / "good.yaml").write_text("simulation: {duration: 0.05}\n")
+    (batch / "bad.yaml").write_text("simulation: {duration: -1}\n")
+    result = invoke("run", batch, "--out", tmp_path / "runs")
+    assert result.exit_code == 2 and "bad.yaml: simulation.duration: must be > 0" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_validate_accepts_the_shipped_configs():
+    result = invoke("validate", ROOT / "configs/paper", ROOT / "configs/varying_speed.yaml")
+    assert result.exit_code == 0, result.stderr
+    assert result.stderr.count("ok: ") == 7
+
+
+def test_design_json_matches_the_module():
+    result = invoke("design", "--poles", "-0.1794,-6+5j,-6-5j,6+5j,6-5j", "--json")
+    assert result.exit_code == 0
+    data = json.loads(result.stdout)
+    poles = design.PAPER_DESIGNS["fig09_small_error"]
+    np.testing.assert_allclose(data["char_poly"], design.characteristic_polynomial(poles))
+    np.testing.assert_allclose(data["scaling_factors"], design.scaling_factors(poles))
+    assert data["rhp_poles"] == ["6+5j", "6-5j"]
+    text = invoke("design", "--poles", "-0.1794,-6+5j,-6-5j,6+5j,6-5j")
+    assert "right-half-plane" in text.stderr and "S3" in text.stdout
+
+
+@pytest.mark.parametrize("poles", ["-1,-2", "-1,-6+5j,-6-4j,6+5j,6-5j", "-1,x,-3,-4,-5"])
+def test_design_rejects_bad_poles(poles):
+    result = invoke("design", "--poles", poles)
+    assert result.exit_code == 2 and result.stderr.startswith("design: --poles:")
+
+
+def test_real_entry_point_has_no_traceback(tmp_path):
+    """The installed console script: bad input is one line on stderr, exit 2, no traceback."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("simulation: {duration: 0}\n")
+    exe = Path(sys.executable).with_name("mlflc")
+    proc = subprocess.run([str(exe), "run", str(bad), "--out", str(tmp_path / "runs")], capture_output=True,
+                          text=True, cwd=tmp_path, env={**os.environ, "NO_COLOR": "1"})
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"{bad}: simulation.duration: must be > 0"
+    help_proc = subprocess.run([str(exe), "--help"], capture_output=True, text=True)
+    assert help_proc.returncode == 0 and "validate" in help_proc.stdout

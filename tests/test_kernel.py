@@ -1,0 +1,105 @@
+"""The compiled kernel's pieces against the plain-NumPy reference (to 1e-10) and virtual work."""
+
+import numpy as np
+import pytest
+
+from mlflc import design, fuzzy, gait, model, reference, simulation
+from mlflc.config import RobotParameters
+
+PLANT = RobotParameters().to_array()
+EMPTY3 = np.zeros((0, 3))
+EMPTY4 = np.zeros((0, 4))
+
+
+def random_states(n, seed):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-4, 4, (n, 3))]), rng
+
+
+def test_derivative_agrees_with_reference():
+    states, rng = random_states(300, 10)
+    for y in states:
+        force = rng.uniform(-2000, 2000, 3)
+        expected = reference.derivative(y, force, PLANT)
+        got = model.accelerations(*y, *force, PLANT)
+        np.testing.assert_allclose(got, expected[3:], rtol=1e-10, atol=1e-10 * np.abs(expected[3:]).max())
+
+
+def reference_rk4(y, h, force):
+    k1 = reference.derivative(y, force, PLANT)
+    k2 = reference.derivative(y + h / 2 * k1, force, PLANT)
+    k3 = reference.derivative(y + h / 2 * k2, force, PLANT)
+    k4 = reference.derivative(y + h * k3, force, PLANT)
+    return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def test_rk4_step_agrees_with_reference():
+    states, rng = random_states(50, 11)
+    out = np.empty(6)
+    for y in states:
+        force = rng.uniform(-1000, 1000, 3)
+        simulation.rk4_step(0.0, y, 1e-4, out, force, PLANT, -1.0, EMPTY3, EMPTY4, EMPTY3)
+        np.testing.assert_allclose(out, reference_rk4(y, 1e-4, force), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("design_name", ["fig09_small_error", "table2_pole_0.2"])
+@pytest.mark.parametrize("decoupled", [True, False])
+def test_controller_update_agrees_with_full_inference(design_name, decoupled):
+    scaling = design.scaling_factors(design.PAPER_DESIGNS[design_name])
+    gains = np.array([1500.0, 1000.0, 1500.0])
+    levels = fuzzy.output_levels(7)
+    table = fuzzy.rule_table(levels)
+    theta_m, period, omega = np.radians(30), 0.5, 3.094
+    coeff = gait.step_coefficients(theta_m, period, omega)
+    rng = np.random.default_rng(12)
+    scratch = np.empty((2, 6))
+    buffers = [np.empty(6), np.empty(6), np.empty(3), np.empty(3), np.empty(3), np.empty(3)]
+    unsaturated = 0
+    for _ in range(200):
+        tau = rng.uniform(0, 0.6)
+        d = reference.desired_state(tau, theta_m, period, omega)
+        # Small errors, so that the FSCs work inside their boundary layers as well as saturated.
+        scale = 10.0 ** rng.uniform(-5, -1)
+        y = np.array([d[0], d[2], d[4], d[1], d[3], d[5]]) + scale * rng.normal(size=6)
+        yref, error, u, force, torque, surface = buffers
+        simulation._control(tau, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u,
+                            force, torque, surface)
+        t_ref, f_ref, s_ref = reference.controller_update(tau, y, theta_m, period, omega, scaling, gains,
+                                                          levels, decoupled)
+        np.testing.assert_allclose(torque, t_ref, rtol=1e-10, atol=1e-10 * 1500)
+        np.testing.assert_allclose(force, f_ref, rtol=1e-10, atol=1e-10 * 1500)
+        np.testing.assert_allclose(surface, s_ref, rtol=1e-10, atol=1e-12)
+        unsaturated += np.any(np.abs(u) < 0.99 * gains)
+    assert unsaturated > 20  # the comparison covered the boundary layer, not only saturation
+
+
+def virtual_work_forces(point, q, force, h=1e-7):
+    """Generalized forces Jᵀ F of a force at a point, J by central differences."""
+    jac = np.zeros((2, 3))
+    for i in range(3):
+        dq = np.zeros(3)
+        dq[i] = h
+        jac[:, i] = (np.array(point(q + dq)) - np.array(point(q - dq))) / (2 * h)
+    return jac.T @ force
+
+
+def test_disturbance_forces_are_virtual_work():
+    rng = np.random.default_rng(13)
+    swing = lambda q: model.swing_foot_position(q[0], q[2], PLANT)  # noqa: E731
+    hip = lambda q: model.hip_position(q[0], PLANT)  # noqa: E731
+    zero = np.zeros(3)
+    for _ in range(20):
+        q = rng.uniform(-0.8, 0.8, 3)
+        fx, fy = rng.uniform(-50, 50, 2)
+        td = np.array([[fx, fy, 0.1]])
+        got = simulation._generalized_force(1.05, q[0], q[2], zero, PLANT, 1.0, td, EMPTY4, EMPTY3)
+        np.testing.assert_allclose(got, virtual_work_forces(swing, q, np.array([fx, fy])), rtol=1e-6, atol=1e-6)
+        # Outside its window the touchdown force is off.
+        assert simulation._generalized_force(1.2, q[0], q[2], zero, PLANT, 1.0, td, EMPTY4, EMPTY3) == (0, 0, 0)
+        push = np.array([[1.0, 0.1, fx]])
+        got = simulation._generalized_force(1.05, q[0], q[2], zero, PLANT, -1.0, EMPTY3, EMPTY4, push)
+        np.testing.assert_allclose(got, virtual_work_forces(hip, q, np.array([fx, 0.0])), rtol=1e-6, atol=1e-6)
+    for joint in range(3):
+        pulse = np.array([[joint, 0.0, 1.0, 7.0]])
+        got = simulation._generalized_force(0.5, 0.1, -0.1, zero, PLANT, -1.0, EMPTY3, pulse, EMPTY3)
+        np.testing.assert_allclose(got, model.INPUT_MATRIX[:, joint] * 7.0)

@@ -1,0 +1,193 @@
+"""Closed-loop runs: the paper's claims (E9), events (E8), actuation (E5), metrics, disturbances."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mlflc import model, reference, simulate, simulation
+from mlflc.config import load_config
+
+PAPER = "configs/paper/"
+
+
+def run(name, *overrides):
+    return simulate(load_config(f"{PAPER}{name}.yaml", list(overrides)))
+
+
+@pytest.fixture(scope="module")
+def fig09():
+    return run("fig09_small_error")
+
+
+@pytest.fixture(scope="module")
+def varying():
+    return simulate(load_config("configs/varying_speed.yaml"))
+
+
+def test_fig09_walks_ten_seconds_at_constant_height(fig09):
+    assert fig09.status == "completed"
+    assert fig09.time[-1] == pytest.approx(10.0)
+    assert fig09.metrics["steps"] >= 18
+    nominal_hip = 0.933 * np.cos(np.radians(30))
+    np.testing.assert_allclose(fig09.steps["hip_height"], nominal_hip, atol=0.02)
+    np.testing.assert_allclose(fig09.steps["duration"], 0.5, atol=0.03)
+
+
+def test_fig07_tracks_worse_than_fig09(fig09):
+    """Figs. 7 vs 9: poles ±3±5i give large tracking errors, ±6±5i small ones (with the 1 ms ZOH, E9)."""
+    fig07 = run("fig07_large_error")
+    assert fig07.metrics["rms_error_deg"][0] > 3 * fig09.metrics["rms_error_deg"][0]
+    assert np.all(fig07.metrics["max_error_deg"] > fig09.metrics["max_error_deg"])
+
+
+def test_table2_pole_minus_one_has_the_smaller_performance_index():
+    """Table 2: moving the first pole from −0.2 to −1.0 lowers the PI (E6, E9)."""
+    slow = run("table2_pole_0.2")
+    fast = run("table2_pole_1.0")
+    assert fast.metrics["performance_index"] < slow.metrics["performance_index"]
+    assert np.isfinite(fast.metrics["rise_time"]).all()
+
+
+def test_impact_3kg_walks_ten_seconds(fig09):
+    impact = run("fig11_impact_3kg")
+    assert impact.status == "completed" and impact.time[-1] == pytest.approx(10.0)
+    assert impact.metrics["steps"] >= 18
+    assert impact.metrics["performance_index"] != fig09.metrics["performance_index"]
+
+
+def test_varying_speed_walks_and_changes_step_inside_4_to_6_s(varying):
+    assert varying.status == "completed" and varying.time[-1] == pytest.approx(10.0)
+    starts = np.concatenate([[0.0], varying.steps["time"][:-1]])
+    ends = varying.steps["time"]
+    inside = (ends > 4.0) & (ends < 6.5) & (starts >= 4.0)
+    before = ends < 4.0
+    assert inside.sum() >= 1 and before.sum() >= 3
+    assert np.all(varying.steps["duration"][inside] < 0.75)
+    assert np.all(varying.steps["length"][inside] < 0.7)
+    np.testing.assert_allclose(varying.steps["duration"][before], 1.0, atol=0.05)
+    assert np.all(varying.steps["length"][before] > 1.0)
+
+
+def test_a_step_uses_the_segment_in_force_when_it_starts(varying):
+    """The step that starts just before 4 s keeps T_m = 1.0 s although it ends in the 0.5 s segment."""
+    starts = np.concatenate([[0.0], varying.steps["time"][:-1]])
+    k = np.flatnonzero((starts > 3.0) & (starts < 4.0))[0]
+    assert varying.steps["duration"][k] > 0.9
+
+
+def test_paper_actuation_falls_quickly():
+    """E5: with T = −G_u Γ through the paper's B the swing leg runs away within about 0.06 s."""
+    r = run("fig09_small_error", "controller.actuation=paper")
+    assert r.status == "fell" and r.time[-1] < 0.2
+
+
+def test_zero_gains_fall_and_huge_gains_diverge():
+    assert run("fig09_small_error", "controller.gains=[0,0,0]").status == "fell"
+    assert run("fig09_small_error", "controller.gains=[1e308,1e308,1e308]").status == "diverged"
+
+
+def test_thinning_never_changes_the_metrics():
+    dense = run("fig09_small_error", "simulation.duration=1", "simulation.record_every=1")
+    thin = run("fig09_small_error", "simulation.duration=1", "simulation.record_every=10")
+    for name, value in dense.metrics.items():
+        if name not in ("wall_time", "steps_per_second"):
+            np.testing.assert_array_equal(thin.metrics[name], value)
+    np.testing.assert_array_equal(thin.q[:-1], dense.q[::10][: len(thin.q) - 1])
+
+
+def test_metrics_agree_with_the_stored_series():
+    """Recompute Eq. (4), the errors and the motor work from a record_every=1 run's series."""
+    r = run("table2_pole_1.0", "simulation.record_every=1")
+    dt = 1e-4
+    x = np.empty((len(r.time), 6))
+    x[:, 0::2] = r.q - r.q_ref
+    x[:, 1::2] = r.qd - r.qd_ref
+    x, torque, qd = x[1:], r.torque[1:], r.qd[1:]
+    xmax, tmax = np.abs(x).max(axis=0), np.abs(torque).max(axis=0)
+    pi = (x**2).sum() * dt / (xmax @ xmax) + (torque**2).sum() * dt / (tmax @ tmax)
+    assert r.metrics["performance_index"] == pytest.approx(pi, rel=1e-9)
+    np.testing.assert_allclose(r.metrics["max_error_deg"], np.degrees(xmax[0::2]), rtol=1e-12)
+    rms = np.degrees(np.sqrt((x[:, 0::2] ** 2).sum(axis=0) * dt / r.time[-1]))
+    np.testing.assert_allclose(r.metrics["rms_error_deg"], rms, rtol=1e-9)
+    rel = np.column_stack([qd[:, 0], qd[:, 1] - qd[:, 0], qd[:, 1] - qd[:, 2]])
+    assert r.metrics["energy"] == pytest.approx(np.abs(torque * rel).sum() * dt, rel=1e-9)
+    np.testing.assert_allclose(r.metrics["peak_torque"], tmax, rtol=1e-12)
+    # Rise time (E7) from the series: |error| from 90 % to 10 % of its initial value.
+    err = np.abs(r.q - r.q_ref)
+    for j in range(3):
+        e0 = err[0, j]
+        k90 = np.argmax(err[:, j] <= 0.9 * e0)
+        k10 = np.argmax(err[:, j] <= 0.1 * e0)
+        assert r.time[k90 - 1] <= r.time[k90] and err[k10, j] <= 0.1 * e0
+        lo = r.time[k10 - 1] - r.time[k90]
+        hi = r.time[k10] - r.time[k90 - 1]
+        assert lo <= r.metrics["rise_time"][j] <= hi
+
+
+def test_world_positions_follow_the_walk(fig09):
+    """Kinematics in the world frame: the stance foot advances by each step's length and stays put."""
+    feet = np.unique(fig09.stance_foot[:, 0])
+    np.testing.assert_allclose(np.diff(feet), fig09.steps["length"][: len(feet) - 1], rtol=1e-12)
+    hip, _, swing = model.world_points(fig09.q, fig09.stance_foot, simulation.kernel_inputs(fig09.experiment).plant)
+    np.testing.assert_allclose(hip, fig09.hip)
+    assert fig09.metrics["distance"] == pytest.approx(fig09.hip[-1, 0] - fig09.hip[0, 0])
+
+
+def passive_touchdown_time(dt):
+    """A passive swing foot falling onto the ground: a smooth event, independent of the controller."""
+    exp = load_config(f"{PAPER}fig09_small_error.yaml", [f"simulation.dt={dt}", f"simulation.control_period={dt}",
+                                                         "simulation.duration=0.2"])
+    inputs = replace(simulation.kernel_inputs(exp), gains=np.zeros(3),
+                     y0=np.array([0.3, 0.0, -0.5, 1.0, 0.0, 2.0]))
+    raw = simulation.run_arrays(inputs)
+    assert raw["n_touchdowns"] >= 1
+    return raw["steps"]["time"][0]
+
+
+def test_touchdown_is_located_inside_the_step():
+    """E8: the crossing time converges far below dt, so it is not "the sample after"."""
+    coarse, fine = passive_touchdown_time(1e-4), passive_touchdown_time(1e-5)
+    assert abs(coarse - fine) < 1e-9
+
+
+def test_rigid_impact_changes_the_post_touchdown_rates():
+    none = run("fig09_small_error", "simulation.duration=0.6", "simulation.record_every=1")
+    rigid = run("fig09_small_error", "simulation.duration=0.6", "simulation.record_every=1", "simulation.impact=rigid")
+    t_event = none.steps["time"][0]
+    assert rigid.steps["time"][0] == t_event
+    after = np.searchsorted(none.time, t_event)
+    assert not np.allclose(none.qd[after], rigid.qd[after], atol=1e-3)
+    # With no impact model the rates carry over the swap (E8): swapped, they match the last sample before.
+    np.testing.assert_allclose(none.qd[after, [2, 1, 0]], none.qd[after - 1], atol=0.05)
+
+
+def test_torque_pulse_and_push_act_only_in_their_window():
+    base = run("fig09_small_error", "simulation.duration=0.4", "simulation.record_every=1")
+    for disturbance in ("{type: torque_pulse, joint: hip_torso, start: 0.2, duration: 0.05, torque: 80}",
+                        "{type: push, start: 0.2, duration: 0.05, force: 60}"):
+        hit = run("fig09_small_error", "simulation.duration=0.4", "simulation.record_every=1",
+                  f"disturbances=[{disturbance}]")
+        before = hit.time < 0.2
+        np.testing.assert_array_equal(hit.q[before], base.q[before])
+        assert np.abs(hit.q[~before] - base.q[~before]).max() > 1e-4
+
+
+def test_payload_merges_into_the_torso():
+    exp = load_config(f"{PAPER}fig09_small_error.yaml",
+                      ["disturbances=[{type: payload, mass_kg: 10, position: 0.5}]"])
+    plant = simulation.plant_with_payload(exp)
+    base = exp.robot.to_array()
+    m2 = base[model.P_M2] + 10
+    com = (base[model.P_M2] * base[model.P_L2] + 10 * 0.5) / m2
+    inertia = base[model.P_I2] + base[model.P_M2] * (base[model.P_L2] - com) ** 2 + 10 * (0.5 - com) ** 2
+    np.testing.assert_allclose(plant[[model.P_M2, model.P_L2, model.P_I2]], [m2, com, inertia])
+    # The merged body has the same mass matrix as the two bodies it replaces (parallel axes).
+    q = np.array([0.2, -0.1, 0.3])
+    mass, _ = reference.mass_matrix_and_bias(q, np.zeros(3), plant)
+    mass_base, _ = reference.mass_matrix_and_bias(q, np.zeros(3), base)
+    hip_jac = np.array([0.933 * np.cos(q[0]), 0, 0]), np.array([-0.933 * np.sin(q[0]), 0, 0])
+    # Point mass at 0.5 m on the torso: its Jacobian columns for θ1 (hip) and θ2 (along the torso).
+    jx = hip_jac[0] + np.array([0, 0.5 * np.cos(q[1]), 0])
+    jy = hip_jac[1] + np.array([0, -0.5 * np.sin(q[1]), 0])
+    np.testing.assert_allclose(mass, mass_base + 10 * (np.outer(jx, jx) + np.outer(jy, jy)), rtol=1e-12)
