@@ -22,6 +22,10 @@ test_dynamics_against_mujoco
     and ``accelerations`` (random generalized forces Q, against both
     ``solve(M_abs, Q − h_abs)`` and MuJoCo's own forward dynamics with
     ``qfrc_applied = S⁻ᵀ Q``) at 200 random states per plant, relative tolerance 1e-9.
+test_forced_rk4_step_against_mujoco
+    One ``simulation.rk4_step`` (h = 1e-3) with random generalized forces against classical
+    RK4 written here on MuJoCo's forward-dynamics q̈; increments to 1e-9 relative. This
+    covers the integrator's own acceleration routine, not only ``model.accelerations``.
 test_kinematics_against_mujoco
     Link centres of mass and hip / swing-foot sites of the same MJCF model against the
     kinematics written in this file (checks the MJCF model itself, and so the test above).
@@ -309,6 +313,36 @@ def test_kinematics_against_mujoco(params):
         hip, _, foot = _points(q, params)
         np.testing.assert_allclose(xz(d.site_xpos[sites["hip"]]), hip, rtol=0, atol=1e-13)
         np.testing.assert_allclose(xz(d.site_xpos[sites["swing_foot"]]), foot, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("params", PLANTS)
+def test_forced_rk4_step_against_mujoco(params):
+    """``rk4_step`` with generalized forces against one RK4 step built on MuJoCo's q̈.
+
+    Covers the integrator's own acceleration path (whatever it calls), including forces.
+    """
+    plant = _plant(params)
+    engine = _Engine(params)
+    rng = np.random.default_rng(204)
+    q_all, qd_all = _random_states(rng, 40)
+    forces = rng.uniform(-300.0, 300.0, size=(40, 3))
+    empty = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
+    h = 1e-3
+
+    def f(y, force):
+        return np.concatenate([y[3:], engine.forward(y[:3], y[3:], force)[2]])
+
+    for q, qd, force in zip(q_all, qd_all, forces):
+        y = np.concatenate([q, qd])
+        k1 = f(y, force)
+        k2 = f(y + h / 2 * k1, force)
+        k3 = f(y + h / 2 * k2, force)
+        k4 = f(y + h * k3, force)
+        expected = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out = np.empty(6)
+        rk4_step(0.0, y, h, out, force.copy(), plant, -1.0, *empty)
+        # Compare the increments, so the tolerance is relative to what the step changed.
+        _assert_close_rel(out - y, expected - y, 1e-9, f"RK4 step at y={y}, Q={force}")
 
 
 # ----------------------------------------------------------------------------- 3. energy
