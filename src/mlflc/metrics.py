@@ -34,15 +34,15 @@ SCALAR_METRICS = ("performance_index", "steps", "distance", "mean_speed", "energ
 VECTOR_METRICS = ("rms_error_deg", "max_error_deg", "rise_time", "peak_torque")
 
 
-def performance_index(xx_int, tt_int, x_max, t_max, state_weights, torque_weights):
+def performance_index(x_sq_int, t_sq_int, x_max, t_max, state_weights, torque_weights):
     """Eq. (4) with E6, for diagonal Q and R.
 
     Parameters
     ----------
-    xx_int : ndarray, shape (6, 6)
-        ∫ x xᵀ dt over the run.
-    tt_int : ndarray, shape (3, 3)
-        ∫ T Tᵀ dt.
+    x_sq_int : ndarray, shape (6,)
+        ∫ x_i² dt over the run, x = Y − Y_d in the paper's ordering.
+    t_sq_int : ndarray, shape (3,)
+        ∫ T_i² dt.
     x_max, t_max : ndarray, shapes (6,), (3,)
         Per-component maxima of |x| and |T|.
     state_weights, torque_weights : sequence of float
@@ -52,12 +52,10 @@ def performance_index(xx_int, tt_int, x_max, t_max, state_weights, torque_weight
     -------
     float
     """
-    q = np.diag(np.asarray(state_weights, dtype=float))
-    r = np.diag(np.asarray(torque_weights, dtype=float))
     state_den = float(x_max @ x_max)
     torque_den = float(t_max @ t_max)
-    state = float(np.trace(q @ xx_int)) / state_den if state_den > 0 else 0.0
-    effort = float(np.trace(r @ tt_int)) / torque_den if torque_den > 0 else 0.0
+    state = float(np.dot(state_weights, x_sq_int)) / state_den if state_den > 0 else 0.0
+    effort = float(np.dot(torque_weights, t_sq_int)) / torque_den if torque_den > 0 else 0.0
     return state + effort
 
 
@@ -65,15 +63,14 @@ def compute(raw, experiment, hip) -> dict:
     """Metrics of one kernel run (``raw`` from :func:`mlflc.simulation.run_arrays`)."""
     acc = raw["accumulators"]
     t_end = max(raw["t_end"], 1e-300)
-    xx = acc["xx_int"]
     angle = slice(0, 6, 2)
     distance = float(hip[-1, 0] - hip[0, 0])
     scalars = acc["acc"]
     return {
         "performance_index": performance_index(
-            xx, acc["tt_int"], acc["x_max"], acc["t_max"],
+            acc["x_sq_int"], acc["t_sq_int"], acc["x_max"], acc["t_max"],
             experiment.metrics.state_weights, experiment.metrics.torque_weights),
-        "rms_error_deg": np.degrees(np.sqrt(np.diag(xx)[angle] / t_end)),
+        "rms_error_deg": np.degrees(np.sqrt(acc["x_sq_int"][angle] / t_end)),
         "max_error_deg": np.degrees(acc["x_max"][angle]),
         "rise_time": scalars[ACC_RISE10:ACC_RISE10 + 3] - scalars[ACC_RISE90:ACC_RISE90 + 3],
         "steps": int(raw["n_touchdowns"]),

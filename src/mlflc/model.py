@@ -55,6 +55,55 @@ INPUT_MATRIX = np.array([[1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def dynamics_constants(plant):
+    """State-independent terms of E1 as a tuple (computed once per RK4 step, not per stage).
+
+    Returns
+    -------
+    tuple of float
+        (Δ1, 1/Δ2, 1/Δ3, m2 ℓ1 ℓ2, m3 ℓ1 ℓa3, g(m_tot ℓ1 − m1 ℓa1), g m2 ℓ2, g m3 ℓa3).
+    """
+    m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
+    l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
+    return (
+        plant[P_I1] + m1 * (l1 - la1) * (l1 - la1) + (m2 + m3) * l1 * l1,
+        1.0 / (plant[P_I2] + m2 * l2 * l2),
+        1.0 / (plant[P_I3] + m3 * la3 * la3),
+        m2 * l1 * l2,
+        m3 * l1 * la3,
+        g * ((m1 + m2 + m3) * l1 - m1 * la1),
+        g * m2 * l2,
+        g * m3 * la3,
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+def accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, constants):
+    """:func:`accelerations` with the plant's :func:`dynamics_constants` precomputed (the hot path)."""
+    d1, inv_d2, inv_d3, a12, a13, k1, k2, k3 = constants
+    s1 = np.sin(q1)
+    c1 = np.cos(q1)
+    s2 = np.sin(q2)
+    c2 = np.cos(q2)
+    s3 = np.sin(q3)
+    c3 = np.cos(q3)
+    c12 = c1 * c2 + s1 * s2
+    s12 = s1 * c2 - c1 * s2
+    c13 = c1 * c3 + s1 * s3
+    s13 = s1 * c3 - c1 * s3
+    b = a12 * c12
+    c = -a13 * c13
+    r1 = f1 + k1 * s1 - a12 * w2 * w2 * s12 + a13 * w3 * w3 * s13
+    r2 = f2 + k2 * s2 + a12 * w1 * w1 * s12
+    r3 = f3 - k3 * s3 - a13 * w1 * w1 * s13
+    # Eliminate θ̈2 and θ̈3 (rows 2 and 3 of M have one off-diagonal entry each).
+    bd2 = b * inv_d2
+    cd3 = c * inv_d3
+    acc1 = (r1 - bd2 * r2 - cd3 * r3) / (d1 - b * bd2 - c * cd3)
+    return acc1, (r2 - b * acc1) * inv_d2, (r3 - c * acc1) * inv_d3
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
 def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
     """Joint accelerations q̈ = M⁻¹ (Q − h) for generalized forces Q = (f1, f2, f3).
 
@@ -76,39 +125,7 @@ def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
     tuple of float
         (θ̈1, θ̈2, θ̈3) in rad/s².
     """
-    m1 = plant[P_M1]
-    m2 = plant[P_M2]
-    m3 = plant[P_M3]
-    l1 = plant[P_L1]
-    l2 = plant[P_L2]
-    la1 = plant[P_LA1]
-    la3 = plant[P_LA3]
-    g = plant[P_G]
-    s1 = np.sin(q1)
-    c1 = np.cos(q1)
-    s2 = np.sin(q2)
-    c2 = np.cos(q2)
-    s3 = np.sin(q3)
-    c3 = np.cos(q3)
-    c12 = c1 * c2 + s1 * s2
-    s12 = s1 * c2 - c1 * s2
-    c13 = c1 * c3 + s1 * s3
-    s13 = s1 * c3 - c1 * s3
-    a12 = m2 * l1 * l2
-    a13 = m3 * l1 * la3
-    d1 = plant[P_I1] + m1 * (l1 - la1) * (l1 - la1) + (m2 + m3) * l1 * l1
-    d2 = plant[P_I2] + m2 * l2 * l2
-    d3 = plant[P_I3] + m3 * la3 * la3
-    b = a12 * c12
-    c = -a13 * c13
-    h1 = -g * ((m1 + m2 + m3) * l1 - m1 * la1) * s1 + a12 * w2 * w2 * s12 - a13 * w3 * w3 * s13
-    h2 = -m2 * l2 * (g * s2 + l1 * w1 * w1 * s12)
-    h3 = m3 * la3 * (g * s3 + l1 * w1 * w1 * s13)
-    r1 = f1 - h1
-    r2 = f2 - h2
-    r3 = f3 - h3
-    acc1 = (r1 - b * r2 / d2 - c * r3 / d3) / (d1 - b * b / d2 - c * c / d3)
-    return acc1, (r2 - b * acc1) / d2, (r3 - c * acc1) / d3
+    return accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, dynamics_constants(plant))
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)

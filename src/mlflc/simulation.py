@@ -10,8 +10,8 @@ compiled code:
   on link l (motor torques T = B⁻¹u); ``paper`` uses T = u through B as printed, which
   pushes the swing leg along its own error and falls;
 * touchdown (E8): once the stance leg has passed ``touchdown_fraction``·θm and with the
-  swing foot ahead of the stance foot, a downward crossing of the ground by the swing foot
-  ends the step. The crossing time is found inside the RK4 step (Illinois iteration on the
+  swing foot ahead of the stance foot, a swing foot at or below the ground ends the step
+  (:func:`touchdown_function`). The crossing time is found inside the RK4 step (Illinois iteration on the
   re-integrated step), the legs are swapped — with velocities carried over (``impact: none``,
   as the paper) or through the rigid impact map (``rigid``) — and the rest of the step is
   integrated in the new support frame;
@@ -19,7 +19,7 @@ compiled code:
   horizontal pushes at the hip (a payload changes the plant before the run);
 * a fall (hip below ``fall_hip_height`` or a link past ±``fall_angle``) or a non-finite
   state ends the run;
-* the metrics' integrals and extrema accumulate at every integration step, so thinning the
+* the metrics' integrals (∫x_i² dt, ∫T_i² dt, motor work) and extrema accumulate at every integration step, so thinning the
   stored series (``record_every``) never changes them.
 """
 
@@ -83,9 +83,10 @@ def _generalized_force(t, q1, q3, control_force, plant, t_touchdown, touchdown_f
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
-def _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes):
+def _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, constants, t_touchdown, touchdown_forces, pulses,
+           pushes):
     f1, f2, f3 = _generalized_force(t, q1, q3, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-    return model.accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant)
+    return model.accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, constants)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -93,16 +94,18 @@ def rk4_step(t, y, h, out, control_force, plant, t_touchdown, touchdown_forces, 
     """One classical RK4 step of length h from (t, y) into ``out``, y = [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3]."""
     q1, q2, q3, w1, w2, w3 = y[0], y[1], y[2], y[3], y[4], y[5]
     hh = 0.5 * h
-    a1, b1, c1 = _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
+    k = model.dynamics_constants(plant)
+    a1, b1, c1 = _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, k, t_touchdown, touchdown_forces, pulses,
+                        pushes)
     v1, u1, z1 = w1 + hh * a1, w2 + hh * b1, w3 + hh * c1
     a2, b2, c2 = _accel(t + hh, q1 + hh * w1, q2 + hh * w2, q3 + hh * w3, v1, u1, z1,
-                        control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
+                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
     v2, u2, z2 = w1 + hh * a2, w2 + hh * b2, w3 + hh * c2
     a3, b3, c3 = _accel(t + hh, q1 + hh * v1, q2 + hh * u1, q3 + hh * z1, v2, u2, z2,
-                        control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
+                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
     v3, u3, z3 = w1 + h * a3, w2 + h * b3, w3 + h * c3
     a4, b4, c4 = _accel(t + h, q1 + h * v2, q2 + h * u2, q3 + h * z2, v3, u3, z3,
-                        control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
+                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
     s = h / 6.0
     out[0] = q1 + s * (w1 + 2.0 * v1 + 2.0 * v2 + v3)
     out[1] = q2 + s * (w2 + 2.0 * u1 + 2.0 * u2 + u3)
@@ -113,15 +116,17 @@ def rk4_step(t, y, h, out, control_force, plant, t_touchdown, touchdown_forces, 
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _swing_height(y, plant):
-    return plant[P_L1] * np.cos(y[0]) - plant[P_L3] * np.cos(y[2])
+def touchdown_function(y, plant, theta_m, fraction):
+    """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below.
 
-
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def _armed(y, plant, theta_m, fraction):
-    """E8: the ground counts once the stance leg passed fraction·θm, swing foot ahead."""
-    ahead = plant[P_L1] * np.sin(y[0]) - plant[P_L3] * np.sin(y[2]) > 0.0
-    return y[0] >= fraction * theta_m and ahead
+    min(θ1 − fraction·θm, swing-foot x, −swing-foot height), relative to the stance foot: the
+    ground counts once the stance leg has passed fraction·θm with the swing foot ahead, and
+    then a foot at or below the ground is down — also one that scuffed below it while the
+    ground did not count yet.
+    """
+    ahead = plant[P_L1] * np.sin(y[0]) - plant[P_L3] * np.sin(y[2])
+    height = plant[P_L1] * np.cos(y[0]) - plant[P_L3] * np.cos(y[2])
+    return min(y[0] - fraction * theta_m, ahead, -height)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -165,7 +170,7 @@ def run_kernel(
     y0, touchdown_forces, pulses, pushes,
     rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque, rec_surface, rec_foot,
     step_time, step_duration, step_length, step_stance, step_hip,
-    xx_int, tt_int, x_max, t_max, acc,
+    x_sq_int, t_sq_int, x_max, t_max, acc,
 ):
     """Run the closed loop; see the module docstring. All outputs are written in place.
 
@@ -229,29 +234,29 @@ def run_kernel(
 
     t = 0.0
     k = 0
+    event_before = touchdown_function(y, plant, coeff[0], fraction)
     while k < n_total:
         if k % control_every == 0 and k > 0:
             _control(t - t_step, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u,
                      control_force, torque, surface)
         t_next = (k + 1) * dt
-        height_before = _swing_height(y, plant)
         rk4_step(t, y, dt, y_new, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-        height_after = _swing_height(y_new, plant)
-        if height_before > 0.0 and height_after <= 0.0 and _armed(y_new, plant, coeff[0], fraction):
+        event_after = touchdown_function(y_new, plant, coeff[0], fraction)
+        if event_before < 0.0 and event_after >= 0.0:
             # Locate the crossing inside the step: Illinois iteration on h ∈ (0, dt].
             lo = 0.0
             hi = dt
-            f_lo = height_before
-            f_hi = height_after
+            f_lo = event_before
+            f_hi = event_after
             side = 0
             h = dt
             for _ in range(60):
                 h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
                 rk4_step(t, y, h, y_try, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-                f = _swing_height(y_try, plant)
+                f = touchdown_function(y_try, plant, coeff[0], fraction)
                 if abs(f) < 1e-13 or hi - lo < 1e-15:
                     break
-                if f > 0.0:
+                if f < 0.0:
                     lo = h
                     f_lo = f
                     if side == 1:
@@ -293,6 +298,8 @@ def run_kernel(
                      control_force, torque, surface)
             rk4_step(t_event, y, dt - h, y_new, control_force, plant, t_touchdown, touchdown_forces, pulses,
                      pushes)
+            event_after = touchdown_function(y_new, plant, coeff[0], fraction)
+        event_before = event_after
         for i in range(6):
             y[i] = y_new[i]
         t = t_next
@@ -314,14 +321,12 @@ def run_kernel(
                 ax = abs(error[i])
                 if ax > x_max[i]:
                     x_max[i] = ax
-                for j in range(6):
-                    xx_int[i, j] += error[i] * error[j] * dt
+                x_sq_int[i] += error[i] * error[i] * dt
             for i in range(3):
                 at = abs(torque[i])
                 if at > t_max[i]:
                     t_max[i] = at
-                for j in range(3):
-                    tt_int[i, j] += torque[i] * torque[j] * dt
+                t_sq_int[i] += torque[i] * torque[i] * dt
                 e0 = acc[ACC_E0 + i]
                 ae = abs(error[2 * i])
                 if e0 > 0.0:
@@ -515,7 +520,7 @@ def run_arrays(inputs: KernelInputs, record=True):
         "stance_foot": np.zeros((n_rec, 2)),
     }
     steps = {k: np.zeros(max_steps) for k in ("time", "duration", "length", "stance_angle", "hip_height")}
-    acc = {"xx_int": np.zeros((6, 6)), "tt_int": np.zeros((3, 3)), "x_max": np.zeros(6),
+    acc = {"x_sq_int": np.zeros(6), "t_sq_int": np.zeros(3), "x_max": np.zeros(6),
            "t_max": np.zeros(3), "acc": np.zeros(N_ACC)}
     start = time.perf_counter()
     status, n, n_td, n_int, t_end = run_kernel(
@@ -526,7 +531,7 @@ def run_arrays(inputs: KernelInputs, record=True):
         out["time"], out["q"], out["qd"], out["q_ref"], out["qd_ref"], out["torque"], out["surface"],
         out["stance_foot"],
         steps["time"], steps["duration"], steps["length"], steps["stance_angle"], steps["hip_height"],
-        acc["xx_int"], acc["tt_int"], acc["x_max"], acc["t_max"], acc["acc"],
+        acc["x_sq_int"], acc["t_sq_int"], acc["x_max"], acc["t_max"], acc["acc"],
     )
     wall = time.perf_counter() - start
     series = {k: v[:n] for k, v in out.items()}
