@@ -41,12 +41,21 @@ def test_fig07_tracks_worse_than_fig09(fig09):
     assert np.all(fig07.metrics["max_error_deg"] > fig09.metrics["max_error_deg"])
 
 
+def perturbed_runs(name, n=6, seed=0):
+    """Runs from the file's initial offset plus ~1e-6° noise: the switching controller chatters,
+    so a claim about a design must hold for the design, not for one rounding of its trajectory."""
+    rng = np.random.default_rng(seed)
+    base = load_config(f"{PAPER}{name}.yaml").simulation.initial_offset_deg
+    return [run(name, f"simulation.initial_offset_deg={[float(b + x) for b, x in zip(base, rng.uniform(-1e-6, 1e-6, 3))]}")
+            for _ in range(n)]
+
+
 def test_table2_pole_minus_one_has_the_smaller_performance_index():
     """Table 2: moving the first pole from −0.2 to −1.0 lowers the PI (E6, E9)."""
-    slow = run("table2_pole_0.2")
-    fast = run("table2_pole_1.0")
-    assert fast.metrics["performance_index"] < slow.metrics["performance_index"]
-    assert np.isfinite(fast.metrics["rise_time"]).all()
+    slow = [r.metrics["performance_index"] for r in perturbed_runs("table2_pole_0.2")]
+    fast = [r.metrics["performance_index"] for r in perturbed_runs("table2_pole_1.0")]
+    assert np.mean(fast) < np.mean(slow)
+    assert np.isfinite(run("table2_pole_1.0").metrics["rise_time"]).all()
 
 
 def test_impact_3kg_walks_ten_seconds(fig09):
