@@ -265,6 +265,7 @@ def rigid_impact(q, qd, plant):
     a[:5, 5:] = -jac.T
     a[5:, :5] = jac
     rhs = np.zeros(7)
-    rhs[:5] = a[:5, :3] @ qd
+    for i in range(5):
+        rhs[i] = a[i, 0] * qd[0] + a[i, 1] * qd[1] + a[i, 2] * qd[2]
     sol = np.linalg.solve(a, rhs)
     return sol[:3].copy()

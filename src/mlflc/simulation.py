@@ -499,17 +499,9 @@ def kernel_inputs(experiment) -> KernelInputs:
     )
 
 
-def run_arrays(inputs: KernelInputs, record=True):
-    """Run the kernel on prepared inputs; returns the raw outputs as a dict.
-
-    With ``record=False`` only the first and last samples are kept (sweeps store metrics only).
-    """
-    n_rec = inputs.n_total // inputs.record_every + 3 if record else 3
-    record_every = inputs.record_every if record else max(inputs.n_total, 1)
-    duration = inputs.n_total * inputs.dt
-    min_period = float(inputs.schedule[:, 2].min())
-    max_steps = int(4 * duration / min_period) + 64
-    out = {
+def _buffers(n_rec, max_steps):
+    """Output arrays of the kernel: stored series, per-step rows and metric accumulators."""
+    series = {
         "time": np.zeros(n_rec),
         "q": np.zeros((n_rec, 3)),
         "qd": np.zeros((n_rec, 3)),
@@ -522,23 +514,42 @@ def run_arrays(inputs: KernelInputs, record=True):
     steps = {k: np.zeros(max_steps) for k in ("time", "duration", "length", "stance_angle", "hip_height")}
     acc = {"x_sq_int": np.zeros(6), "t_sq_int": np.zeros(3), "x_max": np.zeros(6),
            "t_max": np.zeros(3), "acc": np.zeros(N_ACC)}
-    start = time.perf_counter()
-    status, n, n_td, n_int, t_end = run_kernel(
+    return series, steps, acc
+
+
+def _call_kernel(inputs, n_total, record_every, series, steps, acc):
+    return run_kernel(
         inputs.plant, inputs.scaling, inputs.gains, inputs.table, inputs.decoupled, inputs.schedule,
-        inputs.omega, inputs.dt, inputs.n_total, inputs.control_every, record_every, inputs.fraction,
+        inputs.omega, inputs.dt, n_total, inputs.control_every, record_every, inputs.fraction,
         inputs.rigid_impact, inputs.fall_hip_height, inputs.fall_angle, inputs.y0,
         inputs.touchdown_forces, inputs.pulses, inputs.pushes,
-        out["time"], out["q"], out["qd"], out["q_ref"], out["qd_ref"], out["torque"], out["surface"],
-        out["stance_foot"],
+        series["time"], series["q"], series["qd"], series["q_ref"], series["qd_ref"], series["torque"],
+        series["surface"], series["stance_foot"],
         steps["time"], steps["duration"], steps["length"], steps["stance_angle"], steps["hip_height"],
         acc["x_sq_int"], acc["t_sq_int"], acc["x_max"], acc["t_max"], acc["acc"],
     )
+
+
+def run_arrays(inputs: KernelInputs, record=True):
+    """Run the kernel on prepared inputs; returns the raw outputs as a dict.
+
+    With ``record=False`` only the first and last samples are kept (sweeps store metrics only).
+    ``wall_time`` is the kernel's own time: compiling (first run on a machine) or loading the
+    cached machine code happens in a zero-step call before the clock starts.
+    """
+    n_rec = inputs.n_total // inputs.record_every + 3 if record else 3
+    record_every = inputs.record_every if record else max(inputs.n_total, 1)
+    duration = inputs.n_total * inputs.dt
+    max_steps = int(4 * duration / float(inputs.schedule[:, 2].min())) + 64
+    _call_kernel(inputs, 0, record_every, *_buffers(1, 1))
+    series, steps, acc = _buffers(n_rec, max_steps)
+    start = time.perf_counter()
+    status, n, n_td, n_int, t_end = _call_kernel(inputs, inputs.n_total, record_every, series, steps, acc)
     wall = time.perf_counter() - start
-    series = {k: v[:n] for k, v in out.items()}
     kept = min(n_td, max_steps)
     return {
         "status": STATUS_NAMES[status],
-        "series": series,
+        "series": {k: v[:n] for k, v in series.items()},
         "steps": {k: v[:kept] for k, v in steps.items()},
         "n_touchdowns": n_td,
         "n_integrated": n_int,
