@@ -1,0 +1,204 @@
+"""Figures of runs: what ``mlflc plot`` draws.
+
+Each kind has a function that takes a :class:`RunData` (from :func:`load_run`) and returns
+a matplotlib Figure, built without pyplot so that it works headless and leaves no global
+state; :func:`render` saves them. Kinds:
+
+================  =========================================================================
+``trajectories``  θ1, θ2, θ3 (deg) against time, desired dotted, actual solid
+``stick``         stick diagram in the world frame, wrapped into rows
+``torques``       motor torques with the saturation levels (and u = B·T against ±G_u)
+``surfaces``      switching-surface values S1–S3 and the tracking errors
+``phase``         θ against θ̇ per joint
+``steps``         step length, duration and hip height per touchdown, against the schedule
+``fsc``           the FSC control surface over its normalized inputs (Fig. 3)
+``compare``       two or more runs: Fig. 6-style overlay and the Table 2 table
+``animate``       the walking stick figure as a GIF (Pillow) or MP4 (ffmpeg)
+``all``           every static kind (``compare`` too for several runs) and ``index.html``
+================  =========================================================================
+
+Files go to ``<run>/plots/<kind>.<format>`` unless an output folder is given (then
+``OUT/<kind>.<format>`` for one run, ``OUT/<run directory name>/<kind>.<format>`` for
+several; ``compare`` goes to ``OUT/compare.<format>``, or without an output folder to the
+first run's ``plots/``). They are derived from the run file and are overwritten when drawn
+again; nothing outside the output folder is touched.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from .compare import compare_figure, table_text
+from .data import RunData, is_sweep_file, load_run
+from .fsc_surface import fsc_figure
+from .report import write_index
+from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
+from .style import RC
+from .time_series import phase_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
+
+#: Kinds drawn once per run, in the order of ``all`` and of ``index.html``.
+RUN_KINDS = ("trajectories", "stick", "torques", "surfaces", "phase", "steps", "fsc")
+KINDS = RUN_KINDS + ("compare", "animate", "all")
+FORMATS = ("png", "pdf", "svg")
+
+__all__ = ["KINDS", "RUN_KINDS", "FORMATS", "RunData", "load_run", "is_sweep_file", "figure", "render",
+           "trajectories_figure", "stick_figure", "torques_figure", "surfaces_figure", "phase_figure",
+           "steps_figure", "fsc_figure", "compare_figure", "table_text", "animate"]
+
+
+def figure(kind: str, run: RunData, stick_interval: float = DEFAULT_STICK_INTERVAL,
+           row_length: float = DEFAULT_ROW_LENGTH):
+    """The Figure of one per-run ``kind`` (one of :data:`RUN_KINDS`) for ``run``."""
+    import matplotlib
+
+    with matplotlib.rc_context(RC):
+        if kind == "stick":
+            return stick_figure(run, interval=stick_interval, row_length=row_length)
+        builders = {"trajectories": trajectories_figure, "torques": torques_figure, "surfaces": surfaces_figure,
+                    "phase": phase_figure, "steps": steps_figure, "fsc": fsc_figure}
+        return builders[kind](run)
+
+
+def resolve_kinds(kinds, n_runs: int) -> list[str]:
+    """Expand ``all`` and check the kinds; raise ValueError with a message for the user."""
+    unknown = [k for k in kinds if k not in KINDS]
+    if unknown:
+        raise ValueError(f"unknown --kind {', '.join(unknown)} (choose from {', '.join(KINDS)})")
+    out: list[str] = []
+    for kind in kinds or ["all"]:
+        expanded = (list(RUN_KINDS) + (["compare"] if n_runs > 1 else [])) if kind == "all" else [kind]
+        out.extend(k for k in expanded if k not in out)
+    if "compare" in out and n_runs < 2:
+        raise ValueError("--kind compare needs two or more runs")
+    return out
+
+
+def output_dir(run: RunData, out: Path | None, n_runs: int) -> Path:
+    """Where the figures of ``run`` go: ``<run>/plots``, ``OUT`` or ``OUT/<run directory name>``."""
+    if out is None:
+        return run.run_dir / "plots"
+    return out if n_runs == 1 else out / run.label
+
+
+#: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
+PNG_COMPRESS_LEVEL = 3
+
+
+def save_figure(fig, path: Path, dpi: int) -> Path:
+    """Save under a temporary name, then rename: a reader never sees a half-written image."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".partial" + path.suffix)
+    fmt = path.suffix[1:]
+    try:
+        fig.savefig(tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
+                                                 if fmt == "png" else {}))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _draw_and_save(task) -> Path:
+    kind, run, path, dpi, stick_interval = task
+    import matplotlib
+
+    with matplotlib.rc_context(RC):
+        return save_figure(figure(kind, run, stick_interval), path, dpi)
+
+
+def _draw_all(tasks, jobs: int) -> list[Path]:
+    """Draw and save (kind, run, path, dpi, interval) tasks, in worker processes where that pays.
+
+    Drawing is single-threaded matplotlib work, so a 10 s run's seven figures take about
+    half the time on two cores. Workers are forked (cheap: matplotlib is already imported),
+    so only on Linux; elsewhere, or for one task, everything is drawn here.
+    """
+    import multiprocessing
+
+    if jobs > 1 and len(tasks) > 1 and sys.platform.startswith("linux"):
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)),
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_draw_and_save, tasks))
+    return [_draw_and_save(task) for task in tasks]
+
+
+def default_jobs() -> int:
+    """Worker processes for drawing: the usable cores, at most 4."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
+def render(runs, kinds, out: Path | None = None, fmt: str = "png", dpi: int = 150,
+           stick_interval: float = DEFAULT_STICK_INTERVAL, video: str = "gif", jobs: int | None = None) -> list[Path]:
+    """Draw ``kinds`` for ``runs`` and write the files.
+
+    Parameters
+    ----------
+    runs : list of RunData
+    kinds : list of str
+        From :data:`KINDS`; ``all`` expands to every per-run kind, ``compare`` for several
+        runs and an ``index.html`` per run.
+    out : Path, optional
+        Output folder (see the module docstring); default ``<run>/plots``.
+    fmt : {"png", "pdf", "svg"}
+    dpi : int
+    stick_interval : float
+        Time between the stick figures of ``stick``, s.
+    video : {"gif", "mp4"}
+        Movie format of ``animate``.
+    jobs : int, optional
+        Worker processes for the static figures (default :func:`default_jobs`; 1 draws
+        everything in this process).
+
+    Returns
+    -------
+    list of Path
+        Every file written, in order.
+
+    Raises
+    ------
+    ValueError
+        Bad kind, format, dpi, interval or video option (the message is for the user).
+    """
+    import matplotlib
+
+    if fmt not in FORMATS:
+        raise ValueError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if dpi < 10 or dpi > 1200:
+        raise ValueError(f"--dpi must be between 10 and 1200, got {dpi}")
+    if not stick_interval > 0:
+        raise ValueError(f"--stick-interval must be > 0 s, got {stick_interval:g}")
+    resolved = resolve_kinds(kinds, len(runs))
+    suffix = movie_suffix(video) if "animate" in resolved else None
+    tasks, per_run = [], []
+    for run in runs:
+        directory = output_dir(run, out, len(runs))
+        files = {kind: directory / f"{kind}.{fmt}" for kind in resolved if kind in RUN_KINDS}
+        tasks += [(kind, run, path, dpi, stick_interval) for kind, path in files.items()]
+        per_run.append(files)
+    written = _draw_all(tasks, default_jobs() if jobs is None else jobs)
+    # Saving reads rc settings too (font embedding), so the style covers it.
+    with matplotlib.rc_context(RC):
+        if "animate" in resolved:
+            for run in runs:
+                directory = output_dir(run, out, len(runs))
+                directory.mkdir(parents=True, exist_ok=True)
+                written.append(animate(run, directory / f"animate{suffix}", dpi=min(dpi, 100)))
+        if "compare" in resolved:
+            directory = out if out is not None else runs[0].run_dir / "plots"
+            compare_file = save_figure(compare_figure(runs), directory / f"compare.{fmt}", dpi)
+            written.append(compare_file)
+            for files in per_run:
+                files["compare"] = compare_file
+    if "all" in kinds:
+        for run, files in zip(runs, per_run):
+            written.append(write_index(run, files, output_dir(run, out, len(runs))))
+    return written

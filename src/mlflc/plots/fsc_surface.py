@@ -1,0 +1,78 @@
+"""The ``fsc`` figure: the Fuzzy Suction Controller's control surface (Fig. 3, Lemma 1, E10)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .style import new_figure, set_title
+
+#: Grid points per normalized input for the heat map.
+GRID_POINTS = 301
+
+
+def fsc_figure(run):
+    """The FSC output over its normalized inputs E_e, E_c ∈ [−1, 1] as the run configured it.
+
+    A heat map of u(E_e, E_c) with contours at the output levels U_k, the switching line
+    E_e + E_c = 0 (the rule diagonal U_0 of Fig. 3) and the rule centres labelled with the
+    index k of the U_k they fire. Beside it, the output along the diagonal E_e = E_c, set
+    against clip(E_e + E_c, −1, 1) for linear levels, from which it differs (E10).
+    """
+    from .. import fuzzy
+
+    controller = run.experiment.controller
+    levels = fuzzy.output_levels(controller.labels, controller.output_levels)
+    n = len(levels)
+    h = (n - 1) // 2
+    axis = np.linspace(-1.0, 1.0, GRID_POINTS)
+    e, ec = np.meshgrid(axis, axis, indexing="xy")
+    u = fuzzy.fsc(e, ec, labels=controller.labels, levels=controller.output_levels)
+
+    fig = new_figure(11.5, 5.6)
+    ax_map, ax_cut = fig.subplots(1, 2, width_ratios=[1.15, 1.0])
+    image = ax_map.imshow(u, origin="lower", extent=(-1, 1, -1, 1), cmap="RdBu_r", vmin=levels.min(),
+                          vmax=levels.max(), interpolation="bilinear", gid="fsc-surface")
+    # The extreme levels bound the saturated plateaus (their contours are staircases of the
+    # grid) and the middle level is the switching line, drawn on its own.
+    inner = np.unique(levels)[1:-1]
+    inner = inner[~np.isclose(inner, 0.5 * (levels.min() + levels.max()))]
+    if inner.size:
+        contours = ax_map.contour(axis, axis, u, levels=inner, colors="0.15", linewidths=0.6, linestyles="solid")
+        ax_map.clabel(contours, fmt="%.2g", fontsize=7, inline_spacing=2)
+    ax_map.plot([-1, 1], [1, -1], color="black", linewidth=2.0, linestyle="--", gid="switching-line")
+    centres = np.linspace(-1.0, 1.0, n)
+    for i, ce in enumerate(centres):
+        for j, cc in enumerate(centres):
+            k = int(np.clip(i + j - h, 0, n - 1)) - h
+            ax_map.plot(ce, cc, "o", color="black", markersize=2.5)
+            # Labels point into the square, so that those on its edges stay inside.
+            right, up = ce < 0.99, cc < 0.99
+            ax_map.annotate(f"U{k}".replace("-", "−"), (ce, cc), xytext=(3 if right else -3, 3 if up else -3),
+                            textcoords="offset points", fontsize=6.5, ha="left" if right else "right",
+                            va="bottom" if up else "top", color="black")
+    ax_map.set_xlim(-1, 1)
+    ax_map.set_ylim(-1, 1)
+    ax_map.set_aspect("equal")
+    ax_map.grid(False)
+    ax_map.set_xlabel("normalized error input E_e = G1·x1 (1)")
+    ax_map.set_ylabel("normalized rate input E_c = G2·x2 (1)")
+    ax_map.set_title(f"{n} × {n} rules (dots: rule centres, firing U_k); dashed: switching line E_e + E_c = 0;\n"
+                     "thin lines: output levels; complement triangular sets, product, centre average", fontsize=9)
+    bar = fig.colorbar(image, ax=ax_map, shrink=0.9)
+    bar.set_label("FSC output u (normalized, 1)")
+
+    diag = fuzzy.fsc(axis, axis, labels=controller.labels, levels=controller.output_levels)
+    ax_cut.plot(2 * axis, diag, color="black", linewidth=1.6, label="FSC output on E_e = E_c", gid="fsc-diagonal")
+    if controller.output_levels is None:
+        # With linear levels a sliding-mode boundary layer would be clip(E_e + E_c); E10.
+        ax_cut.plot(2 * axis, np.clip(2 * axis, -1.0, 1.0), color="#B00020", linestyle="--", linewidth=1.0,
+                    label="clip(E_e + E_c, −1, 1)")
+    ax_cut.axvline(0.0, color="0.4", linewidth=0.8)
+    ax_cut.set_xlabel("E_e + E_c (1); distance across the switching line")
+    ax_cut.set_ylabel("FSC output u (normalized, 1)")
+    ax_cut.set_title("section across the switching line (E_e = E_c)", fontsize=9)
+    ax_cut.legend(loc="upper left")
+    ax_cut.set_xlim(-2, 2)
+    fig.get_layout_engine().set(wspace=0.06)
+    set_title(fig, "Fuzzy Suction Controller surface", run)
+    return fig

@@ -1,0 +1,137 @@
+"""What every figure shares: joint colours and names, titles, shading of the speed schedule.
+
+One colour per joint, the same in every figure: θ1 (stance leg, ankle motor, S1) blue,
+θ2 (torso, hip–torso motor, S2) orange, θ3 (swing leg, hip–swing motor, S3) green, from
+the Okabe–Ito palette so that they stay apart for colour-blind readers and in grey print.
+The desired trajectory is dotted and dark, the actual one solid in the joint's colour.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Colour of joint i (θ1 stance, θ2 torso, θ3 swing) in every figure.
+JOINT_COLORS = ("#0072B2", "#E69F00", "#009E73")
+#: Axis names of the joint angles.
+JOINT_NAMES = ("θ1 stance leg", "θ2 torso", "θ3 swing leg")
+#: Names of the motors, in the order of the ``torque`` series.
+MOTOR_NAMES = ("T1 ankle", "T2 hip–torso", "T3 hip–swing")
+DESIRED_STYLE = {"color": "0.15", "linestyle": ":", "linewidth": 1.3}
+ACTUAL_WIDTH = 1.5
+TOUCHDOWN_STYLE = {"color": "0.45", "linestyle": "--", "linewidth": 0.7, "alpha": 0.8}
+SEGMENT_SHADE = {"color": "0.88", "zorder": 0, "linewidth": 0}
+#: Line styles that tell runs apart in overlays (the joint keeps its colour).
+RUN_LINESTYLES = ("-", "-.", "--", ":", (0, (5, 1, 1, 1, 1, 1)))
+FAILED_STATUS_COLOR = "#B00020"
+
+#: Matplotlib settings applied to every figure.
+RC = {
+    "font.size": 9.5,
+    "axes.titlesize": 10,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "figure.dpi": 100,
+    "savefig.dpi": 150,
+    "svg.fonttype": "none",
+    "pdf.fonttype": 42,
+}
+
+
+def new_figure(width_in: float, height_in: float):
+    """A Figure without pyplot (no global state, no display needed) with constrained layout."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), layout="constrained")
+
+
+def format_poles(poles) -> str:
+    """Poles with conjugate pairs folded, e.g. ``−0.1794, −6±5i, 6±5i``."""
+    if poles is None:
+        return "explicit scaling factors"
+    parts, used = [], set()
+    poles = list(poles)
+    for k, p in enumerate(poles):
+        if k in used:
+            continue
+        used.add(k)
+        if p.imag != 0:
+            mate = next((j for j in range(k + 1, len(poles)) if j not in used and np.isclose(poles[j], p.conjugate())),
+                        None)
+            if mate is not None:
+                used.add(mate)
+                parts.append(f"{p.real:g}±{abs(p.imag):g}i")
+                continue
+            parts.append(f"{p.real:g}{p.imag:+g}i")
+        else:
+            parts.append(f"{p.real:g}")
+    return ", ".join(parts).replace("-", "−")
+
+
+def run_subtitle(run) -> str:
+    """Poles, gains, actuation and run directory of a run: the second title line."""
+    gains = ", ".join(f"{g:g}" for g in run.design["gains"])
+    return (f"poles {format_poles(run.poles)}   ·   G_u = [{gains}] N·m   ·   "
+            f"{run.experiment.controller.actuation} actuation   ·   {run.label}")
+
+
+def set_title(fig, what: str, run) -> None:
+    """Two title lines: what is drawn, the run and its status; then poles, gains, run directory.
+
+    A run that did not complete gets its title in red, so that a fall is seen at a glance.
+    """
+    color = "black" if run.status == "completed" else FAILED_STATUS_COLOR
+    fig.suptitle(f"{what} — {run.name} ({run.status})\n{run_subtitle(run)}", fontsize=10.5, color=color,
+                 linespacing=1.5)
+
+
+def shade_schedule(ax, run, annotate: bool) -> None:
+    """Shade every other gait-speed segment; with ``annotate``, write θm and T_m over each."""
+    from matplotlib.transforms import blended_transform_factory
+
+    segments = run.schedule
+    for k, (start, stop, theta_m_deg, period) in enumerate(segments):
+        if k % 2 == 1:
+            ax.axvspan(start, stop, **SEGMENT_SHADE)
+        if annotate and stop > start:
+            ax.text(0.5 * (start + stop), 1.01, f"θm {theta_m_deg:g}°, T_m {period:g} s",
+                    transform=blended_transform_factory(ax.transData, ax.transAxes),
+                    ha="center", va="bottom", fontsize=8, color="0.3", clip_on=False)
+
+
+def mark_touchdowns(ax, run) -> None:
+    for t in run.steps["time"]:
+        ax.axvline(t, **TOUCHDOWN_STYLE)
+
+
+def color_ylabel(ax, text: str, joint: int) -> None:
+    ax.set_ylabel(text, color=JOINT_COLORS[joint])
+
+
+def legend_handles(entries):
+    """Proxy artists for a figure legend: (label, kind, style) with kind ``line`` or ``patch``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = []
+    for label, kind, style in entries:
+        handles.append(Line2D([], [], label=label, **style) if kind == "line" else Patch(label=label, **style))
+    return handles
+
+
+def time_legend_entries(run, actual_label="actual (solid, joint colour)", desired=True):
+    """The legend shared by the time-series figures."""
+    entries = [(actual_label, "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH})]
+    if desired:
+        entries.append(("desired (dotted)", "line", DESIRED_STYLE))
+    if run.steps["time"].size:
+        entries.append(("touchdown", "line", TOUCHDOWN_STYLE))
+    if len(run.schedule) > 1:
+        entries.append(("alternate speed segments", "patch", {"facecolor": SEGMENT_SHADE["color"]}))
+    return entries

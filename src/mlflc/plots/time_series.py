@@ -1,0 +1,274 @@
+"""Figures against time or per step: ``trajectories``, ``torques``, ``surfaces``, ``phase``, ``steps``.
+
+Every function takes a :class:`mlflc.plots.data.RunData` and returns a matplotlib Figure;
+the artists that carry the run's data have a ``gid`` (``actual-0``, ``desired-2``, ...)
+so that tests can compare what is drawn against the file.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from matplotlib import patheffects
+
+from .style import (ACTUAL_WIDTH, DESIRED_STYLE, JOINT_COLORS, JOINT_NAMES, MOTOR_NAMES, color_ylabel,
+                    legend_handles, mark_touchdowns, new_figure, set_title, shade_schedule, time_legend_entries)
+
+_DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
+
+#: Inverse of the input matrix B of E1: motor torques T = B⁻¹ u for the ``decoupled`` actuation.
+INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
+
+
+def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: float = 7.5, touchdowns=True):
+    fig = new_figure(width, height)
+    axes = fig.subplots(rows, cols, sharex=True, squeeze=False)
+    for r in range(rows):
+        for c in range(cols):
+            ax = axes[r, c]
+            shade_schedule(ax, run, annotate=r == 0)
+            if touchdowns:
+                mark_touchdowns(ax, run)
+            if run.time.size:
+                ax.set_xlim(run.time[0], run.time[-1])
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    return fig, axes
+
+
+#: Columns of the min–max band that stands for a chattering series (≥ the pixel columns of
+#: a panel at 300 dpi, so that the band looks exactly like the drawn samples).
+BAND_COLUMNS = 2000
+#: Window of the running mean drawn over chattering torques, s.
+MEAN_WINDOW = 0.05
+
+
+def min_max_band(time: np.ndarray, values: np.ndarray, columns: int = BAND_COLUMNS):
+    """Per-column extremes of a densely sampled series: (column times, minima, maxima).
+
+    A bang–bang torque switching every control period fills its panel with a solid band
+    however it is drawn; drawing that band directly is exact at screen resolution and far
+    cheaper to render than 10⁴ zig-zag segments. Series shorter than two samples per column
+    come back unchanged (minima = maxima = values).
+    """
+    if time.size < 2 * columns:
+        return time, values, values
+    starts = np.linspace(0, time.size, columns + 1).astype(int)[:-1]
+    return time[starts], np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
+
+
+def running_mean(time: np.ndarray, values: np.ndarray, window: float = MEAN_WINDOW) -> np.ndarray:
+    """Centred running mean over ``window`` seconds (shorter at the ends)."""
+    if time.size < 3:
+        return values.copy()
+    half = max(1, int(round(0.5 * window / float(np.median(np.diff(time))))))
+    sums = np.concatenate([[0.0], np.cumsum(values)])
+    index = np.arange(time.size)
+    lo, hi = np.clip(index - half, 0, time.size), np.clip(index + half + 1, 0, time.size)
+    return (sums[hi] - sums[lo]) / (hi - lo)
+
+
+def _plot_band(ax, time, values, color, gid: str, mean: bool) -> bool:
+    """Draw a possibly chattering series; return whether it was dense enough for a band.
+
+    Dense series become their min–max band (with ``mean``, plus the running mean, which is
+    what the plant feels of a bang–bang torque); sparse ones are drawn sample by sample as
+    the zero-order-hold steps they are.
+    """
+    band_t, low, high = min_max_band(time, values)
+    if band_t.size == time.size:
+        ax.step(time, values, where="post", color=color, linewidth=1.0, gid=gid)
+        return False
+    # The outline keeps one-column spikes (a torque peak at touchdown) visible.
+    ax.fill_between(band_t, low, high, step="post", facecolor=color, alpha=0.5 if mean else 0.85,
+                    edgecolor=color, linewidth=0.5, gid=f"{gid}-band")
+    if mean:
+        ax.plot(time, running_mean(time, values), color=color, linewidth=1.2, gid=f"{gid}-mean",
+                path_effects=_DARK_EDGE)
+    return True
+
+
+def _figure_legend(fig, entries) -> None:
+    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False)
+
+
+def trajectories_figure(run):
+    """θ1, θ2, θ3 in degrees against time: desired dotted, actual solid (Figs. 7, 9, 11, 13).
+
+    Angles are in the current support frame, so θ1 and θ3 trade values at each touchdown.
+    """
+    fig, axes = _time_panels(run, 3)
+    t = run.time
+    for i in range(3):
+        ax = axes[i, 0]
+        ax.plot(t, np.degrees(run.series["q_ref"][:, i]), gid=f"desired-{i}", **DESIRED_STYLE)
+        ax.plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linewidth=ACTUAL_WIDTH,
+                gid=f"actual-{i}")
+        color_ylabel(ax, f"{JOINT_NAMES[i]} (deg)", i)
+    set_title(fig, "Joint trajectories", run)
+    _figure_legend(fig, time_legend_entries(run))
+    return fig
+
+
+def torque_bounds(run) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |u_l| and |T_i| the controller can command, both N·m.
+
+    The FSC cascade Γ is bounded by 1, so the controller output u_l = −G_l,u Γ_l is bounded
+    by the saturation level G_l,u. With ``decoupled`` actuation (E5) the motors apply
+    T = B⁻¹u, whose bound is |B⁻¹| G_u; with ``paper`` actuation T = u.
+    """
+    gains = np.asarray(run.design["gains"], dtype=float)
+    if run.experiment.controller.actuation == "decoupled":
+        return gains, np.abs(INPUT_MATRIX_INVERSE) @ gains
+    return gains, gains
+
+
+def _bound_lines(ax, level: float, label: str) -> None:
+    for sign in (1, -1):
+        ax.axhline(sign * level, color="#B00020", linestyle="--", linewidth=0.9, label=label if sign > 0 else None)
+
+
+def torques_figure(run):
+    """Motor torques per joint with their saturation levels.
+
+    With ``decoupled`` actuation a second column shows the controller outputs u = B T,
+    which saturate at ±G_u, beside the motor torques T, which saturate at ±|B⁻¹| G_u.
+    """
+    from ..model import INPUT_MATRIX
+
+    decoupled = run.experiment.controller.actuation == "decoupled"
+    control_bound, motor_bound = torque_bounds(run)
+    fig, axes = _time_panels(run, 3, 2 if decoupled else 1, width=12.0 if decoupled else 11.0)
+    t = run.time
+    torque = run.series["torque"]
+    for i in range(3):
+        ax = axes[i, 0]
+        banded = _plot_band(ax, t, torque[:, i], JOINT_COLORS[i], f"torque-{i}", mean=True)
+        _bound_lines(ax, motor_bound[i], "saturation")
+        color_ylabel(ax, f"{MOTOR_NAMES[i]} (N·m)", i)
+        ax.set_ylim(-1.12 * motor_bound[i], 1.12 * motor_bound[i])
+    if decoupled:
+        control = torque @ INPUT_MATRIX.T
+        for l in range(3):
+            ax = axes[l, 1]
+            _plot_band(ax, t, control[:, l], JOINT_COLORS[l], f"control-{l}", mean=True)
+            _bound_lines(ax, control_bound[l], "±G_u")
+            color_ylabel(ax, f"u{l + 1} = −G{l + 1},u·Γ{l + 1} (N·m)", l)
+            ax.set_ylim(-1.12 * control_bound[l], 1.12 * control_bound[l])
+        axes[0, 0].set_title("motor torques T = B⁻¹u  (saturation ±|B⁻¹|·G_u)", fontsize=9.5, pad=16)
+        axes[0, 1].set_title("controller outputs u = B·T  (saturation ±G_u)", fontsize=9.5, pad=16)
+    set_title(fig, "Motor torques", run)
+    if banded:
+        entries = [("stored samples (min–max band)", "patch", {"facecolor": "0.6"}),
+                   (f"{MEAN_WINDOW * 1000:g} ms running mean", "line",
+                    {"color": "0.4", "linewidth": 1.2, "path_effects": _DARK_EDGE})]
+    else:
+        entries = [("torque (held between controller updates)", "line", {"color": "0.4", "linewidth": 1.0})]
+    entries.append(("saturation level", "line", {"color": "#B00020", "linestyle": "--", "linewidth": 0.9}))
+    entries += time_legend_entries(run, desired=False)[1:]
+    _figure_legend(fig, entries)
+    return fig
+
+
+def surfaces_figure(run):
+    """Switching-surface values S1–S3 (Eqs. 13–15) and the tracking errors θi − θi* in degrees."""
+    fig, axes = _time_panels(run, 3, 2, width=12.0)
+    t = run.time
+    error_deg = np.degrees(run.series["q"] - run.series["q_ref"])
+    for i in range(3):
+        ax = axes[i, 0]
+        ax.axhline(0.0, color="0.2", linewidth=0.8)
+        _plot_band(ax, t, run.series["surface"][:, i], JOINT_COLORS[i], f"surface-{i}", mean=False)
+        color_ylabel(ax, f"S{i + 1} = Σj G{i + 1},j·xj (1)", i)
+        ax = axes[i, 1]
+        ax.axhline(0.0, color="0.2", linewidth=0.8)
+        ax.plot(t, error_deg[:, i], color=JOINT_COLORS[i], linewidth=1.0, gid=f"error-{i}")
+        color_ylabel(ax, f"x{i + 1} = θ{i + 1} − θ{i + 1}* (deg)", i)
+    axes[0, 0].set_title("switching surfaces S = Σ G·x (normalized units)", fontsize=9.5, pad=16)
+    axes[0, 1].set_title("tracking errors", fontsize=9.5, pad=16)
+    set_title(fig, "Switching surfaces and tracking errors", run)
+    _figure_legend(fig, time_legend_entries(run, actual_label="value (joint colour; a dense S as its min–max band)",
+                                            desired=False))
+    return fig
+
+
+def _break_at_touchdowns(values: np.ndarray, time: np.ndarray, touchdowns: np.ndarray) -> np.ndarray:
+    """``values`` with a NaN row before each touchdown, so that the leg swap is not drawn as a line."""
+    cuts = np.searchsorted(time, touchdowns, side="right")
+    cuts = cuts[(cuts > 0) & (cuts < len(time))]
+    return np.insert(values.astype(float), cuts, np.nan, axis=0)
+
+
+def phase_figure(run):
+    """θ against θ̇ per joint, desired dotted and actual solid: the walking limit cycle."""
+    fig = new_figure(12.0, 4.8)
+    axes = fig.subplots(1, 3)
+    t, td = run.time, run.steps["time"]
+    q = _break_at_touchdowns(np.degrees(run.series["q"]), t, td)
+    qd = _break_at_touchdowns(np.degrees(run.series["qd"]), t, td)
+    q_ref = _break_at_touchdowns(np.degrees(run.series["q_ref"]), t, td)
+    qd_ref = _break_at_touchdowns(np.degrees(run.series["qd_ref"]), t, td)
+    for i, ax in enumerate(axes):
+        ax.plot(q[:, i], qd[:, i], color=JOINT_COLORS[i], linewidth=1.0, gid=f"actual-{i}")
+        # The desired cycle goes on top: the actual one chatters into a band that would hide it.
+        ax.plot(q_ref[:, i], qd_ref[:, i], gid=f"desired-{i}", zorder=4, **DESIRED_STYLE)
+        if t.size:
+            ax.plot(np.degrees(run.series["q"][0, i]), np.degrees(run.series["qd"][0, i]), "o", color="black",
+                    markersize=4, zorder=5)
+        ax.set_xlabel(f"{JOINT_NAMES[i]} (deg)", color=JOINT_COLORS[i])
+        ax.set_ylabel(f"θ̇{i + 1} (deg/s)", color=JOINT_COLORS[i])
+    set_title(fig, "Phase portraits", run)
+    entries = [("actual (solid, joint colour)", "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH}),
+               ("desired (dotted)", "line", DESIRED_STYLE),
+               ("start", "line", {"color": "black", "marker": "o", "linestyle": "none", "markersize": 4})]
+    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False)
+    fig.text(0.995, 0.01, "angles in the current support frame; lines break at each leg swap",
+             ha="right", va="bottom", fontsize=7.5, color="0.4")
+    return fig
+
+
+def scheduled_step(run, start_time: float) -> tuple[float, float]:
+    """θm (deg) and T_m (s) of the schedule segment in force at ``start_time`` (each step keeps it)."""
+    theta_m_deg, period = run.schedule[0][2], run.schedule[0][3]
+    for start, _stop, theta, t_m in run.schedule:
+        if start <= start_time + 1e-12:
+            theta_m_deg, period = theta, t_m
+    return theta_m_deg, period
+
+
+def steps_figure(run):
+    """Step length, step duration and hip height at each touchdown, with the scheduled values."""
+    # Every point is a touchdown already, so no touchdown lines.
+    fig, axes = _time_panels(run, 3, width=11.0, height=7.0, touchdowns=False)
+    steps = run.steps
+    robot = run.experiment.robot
+    t = steps["time"]
+    nominal = np.array([scheduled_step(run, s) for s in t - steps["duration"]]).reshape(-1, 2)
+    theta_m = np.radians(nominal[:, 0])
+    panels = (
+        ("length", "step length (m)", (robot.l1 + robot.l3) * np.sin(theta_m)),
+        ("duration", "step duration (s)", nominal[:, 1]),
+        ("hip_height", "hip height at touchdown (m)", robot.l1 * np.cos(theta_m)),
+    )
+    for ax, (key, label, planned) in zip(axes[:, 0], panels):
+        ax.plot(t, planned, linestyle="none", marker="s", markersize=7, markerfacecolor="none",
+                markeredgecolor="0.45", gid=f"scheduled-{key}")
+        ax.plot(t, steps[key], color="black", marker="o", markersize=4.5, linewidth=1.0, gid=f"step-{key}")
+        ax.set_ylabel(label)
+        if not t.size:
+            ax.text(0.5, 0.5, "no touchdown in this run", transform=ax.transAxes, ha="center", va="center",
+                    color="0.4")
+        else:
+            # Leave room so that equal values do not sit on the frame.
+            both = np.concatenate([planned, steps[key]])
+            span = max(float(np.ptp(both)), 0.05 * float(np.max(np.abs(both))), 1e-3)
+            ax.set_ylim(float(np.min(both)) - 0.15 * span, float(np.max(both)) + 0.15 * span)
+    axes[-1, 0].set_xlabel("touchdown time t (s)")
+    set_title(fig, "Steps", run)
+    entries = [("actual, per touchdown", "line", {"color": "black", "marker": "o", "markersize": 4.5}),
+               ("scheduled: (ℓ1 + ℓ3) sin θm, T_m, ℓ1 cos θm", "line",
+                {"linestyle": "none", "marker": "s", "markerfacecolor": "none", "markeredgecolor": "0.45"})]
+    if len(run.schedule) > 1:
+        entries.append(("alternate speed segments", "patch", {"facecolor": "0.88"}))
+    _figure_legend(fig, entries)
+    return fig
