@@ -243,6 +243,30 @@ def test_experiment_from_row_rebuilds_designs_and_rejects_bad_input(small_sweep,
         sweeps.experiment_from_row(tmp_path / "missing.h5", 0)
 
 
+def test_run_from_sweep_reruns_a_row_with_its_series(small_sweep, tmp_path):
+    _, path, _, _ = small_sweep
+    result = invoke("run", "--from-sweep", path, "--row", 4, "--out", tmp_path / "runs", "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["name"] == "small-row4" and summary["status"] == "completed"
+    stored = columns(path, ["performance_index", "steps"])
+    assert summary["metrics"]["performance_index"] == stored["performance_index"][4]
+    with h5py.File(Path(summary["run_dir"]) / "result.h5") as f:
+        assert f["time"].shape[0] == 401  # 0.4 s, every 10th of 4000 steps, plus t = 0
+        np.testing.assert_allclose(f["design/poles_re"][()], [-1, -6, -6, 6, 6])
+    # Overrides apply on top of the row; bad combinations exit 2 without writing.
+    shorter = invoke("run", "--from-sweep", path, "--row", 4, "simulation.duration=0.1", "--out", tmp_path / "r2",
+                     "--json")
+    assert shorter.exit_code == 0 and json.loads(shorter.stdout)["metrics"]["distance"] < summary["metrics"]["distance"]
+    for args, message in [(["--from-sweep", path], "needs --row"),
+                          (["--from-sweep", path, "--row", 99], "row 99 does not exist"),
+                          (["--row", 1, "configs/paper/fig09_small_error.yaml"], "--row goes with --from-sweep"),
+                          (["--from-sweep", path, "--row", 1, "configs/paper/fig09_small_error.yaml"], "not both")]:
+        bad = invoke("run", *args, "--out", tmp_path / "bad")
+        assert bad.exit_code == 2 and message in bad.stderr, bad.stderr
+    assert not (tmp_path / "bad").exists()
+
+
 def test_existing_sweep_file_is_never_overwritten(small_sweep):
     spec, path, _, _ = small_sweep
     before = path.stat().st_mtime_ns

@@ -7,7 +7,7 @@ Exit codes (all commands):
 1     anything else went wrong (a bug, a full disk, ...)
 2     invalid input: a bad experiment file, override, option or run file
 3     ``run``: an experiment fell or diverged (its run directory is still written)
-4     ``sweep-poles``: the sweep finished, but some designs failed
+4     ``sweep-poles``: the sweep finished, but some designs failed (or ``--fail-fast`` stopped it)
 ====  ==========================================================================
 
 For several experiments, ``run`` validates them all before running any (exit 2 if one is
@@ -89,30 +89,71 @@ def _summary_table(rows) -> str:
     return "\n".join(lines)
 
 
-@app.command("run")
-def run_command(
-    items: List[str] = typer.Argument(..., metavar="CONFIG... [KEY=VALUE]...",
-                                      help="Experiment files or folders, then dotted overrides."),
-    out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
-):
-    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
+def _experiments_from_items(command: str, items: List[str]):
+    """Split CLI items into files and overrides, load every file; (experiments, errors, single_file).
+
+    Raises ``UserError`` when no file or folder is given or a folder holds no experiment.
+    """
     from .config import ConfigError, load_config
 
     overrides = [i for i in items if "=" in i]
     paths = [i for i in items if "=" not in i]
+    if not paths:
+        raise UserError(f"{command}: give at least one experiment file or folder")
+    files = _experiment_files(paths)
+    experiments, errors = [], []
+    for file in files:
+        try:
+            experiments.append((file, load_config(file, overrides)))
+        except ConfigError as exc:
+            errors.append((file, str(exc)))
+    single_file = len(paths) == 1 and not Path(paths[0]).is_dir()
+    return experiments, errors, single_file
+
+
+def _experiment_from_sweep(path: Path, row: Optional[int], overrides: List[str]):
+    """One design of a sweep file, with dotted overrides applied on top."""
+    from .config import experiment_from_data
+    from .sweeps import experiment_from_row
+
+    if row is None:
+        raise UserError("run: --from-sweep needs --row I (see: mlflc sweep-poles --top K SWEEP.h5)")
+    experiment = experiment_from_row(path, row)
+    if not overrides:
+        return experiment
+    return experiment_from_data(experiment.to_dict(), f"{path}[row {row}]", experiment.name, overrides)
+
+
+@app.command("run")
+def run_command(
+    items: Optional[List[str]] = typer.Argument(None, metavar="CONFIG... [KEY=VALUE]...",
+                                                help="Experiment files or folders, then dotted overrides."),
+    out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
+    from_sweep: Optional[Path] = typer.Option(None, "--from-sweep", metavar="SWEEP.h5",
+                                              help="Re-run one design of a sweep file, with its full time series."),
+    row: Optional[int] = typer.Option(None, "--row", metavar="I", min=0, help="The design's row in --from-sweep."),
+):
+    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
+    from .config import ConfigError
+
+    items = items or []
     try:
-        if not paths:
-            raise UserError("run: give at least one experiment file or folder")
-        files = _experiment_files(paths)
-        experiments, errors = [], []
-        for file in files:
+        if from_sweep is not None:
+            if any("=" not in i for i in items):
+                raise UserError("run: give either experiment files or --from-sweep, not both")
             try:
-                experiments.append(load_config(file, overrides))
+                experiments = [_experiment_from_sweep(from_sweep, row, items)]
             except ConfigError as exc:
-                errors.append(str(exc))
-        if errors:
-            raise UserError("\n".join(errors))
+                raise UserError(str(exc)) from None
+            single_file = True
+        else:
+            if row is not None:
+                raise UserError("run: --row goes with --from-sweep")
+            loaded, errors, single_file = _experiments_from_items("run", items)
+            if errors:
+                raise UserError("\n".join(message for _, message in errors))
+            experiments = [experiment for _, experiment in loaded]
     except UserError as exc:
         _fail(str(exc), EXIT_INVALID)
 
@@ -141,8 +182,7 @@ def run_command(
         if not as_json and len(experiments) == 1:
             typer.echo(_summary_single(run_dir, result), err=True)
     if as_json:
-        typer.echo(json.dumps(rows[0] if len(rows) == 1 and len(paths) == 1 and not Path(paths[0]).is_dir()
-                              else rows))
+        typer.echo(json.dumps(rows[0] if single_file else rows))
     elif len(experiments) > 1:
         typer.echo(_summary_table(rows), err=True)
     elif rows[0]["status"] == "error":
@@ -156,25 +196,15 @@ def validate_command(
                                       help="Experiment files or folders, then dotted overrides."),
 ):
     """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
-    from .config import ConfigError, load_config
-
-    overrides = [i for i in items if "=" in i]
-    paths = [i for i in items if "=" not in i]
     try:
-        if not paths:
-            raise UserError("validate: give at least one experiment file or folder")
-        files = _experiment_files(paths)
+        loaded, errors, _ = _experiments_from_items("validate", items)
     except UserError as exc:
         _fail(str(exc), EXIT_INVALID)
-    bad = 0
-    for file in files:
-        try:
-            load_config(file, overrides)
-            typer.echo(f"ok: {file}", err=True)
-        except ConfigError as exc:
-            typer.echo(str(exc), err=True)
-            bad += 1
-    raise typer.Exit(EXIT_INVALID if bad else EXIT_OK)
+    for file, _ in loaded:
+        typer.echo(f"ok: {file}", err=True)
+    for _, message in errors:
+        typer.echo(message, err=True)
+    raise typer.Exit(EXIT_INVALID if errors else EXIT_OK)
 
 
 @app.command("design")

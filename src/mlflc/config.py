@@ -53,7 +53,10 @@ def _pole(value):
 
 
 def _pole_text(z: complex):
-    return z.real if z.imag == 0 else design.format_pole(z)
+    # Full precision, so that a resolved config.yaml reproduces the run exactly.
+    if z.imag == 0:
+        return z.real
+    return f"{z.real!r}{'+' if z.imag >= 0 else '-'}{abs(z.imag)!r}j"
 
 
 Pole = Annotated[complex, BeforeValidator(_pole), PlainSerializer(_pole_text)]
