@@ -579,6 +579,27 @@ def design_record(experiment) -> dict:
     }
 
 
+def run_experiment(experiment, record=True):
+    """Run one experiment through the kernel: the pipeline shared by :func:`simulate` and sweeps.
+
+    Returns
+    -------
+    inputs : KernelInputs
+    raw : dict
+        From :func:`run_arrays`.
+    points : tuple of ndarray
+        World hip, torso CoM and swing foot, each (n, 2), m.
+    metrics : dict
+        From :func:`mlflc.metrics.compute`.
+    """
+    from . import metrics
+
+    inputs = kernel_inputs(experiment)
+    raw = run_arrays(inputs, record=record)
+    points = model.world_points(raw["series"]["q"], raw["series"]["stance_foot"], inputs.plant)
+    return inputs, raw, points, metrics.compute(raw, experiment, points[0])
+
+
 def simulate(experiment, record=True) -> SimulationResult:
     """Run one experiment through the compiled closed loop.
 
@@ -598,12 +619,8 @@ def simulate(experiment, record=True) -> SimulationResult:
     ----------
     Tu & Lee (2004), Figs. 5 and 7–14; ERRATA E5, E8, E9.
     """
-    from . import metrics
-
-    inputs = kernel_inputs(experiment)
-    raw = run_arrays(inputs, record=record)
+    _, raw, (hip, torso, swing), values = run_experiment(experiment, record)
     s = raw["series"]
-    hip, torso, swing = model.world_points(s["q"], s["stance_foot"], inputs.plant)
     return SimulationResult(
         status=raw["status"],
         time=s["time"], q=s["q"], qd=s["qd"], q_ref=s["q_ref"], qd_ref=s["qd_ref"],
@@ -611,6 +628,6 @@ def simulate(experiment, record=True) -> SimulationResult:
         hip=hip, torso_com=torso, swing_foot=swing,
         steps=raw["steps"],
         design=design_record(experiment),
-        metrics=metrics.compute(raw, experiment, hip),
+        metrics=values,
         experiment=experiment,
     )

@@ -698,13 +698,9 @@ def _expand(plan: SweepPlan) -> dict:
 
 def _warm() -> str:
     """Load the compiled kernel (from numba's cache) with a two-step run; returns the mlflc version."""
-    from . import model, simulation
-    from .metrics import compute
+    from . import simulation
 
-    experiment = Experiment(name="warmup", simulation={"duration": 2e-4})
-    inputs = simulation.kernel_inputs(experiment)
-    raw = simulation.run_arrays(inputs, record=False)
-    compute(raw, experiment, model.world_points(raw["series"]["q"], raw["series"]["stance_foot"], inputs.plant)[0])
+    simulation.run_experiment(Experiment(name="warmup", simulation={"duration": 2e-4}), record=False)
     return __version__
 
 
@@ -734,8 +730,7 @@ def run_batch(work: dict, tasks: list) -> dict:
         ``rows``, ``status`` (int8), ``message`` (list of str) and ``columns``: one array per
         dataset of the sweep file (metrics, ``rk4_steps``, ``t_end``, ``poles_re``, ``poles_im``).
     """
-    from . import model, simulation
-    from .metrics import compute
+    from . import simulation
 
     n = len(tasks)
     columns = {name: np.full(n, np.nan) for name in SCALAR_METRICS + ("t_end",)}
@@ -762,10 +757,7 @@ def run_batch(work: dict, tasks: list) -> dict:
             # scroll over the progress bar.
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                inputs = simulation.kernel_inputs(experiment)
-                raw = simulation.run_arrays(inputs, record=False)
-                hip = model.world_points(raw["series"]["q"], raw["series"]["stance_foot"], inputs.plant)[0]
-                values = compute(raw, experiment, hip)
+                _, raw, _, values = simulation.run_experiment(experiment, record=False)
         except Exception as exc:  # a design that raises is a result of the sweep, not its end
             status[i], messages[i] = ERROR, f"{type(exc).__name__}: {exc}"
             continue

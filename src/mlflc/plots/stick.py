@@ -125,7 +125,7 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
     fig = new_figure(max(axes_w + 0.9, 10.0), len(rows) * (axes_h + 0.45) + 1.5)
     axes = np.atleast_1d(fig.subplots(len(rows), 1, squeeze=False)[:, 0])
     holds = footholds(run)
-    for r, (ax, idx) in enumerate(zip(axes, rows)):
+    for ax, idx in zip(axes, rows):
         x0 = float(s["hip"][idx[0], 0]) - reach if idx.size else -reach
         ax.set_xlim(x0, x0 + width_m)
         ax.set_ylim(y_low, y_high)
