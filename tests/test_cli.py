@@ -57,6 +57,10 @@ def test_run_writes_the_documented_layout(short_run):
         for name, units in DESIGN_UNITS.items():
             assert f["design"][name].attrs["units"] == units
         assert f["design/scaling_factors"].shape == (3, 6)
+        datasets = []
+        f.visititems(lambda name, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
+        assert len(datasets) == 1 + len(SERIES_UNITS) + len(STEP_UNITS) + len(DESIGN_UNITS)
+        assert all(ds.compression == "gzip" and "units" in ds.attrs for ds in datasets)
         np.testing.assert_allclose(f["design/scaling_factors"][()],
                                    design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]))
         assert set(f["metrics"].attrs) >= set(METRIC_UNITS)

@@ -72,10 +72,8 @@ def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime)
     raise RuntimeError(f"cannot create a run directory under {out_root}")
 
 
-def _dataset(group, name, data, units, dims=None):
-    data = np.asarray(data)
-    kwargs = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if data.size > 64 else {}
-    ds = group.create_dataset(name, data=data, **kwargs)
+def _dataset(group, name, data, units):
+    ds = group.create_dataset(name, data=np.asarray(data), compression="gzip", compression_opts=4, shuffle=True)
     ds.attrs["units"] = units
     return ds
 
