@@ -8,6 +8,7 @@ Exit codes (all commands):
 2     invalid input: a bad experiment file, override, option or run file
 3     ``run``: an experiment fell or diverged (its run directory is still written)
 4     ``sweep-poles``: the sweep finished, but some designs failed (or ``--fail-fast`` stopped it)
+130   interrupted (Ctrl-C); nothing half-written is left looking finished
 ====  ==========================================================================
 
 For several experiments, ``run`` validates them all before running any (exit 2 if one is
@@ -33,6 +34,8 @@ app = typer.Typer(
     no_args_is_help=True,
     help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
     "validate, plot and sweep experiments.",
+    epilog="Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
+    "4 sweep finished with failed designs, 130 interrupted.",
 )
 
 
