@@ -215,3 +215,18 @@ def test_real_entry_point_has_no_traceback(tmp_path):
     assert proc.stderr.strip() == f"{bad}: simulation.duration: must be > 0"
     help_proc = subprocess.run([str(exe), "--help"], capture_output=True, text=True)
     assert help_proc.returncode == 0 and "validate" in help_proc.stdout
+
+
+def test_an_interrupted_write_leaves_nothing_that_looks_finished(tmp_path, monkeypatch):
+    """If writing fails half-way (disk full, Ctrl-C), neither result.h5 nor the run directory remain."""
+    from mlflc import results
+
+    def explode(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(results, "_dataset", lambda group, name, *a, **k: explode() if name == "torque" else
+                        group.create_dataset(name, data=np.asarray(a[0])))
+    out = tmp_path / "runs"
+    result = runner.invoke(app, ["run", FIG09, "simulation.duration=0.05", "--out", str(out)])
+    assert result.exit_code != 0  # click reports the interrupt as "Aborted!"
+    assert out.exists() and list(out.iterdir()) == []

@@ -200,3 +200,29 @@ def test_payload_merges_into_the_torso():
     jx = hip_jac[0] + np.array([0, 0.5 * np.cos(q[1]), 0])
     jy = hip_jac[1] + np.array([0, -0.5 * np.sin(q[1]), 0])
     np.testing.assert_allclose(mass, mass_base + 10 * (np.outer(jx, jx) + np.outer(jy, jy)), rtol=1e-12)
+
+
+def test_explicit_scaling_factors_override_the_poles(fig09):
+    """An explicit 3 × 6 matrix in the config is the design; the same matrix as Fig. 9's poles walks the same."""
+    from mlflc import design
+
+    matrix = design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]).tolist()
+    exp = load_config(f"{PAPER}fig09_small_error.yaml", ["controller.poles=null", f"controller.scaling_factors={matrix}"])
+    r = simulate(exp)
+    np.testing.assert_array_equal(r.q, fig09.q)
+    assert np.isnan(r.design["char_poly"]).all() and np.isnan(r.design["poles_re"]).all()
+    other = simulate(load_config(f"{PAPER}fig09_small_error.yaml",
+                                 ["controller.poles=null", f"controller.scaling_factors={(np.array(matrix) * 0.5).tolist()}",
+                                  "simulation.duration=1"]))
+    assert not np.array_equal(other.q, fig09.q[: len(other.q)])
+
+
+def test_omega_from_the_model_and_fall_height_are_used():
+    from mlflc import gait
+
+    exp = load_config(f"{PAPER}fig09_small_error.yaml", ["gait.omega=model"])
+    assert simulation.kernel_inputs(exp).omega == pytest.approx(gait.stance_frequency(exp.robot.to_array()))
+    assert simulate(exp).status == "completed"
+    # The nominal hip is at 0.81 m: a fall height above that ends the run at once.
+    low = run("fig09_small_error", "simulation.fall_hip_height=0.85")
+    assert low.status == "fell" and low.time[-1] < 0.01
