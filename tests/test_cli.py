@@ -154,6 +154,7 @@ def test_bad_files_give_one_clear_message_and_exit_2(case, tmp_path):
     ("simulation..duration=1", "malformed key"),
     ("disturbances[3].mass_kg=2", "index [3] does not exist"),
     ("gait.schedule[0].T_m=-1", "gait.schedule[0].T_m: must be > 0"),
+    ("controller.poles=[-1,abc,-3,-4,-5]", "override 'controller.poles=[-1,abc,-3,-4,-5]': controller.poles[1]"),
 ])
 def test_bad_overrides_exit_2(override, expected, tmp_path):
     result = invoke("run", FIG09, override, "--out", tmp_path / "runs")

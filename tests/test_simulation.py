@@ -128,7 +128,7 @@ def test_metrics_agree_with_the_stored_series():
         e0 = err[0, j]
         k90 = np.argmax(err[:, j] <= 0.9 * e0)
         k10 = np.argmax(err[:, j] <= 0.1 * e0)
-        assert r.time[k90 - 1] <= r.time[k90] and err[k10, j] <= 0.1 * e0
+        assert 0 < k90 < k10 and err[k10, j] <= 0.1 * e0
         lo = r.time[k10 - 1] - r.time[k90]
         hi = r.time[k10] - r.time[k90 - 1]
         assert lo <= r.metrics["rise_time"][j] <= hi

@@ -379,10 +379,11 @@ def _expectation(err) -> str:
 
 def format_validation_error(source: str, exc: ValidationError, overrides=()) -> str:
     """One message naming the file (and override, if one is to blame), field paths and expectations."""
+    keys = [(o, o.split("=", 1)[0].strip()) for o in overrides]
     lines = []
     for err in exc.errors():
         where = _location(err["loc"])
-        blame = next((o for o in overrides if where == o.split("=", 1)[0].strip() or where.startswith(o.split("=", 1)[0].strip() + ".")), None)
+        blame = next((o for o, key in keys if where == key or where.startswith((key + ".", key + "["))), None)
         prefix = f"{source}: override {blame!r}: " if blame else f"{source}: "
         lines.append(f"{prefix}{where}: {_expectation(err)}")
     return "\n".join(dict.fromkeys(lines))

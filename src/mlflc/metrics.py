@@ -6,8 +6,9 @@ stored series' thinning (``simulation.record_every``) never changes them.
 ============================  =====  ==========================================================
 name                          unit   definition
 ============================  =====  ==========================================================
-``performance_index``         —      Eq. (4) with E6: ∫xᵀQx dt / (|x|maxᵀ|x|max) + ∫TᵀRT dt / (|T|maxᵀ|T|max),
-                                     x = Y − Y_d, |·|max per-component maxima over the run
+``performance_index``         —      Eq. (4) with E6: ∫xᵀQx dt / (|x|maxᵀ|x|max)
+                                     + ∫TᵀRT dt / (|T|maxᵀ|T|max), x = Y − Y_d, |·|max
+                                     per-component maxima over the run
 ``rms_error_deg``             deg    (3,) time-RMS of θi − θi*
 ``max_error_deg``             deg    (3,) max |θi − θi*|
 ``rise_time``                 s      (3,) E7: |error| from 90 % to 10 % of its initial value

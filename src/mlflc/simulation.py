@@ -11,16 +11,16 @@ compiled code:
   pushes the swing leg along its own error and falls;
 * touchdown (E8): once the stance leg has passed ``touchdown_fraction``·θm and with the
   swing foot ahead of the stance foot, a swing foot at or below the ground ends the step
-  (:func:`touchdown_function`). The crossing time is found inside the RK4 step (Illinois iteration on the
-  re-integrated step), the legs are swapped — with velocities carried over (``impact: none``,
+  (:func:`touchdown_function`). The crossing time is found inside the RK4 step (Illinois
+  iteration on the re-integrated step), the legs are swapped — with velocities carried over (``impact: none``,
   as the paper) or through the rigid impact map (``rigid``) — and the rest of the step is
   integrated in the new support frame;
 * disturbances: touchdown ground reactions on the trailing foot, joint torque pulses,
   horizontal pushes at the hip (a payload changes the plant before the run);
 * a fall (hip below ``fall_hip_height`` or a link past ±``fall_angle``) or a non-finite
   state ends the run;
-* the metrics' integrals (∫x_i² dt, ∫T_i² dt, motor work) and extrema accumulate at every integration step, so thinning the
-  stored series (``record_every``) never changes them.
+* the metrics' integrals (∫x_i² dt, ∫T_i² dt, motor work) and extrema accumulate at every
+  integration step, so thinning the stored series (``record_every``) never changes them.
 """
 
 from __future__ import annotations
@@ -164,6 +164,22 @@ def _control(tau, y, coeff, yref, error, scaling, gains, table, scratch, decoupl
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
+def _record(n, t, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque,
+            rec_surface, rec_foot):
+    """Store sample n of the series (state, its reference, the held torque and surfaces, the foot)."""
+    rec_time[n] = t
+    for i in range(3):
+        rec_q[n, i] = y[i]
+        rec_qd[n, i] = y[3 + i]
+        rec_qref[n, i] = yref[2 * i]
+        rec_qdref[n, i] = yref[2 * i + 1]
+        rec_torque[n, i] = torque[i]
+        rec_surface[n, i] = surface[i]
+    rec_foot[n, 0] = foot_x
+    rec_foot[n, 1] = 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
 def run_kernel(
     plant, scaling, gains, table, decoupled, schedule, omega,
     dt, n_total, control_every, record_every, fraction, rigid_impact, fall_hip_height, fall_angle,
@@ -218,18 +234,10 @@ def run_kernel(
         acc[ACC_RISE90 + i] = np.nan
         acc[ACC_RISE10 + i] = np.nan
 
+    # _control leaves yref at the reference of τ = 0.
     _control(0.0, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u, control_force, torque, surface)
-    gait.reference_state(0.0, coeff, yref)
-    rec_time[0] = 0.0
-    for i in range(3):
-        rec_q[0, i] = y[i]
-        rec_qd[0, i] = y[3 + i]
-        rec_qref[0, i] = yref[2 * i]
-        rec_qdref[0, i] = yref[2 * i + 1]
-        rec_torque[0, i] = torque[i]
-        rec_surface[0, i] = surface[i]
-    rec_foot[0, 0] = foot_x
-    rec_foot[0, 1] = 0.0
+    _record(0, 0.0, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque,
+            rec_surface, rec_foot)
     n_rec = 1
 
     t = 0.0
@@ -268,7 +276,7 @@ def run_kernel(
                     if side == -1:
                         f_lo *= 0.5
                     side = -1
-            rk4_step(t, y, h, y_try, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
+            # y_try is the state at t + h from the last iteration.
             t_event = t + h
             length = plant[P_L1] * np.sin(y_try[0]) - plant[P_L3] * np.sin(y_try[2])
             if n_td < max_steps:
@@ -304,6 +312,7 @@ def run_kernel(
             y[i] = y_new[i]
         t = t_next
         k += 1
+        gait.reference_state(t - t_step, coeff, yref)
 
         finite = True
         for i in range(6):
@@ -313,7 +322,6 @@ def run_kernel(
             status = STATUS_DIVERGED
         else:
             # Metrics at every integration step (E6, E7).
-            gait.reference_state(t - t_step, coeff, yref)
             for i in range(3):
                 error[2 * i] = y[i] - yref[2 * i]
                 error[2 * i + 1] = y[3 + i] - yref[2 * i + 1]
@@ -344,17 +352,8 @@ def run_kernel(
 
         if status != STATUS_COMPLETED or k % record_every == 0 or k == n_total:
             if n_rec < rec_time.shape[0]:
-                gait.reference_state(t - t_step, coeff, yref)
-                rec_time[n_rec] = t
-                for i in range(3):
-                    rec_q[n_rec, i] = y[i]
-                    rec_qd[n_rec, i] = y[3 + i]
-                    rec_qref[n_rec, i] = yref[2 * i]
-                    rec_qdref[n_rec, i] = yref[2 * i + 1]
-                    rec_torque[n_rec, i] = torque[i]
-                    rec_surface[n_rec, i] = surface[i]
-                rec_foot[n_rec, 0] = foot_x
-                rec_foot[n_rec, 1] = 0.0
+                _record(n_rec, t, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref,
+                        rec_torque, rec_surface, rec_foot)
                 n_rec += 1
         if status != STATUS_COMPLETED:
             break
