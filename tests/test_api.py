@@ -1,4 +1,4 @@
-"""The Python API mirrors the CLI (issue: notebooks): names resolve to the documented callables."""
+"""The Python API mirrors the CLI: names resolve to the documented callables."""
 
 import importlib
 import subprocess
@@ -7,10 +7,11 @@ import sys
 import numpy as np
 
 import mlflc
+from conftest import FIG09
 
 
 def test_api_entry_points():
-    exp = mlflc.load_config("configs/paper/fig09_small_error.yaml", ["simulation.duration=0.3"])
+    exp = mlflc.load_config(FIG09, ["simulation.duration=0.3"])
     importlib.import_module("mlflc.simulation")  # importing the module must not shadow the function
 
     result = mlflc.simulate(exp)

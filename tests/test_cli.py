@@ -12,18 +12,16 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+from conftest import PAPER, VARYING, invoke
+from conftest import FIG09 as FIG09_PATH
 from mlflc import design
 from mlflc.cli import app
 from mlflc.config import load_config
-from mlflc.results import DESIGN_UNITS, METRIC_UNITS, SERIES_UNITS, STEP_UNITS
+from mlflc.metrics import METRICS
+from mlflc.results import COORDINATES, DESIGN, SERIES, STEPS
 
-ROOT = Path(__file__).resolve().parents[1]
-FIG09 = str(ROOT / "configs/paper/fig09_small_error.yaml")
+FIG09 = str(FIG09_PATH)
 runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
 
 
 @pytest.fixture(scope="module")
@@ -40,31 +38,37 @@ def test_run_writes_the_documented_layout(short_run):
     assert run_dir.parent == out and run_dir.name.startswith("fig09_small_error-")
     assert sorted(p.name for p in run_dir.iterdir()) == ["config.yaml", "meta.json", "result.h5"]
     with h5py.File(run_dir / "result.h5") as f:
-        for key in ("mlflc_version", "created_utc", "config_yaml", "config_sha256", "status"):
+        for key in ("mlflc_version", "created_utc", "config_yaml", "config_sha256", "status", "Conventions"):
             assert key in f.attrs
         assert f.attrs["status"] == "completed"
         n = f["time"].shape[0]
         assert f["time"].attrs["units"] == "s" and f["time"].is_scale
-        for name, units in SERIES_UNITS.items():
+        for name, (dims, units, _) in SERIES.items():
             ds = f[name]
-            assert ds.attrs["units"] == units
-            assert ds.shape == (n, 2 if name in ("stance_foot", "hip", "torso_com", "swing_foot") else 3)
-            assert ds.dims[0][0] == f["time"]
-            assert ds.compression == "gzip"
-        for name, units in STEP_UNITS.items():
+            assert ds.attrs["units"] == units and ds.attrs["long_name"]
+            assert ds.shape == (n, len(COORDINATES[dims[1]]))
+            assert ds.dims[0][0] == f["time"] and ds.dims[1][0] == f[dims[1]]
+        for name, (units, _) in STEPS.items():
             assert f["steps"][name].attrs["units"] == units
             assert f["steps"][name].shape == (summary["metrics"]["steps"],)
-        for name, units in DESIGN_UNITS.items():
+            assert f["steps"][name].dims[0][0] == f["steps/step"]
+        for name, (dims, units, _) in DESIGN.items():
             assert f["design"][name].attrs["units"] == units
         assert f["design/scaling_factors"].shape == (3, 6)
-        datasets = []
-        f.visititems(lambda name, obj: datasets.append(obj) if isinstance(obj, h5py.Dataset) else None)
-        assert len(datasets) == 1 + len(SERIES_UNITS) + len(STEP_UNITS) + len(DESIGN_UNITS)
-        assert all(ds.compression == "gzip" and "units" in ds.attrs for ds in datasets)
         np.testing.assert_allclose(f["design/scaling_factors"][()],
                                    design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]))
-        assert set(f["metrics"].attrs) >= set(METRIC_UNITS)
-        assert f["metrics"].attrs["performance_index"] == pytest.approx(summary["metrics"]["performance_index"])
+        for metric in METRICS:
+            ds = f["metrics"][metric.name]
+            assert ds.attrs["units"] == metric.unit
+            assert ds.shape == ((3,) if metric.is_vector else ())
+        assert f["metrics/performance_index"][()] == pytest.approx(summary["metrics"]["performance_index"])
+        # Every variable has units and a long name, and every axis a dimension scale.
+        variables = []
+        f.visititems(lambda name, obj: variables.append(obj) if isinstance(obj, h5py.Dataset) else None)
+        for ds in variables:
+            assert "long_name" in ds.attrs, ds.name
+            assert ds.is_scale or "units" in ds.attrs, ds.name
+            assert ds.is_scale or all(len(ds.dims[axis]) == 1 for axis in range(ds.ndim)), ds.name
         # record_every = 10 thins the series: 1.2 s / 1e-4 / 10 + the initial sample.
         assert n == 1201
         resolved = yaml.safe_load(f.attrs["config_yaml"])
@@ -182,7 +186,7 @@ def test_one_bad_file_in_a_batch_runs_nothing(tmp_path):
 
 
 def test_validate_accepts_the_shipped_configs():
-    result = invoke("validate", ROOT / "configs/paper", ROOT / "configs/varying_speed.yaml")
+    result = invoke("validate", PAPER, VARYING)
     assert result.exit_code == 0, result.stderr
     assert result.stderr.count("ok: ") == 7
 
@@ -225,8 +229,7 @@ def test_an_interrupted_write_leaves_nothing_that_looks_finished(tmp_path, monke
     def explode(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(results, "_dataset", lambda group, name, *a, **k: explode() if name == "torque" else
-                        group.create_dataset(name, data=np.asarray(a[0])))
+    monkeypatch.setattr(results, "write_metrics", explode)
     out = tmp_path / "runs"
     result = runner.invoke(app, ["run", FIG09, "simulation.duration=0.05", "--out", str(out)])
     assert result.exit_code != 0  # click reports the interrupt as "Aborted!"

@@ -49,7 +49,7 @@ def test_holds_end_position_after_the_period():
 def test_printed_p3_misses_the_end_point():
     """E3: with the printed "3P0" in P3 the swing leg does not reach −θm at T_m."""
     theta_m, period, omega = np.radians(30), 0.5, 3.094
-    coeff = gait.step_coefficients(theta_m, period, omega)
+    coeff = gait.step_plan(theta_m, period, omega)
     p0, p1, c2 = theta_m, coeff[5], coeff[4]
     p2 = -(3 * theta_m + omega * c2 * period + 2 * p1 * period + 3 * p0) / period**2
     p3_printed = (omega * c2 * period + 2 * theta_m + p1 * period + 3 * p0) / period**3

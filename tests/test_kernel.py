@@ -7,8 +7,16 @@ from mlflc import design, fuzzy, gait, model, reference, simulation
 from mlflc.config import RobotParameters
 
 PLANT = RobotParameters().to_array()
-EMPTY3 = np.zeros((0, 3))
-EMPTY4 = np.zeros((0, 4))
+DYNAMICS = model.dynamics_constants(PLANT)
+LENGTHS = (PLANT[model.P_L1], PLANT[model.P_L3])
+NO_DISTURBANCES = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
+
+
+def kernel_rk4(y, h, force, t=0.0, last_touchdown=-1.0, disturbances=NO_DISTURBANCES):
+    """One step of the kernel's RK4, as the kernel calls it (its angles' sines and cosines given)."""
+    sincos = model.angle_sincos(y[0], y[1], y[2])
+    return np.array(simulation.rk4_step(t, tuple(y), sincos, h, tuple(force), DYNAMICS, LENGTHS, last_touchdown,
+                                        disturbances))
 
 
 def random_states(n, seed):
@@ -35,11 +43,10 @@ def reference_rk4(y, h, force):
 
 def test_rk4_step_agrees_with_reference():
     states, rng = random_states(50, 11)
-    out = np.empty(6)
     for y in states:
         force = rng.uniform(-1000, 1000, 3)
-        simulation.rk4_step(0.0, y, 1e-4, out, force, PLANT, -1.0, EMPTY3, EMPTY4, EMPTY3)
-        np.testing.assert_allclose(out, reference_rk4(y, 1e-4, force), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(kernel_rk4(y, 1e-4, force), reference_rk4(y, 1e-4, force), rtol=1e-10,
+                                   atol=1e-12)
 
 
 @pytest.mark.parametrize("design_name", ["fig09_small_error", "table2_pole_0.2"])
@@ -50,10 +57,8 @@ def test_controller_update_agrees_with_full_inference(design_name, decoupled):
     levels = fuzzy.output_levels(7)
     table = fuzzy.rule_table(levels)
     theta_m, period, omega = np.radians(30), 0.5, 3.094
-    coeff = gait.step_coefficients(theta_m, period, omega)
+    plan = gait.step_plan(theta_m, period, omega)
     rng = np.random.default_rng(12)
-    scratch = np.empty((2, 6))
-    buffers = [np.empty(6), np.empty(6), np.empty(3), np.empty(3), np.empty(3), np.empty(3)]
     unsaturated = 0
     for _ in range(200):
         tau = rng.uniform(0, 0.6)
@@ -61,9 +66,8 @@ def test_controller_update_agrees_with_full_inference(design_name, decoupled):
         # Small errors, so that the FSCs work inside their boundary layers as well as saturated.
         scale = 10.0 ** rng.uniform(-5, -1)
         y = np.array([d[0], d[2], d[4], d[1], d[3], d[5]]) + scale * rng.normal(size=6)
-        yref, error, u, force, torque, surface = buffers
-        simulation._control(tau, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u,
-                            force, torque, surface)
+        force, torque, surface, _ = simulation.control_update(tau, tuple(y), plan, scaling, gains, table, decoupled)
+        u = np.array(torque if not decoupled else force)
         t_ref, f_ref, s_ref = reference.controller_update(tau, y, theta_m, period, omega, scaling, gains,
                                                           levels, decoupled)
         np.testing.assert_allclose(torque, t_ref, rtol=1e-10, atol=1e-10 * 1500)
@@ -83,23 +87,43 @@ def virtual_work_forces(point, q, force, h=1e-7):
     return jac.T @ force
 
 
+def disturbance_forces(t, q, last_touchdown, touchdown=None, pulses=None, pushes=None):
+    empty3, empty4 = np.zeros((0, 3)), np.zeros((0, 4))
+    disturbances = (empty3 if touchdown is None else touchdown, empty4 if pulses is None else pulses,
+                    empty3 if pushes is None else pushes)
+    return simulation.add_disturbance_forces((0.0, 0.0, 0.0), t, model.angle_sincos(*q), LENGTHS, last_touchdown,
+                                             disturbances)
+
+
 def test_disturbance_forces_are_virtual_work():
     rng = np.random.default_rng(13)
     swing = lambda q: model.swing_foot_position(q[0], q[2], PLANT)  # noqa: E731
     hip = lambda q: model.hip_position(q[0], PLANT)  # noqa: E731
-    zero = np.zeros(3)
     for _ in range(20):
         q = rng.uniform(-0.8, 0.8, 3)
         fx, fy = rng.uniform(-50, 50, 2)
         td = np.array([[fx, fy, 0.1]])
-        got = simulation._generalized_force(1.05, q[0], q[2], zero, PLANT, 1.0, td, EMPTY4, EMPTY3)
+        got = disturbance_forces(1.05, q, 1.0, touchdown=td)
         np.testing.assert_allclose(got, virtual_work_forces(swing, q, np.array([fx, fy])), rtol=1e-6, atol=1e-6)
         # Outside its window the touchdown force is off.
-        assert simulation._generalized_force(1.2, q[0], q[2], zero, PLANT, 1.0, td, EMPTY4, EMPTY3) == (0, 0, 0)
+        assert disturbance_forces(1.2, q, 1.0, touchdown=td) == (0, 0, 0)
         push = np.array([[1.0, 0.1, fx]])
-        got = simulation._generalized_force(1.05, q[0], q[2], zero, PLANT, -1.0, EMPTY3, EMPTY4, push)
+        got = disturbance_forces(1.05, q, -1.0, pushes=push)
         np.testing.assert_allclose(got, virtual_work_forces(hip, q, np.array([fx, 0.0])), rtol=1e-6, atol=1e-6)
     for joint in range(3):
         pulse = np.array([[joint, 0.0, 1.0, 7.0]])
-        got = simulation._generalized_force(0.5, 0.1, -0.1, zero, PLANT, -1.0, EMPTY3, pulse, EMPTY3)
+        got = disturbance_forces(0.5, np.array([0.1, 0.0, -0.1]), -1.0, pulses=pulse)
         np.testing.assert_allclose(got, model.INPUT_MATRIX[:, joint] * 7.0)
+
+
+def test_input_matrix_inverse():
+    np.testing.assert_array_equal(model.INPUT_MATRIX @ model.INPUT_MATRIX_INVERSE, np.eye(3))
+
+
+def test_the_unrolled_cascade_is_the_general_one():
+    """The kernel's six-input Γ (``gamma_six``) against the layered cascade of Fig. 4 (to rounding: fast-math)."""
+    rng = np.random.default_rng(14)
+    table = fuzzy.rule_table(fuzzy.output_levels(7))
+    work = np.empty(6)
+    for z in rng.uniform(-1.3, 1.3, (300, 6)) * 10.0 ** rng.uniform(-3, 0, (300, 1)):
+        assert fuzzy.gamma_six(*z, table) == pytest.approx(fuzzy.cascade_scalar(z, table, work), abs=1e-15)

@@ -57,11 +57,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+from mlflc import model, simulation
+from mlflc.config import RobotParameters
 
-from mlflc import model  # noqa: E402
-from mlflc.config import RobotParameters  # noqa: E402
-from mlflc.simulation import rk4_step  # noqa: E402
+
+@pytest.fixture(scope="module")
+def mujoco():
+    """MuJoCo, for the tests that compare with it (skipped where it is not installed)."""
+    return pytest.importorskip("mujoco")
+
+
+def rk4_step(y, h, force, plant):
+    """One step of the kernel's RK4 (no disturbances), as the kernel calls it."""
+    no_disturbances = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
+    return np.array(simulation.rk4_step(0.0, tuple(y), model.angle_sincos(y[0], y[1], y[2]), h, tuple(force),
+                                        model.dynamics_constants(plant), (plant[model.P_L1], plant[model.P_L3]),
+                                        -1.0, no_disturbances))
 
 # ----------------------------------------------------------------------------- plants
 
@@ -205,7 +216,8 @@ def _mjcf(p: RobotParameters) -> str:
 
 
 class _Engine:
-    def __init__(self, p: RobotParameters):
+    def __init__(self, p: RobotParameters, mujoco):
+        self.mujoco = mujoco
         self.m = mujoco.MjModel.from_xml_string(_mjcf(p))
         self.d = mujoco.MjData(self.m)
         assert self.m.nv == 3
@@ -217,16 +229,16 @@ class _Engine:
         d.qvel[:] = S @ qd
         # Q_abs = Sᵀ τ_engine, so τ_engine = S⁻ᵀ Q_abs.
         d.qfrc_applied[:] = 0.0 if q_force is None else np.linalg.solve(S.T, q_force)
-        mujoco.mj_forward(self.m, d)
+        self.mujoco.mj_forward(self.m, d)
         dense = np.zeros((3, 3))
-        _full_m(self.m, d, dense)
+        _full_m(self.mujoco, self.m, d, dense)
         m_abs = S.T @ dense @ S
         h_abs = S.T @ d.qfrc_bias
         qdd = np.linalg.solve(S, d.qacc)
         return m_abs, h_abs, qdd
 
 
-def _full_m(m, d, dst):
+def _full_m(mujoco, m, d, dst):
     """``mj_fullM``: (m, d, dst) in MuJoCo 4.x, (m, dst, qM) before."""
     try:
         mujoco.mj_fullM(m, d, dst)
@@ -274,9 +286,9 @@ def test_mass_matrix_from_link_jacobians(params):
 
 
 @pytest.mark.parametrize("params", PLANTS)
-def test_dynamics_against_mujoco(params):
+def test_dynamics_against_mujoco(params, mujoco):
     plant = _plant(params)
-    engine = _Engine(params)
+    engine = _Engine(params, mujoco)
     rng = np.random.default_rng(202)
     q_all, qd_all = _random_states(rng, 200)
     forces = rng.uniform(-300.0, 300.0, size=(200, 3))
@@ -296,8 +308,8 @@ def test_dynamics_against_mujoco(params):
 
 
 @pytest.mark.parametrize("params", PLANTS)
-def test_kinematics_against_mujoco(params):
-    engine = _Engine(params)
+def test_kinematics_against_mujoco(params, mujoco):
+    engine = _Engine(params, mujoco)
     m, d = engine.m, engine.d
     ids = {name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) for name in ("stance", "torso", "swing")}
     sites = {name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name) for name in ("hip", "swing_foot")}
@@ -316,17 +328,16 @@ def test_kinematics_against_mujoco(params):
 
 
 @pytest.mark.parametrize("params", PLANTS)
-def test_forced_rk4_step_against_mujoco(params):
+def test_forced_rk4_step_against_mujoco(params, mujoco):
     """``rk4_step`` with generalized forces against one RK4 step built on MuJoCo's q̈.
 
     Covers the integrator's own acceleration path (whatever it calls), including forces.
     """
     plant = _plant(params)
-    engine = _Engine(params)
+    engine = _Engine(params, mujoco)
     rng = np.random.default_rng(204)
     q_all, qd_all = _random_states(rng, 40)
     forces = rng.uniform(-300.0, 300.0, size=(40, 3))
-    empty = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
     h = 1e-3
 
     def f(y, force):
@@ -339,8 +350,7 @@ def test_forced_rk4_step_against_mujoco(params):
         k3 = f(y + h / 2 * k2, force)
         k4 = f(y + h * k3, force)
         expected = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out = np.empty(6)
-        rk4_step(0.0, y, h, out, force.copy(), plant, -1.0, *empty)
+        out = rk4_step(y, h, force, plant)
         # Compare the increments, so the tolerance is relative to what the step changed.
         _assert_close_rel(out - y, expected - y, 1e-9, f"RK4 step at y={y}, Q={force}")
 
@@ -371,15 +381,12 @@ def test_energy_formula(params):
 
 def _rk4_energy_drift(y0, plant, params, dt=1e-4, duration=1.0):
     control = np.zeros(3)
-    touchdown, pulses, pushes = np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3))
     y = y0.astype(float).copy()
-    out = np.empty(6)
     e0 = _energy(y[:3], y[3:], params)
     worst = 0.0
     n = int(round(duration / dt))
     for k in range(n):
-        rk4_step(k * dt, y, dt, out, control, plant, -1.0, touchdown, pulses, pushes)
-        y, out = out, y
+        y = rk4_step(y, dt, control, plant)
         if k % 50 == 49:
             worst = max(worst, abs(model.total_energy(y[:3], y[3:], plant) - e0))
     final_independent = _energy(y[:3], y[3:], params)

@@ -22,10 +22,9 @@ from mlflc.cli import app
 from mlflc.config import load_config
 from mlflc.plots.stick import footholds, stick_sample_indices
 from mlflc.plots.time_series import min_max_band, running_mean, torque_bounds
-from mlflc.results import write_run
-from mlflc.simulation import simulate
+from conftest import PAPER, invoke
+from mlflc.results import run_simulation_into
 
-ROOT = Path(__file__).resolve().parents[1]
 DPI = 50
 runner = CliRunner()
 
@@ -39,13 +38,10 @@ simulation: {duration: 1.2}
 """
 
 
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
-
-
 def make_run(out: Path, config: Path, *overrides: str) -> Path:
-    result = simulate(load_config(config, list(overrides)))
-    return write_run(out, result, ["test"], datetime.now(timezone.utc))
+    run_dir, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"],
+                                        datetime.now(timezone.utc))
+    return run_dir
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +51,8 @@ def runs(tmp_path_factory):
     config.write_text(SPEED_CHANGE)
     return {
         "walk": make_run(out, config),
-        "pole_0.2": make_run(out, ROOT / "configs/paper/table2_pole_0.2.yaml"),
-        "pole_1.0": make_run(out, ROOT / "configs/paper/table2_pole_1.0.yaml"),
+        "pole_0.2": make_run(out, PAPER / "table2_pole_0.2.yaml"),
+        "pole_1.0": make_run(out, PAPER / "table2_pole_1.0.yaml"),
         # The printed actuation falls within a tenth of a second (E5): no touchdown at all.
         "fell": make_run(out, config, "controller.actuation=paper"),
     }

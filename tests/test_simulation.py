@@ -5,24 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import VARYING, paper_config, perturbed_offsets
+from conftest import run_paper as run
 from mlflc import model, reference, simulate, simulation
 from mlflc.config import load_config
-
-PAPER = "configs/paper/"
-
-
-def run(name, *overrides):
-    return simulate(load_config(f"{PAPER}{name}.yaml", list(overrides)))
-
-
-@pytest.fixture(scope="module")
-def fig09():
-    return run("fig09_small_error")
 
 
 @pytest.fixture(scope="module")
 def varying():
-    return simulate(load_config("configs/varying_speed.yaml"))
+    return simulate(load_config(VARYING))
 
 
 def test_fig09_walks_ten_seconds_at_constant_height(fig09):
@@ -44,10 +35,8 @@ def test_fig07_tracks_worse_than_fig09(fig09):
 def perturbed_runs(name, n=6, seed=0):
     """Runs from the file's initial offset plus ~1e-6° noise: the switching controller chatters,
     so a claim about a design must hold for the design, not for one rounding of its trajectory."""
-    rng = np.random.default_rng(seed)
-    base = load_config(f"{PAPER}{name}.yaml").simulation.initial_offset_deg
-    return [run(name, f"simulation.initial_offset_deg={[float(b + x) for b, x in zip(base, rng.uniform(-1e-6, 1e-6, 3))]}")
-            for _ in range(n)]
+    base = load_config(paper_config(name)).simulation.initial_offset_deg
+    return [run(name, f"simulation.initial_offset_deg={offset}") for offset in perturbed_offsets(base, n, seed)]
 
 
 def test_table2_pole_minus_one_has_the_smaller_performance_index():
@@ -145,13 +134,14 @@ def test_world_positions_follow_the_walk(fig09):
 
 def passive_touchdown_time(dt):
     """A passive swing foot falling onto the ground: a smooth event, independent of the controller."""
-    exp = load_config(f"{PAPER}fig09_small_error.yaml", [f"simulation.dt={dt}", f"simulation.control_period={dt}",
-                                                         "simulation.duration=0.2"])
+    exp = load_config(paper_config("fig09_small_error"), [f"simulation.dt={dt}", f"simulation.control_period={dt}",
+                                                           "simulation.duration=0.2"])
     inputs = replace(simulation.kernel_inputs(exp), gains=np.zeros(3),
                      y0=np.array([0.3, 0.0, -0.5, 1.0, 0.0, 2.0]))
-    raw = simulation.run_arrays(inputs)
+    sink = simulation.MemorySink()
+    raw = simulation.run_kernel(inputs, sink)
     assert raw["n_touchdowns"] >= 1
-    return raw["steps"]["time"][0]
+    return sink.steps()["time"][0]
 
 
 def test_touchdown_is_located_inside_the_step():
@@ -183,7 +173,7 @@ def test_torque_pulse_and_push_act_only_in_their_window():
 
 
 def test_payload_merges_into_the_torso():
-    exp = load_config(f"{PAPER}fig09_small_error.yaml",
+    exp = load_config(paper_config("fig09_small_error"),
                       ["disturbances=[{type: payload, mass_kg: 10, position: 0.5}]"])
     plant = simulation.plant_with_payload(exp)
     base = exp.robot.to_array()
@@ -207,11 +197,11 @@ def test_explicit_scaling_factors_override_the_poles(fig09):
     from mlflc import design
 
     matrix = design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]).tolist()
-    exp = load_config(f"{PAPER}fig09_small_error.yaml", ["controller.poles=null", f"controller.scaling_factors={matrix}"])
+    exp = load_config(paper_config("fig09_small_error"), ["controller.poles=null", f"controller.scaling_factors={matrix}"])
     r = simulate(exp)
     np.testing.assert_array_equal(r.q, fig09.q)
     assert np.isnan(r.design["char_poly"]).all() and np.isnan(r.design["poles_re"]).all()
-    other = simulate(load_config(f"{PAPER}fig09_small_error.yaml",
+    other = simulate(load_config(paper_config("fig09_small_error"),
                                  ["controller.poles=null", f"controller.scaling_factors={(np.array(matrix) * 0.5).tolist()}",
                                   "simulation.duration=1"]))
     assert not np.array_equal(other.q, fig09.q[: len(other.q)])
@@ -220,7 +210,7 @@ def test_explicit_scaling_factors_override_the_poles(fig09):
 def test_omega_from_the_model_and_fall_height_are_used():
     from mlflc import gait
 
-    exp = load_config(f"{PAPER}fig09_small_error.yaml", ["gait.omega=model"])
+    exp = load_config(paper_config("fig09_small_error"), ["gait.omega=model"])
     assert simulation.kernel_inputs(exp).omega == pytest.approx(gait.stance_frequency(exp.robot.to_array()))
     assert simulate(exp).status == "completed"
     # The nominal hip is at 0.81 m: a fall height above that ends the run at once.

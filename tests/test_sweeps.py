@@ -1,4 +1,4 @@
-"""Sweeps (issue 4): spec expansion, the sweep file, reliability, executors and reading the results.
+"""Sweeps: spec expansion, the sweep file, reliability, executors and reading the results.
 
 Walks are short (0.3–0.4 s) and sweeps small, with two local workers; the Dask test uses a
 LocalCluster on 127.0.0.1.
@@ -20,13 +20,17 @@ import yaml
 from typer.testing import CliRunner
 
 import mlflc
-from mlflc import sweeps
+from conftest import FIG09 as FIG09_PATH
+from mlflc import plots
+from mlflc import sweep as sweeps
 from mlflc.cli import app
 from mlflc.config import ConfigError
 from mlflc.design import PAPER_DESIGNS
+from mlflc.results import utc_now
+from mlflc.status import RunStatus
+from mlflc.sweep import store, worker
 
-ROOT = Path(__file__).resolve().parents[1]
-FIG09 = str(ROOT / "configs/paper/fig09_small_error.yaml")
+FIG09 = str(FIG09_PATH)
 # Columns that depend on the machine's speed, not on the design.
 TIMING = {"wall_time", "steps_per_second"}
 RESULT_COLUMNS = ("performance_index", "steps", "distance", "mean_speed", "energy", "rms_error_deg",
@@ -74,7 +78,7 @@ def test_grid_rows_named_designs_first_and_pairs_stay_pairs(tmp_path):
     plan = sweeps.load_spec(spec)
     assert plan.n_rows == 1 + 3 * 2 * 2 and plan.grid_shape == (3, 2, 2)
     # Row 0 is the named design with its own poles; its axis values are read back from it.
-    assert plan.experiment(0).controller.poles == PAPER_DESIGNS["table2_pole_1.0"]
+    assert plan.experiment(0).controller.poles == list(PAPER_DESIGNS["table2_pole_1.0"])
     assert [plan.axis_values[a.key][0] for a in plan.axes] == [-1.0, 5.0, 1500.0]
     # C order, the last axis fastest.
     assert plan.assignment(1) == [("poles.real", -1.0), ("poles.pairs[1].im", 4), ("controller.gains[0]", 1000)]
@@ -228,7 +232,7 @@ def test_top_lists_the_best_completed_designs(small_sweep):
 def test_experiment_from_row_rebuilds_designs_and_rejects_bad_input(small_sweep, tmp_path):
     _, path, _, _ = small_sweep
     named = sweeps.experiment_from_row(path, 1)
-    assert named.name == "fig09_small_error" and named.controller.poles == PAPER_DESIGNS["fig09_small_error"]
+    assert named.name == "fig09_small_error" and named.controller.poles == list(PAPER_DESIGNS["fig09_small_error"])
     swept = sweeps.experiment_from_row(path, 4)
     assert swept.name == "small-row4" and swept.controller.poles == [-1.0, -6 + 5j, -6 - 5j, 6 + 5j, 6 - 5j]
     assert swept.simulation.duration == 0.4
@@ -260,8 +264,8 @@ def test_run_from_sweep_reruns_a_row_with_its_series(small_sweep, tmp_path):
     assert shorter.exit_code == 0 and json.loads(shorter.stdout)["metrics"]["distance"] < summary["metrics"]["distance"]
     for args, message in [(["--from-sweep", path], "needs --row"),
                           (["--from-sweep", path, "--row", 99], "row 99 does not exist"),
-                          (["--row", 1, "configs/paper/fig09_small_error.yaml"], "--row goes with --from-sweep"),
-                          (["--from-sweep", path, "--row", 1, "configs/paper/fig09_small_error.yaml"], "not both")]:
+                          (["--row", 1, FIG09], "--row goes with --from-sweep"),
+                          (["--from-sweep", path, "--row", 1, FIG09], "not both")]:
         bad = invoke("run", *args, "--out", tmp_path / "bad")
         assert bad.exit_code == 2 and message in bad.stderr, bad.stderr
     assert not (tmp_path / "bad").exists()
@@ -277,24 +281,24 @@ def test_existing_sweep_file_is_never_overwritten(small_sweep):
 
 def test_plot_sweep_draws_a_heat_map(small_sweep, tmp_path):
     _, path, _, _ = small_sweep
-    files = sweeps.plot_sweep(path, tmp_path / "plots", "rms_error_deg[2]", "png", 80)
+    files = plots.plot_sweep(path, tmp_path / "plots", "rms_error_deg[2]", "png", 80)
     assert files == [tmp_path / "plots" / "rms_error_deg_2.png"]
     assert files[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="unknown metric"):
-        sweeps.plot_sweep(path, tmp_path / "plots", "nonsense", "png", 80)
+        plots.plot_sweep(path, tmp_path / "plots", "nonsense", "png", 80)
 
 
 def test_rows_written_out_of_order_land_in_their_rows(tmp_path):
     # A resumed sweep's batches can hold rows with gaps between them, in any order.
     plan = sweeps.load_spec(write_spec(tmp_path, small_spec()))
     path = tmp_path / "rows.h5"
-    sweeps._create_file(path, plan, sweeps.utc_now())
+    store.create_file(path, plan, utc_now())
     tasks = [(r, plan.design_name(r), plan.assignment(r)) for r in (7, 2, 5)]
-    result = sweeps.run_batch({"base_data": plan.base_data}, tasks)
+    result = worker.run_designs({"base_data": plan.base_data}, tasks)
     with h5py.File(path, "r+") as f:
-        sweeps._Writer(f).write(result)
+        store.SweepWriter(f).write(result)
     got = columns(path, ["status", "performance_index", "rms_error_deg"])
-    assert list(np.flatnonzero(got["status"] == sweeps.COMPLETED)) == [2, 5, 7]
+    assert list(np.flatnonzero(got["status"] == RunStatus.COMPLETED)) == [2, 5, 7]
     for k, (row, _, _) in enumerate(tasks):
         assert got["performance_index"][row] == result["columns"]["performance_index"][k]
         np.testing.assert_array_equal(got["rms_error_deg"][row], result["columns"]["rms_error_deg"][k])
@@ -313,10 +317,10 @@ def failing_spec() -> dict:
 
 def expected_status(dt, period, period_m, omega):
     if dt == 2e-4 and period == 3e-4:
-        return sweeps.INVALID
+        return RunStatus.INVALID
     if period_m == 1e-300:
-        return sweeps.ERROR
-    return sweeps.DIVERGED if omega == 1e300 else sweeps.COMPLETED
+        return RunStatus.ERROR
+    return RunStatus.DIVERGED if omega == 1e300 else RunStatus.COMPLETED
 
 
 def test_failing_designs_are_recorded_and_the_sweep_completes(tmp_path):
@@ -331,11 +335,11 @@ def test_failing_designs_are_recorded_and_the_sweep_completes(tmp_path):
         index = f["performance_index"][:]
     for row in range(plan.n_rows):
         assert status[row] == expected_status(*[v for _, v in plan.assignment(row)]), row
-        if status[row] == sweeps.INVALID:
+        if status[row] == RunStatus.INVALID:
             assert "must be a whole multiple of dt" in messages[row]
-        elif status[row] == sweeps.ERROR:
+        elif status[row] == RunStatus.ERROR:
             assert messages[row].startswith("ValueError: ") and np.isnan(index[row])
-        elif status[row] == sweeps.DIVERGED:
+        elif status[row] == RunStatus.DIVERGED:
             assert messages[row].startswith("diverged (non-finite state) at t = ")
         else:
             assert messages[row] == "" and np.isfinite(index[row])
@@ -355,7 +359,7 @@ def test_fail_fast_stops_at_the_first_failure_and_keeps_the_partial_file(tmp_pat
 
 KILL_HALFWAY = textwrap.dedent("""
     import os, signal, sys
-    from mlflc import sweeps
+    from mlflc import sweep as sweeps
 
     class KillHalfway:
         def start(self, total, done, failed, label):
@@ -406,7 +410,7 @@ def test_sweep_killed_halfway_resumes_to_the_same_results(tmp_path):
     partial = tmp_path / "killed" / "resumable.h5.partial"
     assert partial.exists() and not (tmp_path / "killed" / "resumable.h5").exists()
     with h5py.File(partial, "r") as f:
-        done_before = np.flatnonzero(f["status"][:] != sweeps.PENDING)
+        done_before = np.flatnonzero(f["status"][:] != RunStatus.PENDING)
         wall_before = f["wall_time"][:][done_before]
     assert 19 // 2 <= done_before.size < 19
 
@@ -447,7 +451,7 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes_without_redoing(tmp_path):
         end_session(client.pid)
     assert "continue with mlflc sweep-poles" in stderr and "--resume" in stderr and "Traceback" not in stderr
     with h5py.File(tmp_path / "interrupted.h5.partial", "r") as f:
-        done = int(np.count_nonzero(f["status"][:] != sweeps.PENDING))
+        done = int(np.count_nonzero(f["status"][:] != RunStatus.PENDING))
     assert 0 < done < 241
     result = invoke("sweep-poles", spec, "--workers", 2, "--out", tmp_path, "--resume", "--json")
     assert result.exit_code == 0, result.output

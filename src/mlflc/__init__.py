@@ -18,7 +18,7 @@ __version__ = "0.1.0"
 __all__ = ["load_config", "simulate", "design", "fuzzy", "gait", "model", "config", "results", "__version__"]
 
 _LAZY = {"load_config": ("config", "load_config"), "simulate": ("simulation", "simulate")}
-_MODULES = {"design", "fuzzy", "gait", "model", "config", "results", "metrics", "plots", "sweeps", "sweep_plots",
+_MODULES = {"design", "fuzzy", "gait", "model", "config", "results", "metrics", "plots", "sweep", "paper", "status",
             "reference", "simulation"}
 
 

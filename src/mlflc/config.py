@@ -41,25 +41,16 @@ from pydantic import (
     model_validator,
 )
 
-from . import design
+from . import design, paper
+from .status import MOTORS
 
 
 class ConfigError(Exception):
     """An invalid experiment file or override; the message is meant for the user as is."""
 
 
-def _pole(value):
-    return design.parse_pole(value)
-
-
-def _pole_text(z: complex):
-    # Full precision, so that a resolved config.yaml reproduces the run exactly.
-    if z.imag == 0:
-        return z.real
-    return f"{z.real!r}{'+' if z.imag >= 0 else '-'}{abs(z.imag)!r}j"
-
-
-Pole = Annotated[complex, BeforeValidator(_pole), PlainSerializer(_pole_text)]
+# Full precision on output, so that a resolved config.yaml reproduces the run exactly.
+Pole = Annotated[complex, BeforeValidator(design.parse_pole), PlainSerializer(design.pole_text)]
 
 
 class _Model(BaseModel):
@@ -69,12 +60,12 @@ class _Model(BaseModel):
 class RobotParameters(_Model):
     """Three-link biped (Table 1; E2 for what the paper leaves out). Lengths m, masses kg."""
 
-    l1: float = Field(0.933, gt=0, description="stance leg length, m")
-    l2: float = Field(0.28, gt=0, description="hip to torso centre of mass, m")
-    l3: float = Field(0.933, gt=0, description="swing leg length, m")
-    m1: float = Field(12.2, gt=0)
-    m2: float = Field(49.0, gt=0)
-    m3: float = Field(12.2, gt=0)
+    l1: float = Field(paper.ROBOT["l1"], gt=0, description="stance leg length, m")
+    l2: float = Field(paper.ROBOT["l2"], gt=0, description="hip to torso centre of mass, m")
+    l3: float = Field(paper.ROBOT["l3"], gt=0, description="swing leg length, m")
+    m1: float = Field(paper.ROBOT["m1"], gt=0)
+    m2: float = Field(paper.ROBOT["m2"], gt=0)
+    m3: float = Field(paper.ROBOT["m3"], gt=0)
     la1: float | None = Field(None, gt=0, description="hip to stance-leg CoM, m (default l1/2)")
     la3: float | None = Field(None, gt=0, description="hip to swing-leg CoM, m (default l3/2)")
     I1: float | None = Field(None, gt=0, description="stance-leg inertia about its CoM, kg m² (rod)")
@@ -122,9 +113,10 @@ class ScheduleSegment(_Model):
 class Gait(_Model):
     """Reference gait, Eqs. (5)–(7) with E3."""
 
-    omega: float | Literal["model"] = Field(3.094, description="gait constant, 1/s, or 'model' (E2)")
+    omega: float | Literal["model"] = Field(paper.OMEGA, description="gait constant, 1/s, or 'model' (E2)")
     schedule: list[ScheduleSegment] = Field(
-        default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=30.0, T_m=0.5)], min_length=1
+        default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=paper.THETA_M_DEG, T_m=paper.STEP_PERIOD)],
+        min_length=1,
     )
 
     @field_validator("omega")
@@ -149,9 +141,9 @@ class Controller(_Model):
     """The MLFLC: normalized scaling factors (from poles), gains G_u, FSC shape, actuation."""
 
     poles: list[Pole] | None = Field(None, description="five poles of the switching surface")
-    normalization: float = 62.8
+    normalization: float = paper.NORMALIZATION
     scaling_factors: list[list[float]] | None = Field(None, description="explicit 3 x 6; overrides poles")
-    gains: list[float] = Field([1500.0, 1000.0, 1500.0], min_length=3, max_length=3, description="G_u, N·m")
+    gains: list[float] = Field(list(paper.GAINS), min_length=3, max_length=3, description="G_u, N·m")
     labels: int = Field(7, ge=3, description="fuzzy sets per FSC input (odd)")
     output_levels: list[float] | None = None
     actuation: Literal["decoupled", "paper"] = "decoupled"
@@ -192,7 +184,7 @@ class Controller(_Model):
         if self.poles is not None and self.scaling_factors is not None:
             raise ValueError("give either poles or scaling_factors, not both")
         if self.poles is None and self.scaling_factors is None:
-            self.poles = list(design.PAPER_DESIGNS["fig09_small_error"])
+            self.poles = list(paper.DESIGNS["fig09_small_error"])
         if self.output_levels is not None:
             lv = self.output_levels
             if len(lv) != self.labels:
@@ -271,7 +263,7 @@ class TorquePulse(_Model):
     """Extra motor torque (N·m) on one joint from ``start`` for ``duration`` s."""
 
     type: Literal["torque_pulse"]
-    joint: Literal["ankle", "hip_torso", "hip_swing"]
+    joint: Literal[MOTORS]  # type: ignore[valid-type]
     start: float = Field(ge=0)
     duration: float = Field(gt=0)
     torque: float

@@ -12,24 +12,28 @@ coefficients on its own joint's error and rate,
 i.e. row l is the reversed coefficient vector rolled by 2l, over [x1, ẋ1, x2, ẋ2, x3, ẋ3].
 The listed right-half-plane poles are not closed-loop poles (the surface mixes all joints);
 :func:`rhp_poles` reports them.
+
+This module also holds the one definition of how poles are read, written and paired.
+
+References
+----------
+K.-Y. Tu and T.-T. Lee, J. Chinese Inst. Eng. 27(1):55–68, 2004, Eqs. (26)–(31).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-#: The paper's normalization constant (Eq. 30).
-PAPER_NORMALIZATION = 62.8
+from .paper import DESIGNS as PAPER_DESIGNS
+from .paper import NORMALIZATION as PAPER_NORMALIZATION
 
-#: The paper's four designs (Sections VI.1–VI.2). ``table2_pole_1.0`` is the design the
-#: text and Table 2 describe; the coefficients printed in Eq. (31) belong to −1.2 (E4).
-PAPER_DESIGNS = {
-    "table2_pole_0.2": [-0.2, -5 + 5j, -5 - 5j, 4.8 + 5j, 4.8 - 5j],
-    "table2_pole_1.0": [-1.0, -5 + 5j, -5 - 5j, 4.8 + 5j, 4.8 - 5j],
-    "eq31_printed_pole_1.2": [-1.2, -5 + 5j, -5 - 5j, 4.8 + 5j, 4.8 - 5j],
-    "fig07_large_error": [-0.1794, -3 + 5j, -3 - 5j, 3 + 5j, 3 - 5j],
-    "fig09_small_error": [-0.1794, -6 + 5j, -6 - 5j, 6 + 5j, 6 - 5j],
-}
+__all__ = [
+    "PAPER_DESIGNS", "PAPER_NORMALIZATION", "characteristic_polynomial", "check_conjugate_pairs",
+    "conjugate_layout", "format_pole", "format_poles", "parse_pole", "pole_text", "rhp_poles", "scaling_factors",
+]
+
+#: Relative tolerance of "real" and of "conjugate" (scaled by max(1, |p|)).
+CONJUGATE_TOLERANCE = 1e-9
 
 
 def characteristic_polynomial(poles):
@@ -54,16 +58,50 @@ def characteristic_polynomial(poles):
     return np.real(np.poly(p))
 
 
-def check_conjugate_pairs(poles, tol=1e-9):
+def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
+    """Which poles are real and which form conjugate pairs.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+    tol : float, optional
+        A pole is real when |Im p| ≤ tol·max(1, |p|); two poles are conjugate when they
+        differ from each other's conjugate by at most that much.
+
+    Returns
+    -------
+    reals : list of int
+        Indices of the real poles, in order of appearance.
+    pairs : list of (int, int)
+        Per conjugate pair, in order of first appearance: the index of the member with the
+        positive imaginary part, then its conjugate's.
+
+    Raises
+    ------
+    ValueError
+        A complex pole without its conjugate.
+    """
+    p = [complex(z) for z in poles]
+    reals, pairs, used = [], [], set()
+    for i, z in enumerate(p):
+        if i in used:
+            continue
+        if abs(z.imag) <= tol * max(1.0, abs(z)):
+            reals.append(i)
+            continue
+        mate = next((j for j in range(i + 1, len(p)) if j not in used
+                     and abs(p[j].imag) > tol * max(1.0, abs(p[j]))
+                     and abs(p[j] - z.conjugate()) <= tol * max(1.0, abs(z))), None)
+        if mate is None:
+            raise ValueError(f"complex pole {format_pole(z)} has no conjugate {format_pole(z.conjugate())}")
+        used.add(mate)
+        pairs.append((i, mate) if z.imag > 0 else (mate, i))
+    return reals, pairs
+
+
+def check_conjugate_pairs(poles, tol=CONJUGATE_TOLERANCE):
     """Raise ``ValueError`` unless every complex pole has its conjugate in the list."""
-    p = np.asarray(poles, dtype=complex)
-    remaining = list(p[np.abs(p.imag) > tol * np.maximum(1.0, np.abs(p))])
-    while remaining:
-        z = remaining.pop()
-        match = [k for k, w in enumerate(remaining) if abs(w - np.conj(z)) <= tol * max(1.0, abs(z))]
-        if not match:
-            raise ValueError(f"complex pole {format_pole(z)} has no conjugate {format_pole(np.conj(z))}")
-        remaining.pop(match[0])
+    conjugate_layout(poles, tol)
 
 
 def scaling_factors(poles, normalization=PAPER_NORMALIZATION, outputs=3):
@@ -122,9 +160,38 @@ def parse_pole(value):
     raise ValueError("a pole must be a number, a string like '-6+5j' or an [re, im] pair")
 
 
+def pole_text(z):
+    """A pole as YAML-able data that reads back exactly: a float, or text like ``'-6.0+5.0j'``."""
+    z = complex(z)
+    if z.imag == 0:
+        return z.real
+    return f"{z.real!r}{'+' if z.imag >= 0 else '-'}{abs(z.imag)!r}j"
+
+
 def format_pole(z):
     """Short text of a pole: ``-6+5j``, ``-0.1794``."""
     z = complex(z)
     if z.imag == 0:
         return f"{z.real:g}"
     return f"{z.real:g}{z.imag:+g}j"
+
+
+def format_poles(poles, digits=None):
+    """Poles with conjugate pairs folded, e.g. ``-0.1794, -6±5j, 6±5j``.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+    digits : int, optional
+        Significant digits (default: ``%g``'s six).
+    """
+    spec = "g" if digits is None else f".{digits}g"
+    p = [complex(z) for z in poles]
+    try:
+        reals, pairs = conjugate_layout(p)
+    except ValueError:
+        return ", ".join(format_pole(z) for z in p)
+    first = {i: f"{p[i].real:{spec}}" for i in reals}
+    first.update({a: f"{p[a].real:{spec}}±{p[a].imag:{spec}}j" for a, _ in pairs})
+    order = sorted(reals + [min(a, b) for a, b in pairs])
+    return ", ".join(first[i] if i in first else first[next(a for a, b in pairs if b == i)] for i in order)

@@ -25,9 +25,8 @@ their scaling factors (row l of the 3 × 6 matrix from :mod:`mlflc.design`).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-FAST = {"contract", "arcp", "nsz", "reassoc"}
+from ._jit import jit
 
 
 def output_levels(labels=7, levels=None):
@@ -73,7 +72,7 @@ def rule_table(levels):
     return np.asarray(levels, dtype=float)[idx]
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit(inline=True)
 def fsc_scalar(e, ec, table):
     """One FSC inference for normalized inputs e = E_e, ec = E_c (saturating at ±1).
 
@@ -94,7 +93,7 @@ def fsc_scalar(e, ec, table):
     )
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def cascade_scalar(scaled, table, work):
     """Γ of Fig. 4 on already-scaled inputs G_j x_j; ``work`` is scratch of the same size."""
     n = scaled.shape[0]
@@ -114,46 +113,81 @@ def cascade_scalar(scaled, table, work):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def mlflc_update(error, scaling_factors, gains, table, scaled, work, control, surface):
-    """One update of the MIMO MLFLC (Fig. 5): control_l = −G_l,u Γ_l(x), Eq. (16).
+@jit(inline=True)
+def gamma_six(x1, x2, x3, x4, x5, x6, table):
+    """Γ of Fig. 4 for six scaled inputs, unrolled: three layers of FSCs.
+
+    Layer 1 pairs (x1, x2), (x3, x4), (x5, x6); layer 2 pairs the first two outputs and
+    passes the third on; layer 3 pairs what is left. Equal to :func:`cascade_scalar` on six
+    inputs, without its scratch array (the kernel's controller, every control period).
+    """
+    a = fsc_scalar(x1, x2, table)
+    b = fsc_scalar(x3, x4, table)
+    c = fsc_scalar(x5, x6, table)
+    return fsc_scalar(fsc_scalar(a, b, table), c, table)
+
+
+@jit(inline=True)
+def mlflc_outputs(error, scaling_factors, gains, table):
+    """One update of the MIMO MLFLC of Fig. 5 for the biped's six inputs and three outputs.
 
     Parameters
     ----------
-    error : ndarray, shape (n,)
-        x = Y − Y_d in the paper's ordering [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3].
-    scaling_factors : ndarray, shape (m, n)
+    error : tuple of 6 float
+        x = Y − Y_d in the paper's ordering (θ1, θ̇1, θ2, θ̇2, θ3, θ̇3).
+    scaling_factors : ndarray, shape (3, 6)
         Normalized scaling factors G_l,j.
-    gains : ndarray, shape (m,)
+    gains : ndarray, shape (3,)
         De-normalized scaling factors G_l,u (N·m).
     table : ndarray, shape (N, N)
         FSC rule table.
-    scaled, work : ndarray, shape (n,)
-        Scratch.
-    control, surface : ndarray, shape (m,)
-        Written in place: −G_l,u Γ_l and the switching-surface values S_l = Σ_j G_l,j x_j.
+
+    Returns
+    -------
+    control : tuple of 3 float
+        u_l = −G_l,u Γ_l(x), Eq. (16), N·m.
+    surface : tuple of 3 float
+        Switching-surface values S_l = Σ_j G_l,j x_j, Eq. (14).
     """
-    m, n = scaling_factors.shape
-    for l in range(m):
-        s = 0.0
-        for j in range(n):
-            scaled[j] = scaling_factors[l, j] * error[j]
-            s += scaled[j]
-        surface[l] = s
-        control[l] = -gains[l] * cascade_scalar(scaled, table, work)
+    u1, s1 = _miso_output(0, error, scaling_factors, gains, table)
+    u2, s2 = _miso_output(1, error, scaling_factors, gains, table)
+    u3, s3 = _miso_output(2, error, scaling_factors, gains, table)
+    return (u1, u2, u3), (s1, s2, s3)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit(inline=True)
+def _miso_output(l, error, scaling_factors, gains, table):
+    """Γ_l's output −G_l,u Γ_l(x) and its switching surface S_l (Eqs. 14 and 16)."""
+    x1 = scaling_factors[l, 0] * error[0]
+    x2 = scaling_factors[l, 1] * error[1]
+    x3 = scaling_factors[l, 2] * error[2]
+    x4 = scaling_factors[l, 3] * error[3]
+    x5 = scaling_factors[l, 4] * error[4]
+    x6 = scaling_factors[l, 5] * error[5]
+    return -gains[l] * gamma_six(x1, x2, x3, x4, x5, x6, table), x1 + x2 + x3 + x4 + x5 + x6
+
+
+@jit
 def _fsc_array(e, ec, table, out):
     for k in range(e.size):
         out[k] = fsc_scalar(e[k], ec[k], table)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def _cascade_array(scaled, table, out):
     work = np.empty(scaled.shape[1])
     for k in range(scaled.shape[0]):
         out[k] = cascade_scalar(scaled[k], table, work)
+
+
+@jit
+def _mlflc_array(errors, scaling_factors, gains, table, control, surface):
+    for k in range(errors.shape[0]):
+        e = errors[k]
+        u, s = mlflc_outputs((e[0], e[1], e[2], e[3], e[4], e[5]), scaling_factors, gains, table)
+        for l in range(3):
+            control[k, l] = u[l]
+            surface[k, l] = s[l]
 
 
 def fsc(e, ec, labels=7, levels=None):
@@ -204,3 +238,31 @@ def cascade(scaled_inputs, labels=7, levels=None):
     out = np.empty(flat.shape[0])
     _cascade_array(flat, rule_table(output_levels(labels, levels)), out)
     return out.reshape(arr.shape[:-1])
+
+
+def mlflc(errors, scaling_factors, gains, labels=7, levels=None):
+    """The MIMO MLFLC (Fig. 5) of the biped on arrays of errors.
+
+    Parameters
+    ----------
+    errors : array_like, shape (..., 6)
+        x = Y − Y_d in the paper's ordering [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] (rad, rad/s).
+    scaling_factors : array_like, shape (3, 6)
+        Normalized scaling factors (:func:`mlflc.design.scaling_factors`).
+    gains : array_like, shape (3,)
+        De-normalized scaling factors G_u, N·m.
+    labels, levels
+        As for :func:`fsc`.
+
+    Returns
+    -------
+    control, surface : ndarray, shape (..., 3)
+        u_l = −G_l,u Γ_l(x) (N·m) and S_l = Σ_j G_l,j x_j.
+    """
+    x = np.asarray(errors, dtype=float)
+    flat = np.ascontiguousarray(x.reshape(-1, 6))
+    control = np.empty((flat.shape[0], 3))
+    surface = np.empty((flat.shape[0], 3))
+    _mlflc_array(flat, np.ascontiguousarray(scaling_factors, dtype=float), np.ascontiguousarray(gains, dtype=float),
+                 rule_table(output_levels(labels, levels)), control, surface)
+    return control.reshape(x.shape[:-1] + (3,)), surface.reshape(x.shape[:-1] + (3,))

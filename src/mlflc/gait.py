@@ -1,4 +1,4 @@
-"""Reference gait of Tu & Lee (2004), Eqs. (5)–(7) as corrected by E3.
+"""Reference gait of Tu & Lee (2004), Eqs. (5)–(7) as corrected by E3, and the speed schedule.
 
 Within one single-support step of period T_m (s) and amplitude θm (rad), with τ the time
 since the step began:
@@ -14,23 +14,25 @@ is right (E3). Past τ = T_m the reference holds its end position at zero veloci
 
 The default ω = 3.094 1/s is the paper's; :func:`stance_frequency` gives the value this
 model implies (E2).
+
+A step's reference is a plain tuple of floats, its *plan* (:func:`step_plan`), so that the
+kernel carries it in registers from one touchdown to the next.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-FAST = {"contract", "arcp", "nsz", "reassoc"}
-
+from ._jit import jit
 from .model import P_G, P_I1, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
+from .paper import OMEGA as PAPER_OMEGA
 
-#: Length of the coefficient vector returned by :func:`step_coefficients`.
-N_COEFF = 8
+#: Number of floats in a step plan (:func:`step_plan`).
+PLAN_SIZE = 8
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def step_coefficients(theta_m, step_period, omega):
+@jit(inline=True)
+def step_plan(theta_m, step_period, omega):
     """Coefficients of one step's reference, Eqs. (5)–(7) with E3.
 
     Parameters
@@ -44,67 +46,50 @@ def step_coefficients(theta_m, step_period, omega):
 
     Returns
     -------
-    ndarray, shape (8,)
-        [θm, T_m, ω, D1, D2, P1, P2, P3].
+    tuple of 8 float
+        (θm, T_m, ω, D1, D2, P1, P2, P3).
     """
     d1 = -theta_m
     d2 = theta_m / np.tanh(0.5 * omega * step_period)
     p1 = omega * (d1 * np.sinh(omega * step_period) + d2 * np.cosh(omega * step_period))
     p2 = -(6.0 * theta_m + 3.0 * p1 * step_period) / step_period**2
     p3 = (4.0 * theta_m + 2.0 * p1 * step_period) / step_period**3
-    out = np.empty(N_COEFF)
-    out[0] = theta_m
-    out[1] = step_period
-    out[2] = omega
-    out[3] = d1
-    out[4] = d2
-    out[5] = p1
-    out[6] = p2
-    out[7] = p3
-    return out
+    return (theta_m, step_period, omega, d1, d2, p1, p2, p3)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def reference_state(tau, coeff, out):
-    """Desired state Y_d = [θ1*, θ̇1*, θ2*, θ̇2*, θ3*, θ̇3*] at time τ into the step.
+@jit(inline=True)
+def reference_state(tau, plan):
+    """Desired state Y_d = (θ1*, θ̇1*, θ2*, θ̇2*, θ3*, θ̇3*) at time τ into the step.
 
     Parameters
     ----------
     tau : float
         Time since the step began, s.
-    coeff : ndarray, shape (8,)
-        From :func:`step_coefficients`.
-    out : ndarray, shape (6,)
-        Written in place (rad, rad/s), in the paper's ordering of Y.
+    plan : tuple of 8 float
+        From :func:`step_plan`.
+
+    Returns
+    -------
+    tuple of 6 float
+        rad and rad/s, in the paper's ordering of Y.
     """
-    theta_m = coeff[0]
-    period = coeff[1]
-    omega = coeff[2]
+    theta_m, period, omega, d1, d2, p1, p2, p3 = plan
     if tau >= period:
-        out[0] = theta_m
-        out[1] = 0.0
-        out[2] = 0.0
-        out[3] = 0.0
-        out[4] = -theta_m
-        out[5] = 0.0
-        return
+        return (theta_m, 0.0, 0.0, 0.0, -theta_m, 0.0)
     e = np.exp(omega * tau)
     ch = 0.5 * (e + 1.0 / e)
     sh = 0.5 * (e - 1.0 / e)
-    d1 = coeff[3]
-    d2 = coeff[4]
-    p1 = coeff[5]
-    p2 = coeff[6]
-    p3 = coeff[7]
-    out[0] = d1 * ch + d2 * sh
-    out[1] = omega * (d1 * sh + d2 * ch)
-    out[2] = 0.0
-    out[3] = 0.0
-    out[4] = theta_m + tau * (p1 + tau * (p2 + tau * p3))
-    out[5] = p1 + tau * (2.0 * p2 + 3.0 * tau * p3)
+    return (
+        d1 * ch + d2 * sh,
+        omega * (d1 * sh + d2 * ch),
+        0.0,
+        0.0,
+        theta_m + tau * (p1 + tau * (p2 + tau * p3)),
+        p1 + tau * (2.0 * p2 + 3.0 * tau * p3),
+    )
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit(inline=True)
 def segment_at(schedule, t):
     """Index of the schedule segment in force at time t (rows sorted by start time)."""
     k = 0
@@ -114,7 +99,15 @@ def segment_at(schedule, t):
     return k
 
 
-def reference(t, theta_m, step_period, omega=3.094):
+@jit
+def _reference_series(times, plan, q_ref, qd_ref):
+    for k in range(times.size):
+        y = reference_state(times[k], plan)
+        q_ref[k, 0], q_ref[k, 1], q_ref[k, 2] = y[0], y[2], y[4]
+        qd_ref[k, 0], qd_ref[k, 1], qd_ref[k, 2] = y[1], y[3], y[5]
+
+
+def reference(t, theta_m, step_period, omega=PAPER_OMEGA):
     """Desired joint angles and rates over one step, for plotting and notebooks.
 
     Parameters
@@ -134,14 +127,9 @@ def reference(t, theta_m, step_period, omega=3.094):
         [θ1*, θ2*, θ3*] in rad and their rates in rad/s.
     """
     times = np.atleast_1d(np.asarray(t, dtype=float))
-    coeff = step_coefficients(theta_m, step_period, omega)
-    y = np.empty(6)
     q_ref = np.empty((times.size, 3))
     qd_ref = np.empty((times.size, 3))
-    for k, tau in enumerate(times):
-        reference_state(tau, coeff, y)
-        q_ref[k] = y[0::2]
-        qd_ref[k] = y[1::2]
+    _reference_series(times, step_plan(float(theta_m), float(step_period), float(omega)), q_ref, qd_ref)
     return q_ref, qd_ref
 
 

@@ -43,20 +43,21 @@ E. R. Westervelt et al., *Feedback Control of Dynamic Bipedal Robot Locomotion*,
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-FAST = {"contract", "arcp", "nsz", "reassoc"}
+from ._jit import jit
 
 P_M1, P_M2, P_M3, P_L1, P_L2, P_L3, P_LA1, P_LA3, P_I1, P_I2, P_I3, P_G = range(12)
 N_PLANT = 12
 
 #: Input matrix of E1: virtual work T1·θ1 + T2·(θ2 − θ1) + T3·(θ2 − θ3).
 INPUT_MATRIX = np.array([[1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
+#: B⁻¹: the motor torques T = B⁻¹ u that apply the generalized forces u (E5's decoupled actuation).
+INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+@jit(inline=True)
 def dynamics_constants(plant):
-    """State-independent terms of E1 as a tuple (computed once per RK4 step, not per stage).
+    """State-independent terms of E1 as a tuple (computed once per run, not per step).
 
     Returns
     -------
@@ -77,16 +78,21 @@ def dynamics_constants(plant):
     )
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
-def accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, constants):
-    """:func:`accelerations` with the plant's :func:`dynamics_constants` precomputed (the hot path)."""
+@jit(inline=True)
+def angle_sincos(q1, q2, q3):
+    """(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3): computed once per state and shared."""
+    return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3)
+
+
+@jit(inline=True)
+def accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, constants):
+    """:func:`accelerations` from the angles' :func:`angle_sincos` and the :func:`dynamics_constants`.
+
+    The hot path of the kernel: the trigonometry of a state is computed once and shared with
+    the touchdown test, and the plant's constants once per run.
+    """
     d1, inv_d2, inv_d3, a12, a13, k1, k2, k3 = constants
-    s1 = np.sin(q1)
-    c1 = np.cos(q1)
-    s2 = np.sin(q2)
-    c2 = np.cos(q2)
-    s3 = np.sin(q3)
-    c3 = np.cos(q3)
+    s1, c1, s2, c2, s3, c3 = sincos
     c12 = c1 * c2 + s1 * s2
     s12 = s1 * c2 - c1 * s2
     c13 = c1 * c3 + s1 * s3
@@ -103,7 +109,7 @@ def accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, constants):
     return acc1, (r2 - b * acc1) * inv_d2, (r3 - c * acc1) * inv_d3
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
+@jit(inline=True)
 def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
     """Joint accelerations q̈ = M⁻¹ (Q − h) for generalized forces Q = (f1, f2, f3).
 
@@ -125,10 +131,10 @@ def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
     tuple of float
         (θ̈1, θ̈2, θ̈3) in rad/s².
     """
-    return accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, dynamics_constants(plant))
+    return accelerations_sincos(angle_sincos(q1, q2, q3), w1, w2, w3, f1, f2, f3, dynamics_constants(plant))
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def mass_matrix(q, plant):
     """Mass matrix M(q) of E1, shape (3, 3), in kg·m²."""
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
@@ -144,7 +150,7 @@ def mass_matrix(q, plant):
     return out
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def bias_forces(q, qd, plant):
     """Coriolis, centripetal and gravity terms h(q, q̇) of E1, shape (3,), in N·m."""
     f = np.zeros(3)
@@ -155,14 +161,14 @@ def bias_forces(q, qd, plant):
     return f
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def hip_position(q1, plant):
     """Hip relative to the stance foot, (x, y) in m."""
     l1 = plant[P_L1]
     return l1 * np.sin(q1), l1 * np.cos(q1)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def swing_foot_position(q1, q3, plant):
     """Swing foot relative to the stance foot, (x, y) in m."""
     l1 = plant[P_L1]
@@ -170,7 +176,7 @@ def swing_foot_position(q1, q3, plant):
     return l1 * np.sin(q1) - l3 * np.sin(q3), l1 * np.cos(q1) - l3 * np.cos(q3)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def world_points(q, stance_foot, plant):
     """World-frame positions of the stance foot, hip, torso CoM and swing foot.
 
@@ -203,7 +209,7 @@ def world_points(q, stance_foot, plant):
     return hip, torso, swing
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def total_energy(q, qd, plant):
     """Kinetic plus potential energy in J, potential measured from the stance foot height."""
     m = mass_matrix(q, plant)
@@ -218,7 +224,7 @@ def total_energy(q, qd, plant):
     return kinetic + potential
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
+@jit
 def rigid_impact(q, qd, plant):
     """Velocities just after a rigid, inelastic swing-foot impact, in the pre-impact frame.
 

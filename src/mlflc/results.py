@@ -1,21 +1,30 @@
-"""Run directories and the ``result.h5`` contract that every other command reads.
+"""Run directories, the ``result.h5`` contract that every other command reads, and atomic writes.
 
-Layout (every dataset has a ``units`` attribute; gzip compression)::
+``result.h5`` is a netCDF-4 file (HDF5 with a dimension scale on every axis), so h5py,
+xarray (``engine="h5netcdf"``), netCDF4 and ``ncdump`` all read it::
 
-    /                 attrs: mlflc_version, created_utc, config_yaml, config_sha256, status
-    /time             (n,)   s, a dimension scale of every series below
-    /q /q_ref         (n, 3) rad    [stance, torso, swing], current support frame
-    /qd /qd_ref       (n, 3) rad/s
-    /torque           (n, 3) N·m    motor torques [ankle, hip–torso, hip–swing]
-    /surface          (n, 3) 1      switching-surface values S1–S3
-    /stance_foot /hip /torso_com /swing_foot   (n, 2) m, world frame
-    /steps/{time, duration, length, stance_angle, hip_height}   one row per touchdown
-    /design/{poles_re, poles_im, char_poly, scaling_factors (3, 6), gains (3,)}
-    /metrics          attrs named as in :mod:`mlflc.metrics`
+    /                 attrs: Conventions, title, mlflc_version, created_utc, config_yaml,
+                      config_sha256, status
+    /time             (time,)  s, the unlimited dimension of every series
+    /link /motor /xy  coordinates: stance, torso, swing; ankle, hip_torso, hip_swing; x, y
+    /q /q_ref         (time, link)  rad    [stance, torso, swing], current support frame
+    /qd /qd_ref       (time, link)  rad/s
+    /torque           (time, motor) N·m    motor torques
+    /surface          (time, link)  1      switching-surface values S1–S3
+    /stance_foot /hip /torso_com /swing_foot   (time, xy) m, world frame
+    /steps/           step (step,); time, duration, length, stance_angle, hip_height
+    /design/          pole (5,), power (6,), error (6,); poles_re, poles_im, char_poly,
+                      scaling_factors (link, error), gains (link)
+    /metrics/         one variable per metric of :data:`mlflc.metrics.METRICS`
+                      (scalars, or (link,) / (motor,)), with units and long_name
+
+Every variable has ``units`` and ``long_name``. The series are written as the run goes
+(:class:`RunWriter`), so memory does not grow with the duration.
 
 A run directory ``runs/<name>-<UTC time>-<hash>/`` holds ``result.h5``, the resolved
-``config.yaml`` and ``meta.json``. Files are written under temporary names and renamed when
-complete, so an interrupted run never leaves a file that looks finished.
+``config.yaml`` and ``meta.json``. Every file is written under a temporary name and renamed
+when complete (:func:`atomic_write`), so an interrupted run never leaves a file that looks
+finished.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ import json
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -31,23 +41,98 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .metrics import BY_NAME as METRICS_BY_NAME
+from .status import LINKS, MOTORS
 
-SERIES_UNITS = {
-    "q": "rad", "qd": "rad/s", "q_ref": "rad", "qd_ref": "rad/s", "torque": "N*m", "surface": "1",
-    "stance_foot": "m", "hip": "m", "torso_com": "m", "swing_foot": "m",
+#: Suffix of a file being written; readers recognise it as "not finished".
+PARTIAL_SUFFIX = ".partial"
+
+#: Stored series: dimensions, units, long name.
+SERIES = {
+    "q": (("time", "link"), "rad", "joint angles, current support frame"),
+    "qd": (("time", "link"), "rad/s", "joint rates"),
+    "q_ref": (("time", "link"), "rad", "reference joint angles (Eqs. 5-7)"),
+    "qd_ref": (("time", "link"), "rad/s", "reference joint rates"),
+    "torque": (("time", "motor"), "N*m", "motor torques (held by the zero-order hold)"),
+    "surface": (("time", "link"), "1", "switching-surface values S_l (Eq. 14)"),
+    "stance_foot": (("time", "xy"), "m", "stance foot, world frame"),
+    "hip": (("time", "xy"), "m", "hip, world frame"),
+    "torso_com": (("time", "xy"), "m", "torso centre of mass, world frame"),
+    "swing_foot": (("time", "xy"), "m", "swing foot, world frame"),
 }
-STEP_UNITS = {"time": "s", "duration": "s", "length": "m", "stance_angle": "rad", "hip_height": "m"}
-DESIGN_UNITS = {"poles_re": "1/s", "poles_im": "1/s", "char_poly": "1", "scaling_factors": "1", "gains": "N*m"}
-METRIC_UNITS = {
-    "performance_index": "1", "rms_error_deg": "deg", "max_error_deg": "deg", "rise_time": "s", "steps": "1",
-    "distance": "m", "mean_speed": "m/s", "peak_torque": "N*m", "energy": "J", "wall_time": "s",
-    "steps_per_second": "1/s",
+#: One row per touchdown: units, long name.
+STEPS = {
+    "time": ("s", "touchdown time"),
+    "duration": ("s", "duration of the step that ended"),
+    "length": ("m", "step length (new stance foot ahead of the old)"),
+    "stance_angle": ("rad", "stance-leg angle at touchdown"),
+    "hip_height": ("m", "hip height at touchdown"),
 }
+DESIGN = {
+    "poles_re": (("pole",), "1/s", "real parts of the switching-surface poles"),
+    "poles_im": (("pole",), "1/s", "imaginary parts of the switching-surface poles"),
+    "char_poly": (("power",), "1", "characteristic polynomial, highest power first (Eq. 26)"),
+    "scaling_factors": (("link", "error"), "1", "normalized scaling factors G_l,j"),
+    "gains": (("link",), "N*m", "de-normalized scaling factors G_l,u"),
+}
+#: Coordinates of the fixed dimensions.
+COORDINATES = {
+    "link": LINKS,
+    "motor": MOTORS,
+    "xy": ("x", "y"),
+    "pole": tuple(range(5)),
+    "power": (5, 4, 3, 2, 1, 0),
+    "error": ("theta1", "theta1_rate", "theta2", "theta2_rate", "theta3", "theta3_rate"),
+}
+#: Rows per HDF5 chunk of the series (and per write: the writer buffers this many).
+CHUNK_ROWS = 16384
+#: Default deflate level of the series: none. Measured on a 200 s walk (1 kHz samples),
+#: gzip level 1 with shuffle writes about 60 MB/s and saves a third of the file, ten times
+#: the cost of writing it as it is (README, "Speed"); ``mlflc run --compress`` turns it on.
+SERIES_COMPRESSION = 0
+#: Deflate level of the small groups (steps, design, metrics).
+SMALL_COMPRESSION = 4
+
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "h5py", "pydantic", "typer", "pyyaml", "matplotlib")
 
 
 class ResultFileError(Exception):
     """A path that is not a complete run file; the message is meant for the user as is."""
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+
+def partial_path(path: Path) -> Path:
+    """Where ``path`` is written before it is complete: ``<name>.partial`` beside it."""
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+@contextmanager
+def atomic_write(path):
+    """Write a file under :func:`partial_path` and rename it to ``path`` when the block succeeds.
+
+    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), the
+    temporary file is removed and ``path`` is untouched.
+    """
+    path = Path(path)
+    tmp = partial_path(path)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_text(path, text: str) -> Path:
+    """Write a text file atomically (UTF-8)."""
+    with atomic_write(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+# ----------------------------------------------------------------------------- the run file
 
 
 def utc_now() -> datetime:
@@ -56,6 +141,172 @@ def utc_now() -> datetime:
 
 def utc_stamp(moment: datetime) -> str:
     return moment.strftime("%Y%m%dT%H%M%SZ")
+
+
+def _coordinate(f, name, values, long_name):
+    import h5py
+
+    data = np.asarray(values)
+    if data.dtype.kind in "US":
+        ds = f.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
+    else:
+        ds = f.create_dataset(name, data=data)
+    ds.make_scale(name)
+    ds.attrs["long_name"] = long_name
+    return ds
+
+
+def _attach(ds, scales, dims):
+    for axis, dim in enumerate(dims):
+        ds.dims[axis].attach_scale(scales[dim])
+
+
+def _describe(ds, units: str, long_name: str):
+    ds.attrs["units"] = units
+    ds.attrs["long_name"] = long_name
+
+
+class RunWriter:
+    """Streams one run into ``result.h5``, written as ``result.h5.partial`` and renamed by :meth:`finish`.
+
+    A sink for :func:`mlflc.simulation.run_kernel`: the series arrive segment by segment and
+    are written in blocks of :data:`CHUNK_ROWS` rows, so memory stays bounded.
+
+    Parameters
+    ----------
+    path : Path
+        The final ``result.h5``.
+    experiment : mlflc.config.Experiment
+    created : datetime
+    compression : int, optional
+        Deflate level of the series (0 = none, the default, see :data:`SERIES_COMPRESSION`).
+    """
+
+    def __init__(self, path, experiment, created: datetime, compression: int = SERIES_COMPRESSION):
+        import h5py
+
+        self.path = Path(path)
+        self.partial = partial_path(self.path)
+        self._experiment = experiment
+        self._file = h5py.File(self.partial, "w")
+        f = self._file
+        f.attrs["Conventions"] = "CF-1.8"
+        f.attrs["title"] = f"mlflc run {experiment.name}"
+        f.attrs["mlflc_version"] = __version__
+        f.attrs["created_utc"] = created.isoformat()
+        f.attrs["config_yaml"] = experiment.to_yaml()
+        f.attrs["config_sha256"] = experiment.sha256()
+        f.attrs["status"] = "running"
+        self._scales = {}
+        time_ds = f.create_dataset("time", shape=(0,), maxshape=(None,), chunks=(CHUNK_ROWS,), dtype=float,
+                                   **self._filters(compression))
+        time_ds.make_scale("time")
+        _describe(time_ds, "s", "time")
+        self._scales["time"] = time_ds
+        for name in ("link", "motor", "xy"):
+            self._scales[name] = _coordinate(f, name, COORDINATES[name], name)
+        self._series = {"time": time_ds}
+        for name, (dims, units, long_name) in SERIES.items():
+            width = len(COORDINATES[dims[1]])
+            ds = f.create_dataset(name, shape=(0, width), maxshape=(None, width), chunks=(CHUNK_ROWS, width),
+                                  dtype=float, **self._filters(compression))
+            _attach(ds, self._scales, dims)
+            _describe(ds, units, long_name)
+            self._series[name] = ds
+        steps = f.create_group("steps")
+        step_ds = steps.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(1024,), dtype=np.int64)
+        step_ds.make_scale("step")
+        step_ds.attrs["long_name"] = "touchdown number"
+        self._steps = {"step": step_ds}
+        for name, (units, long_name) in STEPS.items():
+            ds = steps.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(1024,), dtype=float,
+                                      **self._filters(SMALL_COMPRESSION))
+            ds.dims[0].attach_scale(step_ds)
+            _describe(ds, units, long_name)
+            self._steps[name] = ds
+        self._pending: list[dict] = []
+        self._pending_rows = 0
+        self._rows = 0
+
+    @staticmethod
+    def _filters(level: int) -> dict:
+        return {"compression": "gzip", "compression_opts": level, "shuffle": True} if level else {}
+
+    def append_series(self, chunk: dict) -> None:
+        self._pending.append({k: np.array(v, copy=True) for k, v in chunk.items()})
+        self._pending_rows += len(chunk["time"])
+        if self._pending_rows >= CHUNK_ROWS:
+            self._flush_series()
+
+    def _flush_series(self) -> None:
+        if not self._pending:
+            return
+        start, stop = self._rows, self._rows + self._pending_rows
+        for name, ds in self._series.items():
+            block = np.concatenate([c[name] for c in self._pending])
+            ds.resize(stop, axis=0)
+            ds[start:stop] = block
+        self._rows = stop
+        self._pending = []
+        self._pending_rows = 0
+
+    def append_steps(self, rows: dict) -> None:
+        n = len(rows["time"])
+        start = self._steps["step"].shape[0]
+        for name, ds in self._steps.items():
+            ds.resize(start + n, axis=0)
+            ds[start:] = np.arange(start, start + n) if name == "step" else rows[name]
+
+    def finish(self, status: str, metrics: dict, design: dict) -> Path:
+        """Write the design and metrics, close the file and rename it to ``result.h5``."""
+        self._flush_series()
+        f = self._file
+        group = f.create_group("design")
+        scales = dict(self._scales)
+        for name in ("pole", "power", "error"):
+            scales[name] = _coordinate(group, name, COORDINATES[name], name)
+        for name, (dims, units, long_name) in DESIGN.items():
+            ds = group.create_dataset(name, data=np.asarray(design[name], dtype=float),
+                                      **self._filters(SMALL_COMPRESSION))
+            _attach(ds, scales, dims)
+            _describe(ds, units, long_name)
+        write_metrics(f.create_group("metrics"), metrics, self._scales)
+        f.attrs["status"] = status
+        f.close()
+        os.replace(self.partial, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        """Close and remove the partial file (an error or an interrupt)."""
+        try:
+            self._file.close()
+        finally:
+            self.partial.unlink(missing_ok=True)
+
+
+def write_metrics(group, metrics: dict, scales: dict) -> None:
+    """One variable per metric in ``group``: scalars, or (link,) / (motor,) vectors, with units."""
+    for name, value in metrics.items():
+        metric = METRICS_BY_NAME[name]
+        data = np.asarray(value, dtype=float)
+        ds = group.create_dataset(name, data=data)
+        if metric.is_vector:
+            ds.dims[0].attach_scale(scales[metric.shape])
+        _describe(ds, metric.unit, metric.description)
+
+
+def read_metrics(group) -> dict:
+    """The metrics of a run file's ``/metrics`` group (vectors as arrays, ``steps`` as int)."""
+    out = {}
+    for name in METRICS_BY_NAME:
+        if name not in group:
+            continue
+        value = group[name][()]
+        out[name] = int(value) if name == "steps" else (float(value) if np.ndim(value) == 0 else np.asarray(value))
+    return out
+
+
+# ----------------------------------------------------------------------------- run directories
 
 
 def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime) -> Path:
@@ -70,46 +321,6 @@ def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime)
         except FileExistsError:
             continue
     raise RuntimeError(f"cannot create a run directory under {out_root}")
-
-
-def _dataset(group, name, data, units):
-    ds = group.create_dataset(name, data=np.asarray(data), compression="gzip", compression_opts=4, shuffle=True)
-    ds.attrs["units"] = units
-    return ds
-
-
-def write_result(path: Path, result, created: datetime) -> None:
-    """Write ``result`` (a :class:`mlflc.simulation.SimulationResult`) to ``path`` atomically."""
-    import h5py
-
-    tmp = path.with_name(path.name + ".partial")
-    experiment = result.experiment
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["mlflc_version"] = __version__
-            f.attrs["created_utc"] = created.isoformat()
-            f.attrs["config_yaml"] = experiment.to_yaml()
-            f.attrs["config_sha256"] = experiment.sha256()
-            f.attrs["status"] = result.status
-            time_ds = _dataset(f, "time", result.time, "s")
-            time_ds.make_scale("time")
-            for name, units in SERIES_UNITS.items():
-                ds = _dataset(f, name, getattr(result, name), units)
-                ds.dims[0].attach_scale(time_ds)
-            steps = f.create_group("steps")
-            for name, units in STEP_UNITS.items():
-                _dataset(steps, name, result.steps[name], units)
-            design = f.create_group("design")
-            for name, units in DESIGN_UNITS.items():
-                _dataset(design, name, result.design[name], units)
-            metrics = f.create_group("metrics")
-            for name, value in result.metrics.items():
-                metrics.attrs[name] = value
-                metrics.attrs[f"{name}_units"] = METRIC_UNITS[name]
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def git_commit() -> str | None:
@@ -133,19 +344,31 @@ def package_versions() -> dict:
     return versions
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+def remove_run_dir(run_dir: Path) -> None:
+    """Remove a run directory this process created, with whatever it holds."""
+    for child in run_dir.iterdir():
+        child.unlink()
+    run_dir.rmdir()
 
 
-def write_run(out_root: Path, result, argv, started: datetime) -> Path:
-    """Write a complete run directory for one simulation result and return its path."""
-    experiment = result.experiment
+def run_simulation_into(out_root: Path, experiment, argv, started: datetime, progress=None,
+                        compression: int = SERIES_COMPRESSION):
+    """Simulate ``experiment`` straight into a new run directory and return (run_dir, status, metrics).
+
+    The directory and its ``config.yaml`` exist before the simulation starts (so an
+    unusable output folder is found at once); ``result.h5`` is written as the run goes and
+    ``meta.json`` last. On any failure or interrupt, the directory is removed again.
+    """
+    from .simulation import design_record, run_experiment
+
     run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
+    writer = None
     try:
-        write_text_atomic(run_dir / "config.yaml", experiment.to_yaml())
-        write_result(run_dir / "result.h5", result, started)
+        write_text(run_dir / "config.yaml", experiment.to_yaml())
+        writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
+        raw, values = run_experiment(experiment, writer, progress)
+        writer.finish(raw["status"], values, design_record(experiment))
+        writer = None
         meta = {
             "mlflc_version": __version__,
             "packages": package_versions(),
@@ -153,16 +376,16 @@ def write_run(out_root: Path, result, argv, started: datetime) -> Path:
             "argv": list(argv),
             "started_utc": started.isoformat(),
             "finished_utc": utc_now().isoformat(),
-            "status": result.status,
+            "status": raw["status"],
             "config_sha256": experiment.sha256(),
         }
-        write_text_atomic(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
+        write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
     except BaseException:
-        for child in run_dir.iterdir():
-            child.unlink()
-        run_dir.rmdir()
+        if writer is not None:
+            writer.abort()
+        remove_run_dir(run_dir)
         raise
-    return run_dir
+    return run_dir, raw["status"], values
 
 
 def result_path(path) -> Path:
@@ -177,9 +400,8 @@ def open_result(path):
 
     file = result_path(path)
     if not file.exists():
-        partial = file.with_name(file.name + ".partial")
-        if partial.exists():
-            raise ResultFileError(f"{file}: still being written (or interrupted): only {partial.name} exists")
+        if partial_path(file).exists():
+            raise ResultFileError(f"{file}: still being written (or interrupted): only {file.name}.partial exists")
         raise ResultFileError(f"{path}: no such run file or run directory")
     try:
         f = h5py.File(file, "r")

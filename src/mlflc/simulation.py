@@ -1,76 +1,128 @@
-"""Closed-loop simulation: the compiled kernel and the Python entry point.
+"""Closed-loop simulation: the compiled kernel, run in segments, and the Python entry points.
 
-The kernel (:func:`run_kernel`) takes plain arrays and runs the whole closed loop as
-compiled code:
+The kernel (:func:`run_segment`) takes plain arrays and tuples and runs the closed loop as
+compiled code, one segment of integration steps per call; everything it needs to go on is
+in its ``state`` and accumulator arrays, so a run cut into segments is the same run:
 
-* fixed-step RK4 with step ``dt`` (default 1e-4 s);
 * the MLFLC of :mod:`mlflc.fuzzy` as a zero-order hold updated every ``control_period``
   (default 1 ms, E9), and once more at each support exchange, when the reference restarts;
 * actuation (E5): ``decoupled`` applies the output u_l = −G_l,u Γ_l as the generalized force
   on link l (motor torques T = B⁻¹u); ``paper`` uses T = u through B as printed, which
   pushes the swing leg along its own error and falls;
-* touchdown (E8): once the stance leg has passed ``touchdown_fraction``·θm and with the
+* fixed-step RK4 with step ``dt`` (default 1e-4 s) on the six state scalars;
+* touchdown (E8, E12): once the stance leg has passed ``touchdown_fraction``·θm and with the
   swing foot ahead of the stance foot, a swing foot at or below the ground ends the step
-  (:func:`touchdown_function`). The crossing time is found inside the RK4 step (Illinois
-  iteration on the re-integrated step), the legs are swapped — with velocities carried over (``impact: none``,
-  as the paper) or through the rigid impact map (``rigid``) — and the rest of the step is
-  integrated in the new support frame;
+  (:func:`touchdown_function`). The crossing time is found inside the RK4 step
+  (:func:`locate_touchdown`), the legs are swapped — with velocities carried over
+  (``impact: none``, as the paper) or through the rigid impact map (``rigid``) — and the
+  rest of the step is integrated in the new support frame;
 * disturbances: touchdown ground reactions on the trailing foot, joint torque pulses,
   horizontal pushes at the hip (a payload changes the plant before the run);
 * a fall (hip below ``fall_hip_height`` or a link past ±``fall_angle``) or a non-finite
   state ends the run;
-* the metrics' integrals (∫x_i² dt, ∫T_i² dt, motor work) and extrema accumulate at every
+* the metrics' integrals and extrema (:func:`mlflc.metrics.accumulate`) at every
   integration step, so thinning the stored series (``record_every``) never changes them.
+
+The Python side (:func:`run_experiment`) calls the kernel segment after segment (about one
+simulated second each), hands each segment's stored rows to a *sink* (in memory for
+:func:`simulate`, the HDF5 file for ``mlflc run``), so memory does not grow with the
+duration, and a progress callback or Ctrl-C acts between segments.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-FAST = {"contract", "arcp", "nsz", "reassoc"}
-
-from . import fuzzy, gait, model
+from . import fuzzy, gait, metrics, model
+from ._jit import jit
+from .metrics import accumulate, start_accumulators
 from .model import P_L1, P_L3
+from .status import MOTORS, RunStatus
 
-STATUS_COMPLETED, STATUS_FELL, STATUS_DIVERGED = 0, 1, 2
-STATUS_NAMES = ("completed", "fell", "diverged")
-JOINTS = ("ankle", "hip_torso", "hip_swing")
+COMPLETED = int(RunStatus.COMPLETED)
+FELL = int(RunStatus.FELL)
+DIVERGED = int(RunStatus.DIVERGED)
 
-# Layout of the scalar accumulator vector of the kernel.
-ACC_ENERGY, ACC_RISE90, ACC_RISE10, ACC_E0 = 0, 1, 4, 7
-N_ACC = 10
+#: Illinois iterations and tolerances that locate a touchdown inside an integration step.
+TOUCHDOWN_MAX_ITERATIONS = 60
+TOUCHDOWN_EVENT_TOLERANCE = 1e-13  # |touchdown function|, rad or m
+TOUCHDOWN_TIME_TOLERANCE = 1e-15  # width of the bracket, s
+
+#: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
+#: (a few milliseconds of wall time), long enough that calling costs nothing.
+SEGMENT_SECONDS = 1.0
+
+# Layout of the kernel's state vector: what a segment leaves for the next one.
+ST_Y = 0  # [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3], rad and rad/s, current support frame
+ST_TIME = 6  # t, s
+ST_STEPS_TAKEN = 7  # integration steps taken
+ST_STEP_START = 8  # time the current single-support step began, s
+ST_LAST_TOUCHDOWN = 9  # time of the last touchdown, s (−1: none yet)
+ST_FOOT_X = 10  # world x of the stance foot, m
+ST_EVENT = 11  # touchdown function at the current state
+ST_FORCE = 12  # held generalized control forces, (3,) N·m
+ST_TORQUE = 15  # held motor torques, (3,) N·m
+ST_SURFACE = 18  # held switching-surface values, (3,)
+ST_PLAN = 21  # the current step's reference plan, (gait.PLAN_SIZE,)
+ST_TOUCHDOWNS = ST_PLAN + gait.PLAN_SIZE  # support exchanges so far
+ST_STATUS = ST_TOUCHDOWNS + 1  # RunStatus value
+ST_STARTED = ST_STATUS + 1  # 1 once the initial control update and sample are done
+N_STATE = ST_STARTED + 1
+
+#: Stored series, in the order of the kernel's record tuple, and their widths.
+SERIES = (("time", 0), ("q", 3), ("qd", 3), ("q_ref", 3), ("qd_ref", 3), ("torque", 3), ("surface", 3),
+          ("stance_foot", 2))
+#: Per-touchdown rows, in the order of the kernel's steps tuple.
+STEP_FIELDS = ("time", "duration", "length", "stance_angle", "hip_height")
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
-def _generalized_force(t, q1, q3, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes):
-    """Control plus disturbance generalized forces on (θ1, θ2, θ3) at time t."""
-    f1 = control_force[0]
-    f2 = control_force[1]
-    f3 = control_force[2]
-    if touchdown_forces.shape[0] > 0 or pushes.shape[0] > 0:
-        l1 = plant[P_L1]
-        l3 = plant[P_L3]
-        s1 = np.sin(q1)
-        c1 = np.cos(q1)
-        for k in range(touchdown_forces.shape[0]):
-            if t_touchdown >= 0.0 and t - t_touchdown < touchdown_forces[k, 2]:
-                fx = touchdown_forces[k, 0]
-                fy = touchdown_forces[k, 1]
-                # Force on the swing foot: generalized forces J_swingᵀ F.
-                f1 += l1 * c1 * fx - l1 * s1 * fy
-                f3 += -l3 * np.cos(q3) * fx + l3 * np.sin(q3) * fy
-        for k in range(pushes.shape[0]):
-            if pushes[k, 0] <= t < pushes[k, 0] + pushes[k, 1]:
-                f1 += l1 * c1 * pushes[k, 2]
+class KernelOptions(NamedTuple):
+    """The scalar settings of a run, as the kernel reads them."""
+
+    dt: float  # RK4 step, s
+    n_total: int  # integration steps of the whole run
+    control_every: int  # integration steps per control period
+    record_every: int  # integration steps per stored sample
+    touchdown_fraction: float  # of θm the stance leg must pass before the ground counts (E8)
+    rigid_impact: bool  # rigid impact map at touchdown (E8) instead of carrying velocities over
+    decoupled: bool  # actuation of E5: u is the generalized force (True) or T = u through B
+    fall_hip_height: float  # m
+    fall_angle: float  # rad
+
+
+# ----------------------------------------------------------------------------- kernel helpers
+
+
+@jit(inline=True)
+def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbances):
+    """``force`` (generalized forces on θ1, θ2, θ3, N·m) plus those of the disturbances at time t.
+
+    ``disturbances`` is (touchdown forces (k, 3): [Fx, Fy, duration] on the swing foot after
+    each touchdown; torque pulses (k, 4): [motor, start, duration, torque]; pushes (k, 3):
+    [start, duration, Fx] at the hip). Forces enter by virtual work, Jᵀ F; a motor torque
+    through the column of B (E1).
+    """
+    touchdown_forces, pulses, pushes = disturbances
+    s1, c1, _s2, _c2, s3, c3 = sincos
+    l1, l3 = lengths
+    f1, f2, f3 = force
+    for k in range(touchdown_forces.shape[0]):
+        if last_touchdown >= 0.0 and t - last_touchdown < touchdown_forces[k, 2]:
+            fx = touchdown_forces[k, 0]
+            fy = touchdown_forces[k, 1]
+            f1 += l1 * c1 * fx - l1 * s1 * fy
+            f3 += -l3 * c3 * fx + l3 * s3 * fy
+    for k in range(pushes.shape[0]):
+        if pushes[k, 0] <= t < pushes[k, 0] + pushes[k, 1]:
+            f1 += l1 * c1 * pushes[k, 2]
     for k in range(pulses.shape[0]):
         if pulses[k, 1] <= t < pulses[k, 1] + pulses[k, 2]:
             tau = pulses[k, 3]
             j = int(pulses[k, 0])
-            # Column j of B (E1).
             if j == 0:
                 f1 += tau
             elif j == 1:
@@ -82,282 +134,345 @@ def _generalized_force(t, q1, q3, control_force, plant, t_touchdown, touchdown_f
     return f1, f2, f3
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST, inline="always")
-def _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, constants, t_touchdown, touchdown_forces, pulses,
-           pushes):
-    f1, f2, f3 = _generalized_force(t, q1, q3, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-    return model.accelerations_with(q1, q2, q3, w1, w2, w3, f1, f2, f3, constants)
+@jit(inline=True)
+def stage_accelerations(t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown, disturbances):
+    """θ̈ at one RK4 stage: control plus disturbance forces through the dynamics of E1."""
+    f1, f2, f3 = add_disturbance_forces(control_force, t, sincos, lengths, last_touchdown, disturbances)
+    return model.accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, dynamics)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def rk4_step(t, y, h, out, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes):
-    """One classical RK4 step of length h from (t, y) into ``out``, y = [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3]."""
-    q1, q2, q3, w1, w2, w3 = y[0], y[1], y[2], y[3], y[4], y[5]
+@jit(inline=True)
+def rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances):
+    """One classical RK4 step of length h from (t, y), y = (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3).
+
+    ``sincos`` is :func:`mlflc.model.angle_sincos` of y's angles (already known to the caller).
+    The control force is held over the step (zero-order hold); disturbances are evaluated
+    at each stage's time.
+    """
+    q1, q2, q3, w1, w2, w3 = y
     hh = 0.5 * h
-    k = model.dynamics_constants(plant)
-    a1, b1, c1 = _accel(t, q1, q2, q3, w1, w2, w3, control_force, plant, k, t_touchdown, touchdown_forces, pulses,
-                        pushes)
+    a1, b1, c1 = stage_accelerations(t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown,
+                                     disturbances)
     v1, u1, z1 = w1 + hh * a1, w2 + hh * b1, w3 + hh * c1
-    a2, b2, c2 = _accel(t + hh, q1 + hh * w1, q2 + hh * w2, q3 + hh * w3, v1, u1, z1,
-                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
+    a2, b2, c2 = stage_accelerations(t + hh, model.angle_sincos(q1 + hh * w1, q2 + hh * w2, q3 + hh * w3),
+                                     v1, u1, z1, control_force, dynamics, lengths, last_touchdown, disturbances)
     v2, u2, z2 = w1 + hh * a2, w2 + hh * b2, w3 + hh * c2
-    a3, b3, c3 = _accel(t + hh, q1 + hh * v1, q2 + hh * u1, q3 + hh * z1, v2, u2, z2,
-                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
+    a3, b3, c3 = stage_accelerations(t + hh, model.angle_sincos(q1 + hh * v1, q2 + hh * u1, q3 + hh * z1),
+                                     v2, u2, z2, control_force, dynamics, lengths, last_touchdown, disturbances)
     v3, u3, z3 = w1 + h * a3, w2 + h * b3, w3 + h * c3
-    a4, b4, c4 = _accel(t + h, q1 + h * v2, q2 + h * u2, q3 + h * z2, v3, u3, z3,
-                        control_force, plant, k, t_touchdown, touchdown_forces, pulses, pushes)
+    a4, b4, c4 = stage_accelerations(t + h, model.angle_sincos(q1 + h * v2, q2 + h * u2, q3 + h * z2),
+                                     v3, u3, z3, control_force, dynamics, lengths, last_touchdown, disturbances)
     s = h / 6.0
-    out[0] = q1 + s * (w1 + 2.0 * v1 + 2.0 * v2 + v3)
-    out[1] = q2 + s * (w2 + 2.0 * u1 + 2.0 * u2 + u3)
-    out[2] = q3 + s * (w3 + 2.0 * z1 + 2.0 * z2 + z3)
-    out[3] = w1 + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    out[4] = w2 + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    out[5] = w3 + s * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    return (
+        q1 + s * (w1 + 2.0 * v1 + 2.0 * v2 + v3),
+        q2 + s * (w2 + 2.0 * u1 + 2.0 * u2 + u3),
+        q3 + s * (w3 + 2.0 * z1 + 2.0 * z2 + z3),
+        w1 + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+        w2 + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+        w3 + s * (c1 + 2.0 * c2 + 2.0 * c3 + c4),
+    )
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def touchdown_function(y, plant, theta_m, fraction):
-    """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below.
+@jit(inline=True)
+def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
+    """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below (E12).
 
     min(θ1 − fraction·θm, swing-foot x, −swing-foot height), relative to the stance foot: the
     ground counts once the stance leg has passed fraction·θm with the swing foot ahead, and
     then a foot at or below the ground is down — also one that scuffed below it while the
     ground did not count yet.
     """
-    ahead = plant[P_L1] * np.sin(y[0]) - plant[P_L3] * np.sin(y[2])
-    height = plant[P_L1] * np.cos(y[0]) - plant[P_L3] * np.cos(y[2])
-    return min(y[0] - fraction * theta_m, ahead, -height)
+    s1, c1, _s2, _c2, s3, c3 = sincos
+    l1, l3 = lengths
+    ahead = l1 * s1 - l3 * s3
+    height = l1 * c1 - l3 * c3
+    return min(stance_angle - fraction * theta_m, ahead, -height)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def _first_crossing(acc, slot, level, before, after, t, dt):
-    """Record (once) the time |error| first falls to ``level``, interpolated within the step."""
-    if np.isnan(acc[slot]) and after <= level:
-        w = (before - level) / (before - after) if before != after else 1.0
-        acc[slot] = t - dt + w * dt
-
-
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def _control(tau, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u, control_force, torque, surface):
-    """ZOH controller update: x = Y − Y_d, u = −G_u Γ(x), mapped to forces and motor torques."""
-    gait.reference_state(tau, coeff, yref)
-    for i in range(3):
-        error[2 * i] = y[i] - yref[2 * i]
-        error[2 * i + 1] = y[3 + i] - yref[2 * i + 1]
-    fuzzy.mlflc_update(error, scaling, gains, table, scratch[0], scratch[1], u, surface)
-    if decoupled:
-        # u is the generalized force on each link; T = B⁻¹ u (E5).
-        control_force[0] = u[0]
-        control_force[1] = u[1]
-        control_force[2] = u[2]
-        torque[2] = -u[2]
-        torque[1] = u[1] + u[2]
-        torque[0] = u[0] + u[1] + u[2]
-    else:
-        # As printed: T = −G_u Γ enters through B.
-        torque[0] = u[0]
-        torque[1] = u[1]
-        torque[2] = u[2]
-        control_force[0] = u[0] - u[1]
-        control_force[1] = u[1] + u[2]
-        control_force[2] = -u[2]
-
-
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def _record(n, t, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque,
-            rec_surface, rec_foot):
-    """Store sample n of the series (state, its reference, the held torque and surfaces, the foot)."""
-    rec_time[n] = t
-    for i in range(3):
-        rec_q[n, i] = y[i]
-        rec_qd[n, i] = y[3 + i]
-        rec_qref[n, i] = yref[2 * i]
-        rec_qdref[n, i] = yref[2 * i + 1]
-        rec_torque[n, i] = torque[i]
-        rec_surface[n, i] = surface[i]
-    rec_foot[n, 0] = foot_x
-    rec_foot[n, 1] = 0.0
-
-
-@njit(cache=True, error_model="numpy", fastmath=FAST)
-def run_kernel(
-    plant, scaling, gains, table, decoupled, schedule, omega,
-    dt, n_total, control_every, record_every, fraction, rigid_impact, fall_hip_height, fall_angle,
-    y0, touchdown_forces, pulses, pushes,
-    rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque, rec_surface, rec_foot,
-    step_time, step_duration, step_length, step_stance, step_hip,
-    x_sq_int, t_sq_int, x_max, t_max, acc,
-):
-    """Run the closed loop; see the module docstring. All outputs are written in place.
+@jit(inline=True)
+def locate_touchdown(t, y, sincos, dt, event_before, event_after, control_force, dynamics, lengths,
+                     last_touchdown, disturbances, theta_m, fraction):
+    """Where inside the step (t, t + dt] the touchdown function crosses zero: Illinois iteration.
 
     Returns
     -------
-    status : int
-        0 completed, 1 fell, 2 diverged.
-    n_recorded : int
-        Rows written to the ``rec_*`` arrays.
-    n_touchdowns : int
-        Support exchanges (the ``step_*`` arrays hold the first ``len(step_time)``).
-    n_integrated : int
-        RK4 steps taken (a located touchdown counts its step once).
-    t_end : float
-        Time reached, s.
+    h : float
+        Time from t to the crossing, s.
+    y_event : tuple of 6 float
+        The state there (integrated from y over h).
     """
-    y = y0.copy()
-    y_new = np.empty(6)
-    y_try = np.empty(6)
-    yref = np.empty(6)
-    error = np.empty(6)
-    scratch = np.empty((2, scaling.shape[1]))
-    u = np.empty(3)
-    control_force = np.zeros(3)
-    torque = np.zeros(3)
-    surface = np.zeros(3)
-    max_steps = step_time.shape[0]
+    lo = 0.0
+    hi = dt
+    f_lo = event_before
+    f_hi = event_after
+    side = 0
+    h = dt
+    y_event = y
+    for _ in range(TOUCHDOWN_MAX_ITERATIONS):
+        h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        y_event = rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances)
+        f = touchdown_function(y_event[0], model.angle_sincos(y_event[0], y_event[1], y_event[2]), lengths,
+                               theta_m, fraction)
+        if abs(f) < TOUCHDOWN_EVENT_TOLERANCE or hi - lo < TOUCHDOWN_TIME_TOLERANCE:
+            break
+        if f < 0.0:
+            lo = h
+            f_lo = f
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi = h
+            f_hi = f
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+    return h, y_event
 
-    seg = gait.segment_at(schedule, 0.0)
-    coeff = gait.step_coefficients(schedule[seg, 1], schedule[seg, 2], omega)
-    t_step = 0.0
-    t_touchdown = -1.0
-    foot_x = 0.0
-    n_td = 0
-    n_rec = 0
-    status = STATUS_COMPLETED
 
-    # Initial error for the rise time (E7).
-    gait.reference_state(0.0, coeff, yref)
-    prev_abs = np.empty(3)
+@jit(inline=True)
+def exchange_support(y, plant, rigid_impact):
+    """The state in the new support frame: θ1 ↔ θ3 with their rates, after the impact map if rigid (E8)."""
+    w1, w2, w3 = y[3], y[4], y[5]
+    if rigid_impact:
+        post = model.rigid_impact(np.array([y[0], y[1], y[2]]), np.array([w1, w2, w3]), plant)
+        w1, w2, w3 = post[0], post[1], post[2]
+    return (y[2], y[1], y[0], w3, w2, w1)
+
+
+@jit(inline=True)
+def tracking_error(y, yref):
+    """x = Y − Y_d in the paper's ordering (θ1, θ̇1, θ2, θ̇2, θ3, θ̇3)."""
+    return (y[0] - yref[0], y[3] - yref[1], y[1] - yref[2], y[4] - yref[3], y[2] - yref[4], y[5] - yref[5])
+
+
+@jit(inline=True)
+def control_update(tau, y, plan, scaling, gains, table, decoupled):
+    """ZOH controller update: x = Y − Y_d, u = −G_u Γ(x), mapped to forces and motor torques (E5).
+
+    Returns
+    -------
+    control_force : tuple of 3 float
+        Generalized forces on (θ1, θ2, θ3), N·m.
+    torque : tuple of 3 float
+        Motor torques [ankle, hip–torso, hip–swing], N·m.
+    surface : tuple of 3 float
+        Switching-surface values S_l.
+    yref : tuple of 6 float
+        The reference the update tracked.
+    """
+    yref = gait.reference_state(tau, plan)
+    u, surface = fuzzy.mlflc_outputs(tracking_error(y, yref), scaling, gains, table)
+    if decoupled:
+        # u is the generalized force on each link; T = B⁻¹ u.
+        return u, (u[0] + u[1] + u[2], u[1] + u[2], -u[2]), surface, yref
+    # As printed: T = −G_u Γ enters through B.
+    return (u[0] - u[1], u[1] + u[2], -u[2]), u, surface, yref
+
+
+@jit(inline=True)
+def has_fallen(y, hip_height, fall_hip_height, fall_angle):
+    """Hip below the fall height, or a link past ±fall_angle from the vertical."""
+    return (hip_height < fall_hip_height or abs(y[0]) > fall_angle or abs(y[1]) > fall_angle
+            or abs(y[2]) > fall_angle)
+
+
+@jit(inline=True)
+def all_finite(y):
+    for i in range(6):
+        if not np.isfinite(y[i]):
+            return False
+    return True
+
+
+@jit(inline=True)
+def record_sample(record, n, t, y, yref, torque, surface, foot_x):
+    """Store sample n: state, its reference, the held torque and surfaces, the stance foot."""
+    r_time, r_q, r_qd, r_qref, r_qdref, r_torque, r_surface, r_foot = record
+    r_time[n] = t
     for i in range(3):
-        e0 = abs(y[i] - yref[2 * i])
-        acc[ACC_E0 + i] = e0
-        prev_abs[i] = e0
-        acc[ACC_RISE90 + i] = np.nan
-        acc[ACC_RISE10 + i] = np.nan
+        r_q[n, i] = y[i]
+        r_qd[n, i] = y[3 + i]
+        r_qref[n, i] = yref[2 * i]
+        r_qdref[n, i] = yref[2 * i + 1]
+        r_torque[n, i] = torque[i]
+        r_surface[n, i] = surface[i]
+    r_foot[n, 0] = foot_x
+    r_foot[n, 1] = 0.0
 
-    # _control leaves yref at the reference of τ = 0.
-    _control(0.0, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u, control_force, torque, surface)
-    _record(0, 0.0, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref, rec_torque,
-            rec_surface, rec_foot)
-    n_rec = 1
 
-    t = 0.0
-    k = 0
-    event_before = touchdown_function(y, plant, coeff[0], fraction)
-    while k < n_total:
-        if k % control_every == 0 and k > 0:
-            _control(t - t_step, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u,
-                     control_force, torque, surface)
+@jit(inline=True)
+def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height):
+    s_time, s_duration, s_length, s_stance, s_hip = steps
+    s_time[n] = t_event
+    s_duration[n] = t_event - step_start
+    s_length[n] = length
+    s_stance[n] = stance_angle
+    s_hip[n] = hip_height
+
+
+@jit(inline=True)
+def _load3(state, at):
+    return state[at], state[at + 1], state[at + 2]
+
+
+@jit(inline=True)
+def _store(state, at, values):
+    for i in range(len(values)):
+        state[at + i] = values[i]
+
+
+# ----------------------------------------------------------------------------- the kernel
+
+
+@jit(nogil=True)
+def run_segment(dynamics, plant, controller, schedule, omega, options, disturbances, state, acc, record, steps,
+                k_stop):
+    """Advance the closed loop from ``state`` to integration step ``k_stop`` (see the module docstring).
+
+    Parameters
+    ----------
+    dynamics : tuple of 8 float
+        :func:`mlflc.model.dynamics_constants` of the plant.
+    plant : ndarray, shape (12,)
+    controller : tuple
+        (scaling factors (3, 6), gains G_u (3,), FSC rule table (N, N)).
+    schedule : ndarray, shape (k, 3)
+        Gait segments [from s, θm rad, T_m s].
+    omega : float
+        Gait constant, 1/s.
+    options : KernelOptions
+    disturbances : tuple of 3 ndarray
+        See :func:`add_disturbance_forces`.
+    state, acc : ndarray
+        The run's state (``ST_*`` layout) and metric accumulators; updated in place.
+    record : tuple of 8 ndarray
+        Buffers of the stored series (:data:`SERIES`), filled from row 0.
+    steps : tuple of 5 ndarray
+        Buffers of the touchdown rows (:data:`STEP_FIELDS`), filled from row 0.
+    k_stop : int
+        Stop before this integration step (or earlier: a fall, a divergence, or a full buffer).
+
+    Returns
+    -------
+    n_recorded : int
+        Rows written to ``record``.
+    n_steps : int
+        Rows written to ``steps``.
+    """
+    scaling, gains, table = controller
+    lengths = (plant[P_L1], plant[P_L3])
+    dt = options.dt
+    record_capacity = record[0].shape[0]
+    steps_capacity = steps[0].shape[0]
+
+    y = (state[0], state[1], state[2], state[3], state[4], state[5])
+    t = state[ST_TIME]
+    k = int(state[ST_STEPS_TAKEN])
+    step_start = state[ST_STEP_START]
+    last_touchdown = state[ST_LAST_TOUCHDOWN]
+    foot_x = state[ST_FOOT_X]
+    event_before = state[ST_EVENT]
+    control_force = _load3(state, ST_FORCE)
+    torque = _load3(state, ST_TORQUE)
+    surface = _load3(state, ST_SURFACE)
+    plan = (state[ST_PLAN], state[ST_PLAN + 1], state[ST_PLAN + 2], state[ST_PLAN + 3], state[ST_PLAN + 4],
+            state[ST_PLAN + 5], state[ST_PLAN + 6], state[ST_PLAN + 7])
+    touchdowns = int(state[ST_TOUCHDOWNS])
+    status = int(state[ST_STATUS])
+    sincos = model.angle_sincos(y[0], y[1], y[2])
+    n_rec = 0
+    n_steps = 0
+
+    if state[ST_STARTED] == 0.0:
+        # The initial error (E7), the first control update (τ = 0) and the first sample.
+        yref = gait.reference_state(0.0, plan)
+        start_accumulators(acc, (y[0] - yref[0], y[1] - yref[2], y[2] - yref[4]))
+        control_force, torque, surface, yref = control_update(0.0, y, plan, scaling, gains, table,
+                                                              options.decoupled)
+        record_sample(record, 0, 0.0, y, yref, torque, surface, foot_x)
+        n_rec = 1
+        event_before = touchdown_function(y[0], sincos, lengths, plan[0], options.touchdown_fraction)
+        state[ST_STARTED] = 1.0
+
+    # The next integration steps that update the controller (at the top of a step, from
+    # k = control_every on) and store a sample (after a step): counted, not divided, per step.
+    next_control = max(options.control_every, -(-k // options.control_every) * options.control_every)
+    next_record = (k // options.record_every + 1) * options.record_every
+    while k < k_stop and status == COMPLETED:
+        if k == next_control:
+            control_force, torque, surface, _ = control_update(t - step_start, y, plan, scaling, gains, table,
+                                                               options.decoupled)
+            next_control += options.control_every
         t_next = (k + 1) * dt
-        rk4_step(t, y, dt, y_new, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-        event_after = touchdown_function(y_new, plant, coeff[0], fraction)
+        y_new = rk4_step(t, y, sincos, dt, control_force, dynamics, lengths, last_touchdown, disturbances)
+        sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
+        event_after = touchdown_function(y_new[0], sincos_new, lengths, plan[0], options.touchdown_fraction)
+
         if event_before < 0.0 and event_after >= 0.0:
-            # Locate the crossing inside the step: Illinois iteration on h ∈ (0, dt].
-            lo = 0.0
-            hi = dt
-            f_lo = event_before
-            f_hi = event_after
-            side = 0
-            h = dt
-            for _ in range(60):
-                h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-                rk4_step(t, y, h, y_try, control_force, plant, t_touchdown, touchdown_forces, pulses, pushes)
-                f = touchdown_function(y_try, plant, coeff[0], fraction)
-                if abs(f) < 1e-13 or hi - lo < 1e-15:
-                    break
-                if f < 0.0:
-                    lo = h
-                    f_lo = f
-                    if side == 1:
-                        f_hi *= 0.5
-                    side = 1
-                else:
-                    hi = h
-                    f_hi = f
-                    if side == -1:
-                        f_lo *= 0.5
-                    side = -1
-            # y_try is the state at t + h from the last iteration.
+            h, y_event = locate_touchdown(t, y, sincos, dt, event_before, event_after, control_force, dynamics,
+                                          lengths, last_touchdown, disturbances, plan[0],
+                                          options.touchdown_fraction)
             t_event = t + h
-            length = plant[P_L1] * np.sin(y_try[0]) - plant[P_L3] * np.sin(y_try[2])
-            if n_td < max_steps:
-                step_time[n_td] = t_event
-                step_duration[n_td] = t_event - t_step
-                step_length[n_td] = length
-                step_stance[n_td] = y_try[0]
-                step_hip[n_td] = plant[P_L1] * np.cos(y_try[0])
-            n_td += 1
-            if rigid_impact:
-                post = model.rigid_impact(y_try[:3].copy(), y_try[3:].copy(), plant)
-                for i in range(3):
-                    y_try[3 + i] = post[i]
-            # Support exchange: θ1 ↔ θ3 with their rates.
-            y[0] = y_try[2]
-            y[1] = y_try[1]
-            y[2] = y_try[0]
-            y[3] = y_try[5]
-            y[4] = y_try[4]
-            y[5] = y_try[3]
+            length = lengths[0] * np.sin(y_event[0]) - lengths[1] * np.sin(y_event[2])
+            if n_steps < steps_capacity:
+                record_step(steps, n_steps, t_event, step_start, length, y_event[0],
+                            lengths[0] * np.cos(y_event[0]))
+                n_steps += 1
+            touchdowns += 1
+            y = exchange_support(y_event, plant, options.rigid_impact)
             foot_x += length
-            t_step = t_event
-            t_touchdown = t_event
-            seg = gait.segment_at(schedule, t_event)
-            coeff = gait.step_coefficients(schedule[seg, 1], schedule[seg, 2], omega)
-            _control(0.0, y, coeff, yref, error, scaling, gains, table, scratch, decoupled, u,
-                     control_force, torque, surface)
-            rk4_step(t_event, y, dt - h, y_new, control_force, plant, t_touchdown, touchdown_forces, pulses,
-                     pushes)
-            event_after = touchdown_function(y_new, plant, coeff[0], fraction)
+            step_start = t_event
+            last_touchdown = t_event
+            segment = gait.segment_at(schedule, t_event)
+            plan = gait.step_plan(schedule[segment, 1], schedule[segment, 2], omega)
+            control_force, torque, surface, _ = control_update(0.0, y, plan, scaling, gains, table,
+                                                               options.decoupled)
+            # The rest of the step in the new support frame.
+            sincos = model.angle_sincos(y[0], y[1], y[2])
+            y_new = rk4_step(t_event, y, sincos, dt - h, control_force, dynamics, lengths, last_touchdown,
+                             disturbances)
+            sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
+            event_after = touchdown_function(y_new[0], sincos_new, lengths, plan[0], options.touchdown_fraction)
+
         event_before = event_after
-        for i in range(6):
-            y[i] = y_new[i]
+        y = y_new
+        sincos = sincos_new
         t = t_next
         k += 1
-        gait.reference_state(t - t_step, coeff, yref)
+        yref = gait.reference_state(t - step_start, plan)
 
-        finite = True
-        for i in range(6):
-            if not np.isfinite(y[i]):
-                finite = False
-        if not finite:
-            status = STATUS_DIVERGED
+        if not all_finite(y):
+            status = DIVERGED
         else:
-            # Metrics at every integration step (E6, E7).
-            for i in range(3):
-                error[2 * i] = y[i] - yref[2 * i]
-                error[2 * i + 1] = y[3 + i] - yref[2 * i + 1]
-            for i in range(6):
-                ax = abs(error[i])
-                if ax > x_max[i]:
-                    x_max[i] = ax
-                x_sq_int[i] += error[i] * error[i] * dt
-            for i in range(3):
-                at = abs(torque[i])
-                if at > t_max[i]:
-                    t_max[i] = at
-                t_sq_int[i] += torque[i] * torque[i] * dt
-                e0 = acc[ACC_E0 + i]
-                ae = abs(error[2 * i])
-                if e0 > 0.0:
-                    _first_crossing(acc, ACC_RISE90 + i, 0.9 * e0, prev_abs[i], ae, t, dt)
-                    _first_crossing(acc, ACC_RISE10 + i, 0.1 * e0, prev_abs[i], ae, t, dt)
-                prev_abs[i] = ae
-            # Mechanical work of the motors, ∫ |T · ω_rel| dt with ω_rel = Bᵀ q̇.
-            acc[ACC_ENERGY] += (
-                abs(torque[0] * y[3]) + abs(torque[1] * (y[4] - y[3])) + abs(torque[2] * (y[4] - y[5]))
-            ) * dt
-            hip_height = plant[P_L1] * np.cos(y[0])
-            if hip_height < fall_hip_height or abs(y[0]) > fall_angle or abs(y[1]) > fall_angle \
-                    or abs(y[2]) > fall_angle:
-                status = STATUS_FELL
+            accumulate(acc, tracking_error(y, yref), torque, (y[3], y[4], y[5]), t, dt)
+            if has_fallen(y, lengths[0] * sincos[1], options.fall_hip_height, options.fall_angle):
+                status = FELL
 
-        if status != STATUS_COMPLETED or k % record_every == 0 or k == n_total:
-            if n_rec < rec_time.shape[0]:
-                _record(n_rec, t, y, yref, torque, surface, foot_x, rec_time, rec_q, rec_qd, rec_qref, rec_qdref,
-                        rec_torque, rec_surface, rec_foot)
-                n_rec += 1
-        if status != STATUS_COMPLETED:
-            break
-    return status, n_rec, n_td, k, t
+        if k == next_record:
+            next_record += options.record_every
+            record_sample(record, n_rec, t, y, yref, torque, surface, foot_x)
+            n_rec += 1
+        elif status != COMPLETED or k == options.n_total:
+            record_sample(record, n_rec, t, y, yref, torque, surface, foot_x)
+            n_rec += 1
+        if n_rec == record_capacity or n_steps == steps_capacity:
+            break  # the caller empties the buffers and calls again
+
+    _store(state, ST_Y, y)
+    state[ST_TIME] = t
+    state[ST_STEPS_TAKEN] = k
+    state[ST_STEP_START] = step_start
+    state[ST_LAST_TOUCHDOWN] = last_touchdown
+    state[ST_FOOT_X] = foot_x
+    state[ST_EVENT] = event_before
+    _store(state, ST_FORCE, control_force)
+    _store(state, ST_TORQUE, torque)
+    _store(state, ST_SURFACE, surface)
+    _store(state, ST_PLAN, plan)
+    state[ST_TOUCHDOWNS] = touchdowns
+    state[ST_STATUS] = status
+    return n_rec, n_steps
 
 
 # ----------------------------------------------------------------------------- Python side
@@ -386,7 +501,7 @@ class SimulationResult:
     design : dict of ndarray
         ``poles_re``, ``poles_im``, ``char_poly``, ``scaling_factors``, ``gains``.
     metrics : dict
-        See :func:`mlflc.metrics.compute`.
+        See :mod:`mlflc.metrics`.
     experiment : mlflc.config.Experiment
         The resolved experiment.
     """
@@ -414,24 +529,19 @@ class KernelInputs:
     """The plain arrays the kernel takes, built from an experiment (config never reaches compiled code)."""
 
     plant: np.ndarray
+    dynamics: tuple
     scaling: np.ndarray
     gains: np.ndarray
     table: np.ndarray
-    decoupled: bool
     schedule: np.ndarray
     omega: float
-    dt: float
-    n_total: int
-    control_every: int
-    record_every: int
-    fraction: float
-    rigid_impact: bool
-    fall_hip_height: float
-    fall_angle: float
+    options: KernelOptions
     y0: np.ndarray
-    touchdown_forces: np.ndarray
-    pulses: np.ndarray
-    pushes: np.ndarray
+    disturbances: tuple
+
+    @property
+    def controller(self) -> tuple:
+        return (self.scaling, self.gains, self.table)
 
 
 def plant_with_payload(experiment):
@@ -459,11 +569,9 @@ def kernel_inputs(experiment) -> KernelInputs:
     schedule = np.array(
         [[s.start, np.radians(s.theta_m_deg), s.T_m] for s in experiment.gait.schedule], dtype=float
     )
-    coeff = gait.step_coefficients(schedule[0, 1], schedule[0, 2], omega)
-    yref = np.empty(6)
-    gait.reference_state(0.0, coeff, yref)
-    y0 = np.concatenate([yref[0::2] + np.radians(sim.initial_offset_deg),
-                         yref[1::2] + np.radians(sim.initial_rate_offset_deg_s)])
+    yref = gait.reference_state(0.0, gait.step_plan(schedule[0, 1], schedule[0, 2], omega))
+    y0 = np.concatenate([np.array(yref[0::2]) + np.radians(sim.initial_offset_deg),
+                         np.array(yref[1::2]) + np.radians(sim.initial_rate_offset_deg_s)])
     g = experiment.robot.g
     touchdown, pulses, pushes = [], [], []
     for d in experiment.disturbances:
@@ -472,90 +580,157 @@ def kernel_inputs(experiment) -> KernelInputs:
             force = d.mass_kg * g * direction / np.linalg.norm(direction)
             touchdown.append([force[0], force[1], d.duration])
         elif d.type == "torque_pulse":
-            pulses.append([JOINTS.index(d.joint), d.start, d.duration, d.torque])
+            pulses.append([MOTORS.index(d.joint), d.start, d.duration, d.torque])
         elif d.type == "push":
             pushes.append([d.start, d.duration, d.force])
     return KernelInputs(
         plant=plant,
+        dynamics=model.dynamics_constants(plant),
         scaling=np.ascontiguousarray(ctrl.design_matrix()),
         gains=np.array(ctrl.gains, dtype=float),
         table=fuzzy.rule_table(fuzzy.output_levels(ctrl.labels, ctrl.output_levels)),
-        decoupled=ctrl.actuation == "decoupled",
         schedule=schedule,
         omega=omega,
-        dt=sim.dt,
-        n_total=sim.n_steps,
-        control_every=sim.control_every,
-        record_every=sim.record_every,
-        fraction=sim.touchdown_fraction,
-        rigid_impact=sim.impact == "rigid",
-        fall_hip_height=sim.fall_hip_height,
-        fall_angle=np.radians(sim.fall_angle_deg),
+        options=KernelOptions(
+            dt=float(sim.dt),
+            n_total=int(sim.n_steps),
+            control_every=int(sim.control_every),
+            record_every=int(sim.record_every),
+            touchdown_fraction=float(sim.touchdown_fraction),
+            rigid_impact=sim.impact == "rigid",
+            decoupled=ctrl.actuation == "decoupled",
+            fall_hip_height=float(sim.fall_hip_height),
+            fall_angle=float(np.radians(sim.fall_angle_deg)),
+        ),
         y0=y0,
-        touchdown_forces=np.array(touchdown, dtype=float).reshape(-1, 3),
-        pulses=np.array(pulses, dtype=float).reshape(-1, 4),
-        pushes=np.array(pushes, dtype=float).reshape(-1, 3),
+        disturbances=(np.array(touchdown, dtype=float).reshape(-1, 3), np.array(pulses, dtype=float).reshape(-1, 4),
+                      np.array(pushes, dtype=float).reshape(-1, 3)),
     )
 
 
-def _buffers(n_rec, max_steps):
-    """Output arrays of the kernel: stored series, per-step rows and metric accumulators."""
-    series = {
-        "time": np.zeros(n_rec),
-        "q": np.zeros((n_rec, 3)),
-        "qd": np.zeros((n_rec, 3)),
-        "q_ref": np.zeros((n_rec, 3)),
-        "qd_ref": np.zeros((n_rec, 3)),
-        "torque": np.zeros((n_rec, 3)),
-        "surface": np.zeros((n_rec, 3)),
-        "stance_foot": np.zeros((n_rec, 2)),
-    }
-    steps = {k: np.zeros(max_steps) for k in ("time", "duration", "length", "stance_angle", "hip_height")}
-    acc = {"x_sq_int": np.zeros(6), "t_sq_int": np.zeros(3), "x_max": np.zeros(6),
-           "t_max": np.zeros(3), "acc": np.zeros(N_ACC)}
-    return series, steps, acc
+def initial_state(inputs: KernelInputs) -> np.ndarray:
+    """The kernel state at t = 0: the start y0, the first segment's step plan, no touchdown yet."""
+    state = np.zeros(N_STATE)
+    state[ST_Y:ST_Y + 6] = inputs.y0
+    state[ST_LAST_TOUCHDOWN] = -1.0
+    state[ST_PLAN:ST_PLAN + gait.PLAN_SIZE] = gait.step_plan(inputs.schedule[0, 1], inputs.schedule[0, 2],
+                                                           inputs.omega)
+    state[ST_STATUS] = COMPLETED
+    return state
 
 
-def _call_kernel(inputs, n_total, record_every, series, steps, acc):
-    return run_kernel(
-        inputs.plant, inputs.scaling, inputs.gains, inputs.table, inputs.decoupled, inputs.schedule,
-        inputs.omega, inputs.dt, n_total, inputs.control_every, record_every, inputs.fraction,
-        inputs.rigid_impact, inputs.fall_hip_height, inputs.fall_angle, inputs.y0,
-        inputs.touchdown_forces, inputs.pulses, inputs.pushes,
-        series["time"], series["q"], series["qd"], series["q_ref"], series["qd_ref"], series["torque"],
-        series["surface"], series["stance_foot"],
-        steps["time"], steps["duration"], steps["length"], steps["stance_angle"], steps["hip_height"],
-        acc["x_sq_int"], acc["t_sq_int"], acc["x_max"], acc["t_max"], acc["acc"],
-    )
+def record_buffers(rows: int) -> tuple:
+    """Empty buffers for ``rows`` stored samples, in the order of :data:`SERIES`."""
+    return tuple(np.zeros(rows) if width == 0 else np.zeros((rows, width)) for _, width in SERIES)
 
 
-def run_arrays(inputs: KernelInputs, record=True):
-    """Run the kernel on prepared inputs; returns the raw outputs as a dict.
+def step_buffers(rows: int) -> tuple:
+    return tuple(np.zeros(rows) for _ in STEP_FIELDS)
 
-    With ``record=False`` only the first and last samples are kept (sweeps store metrics only).
-    ``wall_time`` is the kernel's own time: compiling (first run on a machine) or loading the
-    cached machine code happens in a zero-step call before the clock starts.
+
+class MemorySink:
+    """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`)."""
+
+    def __init__(self):
+        self._series: list[dict] = []
+        self._steps: list[dict] = []
+
+    def append_series(self, chunk: dict) -> None:
+        self._series.append({k: v.copy() for k, v in chunk.items()})
+
+    def append_steps(self, rows: dict) -> None:
+        self._steps.append({k: v.copy() for k, v in rows.items()})
+
+    def series(self) -> dict:
+        names = [name for name, _ in SERIES] + ["hip", "torso_com", "swing_foot"]
+        empty = {name: np.zeros((0,) if width == 0 else (0, width)) for name, width in SERIES}
+        empty.update({name: np.zeros((0, 2)) for name in ("hip", "torso_com", "swing_foot")})
+        return {name: np.concatenate([c[name] for c in self._series]) if self._series else empty[name]
+                for name in names}
+
+    def steps(self) -> dict:
+        return {name: np.concatenate([c[name] for c in self._steps]) if self._steps else np.zeros(0)
+                for name in STEP_FIELDS}
+
+
+def _segment_steps(options: KernelOptions, recording: bool) -> int:
+    """Integration steps per kernel call: about :data:`SEGMENT_SECONDS`, a whole number of stored samples."""
+    per_segment = max(1, int(round(SEGMENT_SECONDS / options.dt)))
+    if recording:
+        per_segment = max(options.record_every, per_segment // options.record_every * options.record_every)
+    return per_segment
+
+
+def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
+    """Run the kernel segment by segment, handing the stored rows to ``sink``.
+
+    Parameters
+    ----------
+    inputs : KernelInputs
+    sink : object, optional
+        Anything with ``append_series(chunk)`` and ``append_steps(rows)`` (a
+        :class:`MemorySink`, :class:`mlflc.results.RunWriter`); None keeps no series (sweeps:
+        metrics only).
+    progress : callable, optional
+        Called after each segment with the simulated time reached, s.
+
+    Returns
+    -------
+    dict
+        ``status`` (str), ``n_touchdowns``, ``n_integrated`` (RK4 steps; a located touchdown
+        counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first and last
+        world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading
+        the cached machine code happens in a call before the clock starts).
     """
-    n_rec = inputs.n_total // inputs.record_every + 3 if record else 3
-    record_every = inputs.record_every if record else max(inputs.n_total, 1)
-    duration = inputs.n_total * inputs.dt
-    max_steps = int(4 * duration / float(inputs.schedule[:, 2].min())) + 64
-    _call_kernel(inputs, 0, record_every, *_buffers(1, 1))
-    series, steps, acc = _buffers(n_rec, max_steps)
-    start = time.perf_counter()
-    status, n, n_td, n_int, t_end = _call_kernel(inputs, inputs.n_total, record_every, series, steps, acc)
-    wall = time.perf_counter() - start
-    kept = min(n_td, max_steps)
+    options = inputs.options
+    if sink is None:
+        # Nothing is stored: a sample only at the very end (and where the run stops).
+        options = options._replace(record_every=max(options.n_total, 1))
+    per_segment = _segment_steps(options, sink is not None)
+    rows = per_segment // options.record_every + 2 if sink is not None else 4
+    record = record_buffers(rows)
+    steps = step_buffers(max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8))
+    state = initial_state(inputs)
+    acc = metrics.new_accumulators()
+    arguments = (inputs.dynamics, inputs.plant, inputs.controller, inputs.schedule, inputs.omega, options,
+                 inputs.disturbances)
+    run_segment(*arguments, state.copy(), acc.copy(), record, steps, 0)  # load (or compile) the machine code
+    hip_start = _hip_x(state, inputs.plant)
+    wall = 0.0
+    k = 0
+    while True:
+        start = time.perf_counter()
+        n_rec, n_steps = run_segment(*arguments, state, acc, record, steps, min(options.n_total, k + per_segment))
+        wall += time.perf_counter() - start
+        k = int(state[ST_STEPS_TAKEN])
+        if sink is not None:
+            if n_rec:
+                chunk = {name: buffer[:n_rec] for (name, _), buffer in zip(SERIES, record)}
+                chunk["hip"], chunk["torso_com"], chunk["swing_foot"] = model.world_points(
+                    chunk["q"], chunk["stance_foot"], inputs.plant)
+                sink.append_series(chunk)
+            if n_steps:
+                sink.append_steps({name: buffer[:n_steps] for name, buffer in zip(STEP_FIELDS, steps)})
+        finished = k >= options.n_total or state[ST_STATUS] != COMPLETED
+        if progress is not None:
+            progress(state[ST_TIME])
+        if finished:
+            break
     return {
-        "status": STATUS_NAMES[status],
-        "series": {k: v[:n] for k, v in series.items()},
-        "steps": {k: v[:kept] for k, v in steps.items()},
-        "n_touchdowns": n_td,
-        "n_integrated": n_int,
-        "t_end": t_end,
+        "status": RunStatus(int(state[ST_STATUS])).label,
+        "n_touchdowns": int(state[ST_TOUCHDOWNS]),
+        "n_integrated": k,
+        "t_end": float(state[ST_TIME]),
         "accumulators": acc,
+        "hip_x": (hip_start, _hip_x(state, inputs.plant)),
         "wall_time": wall,
     }
+
+
+def _hip_x(state, plant) -> float:
+    """World x of the hip in ``state`` (as :func:`mlflc.model.world_points` computes it)."""
+    hip, _, _ = model.world_points(state[None, ST_Y:ST_Y + 3].copy(), np.array([[state[ST_FOOT_X], 0.0]]), plant)
+    return float(hip[0, 0])
 
 
 def design_record(experiment) -> dict:
@@ -578,25 +753,24 @@ def design_record(experiment) -> dict:
     }
 
 
-def run_experiment(experiment, record=True):
-    """Run one experiment through the kernel: the pipeline shared by :func:`simulate` and sweeps.
+def run_experiment(experiment, sink=None, progress=None):
+    """Run one experiment through the kernel: the pipeline shared by :func:`simulate`, ``mlflc run`` and sweeps.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    sink, progress
+        As for :func:`run_kernel`.
 
     Returns
     -------
-    inputs : KernelInputs
     raw : dict
-        From :func:`run_arrays`.
-    points : tuple of ndarray
-        World hip, torso CoM and swing foot, each (n, 2), m.
-    metrics : dict
-        From :func:`mlflc.metrics.compute`.
+        From :func:`run_kernel`.
+    values : dict
+        The metrics (:func:`mlflc.metrics.compute`).
     """
-    from . import metrics
-
-    inputs = kernel_inputs(experiment)
-    raw = run_arrays(inputs, record=record)
-    points = model.world_points(raw["series"]["q"], raw["series"]["stance_foot"], inputs.plant)
-    return inputs, raw, points, metrics.compute(raw, experiment, points[0])
+    raw = run_kernel(kernel_inputs(experiment), sink, progress)
+    return raw, metrics.compute(raw, experiment)
 
 
 def simulate(experiment, record=True) -> SimulationResult:
@@ -616,16 +790,17 @@ def simulate(experiment, record=True) -> SimulationResult:
 
     References
     ----------
-    Tu & Lee (2004), Figs. 5 and 7–14; ERRATA E5, E8, E9.
+    Tu & Lee (2004), Figs. 5 and 7–14; ``docs/paper-notes.md`` E5, E8, E9, E12.
     """
-    _, raw, (hip, torso, swing), values = run_experiment(experiment, record)
-    s = raw["series"]
+    sink = MemorySink() if record else None
+    raw, values = run_experiment(experiment, sink)
+    s = sink.series() if sink is not None else MemorySink().series()
     return SimulationResult(
         status=raw["status"],
         time=s["time"], q=s["q"], qd=s["qd"], q_ref=s["q_ref"], qd_ref=s["qd_ref"],
         torque=s["torque"], surface=s["surface"], stance_foot=s["stance_foot"],
-        hip=hip, torso_com=torso, swing_foot=swing,
-        steps=raw["steps"],
+        hip=s["hip"], torso_com=s["torso_com"], swing_foot=s["swing_foot"],
+        steps=sink.steps() if sink is not None else MemorySink().steps(),
         design=design_record(experiment),
         metrics=values,
         experiment=experiment,

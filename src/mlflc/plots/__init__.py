@@ -26,16 +26,18 @@ again; nothing outside the output folder is touched.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
+from ..results import atomic_write
+from ..sweep import available_cores
 from .compare import compare_figure, table_text
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
 from .report import write_index
 from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
 from .style import RC
+from .sweep import plot_sweep
 from .time_series import phase_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
 
 #: Kinds drawn once per run, in the order of ``all`` and of ``index.html``.
@@ -45,7 +47,7 @@ FORMATS = ("png", "pdf", "svg")
 
 __all__ = ["KINDS", "RUN_KINDS", "FORMATS", "RunData", "load_run", "is_sweep_file", "figure", "render",
            "trajectories_figure", "stick_figure", "torques_figure", "surfaces_figure", "phase_figure",
-           "steps_figure", "fsc_figure", "compare_figure", "table_text", "animate"]
+           "steps_figure", "fsc_figure", "compare_figure", "table_text", "animate", "plot_sweep"]
 
 
 def figure(kind: str, run: RunData, stick_interval: float = DEFAULT_STICK_INTERVAL,
@@ -89,15 +91,10 @@ PNG_COMPRESS_LEVEL = 3
 def save_figure(fig, path: Path, dpi: int) -> Path:
     """Save under a temporary name, then rename: a reader never sees a half-written image."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".partial" + path.suffix)
     fmt = path.suffix[1:]
-    try:
+    with atomic_write(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
                                                  if fmt == "png" else {}))
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 
@@ -129,11 +126,7 @@ def _draw_all(tasks, jobs: int) -> list[Path]:
 
 def default_jobs() -> int:
     """Worker processes for drawing: the usable cores, at most 4."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count() or 1
-    return max(1, min(4, cores))
+    return min(4, available_cores())
 
 
 def render(runs, kinds, out: Path | None = None, fmt: str = "png", dpi: int = 150,

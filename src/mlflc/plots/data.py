@@ -12,10 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import SERIES_UNITS, STEP_UNITS, ResultFileError, open_result, result_path
-
-#: Root attribute that marks a sweep file (issue 4) rather than a run file.
-SWEEP_KIND = "mlflc-sweep"
+from ..results import SERIES, STEPS, ResultFileError, open_result, read_metrics, result_path
+from ..sweep import KIND as SWEEP_KIND
 
 
 @dataclass(frozen=True)
@@ -33,7 +31,7 @@ class RunData:
     config_yaml : str
         Its YAML text, as stored.
     series : dict of str to ndarray
-        ``time`` (n,) s and every series of :data:`mlflc.results.SERIES_UNITS`: ``q``,
+        ``time`` (n,) s and every series of :data:`mlflc.results.SERIES`: ``q``,
         ``q_ref`` (n, 3) rad in the current support frame, ``qd``, ``qd_ref`` rad/s,
         ``torque`` N·m, ``surface`` 1, ``stance_foot``, ``hip``, ``torso_com``,
         ``swing_foot`` (n, 2) m in the world frame.
@@ -137,11 +135,12 @@ def load_run(path) -> RunData:
             status = str(f.attrs["status"])
             config_yaml = str(f.attrs["config_yaml"])
             series = {"time": np.asarray(f["time"][()], dtype=float)}
-            for name in SERIES_UNITS:
+            for name in SERIES:
                 series[name] = np.asarray(f[name][()], dtype=float)
-            steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEP_UNITS}
-            design = {name: np.asarray(f["design"][name][()]) for name in f["design"]}
-            metrics = {name: value for name, value in f["metrics"].attrs.items() if not name.endswith("_units")}
+            steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEPS}
+            design = {name: np.asarray(f["design"][name][()]) for name in ("poles_re", "poles_im", "char_poly",
+                                                                            "scaling_factors", "gains")}
+            metrics = read_metrics(f["metrics"])
     except (KeyError, OSError, ValueError) as exc:
         # A file cut short can open yet fail on reading a dataset.
         raise ResultFileError(f"{file}: damaged or incomplete run file ({exc})") from None

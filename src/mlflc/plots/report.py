@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..results import write_text
 from .style import format_poles
 
 #: What each kind shows, as the caption under its figure in ``index.html``.
@@ -67,11 +68,11 @@ def _value_text(value) -> str:
 
 
 def _metrics_table(run) -> str:
-    from ..results import METRIC_UNITS
+    from ..metrics import BY_NAME
 
     rows = "".join(
         f"<tr><td>{html.escape(name)}</td><td class='num'>{html.escape(_value_text(value))}</td>"
-        f"<td>{html.escape(METRIC_UNITS.get(name, ''))}</td></tr>"
+        f"<td>{html.escape(BY_NAME[name].unit if name in BY_NAME else '')}</td></tr>"
         for name, value in run.metrics.items())
     return f"<table><tr><th>metric</th><th>value</th><th>unit</th></tr>{rows}</table>"
 
@@ -161,8 +162,4 @@ def write_index(run, figures: dict, out_dir: Path) -> Path:
 <h2 id="config">Configuration (resolved)</h2><pre>{html.escape(run.config_yaml)}</pre>
 </body></html>
 """
-    path = out_dir / "index.html"
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(page, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_text(out_dir / "index.html", page)

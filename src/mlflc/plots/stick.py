@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..results import atomic_write
 from .style import JOINT_COLORS, legend_handles, new_figure, set_title
 
 STANCE_STYLE = {"color": JOINT_COLORS[0], "linewidth": 1.3}
@@ -245,19 +246,12 @@ def animate(run, path: Path, fps: float = 20.0, speed: float = 1.0, dpi: int = 1
     -------
     Path
     """
-    import os
-
     frames = movie_frames(run, fps, speed, dpi, window_m)
-    tmp = path.with_name(path.stem + ".partial" + path.suffix)
-    try:
+    with atomic_write(path) as tmp:
         if path.suffix == ".mp4":
             _write_mp4(frames, tmp, fps)
         else:
             _write_gif(frames, tmp, fps)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -8,7 +8,7 @@ The desired trajectory is dotted and dark, the actual one solid in the joint's c
 
 from __future__ import annotations
 
-import numpy as np
+from .. import design
 
 #: Colour of joint i (θ1 stance, θ2 torso, θ3 swing) in every figure.
 JOINT_COLORS = ("#0072B2", "#E69F00", "#009E73")
@@ -52,26 +52,10 @@ def new_figure(width_in: float, height_in: float):
 
 
 def format_poles(poles) -> str:
-    """Poles with conjugate pairs folded, e.g. ``−0.1794, −6±5i, 6±5i``."""
+    """Poles for a figure, conjugate pairs folded, e.g. ``−0.1794, −6±5i, 6±5i``."""
     if poles is None:
         return "explicit scaling factors"
-    parts, used = [], set()
-    poles = list(poles)
-    for k, p in enumerate(poles):
-        if k in used:
-            continue
-        used.add(k)
-        if p.imag != 0:
-            mate = next((j for j in range(k + 1, len(poles)) if j not in used and np.isclose(poles[j], p.conjugate())),
-                        None)
-            if mate is not None:
-                used.add(mate)
-                parts.append(f"{p.real:g}±{abs(p.imag):g}i")
-                continue
-            parts.append(f"{p.real:g}{p.imag:+g}i")
-        else:
-            parts.append(f"{p.real:g}")
-    return ", ".join(parts).replace("-", "−")
+    return design.format_poles(poles).replace("-", "−").replace("j", "i")
 
 
 def run_subtitle(run) -> str:

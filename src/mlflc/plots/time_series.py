@@ -16,8 +16,6 @@ from .style import (ACTUAL_WIDTH, DESIRED_STYLE, JOINT_COLORS, JOINT_NAMES, MOTO
 
 _DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
 
-#: Inverse of the input matrix B of E1: motor torques T = B⁻¹ u for the ``decoupled`` actuation.
-INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
 
 
 def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: float = 7.5, touchdowns=True):
@@ -117,6 +115,8 @@ def torque_bounds(run) -> tuple[np.ndarray, np.ndarray]:
     by the saturation level G_l,u. With ``decoupled`` actuation (E5) the motors apply
     T = B⁻¹u, whose bound is |B⁻¹| G_u; with ``paper`` actuation T = u.
     """
+    from ..model import INPUT_MATRIX_INVERSE
+
     gains = np.asarray(run.design["gains"], dtype=float)
     if run.experiment.controller.actuation == "decoupled":
         return gains, np.abs(INPUT_MATRIX_INVERSE) @ gains

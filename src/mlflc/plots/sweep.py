@@ -1,4 +1,4 @@
-"""Plots of sweep files: one metric over the swept axes (see :func:`mlflc.sweeps.plot_sweep`).
+"""Plots of sweep files: one metric over the swept axes.
 
 The first two axes that take more than one value (in the spec's order) are drawn: a heat map
 for a grid, where a cell holds the best completed design over any further axes; a scatter for
@@ -11,37 +11,71 @@ at their own values of the two axes.
 from __future__ import annotations
 
 import json
-import os
 import re
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .sweeps import COMPLETED, FAILED_STATUSES, FELL, PENDING, SweepError, _open_sweep, _text, metric_column
+from ..results import atomic_write
+from ..status import FAILED_STATUSES, RunStatus
+from ..sweep import SweepError, metric_column, open_sweep, text
+
 
 _FELL_STYLE = {"marker": "x", "color": "crimson", "s": 36, "linewidths": 1.4, "zorder": 4}
 _FAILED_STYLE = {"marker": "D", "facecolors": "none", "edgecolors": "black", "s": 30, "linewidths": 1.0, "zorder": 4}
 _NAMED_STYLE = {"marker": "o", "facecolors": "white", "edgecolors": "black", "s": 46, "linewidths": 1.3, "zorder": 5}
 
 
-def draw_sweep(path: Path, out_dir: Path | None, metric: str, fmt: str, dpi: int) -> list[Path]:
-    """Implementation of :func:`mlflc.sweeps.plot_sweep`."""
+def plot_sweep(path: Path, out_dir: Path | None = None, metric: str | None = None, fmt: str = "png",
+               dpi: int = 150) -> list[Path]:
+    """Draw a metric of a sweep over its first two varying axes.
+
+    A heat map for grids (the best value over any further axes, in the title), a scatter for
+    random sweeps, a line for one varying axis, bars for a sweep of named designs only.
+    Fallen designs are marked ×, failed ones (diverged, error, invalid) ◇, named designs
+    labelled.
+
+    Parameters
+    ----------
+    path : Path
+        The sweep file.
+    out_dir : Path, optional
+        Default ``<sweep>.plots/`` next to the file.
+    metric : str, optional
+        Default ``performance_index``; see :func:`mlflc.sweep.metric_column`.
+    fmt : str
+        Any format matplotlib writes (png, pdf, svg, ...).
+    dpi : int
+        Resolution of raster formats.
+
+    Returns
+    -------
+    list of Path
+        ``[<out_dir>/<metric>.<fmt>]`` (an earlier plot of the same metric is replaced).
+
+    Raises
+    ------
+    SweepError
+        Not a sweep file, an unknown metric or format.
+    """
     from matplotlib.figure import Figure
 
-    with _open_sweep(path) as f:
+    path = Path(path)
+    metric = metric or "performance_index"
+    with open_sweep(path) as f:
         values, label, lower, units = metric_column(f, metric, path)
         status = f["status"][:]
-        names = [_text(v) for v in f["name"][:]]
+        names = [text(v) for v in f["name"][:]]
         axes = json.loads(f.attrs["axes"])
-        mode = _text(f.attrs["mode"])
+        mode = text(f.attrs["mode"])
         grid_shape = tuple(int(v) for v in f.attrs["grid_shape"])
         n_named = int(f.attrs["n_named"])
-        title = f"{_text(f.attrs['name'])}: {label}"
+        title = f"{text(f.attrs['name'])}: {label}"
         columns = {}
         for key in axes:
             data = f[key][:]
-            columns[key] = np.array([_text(v) for v in data], dtype=object) if data.dtype.kind in "OS" else data
+            columns[key] = np.array([text(v) for v in data], dtype=object) if data.dtype.kind in "OS" else data
 
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     if fmt not in fig.canvas.get_supported_filetypes():
@@ -76,12 +110,8 @@ def draw_sweep(path: Path, out_dir: Path | None, metric: str, fmt: str, dpi: int
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     target = out_dir / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', metric).strip('_')}.{fmt}"
-    temporary = target.with_name(f".{target.name}.partial")
-    try:
-        fig.savefig(temporary, format=fmt, dpi=dpi)
-        os.replace(temporary, target)
-    finally:
-        temporary.unlink(missing_ok=True)
+    with atomic_write(target) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=dpi)
     return [target]
 
 
@@ -91,7 +121,7 @@ class _Sweep:
     def __init__(self, values, status, names, columns, n_named, lower):
         self.values, self.status, self.names, self.columns = values, status, names, columns
         self.n_named, self.lower = n_named, lower
-        self.good = (status == COMPLETED) & np.isfinite(values)
+        self.good = (status == RunStatus.COMPLETED) & np.isfinite(values)
 
     def positions(self, key):
         """Plot coordinates of every row on an axis, and tick labels for a text axis."""
@@ -147,7 +177,7 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
         masked = np.where(good, values, np.nan)
         best = np.nanmin(masked, axis=2) if sweep.lower else np.nanmax(masked, axis=2)
     none_good = ~good.any(axis=2)
-    some_fell = (status == FELL).any(axis=2)
+    some_fell = (status == RunStatus.FELL).any(axis=2)
     fell, partly_fell = none_good & some_fell, ~none_good & some_fell
     failed = none_good & ~fell & np.isin(status, FAILED_STATUSES).any(axis=2)
 
@@ -168,7 +198,7 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     if failed.any():
         ax.scatter(gx[failed], gy[failed], label=f"diverged / error / invalid ({_count(failed, 'cell')})",
                    **_FAILED_STYLE)
-    pending = int((grid(sweep.status) == PENDING).all(axis=2).sum())
+    pending = int((grid(sweep.status) == RunStatus.PENDING).all(axis=2).sum())
     if pending:
         ax.text(0.01, 0.01, f"{pending} cells not run yet", transform=ax.transAxes, fontsize=8)
     ax.set_xlabel(x_key)
@@ -186,7 +216,7 @@ def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
     points = ax.scatter(x[good], y[good], c=sweep.values[good], cmap="viridis", s=22, zorder=3)
     if good.any():
         fig.colorbar(points, ax=ax, label=colour_label)
-    fell = swept & (sweep.status == FELL)
+    fell = swept & (sweep.status == RunStatus.FELL)
     failed = swept & np.isin(sweep.status, FAILED_STATUSES)
     if fell.any():
         ax.scatter(x[fell], y[fell], label=f"fell ({_count(fell, 'design')})", **_FELL_STYLE)
@@ -207,7 +237,7 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
     good = np.flatnonzero(swept & sweep.good)
     good = good[np.argsort(x[good], kind="stable")]
     ax.plot(x[good], sweep.values[good], marker="o", markersize=4, color="tab:blue", label="completed")
-    fell = swept & (sweep.status == FELL) & np.isfinite(sweep.values)
+    fell = swept & (sweep.status == RunStatus.FELL) & np.isfinite(sweep.values)
     if fell.any():
         ax.scatter(x[fell], sweep.values[fell], label=f"fell ({_count(fell, 'design')})", **_FELL_STYLE)
     failed = int((swept & np.isin(sweep.status, FAILED_STATUSES)).sum())
@@ -223,7 +253,7 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
 def _bars(ax, sweep: _Sweep, colour_label) -> None:
     rows = np.arange(sweep.values.size)
     heights = np.where(np.isfinite(sweep.values), sweep.values, 0.0)
-    colours = ["tab:blue" if sweep.good[r] else "crimson" if sweep.status[r] == FELL else "0.5" for r in rows]
+    colours = ["tab:blue" if sweep.good[r] else "crimson" if sweep.status[r] == RunStatus.FELL else "0.5" for r in rows]
     ax.barh(rows, heights, color=colours)
     ax.set_yticks(rows, [sweep.names[r] or f"row {r}" for r in rows])
     ax.invert_yaxis()

@@ -1,0 +1,57 @@
+"""The typer application, the exit codes and what every command shares.
+
+Exit codes (all commands):
+
+====  ==========================================================================
+0     success; for ``run``: every experiment walked its whole duration
+1     anything else went wrong (a bug, a full disk, ...)
+2     invalid input: a bad experiment file, override, option or run file
+3     ``run``: an experiment fell or diverged (its run directory is still written)
+4     ``sweep-poles``: the sweep finished, but some designs failed (or ``--fail-fast`` stopped it)
+130   interrupted (Ctrl-C); nothing half-written is left looking finished
+====  ==========================================================================
+
+Heavy modules are imported inside the commands so that ``mlflc --help`` answers at once.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import typer
+
+
+class ExitCode(IntEnum):
+    """The documented exit codes of every command."""
+
+    OK = 0
+    ERROR = 1
+    INVALID = 2
+    FELL = 3
+    FAILED_DESIGNS = 4
+    INTERRUPTED = 130
+
+
+#: For a batch of runs, the worst code by this order wins.
+SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.ERROR: 2}
+
+EXIT_CODES_HELP = ("Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
+                   "4 sweep finished with failed designs, 130 interrupted.")
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
+    "validate, plot and sweep experiments.",
+    epilog=EXIT_CODES_HELP,
+)
+
+
+class UserError(Exception):
+    """Invalid input: printed as one line, exit code 2."""
+
+
+def fail(message: str, code: int) -> None:
+    """Print ``message`` on stderr and exit with ``code``."""
+    typer.echo(message, err=True)
+    raise typer.Exit(code)

@@ -1,0 +1,71 @@
+"""``mlflc plot``: figures of runs and sweep files."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .app import ExitCode, app, fail
+
+_PLOT_KINDS_HELP = ("trajectories, stick, torques, surfaces, phase, steps, fsc, compare (2+ runs), animate, "
+                    "all (every static kind + index.html; the default). Repeat for several.")
+
+
+@app.command("plot")
+def plot_command(
+    paths: List[Path] = typer.Argument(..., metavar="PATH",
+                                       help="Run directories or result.h5 files (several: compare), or sweep files."),
+    kinds: List[str] = typer.Option([], "--kind", "-k", metavar="KIND", help=_PLOT_KINDS_HELP),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: RUN/plots; for several runs "
+                                                            "OUT/RUN-DIRECTORY-NAME, compare in OUT)."),
+    fmt: str = typer.Option("png", "--format", help="png, pdf or svg."),
+    dpi: int = typer.Option(150, "--dpi", help="Pixels per inch of raster output."),
+    stick_interval: float = typer.Option(0.1, "--stick-interval", help="Seconds between stick figures."),
+    video: str = typer.Option("gif", "--video", help="animate: gif (Pillow) or mp4 (needs ffmpeg)."),
+    metric: Optional[str] = typer.Option(None, "--metric", help="Sweep files: the metric to draw."),
+    as_json: bool = typer.Option(False, "--json", help="Print the list of written files as JSON."),
+):
+    """Draw figures of runs into RUN/plots/KIND.FORMAT (derived files: drawing again overwrites them).
+
+    Several runs each get their own figures; compare overlays them (into --out, or the first run's plots).
+
+    A sweep file is drawn as its metric map. Exit 2 for a missing, partial or non-run file.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .. import plots
+    from ..config import ConfigError
+    from ..results import ResultFileError
+
+    sweep_files = [p for p in paths if plots.is_sweep_file(p)]
+    run_paths = [p for p in paths if p not in sweep_files]
+    written: List[Path] = []
+    try:
+        runs = [plots.load_run(p) for p in run_paths]
+        if runs:
+            written += plots.render(runs, kinds or ["all"], out=out, fmt=fmt, dpi=dpi,
+                                    stick_interval=stick_interval, video=video)
+        for sweep in sweep_files:
+            written += plots.plot_sweep(sweep, out, metric, fmt, dpi)
+    except (ResultFileError, ConfigError, ValueError) as exc:
+        fail(f"plot: {exc}", ExitCode.INVALID)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a bug or a full disk: one line, unless debugging
+        if os.environ.get("MLFLC_DEBUG"):
+            raise
+        fail(f"plot: {type(exc).__name__}: {exc}", ExitCode.ERROR)
+    if as_json:
+        typer.echo(json.dumps([str(p) for p in written]))
+    else:
+        for path in written:
+            typer.echo(str(path), err=True)
+    if runs and "compare" in plots.resolve_kinds(kinds or ["all"], len(runs)):
+        typer.echo(plots.table_text(runs), err=True)
+
+

@@ -1,0 +1,176 @@
+"""``mlflc run`` and ``mlflc validate``: experiments from files (or a sweep row) into run directories."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .app import SEVERITY, ExitCode, UserError, app, fail
+
+
+def experiment_files(paths: List[str]) -> List[Path]:
+    """The experiment files named by ``paths``: files as given, folders as their ``*.yaml`` files."""
+    files: List[Path] = []
+    for item in paths:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.suffix in (".yaml", ".yml") and p.is_file())
+            if not found:
+                raise UserError(f"{path}: folder has no .yaml experiment files")
+            files.extend(found)
+        else:
+            files.append(path)
+    return files
+
+
+def format_vector(v) -> str:
+    return "[" + ", ".join("—" if x != x else f"{x:.4g}" for x in v) + "]"
+
+
+def summary_single(run_dir: Path, name: str, status: str, metrics: dict) -> str:
+    from ..metrics import BY_NAME
+
+    lines = [f"{name}: {status}   ({run_dir})"]
+    for key, value in metrics.items():
+        text = format_vector(value) if hasattr(value, "__len__") else f"{value:.6g}"
+        lines.append(f"  {key:<20} {text:<40} {BY_NAME[key].unit}")
+    return "\n".join(lines)
+
+
+def summary_table(rows) -> str:
+    header = f"{'experiment':<24} {'status':<10} {'PI':>9} {'rms error θ1,θ2,θ3 (deg)':<28} {'steps':>5} " \
+             f"{'dist m':>7}  run"
+    lines = [header, "-" * len(header)]
+    for row in rows:
+        if row["status"] == "error":
+            lines.append(f"{row['name']:<24} {'error':<10} {row['message']}")
+            continue
+        m = row["metrics"]
+        lines.append(
+            f"{row['name']:<24} {row['status']:<10} {m['performance_index']:>9.4g} "
+            f"{format_vector(m['rms_error_deg']):<28} {m['steps']:>5} {m['distance']:>7.3f}  {row['run_dir']}"
+        )
+    return "\n".join(lines)
+
+
+def experiments_from_items(command: str, items: List[str]):
+    """Split CLI items into files and overrides, load every file; (experiments, errors, single_file).
+
+    Raises ``UserError`` when no file or folder is given or a folder holds no experiment.
+    """
+    from ..config import ConfigError, load_config
+
+    overrides = [i for i in items if "=" in i]
+    paths = [i for i in items if "=" not in i]
+    if not paths:
+        raise UserError(f"{command}: give at least one experiment file or folder")
+    files = experiment_files(paths)
+    experiments, errors = [], []
+    for file in files:
+        try:
+            experiments.append((file, load_config(file, overrides)))
+        except ConfigError as exc:
+            errors.append((file, str(exc)))
+    single_file = len(paths) == 1 and not Path(paths[0]).is_dir()
+    return experiments, errors, single_file
+
+
+def experiment_from_sweep(path: Path, row: Optional[int], overrides: List[str]):
+    """One design of a sweep file, with dotted overrides applied on top."""
+    from ..config import experiment_from_data
+    from ..sweep import experiment_from_row
+
+    if row is None:
+        raise UserError("run: --from-sweep needs --row I (see: mlflc sweep-poles --top K SWEEP.h5)")
+    experiment = experiment_from_row(path, row)
+    if not overrides:
+        return experiment
+    return experiment_from_data(experiment.to_dict(), f"{path}[row {row}]", experiment.name, overrides)
+
+
+@app.command("run")
+def run_command(
+    items: Optional[List[str]] = typer.Argument(None, metavar="CONFIG... [KEY=VALUE]...",
+                                                help="Experiment files or folders, then dotted overrides."),
+    out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
+    from_sweep: Optional[Path] = typer.Option(None, "--from-sweep", metavar="SWEEP.h5",
+                                              help="Re-run one design of a sweep file, with its full time series."),
+    row: Optional[int] = typer.Option(None, "--row", metavar="I", min=0, help="The design's row in --from-sweep."),
+    compress: int = typer.Option(0, "--compress", min=0, max=9, metavar="LEVEL",
+                                 help="Deflate level of the stored series, 0 (none, the default: fastest) to 9."),
+):
+    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
+    from ..config import ConfigError
+
+    items = items or []
+    try:
+        if from_sweep is not None:
+            if any("=" not in i for i in items):
+                raise UserError("run: give either experiment files or --from-sweep, not both")
+            try:
+                experiments = [experiment_from_sweep(from_sweep, row, items)]
+            except ConfigError as exc:
+                raise UserError(str(exc)) from None
+            single_file = True
+        else:
+            if row is not None:
+                raise UserError("run: --row goes with --from-sweep")
+            loaded, errors, single_file = experiments_from_items("run", items)
+            if errors:
+                raise UserError("\n".join(message for _, message in errors))
+            experiments = [experiment for _, experiment in loaded]
+    except UserError as exc:
+        fail(str(exc), ExitCode.INVALID)
+
+    from ..metrics import as_json as metrics_json
+    from ..results import run_simulation_into, utc_now
+
+    rows, codes = [], []
+    for experiment in experiments:
+        started = utc_now()
+        try:
+            run_dir, status, metrics = run_simulation_into(out, experiment, sys.argv, started, compression=compress)
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:  # one broken run must not hide the others in a batch
+            if os.environ.get("MLFLC_DEBUG"):
+                raise
+            rows.append({"name": experiment.name, "status": "error", "message": f"{type(exc).__name__}: {exc}",
+                         "run_dir": None, "metrics": None})
+            codes.append(ExitCode.ERROR)
+            continue
+        rows.append({"name": experiment.name, "status": status, "run_dir": str(run_dir),
+                     "metrics": metrics_json(metrics)})
+        codes.append(ExitCode.OK if status == "completed" else ExitCode.FELL)
+        if not as_json and len(experiments) == 1:
+            typer.echo(summary_single(run_dir, experiment.name, status, metrics), err=True)
+    if as_json:
+        typer.echo(json.dumps(rows[0] if single_file else rows))
+    elif len(experiments) > 1:
+        typer.echo(summary_table(rows), err=True)
+    elif rows[0]["status"] == "error":
+        typer.echo(f"{rows[0]['name']}: error: {rows[0]['message']}", err=True)
+    raise typer.Exit(max(codes, key=lambda c: SEVERITY[c]))
+
+
+@app.command("validate")
+def validate_command(
+    items: List[str] = typer.Argument(..., metavar="CONFIG... [KEY=VALUE]...",
+                                      help="Experiment files or folders, then dotted overrides."),
+):
+    """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
+    try:
+        loaded, errors, _ = experiments_from_items("validate", items)
+    except UserError as exc:
+        fail(str(exc), ExitCode.INVALID)
+    for file, _ in loaded:
+        typer.echo(f"ok: {file}", err=True)
+    for _, message in errors:
+        typer.echo(message, err=True)
+    raise typer.Exit(ExitCode.INVALID if errors else ExitCode.OK)

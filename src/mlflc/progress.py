@@ -1,0 +1,74 @@
+"""Progress on stderr: a rich progress bar on a terminal, plain lines in logs and pipes.
+
+Sweeps, ensembles and long runs report through the same three calls: ``start``,
+``advance`` and ``close``.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+class BarProgress:
+    """A rich progress bar with ETA (for a terminal)."""
+
+    def __init__(self, name: str, stream):
+        from rich.console import Console
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
+
+        self._name = name
+        self._bar = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.percentage:>3.0f}%"), TextColumn("{task.fields[failed]} failed"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+            console=Console(file=stream), refresh_per_second=4)
+
+    def start(self, total: int, done: int, failed: int, label: str) -> None:
+        self._bar.start()
+        self._bar.console.print(f"{self._name}: {total} designs ({done} done before) on {label}")
+        self._task = self._bar.add_task(self._name, total=total, completed=done, failed=failed)
+
+    def advance(self, done: int, failed: int) -> None:
+        self._bar.update(self._task, advance=done, failed=failed)
+
+    def close(self) -> None:
+        self._bar.stop()
+
+
+class LineProgress:
+    """Plain progress lines every ``interval`` seconds (for logs and pipes)."""
+
+    def __init__(self, name: str, stream, interval: float = 10.0):
+        self._name, self._stream, self._interval = name, stream, interval
+
+    def start(self, total: int, done: int, failed: int, label: str) -> None:
+        self._total, self._done, self._failed, self._first = total, done, failed, done
+        self._started = self._last = time.monotonic()
+        self._print(f"{self._name}: {total} designs ({done} done before) on {label}")
+
+    def advance(self, done: int, failed: int) -> None:
+        self._done += done
+        self._failed = failed
+        now = time.monotonic()
+        if now - self._last >= self._interval:
+            self._last = now
+            self._print(self._line(now))
+
+    def close(self) -> None:
+        self._print(self._line(time.monotonic()))
+
+    def _line(self, now: float) -> str:
+        elapsed = now - self._started
+        rate = (self._done - self._first) / elapsed if elapsed > 0 else 0.0
+        eta = f"{(self._total - self._done) / rate:.0f} s" if rate > 0 else "?"
+        return (f"{self._name}: {self._done}/{self._total} designs ({100 * self._done / max(self._total, 1):.0f}%), "
+                f"{self._failed} failed, {rate:.1f} designs/s, ETA {eta}")
+
+    def _print(self, line: str) -> None:
+        print(line, file=self._stream, flush=True)
+
+
+def progress_for(name: str, stream):
+    """A :class:`BarProgress` when ``stream`` is a terminal, else :class:`LineProgress`."""
+    return BarProgress(name, stream) if stream.isatty() else LineProgress(name, stream)

@@ -1,0 +1,23 @@
+"""``mlflc sweep-poles``: many controller designs of one experiment, in parallel, into one HDF5 file.
+
+=============  ================================================================
+``spec``       the sweep spec: base experiment, axes, named designs (SweepPlan)
+``worker``     what runs in a worker process: a batch of designs, metrics only
+``executors``  a local process pool or a Dask cluster
+``store``      the sweep file: create, write rows, check before resuming
+``runner``     batches to the executor, rows into the file as they arrive
+``query``      reading the file: a metric's column, the best designs, one design
+=============  ================================================================
+"""
+
+from .executors import WorkersLost, available_cores, make_executor
+from .query import experiment_from_row, format_top, metric_column, poles_text, text, top_designs
+from .runner import SweepSummary, run_sweep
+from .spec import Axis, SweepError, SweepPlan, load_spec, plan_from_data
+from .store import KIND, open_sweep, output_paths
+
+__all__ = [
+    "KIND", "Axis", "SweepError", "SweepPlan", "SweepSummary", "WorkersLost", "available_cores",
+    "experiment_from_row", "format_top", "load_spec", "make_executor", "metric_column", "open_sweep",
+    "output_paths", "plan_from_data", "poles_text", "run_sweep", "text", "top_designs",
+]

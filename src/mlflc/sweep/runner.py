@@ -1,0 +1,256 @@
+"""Running a sweep: batches of designs to an executor, results into the sweep file as they arrive.
+
+:func:`run_sweep` sends batches of designs to a local pool of worker processes (one per core,
+started once with the kernel loaded, single-threaded numerics; see :mod:`mlflc.sweep.executors`) or
+to a Dask cluster (``scheduler`` = ``tcp://HOST:PORT``, or ``local-dask`` for a LocalCluster on
+127.0.0.1). Workers return arrays; only the client writes the file, and at most two batches
+per worker are in flight.
+Finished rows are flushed to the ``.partial`` file batch by batch, the status last, so a
+sweep stopped in any way (Ctrl-C, a killed client, a lost worker) continues with
+``resume=True`` without redoing them; resuming is refused when the spec or the base changed.
+A local worker that dies takes its pool with it: the pool is restarted (five times at most)
+and the unfinished batches are retried (twice at most, then recorded as ``error``); Dask
+reschedules the batches of a lost worker itself. A design that raises, diverges or is invalid is recorded and the
+sweep goes on, unless ``fail_fast``. ``fell`` is a result of a design, not a failure.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..results import utc_now
+from ..status import FAILED_STATUSES, RunStatus
+from . import worker
+from .executors import make_executor
+from .query import poles_text, text
+from .spec import SweepError, SweepPlan
+from .store import SweepWriter, check_resumable, create_file, lost_result, open_sweep, output_paths
+
+#: How often a batch is retried after its local worker process died (and the pool restarted).
+MAX_RETRIES = 2
+
+
+@dataclass
+class SweepSummary:
+    """What one :func:`run_sweep` call did.
+
+    Attributes
+    ----------
+    path : Path
+        The finished file, or the ``.partial`` one when the sweep stopped early.
+    complete : bool
+        Every design has a result (the file was renamed).
+    counts : dict
+        Designs per status name, over the whole file.
+    ran : int
+        Designs run by this call (a resumed sweep skips the finished ones).
+    rk4_steps : int
+        Integration steps of the designs run by this call.
+    elapsed : float
+        Wall time of this call, s.
+    stopped : str or None
+        Why ``fail_fast`` stopped the sweep.
+    best : dict or None
+        Row, name, performance index and poles of the completed design with the smallest
+        performance index.
+    """
+
+    path: Path
+    name: str
+    n_designs: int
+    complete: bool
+    counts: dict
+    ran: int
+    rk4_steps: int
+    elapsed: float
+    executor: str
+    workers: int
+    stopped: str | None = None
+    best: dict | None = None
+
+    @property
+    def failed(self) -> int:
+        return sum(self.counts.get(s.label, 0) for s in FAILED_STATUSES)
+
+    def as_json(self) -> dict:
+        return {"file": str(self.path), "name": self.name, "n_designs": self.n_designs, "complete": self.complete,
+                "counts": self.counts, "failed": self.failed, "ran": self.ran, "rk4_steps": self.rk4_steps,
+                "elapsed_s": round(self.elapsed, 3), "executor": self.executor, "workers": self.workers,
+                "stopped": self.stopped, "best": self.best}
+
+
+def _summarize(path: Path, complete: bool, ran: int, rk4_steps: int, elapsed: float, executor: str, workers: int,
+               stopped=None) -> SweepSummary:
+    with open_sweep(path) as f:
+        status = f["status"][:]
+        index = f["performance_index"][:]
+        ok = np.flatnonzero((status == RunStatus.COMPLETED) & np.isfinite(index))
+        best = None
+        if ok.size:
+            row = int(ok[np.argmin(index[ok])])
+            best = {"row": row, "name": text(f["name"][row]),
+                    "performance_index": float(index[row]),
+                    "poles": poles_text(f["poles_re"][row], f["poles_im"][row])}
+        counts = {s.label: int(np.count_nonzero(status == s)) for s in RunStatus if np.any(status == s)}
+        name = f.attrs["name"]
+    return SweepSummary(path=path, name=name, n_designs=int(status.size), complete=complete, counts=counts, ran=ran,
+                        rk4_steps=rk4_steps, elapsed=elapsed, executor=executor, workers=workers, stopped=stopped,
+                        best=best)
+
+
+def run_sweep(plan: SweepPlan, out_dir, *, workers: int | None = None, scheduler: str | None = None,
+              resume: bool = False, fail_fast: bool = False, progress=None, batch_size: int | None = None,
+              executor=None) -> SweepSummary:
+    """Run every pending design of a sweep into ``<out_dir>/<name>.h5``.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        From :func:`load_spec`.
+    out_dir : str or Path
+        Folder of the sweep file (created if needed).
+    workers : int, optional
+        Local worker processes (default: one per core), or the workers of ``local-dask``.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler, or ``local-dask``; None for the process pool.
+    resume : bool, optional
+        Continue ``<name>.h5.partial``; refused if the spec or the base changed.
+    fail_fast : bool, optional
+        Stop at the first design that diverges, raises or is invalid (the file stays partial).
+    progress : object, optional
+        :class:`BarProgress`, :class:`LineProgress` or anything with ``start``, ``advance``
+        and ``close``; None for no progress output.
+    batch_size : int, optional
+        Designs per task (default: about 32 tasks per worker, at most 32 designs each).
+    executor : optional
+        An executor from :func:`make_executor`, if the caller manages its lifetime.
+
+    Returns
+    -------
+    SweepSummary
+
+    Raises
+    ------
+    ConfigError
+        The output exists (a sweep never overwrites a file: use ``resume``, another
+        ``out_dir`` or delete it), the partial file belongs to another spec, or the executor
+        cannot start.
+    WorkersLost
+        The local pool had to be restarted more than five times.
+    KeyboardInterrupt
+        After closing the partial file: ``resume=True`` continues it.
+    """
+    started_clock = time.perf_counter()
+    started = utc_now()
+    final, partial = output_paths(plan, out_dir)
+    if final.exists():
+        if not resume:
+            raise SweepError(f"{final} already exists; a sweep never overwrites one: use another --out, "
+                             "rename or delete it")
+        check_resumable(final, plan)
+        return _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
+    if partial.exists() and not resume:
+        raise SweepError(f"{partial}: an interrupted sweep is there; continue it with --resume, "
+                         "or delete it to start over")
+    status = check_resumable(partial, plan) if partial.exists() else None
+
+    own_executor = executor is None
+    executor = executor or make_executor(workers, scheduler)
+    counters = {"ran": 0, "rk4_steps": 0, "stopped": None}
+    showing = False
+    try:
+        if status is None:
+            partial.parent.mkdir(parents=True, exist_ok=True)
+            create_file(partial, plan, started)
+            status = np.full(plan.n_rows, RunStatus.PENDING, dtype=np.int8)
+        pending = np.flatnonzero(status == RunStatus.PENDING)
+        size = batch_size or int(min(32, max(1, math.ceil(len(pending) / (32 * executor.workers)))))
+        executor.prepare({"base_data": plan.base_data})
+        if progress is not None:
+            progress.start(plan.n_rows, plan.n_rows - len(pending), int(np.isin(status, FAILED_STATUSES).sum()),
+                           executor.label)
+            showing = True
+        import h5py
+
+        with h5py.File(partial, "r+") as f:
+            try:
+                _run_batches(f, plan, executor, batches(pending, size), status, fail_fast, progress, counters)
+            finally:
+                _record_session(f, started, executor.label, counters["ran"])
+            complete = not np.any(status == RunStatus.PENDING)
+            if complete:
+                f.attrs["finished_utc"] = utc_now().isoformat()
+    finally:
+        if showing:
+            progress.close()
+        if own_executor:
+            executor.close(cancel=True)
+    if complete:
+        os.replace(partial, final)
+    return _summarize(final if complete else partial, complete, counters["ran"], counters["rk4_steps"],
+                      time.perf_counter() - started_clock, executor.label, executor.workers, counters["stopped"])
+
+
+def _run_batches(f, plan: SweepPlan, executor, batches: deque, status: np.ndarray, fail_fast: bool, progress,
+                 counters: dict) -> None:
+    """Keep ``executor.slots`` batches in flight and write each result as it arrives."""
+    writer = SweepWriter(f)
+    in_flight: dict = {}
+    losses: dict = {}
+    while batches or in_flight:
+        while batches and len(in_flight) < executor.slots:
+            rows = batches.popleft()
+            tasks = [(int(r), plan.design_name(int(r)), plan.assignment(int(r))) for r in rows]
+            in_flight[executor.submit(worker.run_designs, tasks)] = (tasks, executor.generation)
+        for future in executor.wait(list(in_flight), timeout=1.0):
+            tasks, generation = in_flight.pop(future)
+            try:
+                result = future.result()
+            except Exception as exc:
+                action = executor.lost(exc)
+                if action is None:
+                    raise
+                key = tasks[0][0]
+                losses[key] = losses.get(key, 0) + 1
+                if action == "retry" and losses[key] <= MAX_RETRIES:
+                    if generation == executor.generation:  # the first loss of this pool restarts it
+                        executor.recover()
+                    batches.appendleft(np.array([t[0] for t in tasks]))
+                    continue
+                result = lost_result(tasks, f"the worker running this design was lost {losses[key]} time(s) "
+                                             f"({type(exc).__name__}): killed, or out of memory?")
+            writer.write(result)
+            status[result["rows"]] = result["status"]
+            counters["ran"] += len(tasks)
+            if "rk4_steps" in result["columns"]:
+                counters["rk4_steps"] += int(result["columns"]["rk4_steps"].sum())
+            if progress is not None:
+                progress.advance(len(tasks), int(np.isin(status, FAILED_STATUSES).sum()))
+            bad = np.flatnonzero(np.isin(result["status"], FAILED_STATUSES))
+            if fail_fast and bad.size:
+                k = int(bad[0])
+                counters["stopped"] = (f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: "
+                                       f"{result['message'][k]}")
+                return
+
+
+def _record_session(f, started, label: str, ran: int) -> None:
+    sessions = json.loads(f.attrs["sessions"])
+    sessions.append({"started_utc": started.isoformat(), "ended_utc": utc_now().isoformat(), "executor": label,
+                     "designs_run": ran, "mlflc_version": __version__})
+    f.attrs["sessions"] = json.dumps(sessions)
+
+
+
+def batches(rows: np.ndarray, size: int) -> deque:
+    """Rows in consecutive batches of ``size``."""
+    return deque(rows[k:k + size] for k in range(0, len(rows), size))

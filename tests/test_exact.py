@@ -1,0 +1,41 @@
+"""Exact regression of the shipped configs, built without fast-math.
+
+``tests/data/exact_runs.json`` holds, for every shipped config, the status, the touchdown
+times and a SHA-256 of every stored series, step column and metric, as
+``benchmarks/record_exact.py`` records them with ``MLFLC_FASTMATH=0`` (IEEE arithmetic, so
+the same on every x86-64 machine with the same libm). They were recorded from the first
+version of mlflc (commit 68b6336, its fast-math flags removed): a change that keeps these
+fingerprints has not changed a single bit of what the shipped experiments compute.
+
+The run happens in one subprocess (the code compiles there without the on-disk cache, about
+a minute); with fast-math on, rounding depends on how LLVM arranges the code, and the
+statistical checks of ``benchmarks/bench.py`` take over.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+RECORDED = ROOT / "tests" / "data" / "exact_runs.json"
+
+
+@pytest.fixture(scope="module")
+def fingerprints(tmp_path_factory):
+    out = tmp_path_factory.mktemp("exact") / "runs.json"
+    env = {**os.environ, "MLFLC_FASTMATH": "0"}
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "record_exact.py"), str(out)], env=env, check=True)
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("config", sorted(json.loads(RECORDED.read_text())))
+def test_shipped_config_is_bit_identical_to_the_recorded_build(fingerprints, config):
+    recorded = json.loads(RECORDED.read_text())[config]
+    got = fingerprints[config]
+    assert got["touchdowns"] == recorded["touchdowns"]
+    changed = [key for key in recorded if got.get(key) != recorded[key]]
+    assert not changed, f"{config}: changed {changed}"
