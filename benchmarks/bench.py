@@ -39,8 +39,9 @@ def reference_steps_per_second(n_steps=2000):
     start = time.perf_counter()
     for k in range(n_steps):
         if k % inputs.control_every == 0:
-            _, force, _ = reference.controller_update(k * dt, y, theta_m, period, inputs.omega, inputs.scaling,
-                                                      inputs.gains, levels)
+            _, force, _ = reference.controller_update(
+                k * dt, y, theta_m, period, inputs.omega, inputs.scaling, inputs.gains, levels
+            )
         k1 = reference.derivative(y, force, inputs.plant)
         k2 = reference.derivative(y + dt / 2 * k1, force, inputs.plant)
         k3 = reference.derivative(y + dt / 2 * k2, force, inputs.plant)

@@ -1,4 +1,4 @@
-"""Sweep benchmark (issue 4): 1,000 designs of 2 s walks (dt 1e-4, 1 ms controller) on the default executor.
+"""Sweep benchmark: 1,000 designs of 2 s walks (dt 1e-4, 1 ms controller) on the default executor.
 
 Prints the sweep's wall time, end to end (plan, worker start-up, file; target < 20 s on a
 2-core machine), and its throughput per core — RK4 steps of all designs / wall time / workers
@@ -58,11 +58,15 @@ def bench_sweep(n_designs=1000, workers=None, kernel=None, given_kernel=None) ->
         "name": "bench",
         "base": str(FIG09),
         "overrides": dict(item.split("=") for item in WALK),
-        "random": {"n": n_designs, "seed": 0, "axes": {
-            "poles.real": "uniform(-1.2, -0.05)",
-            "poles.pairs[0].re": "uniform(-9, -2)",
-            "poles.pairs[1].re": "uniform(2, 9)",
-        }},
+        "random": {
+            "n": n_designs,
+            "seed": 0,
+            "axes": {
+                "poles.real": "uniform(-1.2, -0.05)",
+                "poles.pairs[0].re": "uniform(-9, -2)",
+                "poles.pairs[1].re": "uniform(2, 9)",
+            },
+        },
     }
     spec["overrides"] = {k: float(v) for k, v in spec["overrides"].items()}
     with tempfile.TemporaryDirectory() as folder:
@@ -78,27 +82,40 @@ def bench_sweep(n_designs=1000, workers=None, kernel=None, given_kernel=None) ->
     worker_cpu = (children.ru_utime + children.ru_stime) - (children_before.ru_utime + children_before.ru_stime)
     per_core = summary.rk4_steps / wall / workers
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
-    print(f"sweep, {n_designs} designs:  {wall:12.2f} s       ({counts}; {workers} local processes; "
-          f"target < 20 s)")
+    print(f"sweep, {n_designs} designs:  {wall:12.2f} s       ({counts}; {workers} local processes; target < 20 s)")
     print(f"sweep per core:        {per_core:12,.0f} RK4 steps/s   ({summary.rk4_steps:,} steps)")
     print(f"single-run kernel:     {kernel:12,.0f} RK4 steps/s   (2 s walk, no series)")
     print(f"per core / kernel:     {per_core / kernel:12.0%}         (target >= 80 %)")
-    print(f"per worker CPU second: {summary.rk4_steps / worker_cpu:12,.0f} RK4 steps/s   "
-          f"({summary.rk4_steps / worker_cpu / kernel:.0%} of the kernel; start-up and per-design work "
-          "included, other users' load not)")
+    print(
+        f"per worker CPU second: {summary.rk4_steps / worker_cpu:12,.0f} RK4 steps/s   "
+        f"({summary.rk4_steps / worker_cpu / kernel:.0%} of the kernel; start-up and per-design work "
+        "included, other users' load not)"
+    )
     if given_kernel:
         print(f"per core / bench.py's kernel figure: {per_core / given_kernel:.0%}")
-    return {"wall_s": wall, "designs": n_designs, "workers": workers, "rk4_steps": summary.rk4_steps,
-            "per_core_steps_per_second": per_core, "kernel_steps_per_second": kernel,
-            "ratio": per_core / kernel, "worker_cpu_s": worker_cpu, "counts": summary.counts}
+    return {
+        "wall_s": wall,
+        "designs": n_designs,
+        "workers": workers,
+        "rk4_steps": summary.rk4_steps,
+        "per_core_steps_per_second": per_core,
+        "kernel_steps_per_second": kernel,
+        "ratio": per_core / kernel,
+        "worker_cpu_s": worker_cpu,
+        "counts": summary.counts,
+    }
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=1000)
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--kernel-steps-per-second", type=float, default=None,
-                        help="the kernel figure measured by bench.py (printed as a second ratio)")
+    parser.add_argument(
+        "--kernel-steps-per-second",
+        type=float,
+        default=None,
+        help="the kernel figure measured by bench.py (printed as a second ratio)",
+    )
     args = parser.parse_args(argv)
     bench_sweep(args.designs, args.workers, given_kernel=args.kernel_steps_per_second)
 

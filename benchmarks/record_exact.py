@@ -22,7 +22,7 @@ from mlflc.metrics import TIMING_METRICS
 from mlflc.simulation import SERIES, STEP_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((ROOT / "configs" / "paper").glob("*.yaml")) + [ROOT / "configs" / "varying_speed.yaml"]
+CONFIGS = [*sorted((ROOT / "configs" / "paper").glob("*.yaml")), ROOT / "configs" / "varying_speed.yaml"]
 WORLD = ("hip", "torso_com", "swing_foot")
 
 

@@ -12,8 +12,8 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from conftest import PAPER, VARYING, invoke
 from conftest import FIG09 as FIG09_PATH
+from conftest import PAPER, VARYING, invoke
 from mlflc import design
 from mlflc.cli import app
 from mlflc.config import load_config
@@ -54,9 +54,11 @@ def test_run_writes_the_documented_layout(short_run):
             assert f["steps"][name].dims[0][0] == f["steps/step"]
         for name, (dims, units, _) in DESIGN.items():
             assert f["design"][name].attrs["units"] == units
+            assert [f["design"][name].dims[axis][0].name.rsplit("/", 1)[-1] for axis in range(len(dims))] == list(dims)
         assert f["design/scaling_factors"].shape == (3, 6)
-        np.testing.assert_allclose(f["design/scaling_factors"][()],
-                                   design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]))
+        np.testing.assert_allclose(
+            f["design/scaling_factors"][()], design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"])
+        )
         for metric in METRICS:
             ds = f["metrics"][metric.name]
             assert ds.attrs["units"] == metric.unit
@@ -87,8 +89,15 @@ def test_resolved_config_reruns_identically(short_run, tmp_path):
 
 
 def test_pole_override_reaches_the_design(tmp_path):
-    result = invoke("run", FIG09, "simulation.duration=0.05", "controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]",
-                    "--out", tmp_path, "--json")
+    result = invoke(
+        "run",
+        FIG09,
+        "simulation.duration=0.05",
+        "controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]",
+        "--out",
+        tmp_path,
+        "--json",
+    )
     assert result.exit_code == 0, result.output
     with h5py.File(Path(json.loads(result.stdout)["run_dir"]) / "result.h5") as f:
         np.testing.assert_allclose(f["design/poles_re"][()], [-1, -6, -6, 6, 6])
@@ -108,7 +117,9 @@ def test_batch_folder_prints_one_list_and_the_worst_code(tmp_path):
     batch = tmp_path / "batch"
     batch.mkdir()
     (batch / "a.yaml").write_text("simulation: {duration: 0.05}\n")
-    (batch / "b.yaml").write_text("simulation: {duration: 1.0}\ncontroller: {gains: [0, 0, 0], poles: [-1, -2, -3, -4, -5]}\n")
+    (batch / "b.yaml").write_text(
+        "simulation: {duration: 1.0}\ncontroller: {gains: [0, 0, 0], poles: [-1, -2, -3, -4, -5]}\n"
+    )
     result = invoke("run", batch, "--out", tmp_path / "runs", "--json")
     rows = json.loads(result.stdout)
     assert [r["name"] for r in rows] == ["a", "b"]
@@ -119,21 +130,31 @@ def test_batch_folder_prints_one_list_and_the_worst_code(tmp_path):
 
 
 BAD_CASES = {
-    "schedule T_m": ("gait:\n  schedule:\n    - {from: 0, theta_m_deg: 30, T_m: 0.5}\n    - {from: 4, theta_m_deg: 15, T_m: 0}\n",
-                     "gait.schedule[1].T_m: must be > 0"),
+    "schedule T_m": (
+        "gait:\n  schedule:\n    - {from: 0, theta_m_deg: 30, T_m: 0.5}\n    - {from: 4, theta_m_deg: 15, T_m: 0}\n",
+        "gait.schedule[1].T_m: must be > 0",
+    ),
     "unknown key": ("controller: {gainz: [1, 2, 3]}\n", "controller.gainz: unknown key"),
     "yaml syntax": ("controller:\n  gains: [1, 2\nsimulation: {}\n", "YAML syntax error at line"),
-    "not conjugate": ('controller: {poles: [-1, "-6+5j", "-6-4j", "6+5j", "6-5j"]}\n', "controller.poles: complex pole"),
+    "not conjugate": (
+        'controller: {poles: [-1, "-6+5j", "-6-4j", "6+5j", "6-5j"]}\n',
+        "controller.poles: complex pole",
+    ),
     "pole count": ("controller: {poles: [-1, -2]}\n", "controller.poles: five poles are needed"),
     "pole text": ('controller: {poles: [-1, "abc", -3, -4, -5]}\n', "controller.poles[1]"),
     "period grid": ("simulation: {dt: 1.0e-4, control_period: 2.5e-4}\n", "whole multiple of dt"),
     "disturbance type": ("disturbances: [{type: earthquake}]\n", "disturbances[0]: type must be one of"),
-    "disturbance field": ("disturbances: [{type: touchdown_force, mass_kg: -3}]\n", "disturbances[0].mass_kg: must be > 0"),
+    "disturbance field": (
+        "disturbances: [{type: touchdown_force, mass_kg: -3}]\n",
+        "disturbances[0].mass_kg: must be > 0",
+    ),
     "gains length": ("controller: {gains: [1, 2]}\n", "controller.gains: must have 3 items"),
     "not a mapping": ("- 1\n- 2\n", "must be a mapping"),
     "number type": ("simulation: {duration: soon}\n", "simulation.duration: must be a number"),
-    "both designs": ("controller: {poles: [-1, -2, -3, -4, -5], scaling_factors: [[1,1,1,1,1,1],[1,1,1,1,1,1],[1,1,1,1,1,1]]}\n",
-                     "either poles or scaling_factors"),
+    "both designs": (
+        "controller: {poles: [-1, -2, -3, -4, -5], scaling_factors: [[1,1,1,1,1,1],[1,1,1,1,1,1],[1,1,1,1,1,1]]}\n",
+        "either poles or scaling_factors",
+    ),
     "pole pair": ("controller: {poles: [[-1, 0], [-6, 5], [-6, -5], [6, 5], [6, -4]]}\n", "conjugate"),
 }
 
@@ -152,14 +173,17 @@ def test_bad_files_give_one_clear_message_and_exit_2(case, tmp_path):
     assert invoke("validate", path).exit_code == 2
 
 
-@pytest.mark.parametrize("override, expected", [
-    ("controller.gainz=[1,2,3]", "override 'controller.gainz=[1,2,3]': controller.gainz: unknown key"),
-    ("simulation.duration=[1,", "override 'simulation.duration=[1,': value is not valid YAML"),
-    ("simulation..duration=1", "malformed key"),
-    ("disturbances[3].mass_kg=2", "index [3] does not exist"),
-    ("gait.schedule[0].T_m=-1", "gait.schedule[0].T_m: must be > 0"),
-    ("controller.poles=[-1,abc,-3,-4,-5]", "override 'controller.poles=[-1,abc,-3,-4,-5]': controller.poles[1]"),
-])
+@pytest.mark.parametrize(
+    "override, expected",
+    [
+        ("controller.gainz=[1,2,3]", "override 'controller.gainz=[1,2,3]': controller.gainz: unknown key"),
+        ("simulation.duration=[1,", "override 'simulation.duration=[1,': value is not valid YAML"),
+        ("simulation..duration=1", "malformed key"),
+        ("disturbances[3].mass_kg=2", "index [3] does not exist"),
+        ("gait.schedule[0].T_m=-1", "gait.schedule[0].T_m: must be > 0"),
+        ("controller.poles=[-1,abc,-3,-4,-5]", "override 'controller.poles=[-1,abc,-3,-4,-5]': controller.poles[1]"),
+    ],
+)
 def test_bad_overrides_exit_2(override, expected, tmp_path):
     result = invoke("run", FIG09, override, "--out", tmp_path / "runs")
     assert result.exit_code == 2
@@ -214,8 +238,13 @@ def test_real_entry_point_has_no_traceback(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("simulation: {duration: 0}\n")
     exe = Path(sys.executable).with_name("mlflc")
-    proc = subprocess.run([str(exe), "run", str(bad), "--out", str(tmp_path / "runs")], capture_output=True,
-                          text=True, cwd=tmp_path, env={**os.environ, "NO_COLOR": "1"})
+    proc = subprocess.run(
+        [str(exe), "run", str(bad), "--out", str(tmp_path / "runs")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={**os.environ, "NO_COLOR": "1"},
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"{bad}: simulation.duration: must be > 0"
     help_proc = subprocess.run([str(exe), "--help"], capture_output=True, text=True)

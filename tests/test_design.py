@@ -33,11 +33,13 @@ def test_eq31_belongs_to_pole_minus_1_2_not_minus_1_0():
 def test_scaling_factors_follow_the_papers_assignment():
     """Section VI.1's G lists for poles −0.2, −5±5i, 4.8±5i (with the typos of E4 read as G16, G26)."""
     s = design.scaling_factors(design.PAPER_DESIGNS["table2_pole_0.2"], 62.8) * 62.8
-    printed = np.array([
-        [480.4, 2402.1, 0.8, 2.1, 0.6, 1.0],
-        [0.6, 1.0, 480.4, 2402.1, 0.8, 2.1],
-        [0.8, 2.1, 0.6, 1.0, 480.4, 2402.1],
-    ])
+    printed = np.array(
+        [
+            [480.4, 2402.1, 0.8, 2.1, 0.6, 1.0],
+            [0.6, 1.0, 480.4, 2402.1, 0.8, 2.1],
+            [0.8, 2.1, 0.6, 1.0, 480.4, 2402.1],
+        ]
+    )
     np.testing.assert_allclose(s, printed, atol=0.05 + 1e-9)
     assert s.shape == (3, 6)
 
@@ -67,8 +69,10 @@ def test_wrong_number_of_poles():
         design.scaling_factors([-1, -2, -3])
 
 
-@pytest.mark.parametrize("text, value", [("-6+5j", -6 + 5j), ("-6+5i", -6 + 5j), (" 4.8 - 5j", 4.8 - 5j),
-                                         (-0.1794, -0.1794), ([3, -5], 3 - 5j)])
+@pytest.mark.parametrize(
+    "text, value",
+    [("-6+5j", -6 + 5j), ("-6+5i", -6 + 5j), (" 4.8 - 5j", 4.8 - 5j), (-0.1794, -0.1794), ([3, -5], 3 - 5j)],
+)
 def test_parse_pole(text, value):
     assert design.parse_pole(text) == value
 

@@ -13,12 +13,15 @@ def paper_rule_table(labels, levels):
     return np.array([[levels[min(max(i + j, -h), h) + h] for j in range(-h, h + 1)] for i in range(-h, h + 1)])
 
 
-@pytest.mark.parametrize("labels, levels", [
-    (7, None),
-    (5, None),
-    (9, None),
-    (7, [-1.0, -0.9, -0.5, 0.0, 0.5, 0.9, 1.0]),
-])
+@pytest.mark.parametrize(
+    "labels, levels",
+    [
+        (7, None),
+        (5, None),
+        (9, None),
+        (7, [-1.0, -0.9, -0.5, 0.0, 0.5, 0.9, 1.0]),
+    ],
+)
 def test_fsc_is_the_bilinear_interpolation_of_its_rule_table(labels, levels):
     lv = np.linspace(-1, 1, labels) if levels is None else np.array(levels)
     grid = np.linspace(-1, 1, labels)
@@ -87,8 +90,7 @@ def test_cascade_odd_counts_pass_the_odd_one_on(n):
         expected = f(f(f(z[:, 0], z[:, 1]), f(z[:, 2], z[:, 3])), f(f(z[:, 4], z[:, 5]), z[:, 6]))
     np.testing.assert_allclose(fuzzy.cascade(z), expected, atol=1e-15)
     for row in z[:20]:
-        assert fuzzy.cascade(row) == pytest.approx(reference.cascade_inference(row, np.linspace(-1, 1, 7)),
-                                                   abs=1e-13)
+        assert fuzzy.cascade(row) == pytest.approx(reference.cascade_inference(row, np.linspace(-1, 1, 7)), abs=1e-13)
 
 
 def test_cascade_switching_surface_eq_13():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mlflc import design, fuzzy, gait, model, reference, simulation
+from mlflc import control, design, fuzzy, gait, integration, model, reference
 from mlflc.config import RobotParameters
 
 PLANT = RobotParameters().to_array()
@@ -15,8 +15,9 @@ NO_DISTURBANCES = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
 def kernel_rk4(y, h, force, t=0.0, last_touchdown=-1.0, disturbances=NO_DISTURBANCES):
     """One step of the kernel's RK4, as the kernel calls it (its angles' sines and cosines given)."""
     sincos = model.angle_sincos(y[0], y[1], y[2])
-    return np.array(simulation.rk4_step(t, tuple(y), sincos, h, tuple(force), DYNAMICS, LENGTHS, last_touchdown,
-                                        disturbances))
+    return np.array(
+        integration.rk4_step(t, tuple(y), sincos, h, tuple(force), DYNAMICS, LENGTHS, last_touchdown, disturbances)
+    )
 
 
 def random_states(n, seed):
@@ -45,8 +46,7 @@ def test_rk4_step_agrees_with_reference():
     states, rng = random_states(50, 11)
     for y in states:
         force = rng.uniform(-1000, 1000, 3)
-        np.testing.assert_allclose(kernel_rk4(y, 1e-4, force), reference_rk4(y, 1e-4, force), rtol=1e-10,
-                                   atol=1e-12)
+        np.testing.assert_allclose(kernel_rk4(y, 1e-4, force), reference_rk4(y, 1e-4, force), rtol=1e-10, atol=1e-12)
 
 
 @pytest.mark.parametrize("design_name", ["fig09_small_error", "table2_pole_0.2"])
@@ -66,10 +66,11 @@ def test_controller_update_agrees_with_full_inference(design_name, decoupled):
         # Small errors, so that the FSCs work inside their boundary layers as well as saturated.
         scale = 10.0 ** rng.uniform(-5, -1)
         y = np.array([d[0], d[2], d[4], d[1], d[3], d[5]]) + scale * rng.normal(size=6)
-        force, torque, surface, _ = simulation.control_update(tau, tuple(y), plan, scaling, gains, table, decoupled)
+        force, torque, surface, _ = control.control_update(tau, tuple(y), plan, scaling, gains, table, decoupled)
         u = np.array(torque if not decoupled else force)
-        t_ref, f_ref, s_ref = reference.controller_update(tau, y, theta_m, period, omega, scaling, gains,
-                                                          levels, decoupled)
+        t_ref, f_ref, s_ref = reference.controller_update(
+            tau, y, theta_m, period, omega, scaling, gains, levels, decoupled
+        )
         np.testing.assert_allclose(torque, t_ref, rtol=1e-10, atol=1e-10 * 1500)
         np.testing.assert_allclose(force, f_ref, rtol=1e-10, atol=1e-10 * 1500)
         np.testing.assert_allclose(surface, s_ref, rtol=1e-10, atol=1e-12)
@@ -89,10 +90,14 @@ def virtual_work_forces(point, q, force, h=1e-7):
 
 def disturbance_forces(t, q, last_touchdown, touchdown=None, pulses=None, pushes=None):
     empty3, empty4 = np.zeros((0, 3)), np.zeros((0, 4))
-    disturbances = (empty3 if touchdown is None else touchdown, empty4 if pulses is None else pulses,
-                    empty3 if pushes is None else pushes)
-    return simulation.add_disturbance_forces((0.0, 0.0, 0.0), t, model.angle_sincos(*q), LENGTHS, last_touchdown,
-                                             disturbances)
+    disturbances = (
+        empty3 if touchdown is None else touchdown,
+        empty4 if pulses is None else pulses,
+        empty3 if pushes is None else pushes,
+    )
+    return integration.add_disturbance_forces(
+        (0.0, 0.0, 0.0), t, model.angle_sincos(*q), LENGTHS, last_touchdown, disturbances
+    )
 
 
 def test_disturbance_forces_are_virtual_work():

@@ -57,7 +57,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mlflc import model, simulation
+from mlflc import integration, model
 from mlflc.config import RobotParameters
 
 
@@ -70,17 +70,38 @@ def mujoco():
 def rk4_step(y, h, force, plant):
     """One step of the kernel's RK4 (no disturbances), as the kernel calls it."""
     no_disturbances = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
-    return np.array(simulation.rk4_step(0.0, tuple(y), model.angle_sincos(y[0], y[1], y[2]), h, tuple(force),
-                                        model.dynamics_constants(plant), (plant[model.P_L1], plant[model.P_L3]),
-                                        -1.0, no_disturbances))
+    return np.array(
+        integration.rk4_step(
+            0.0,
+            tuple(y),
+            model.angle_sincos(y[0], y[1], y[2]),
+            h,
+            tuple(force),
+            model.dynamics_constants(plant),
+            (plant[model.P_L1], plant[model.P_L3]),
+            -1.0,
+            no_disturbances,
+        )
+    )
+
 
 # ----------------------------------------------------------------------------- plants
 
 DEFAULT = RobotParameters()
 # Every parameter different from the default, legs of unequal length and non-rod inertias.
 OTHER = RobotParameters(
-    m1=7.3, m2=31.0, m3=5.9, l1=0.81, l2=0.37, l3=0.88, la1=0.29, la3=0.52,
-    I1=0.47, I2=2.3, I3=0.21, g=9.63,
+    m1=7.3,
+    m2=31.0,
+    m3=5.9,
+    l1=0.81,
+    l2=0.37,
+    l3=0.88,
+    la1=0.29,
+    la3=0.52,
+    I1=0.47,
+    I2=2.3,
+    I3=0.21,
+    g=9.63,
 )
 PLANTS = [pytest.param(DEFAULT, id="default"), pytest.param(OTHER, id="other")]
 
@@ -183,8 +204,7 @@ def _mjcf(p: RobotParameters) -> str:
     """E1's engine model. MuJoCo's hinge about +y maps (0, 0, ℓ) to (ℓ sin a, 0, ℓ cos a)."""
 
     def inertial(mass, z, inertia):
-        return (f'<inertial pos="0 0 {z!r}" mass="{mass!r}" '
-                f'diaginertia="{inertia!r} {inertia!r} {inertia!r}"/>')
+        return f'<inertial pos="0 0 {z!r}" mass="{mass!r}" diaginertia="{inertia!r} {inertia!r} {inertia!r}"/>'
 
     return f"""
 <mujoco model="tu_lee_biped">
@@ -384,7 +404,7 @@ def _rk4_energy_drift(y0, plant, params, dt=1e-4, duration=1.0):
     y = y0.astype(float).copy()
     e0 = _energy(y[:3], y[3:], params)
     worst = 0.0
-    n = int(round(duration / dt))
+    n = round(duration / dt)
     for k in range(n):
         y = rk4_step(y, dt, control, plant)
         if k % 50 == 49:
@@ -451,7 +471,8 @@ def test_rigid_impact_conservation_laws(params):
             scale = sum(abs(_angular_momentum(point, (i,), q, qd, params, v_base_pre)) for i in links)
             scale = max(scale, sum(m for m in _masses(params)) * params.l1**2 * np.max(np.abs(qd)))
             assert abs(after - before) <= 1e-10 * scale, (
-                f"{what} not conserved at q={q}, qd={qd}: before {before:.15g}, after {after:.15g}")
+                f"{what} not conserved at q={q}, qd={qd}: before {before:.15g}, after {after:.15g}"
+            )
 
         # Sanity of the post-impact velocities themselves (d): swing foot at rest.
         v_swing = v_hip_post - params.l3 * post[2] * _e(q[2])
@@ -495,8 +516,9 @@ def test_swing_foot_position(params):
     rng = np.random.default_rng(502)
     q, _ = _random_states(rng, 40, angle_deg=180.0)
     for qk in q:
-        np.testing.assert_allclose(model.swing_foot_position(qk[0], qk[2], plant), _points(qk, params)[2],
-                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            model.swing_foot_position(qk[0], qk[2], plant), _points(qk, params)[2], rtol=0, atol=1e-14
+        )
     # Hand-computed: upright, the swing foot hangs ℓ3 below the hip.
     np.testing.assert_allclose(model.swing_foot_position(0.0, 0.0, plant), (0.0, params.l1 - params.l3), atol=1e-15)
     # Start of a step (ERRATA): θ1 = −θm, θ3 = +θm, equal legs → trailing foot on the ground behind.

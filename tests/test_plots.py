@@ -8,7 +8,7 @@ import json
 import os
 import subprocess
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import h5py
@@ -17,12 +17,11 @@ import pytest
 from PIL import Image
 from typer.testing import CliRunner
 
+from conftest import PAPER, invoke
 from mlflc import fuzzy, plots
-from mlflc.cli import app
 from mlflc.config import load_config
 from mlflc.plots.stick import footholds, stick_sample_indices
 from mlflc.plots.time_series import min_max_band, running_mean, torque_bounds
-from conftest import PAPER, invoke
 from mlflc.results import run_simulation_into
 
 DPI = 50
@@ -39,8 +38,7 @@ simulation: {duration: 1.2}
 
 
 def make_run(out: Path, config: Path, *overrides: str) -> Path:
-    run_dir, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"],
-                                        datetime.now(timezone.utc))
+    run_dir, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"], datetime.now(UTC))
     return run_dir
 
 
@@ -66,9 +64,13 @@ def walk(runs):
 @pytest.fixture(scope="module")
 def walk_file(runs):
     with h5py.File(runs["walk"] / "result.h5", "r") as f:
-        return {"time": f["time"][()], "q": f["q"][()], "q_ref": f["q_ref"][()],
-                **{k: f[k][()] for k in ("stance_foot", "hip", "torso_com", "swing_foot", "torque")},
-                "steps": {k: f["steps"][k][()] for k in f["steps"]}}
+        return {
+            "time": f["time"][()],
+            "q": f["q"][()],
+            "q_ref": f["q_ref"][()],
+            **{k: f[k][()] for k in ("stance_foot", "hip", "torso_com", "swing_foot", "torque")},
+            "steps": {k: f["steps"][k][()] for k in f["steps"]},
+        }
 
 
 def image_size(fig, dpi):
@@ -128,8 +130,9 @@ def test_mp4_pipes_every_frame_into_ffmpeg(walk, tmp_path, monkeypatch):
     # A stand-in ffmpeg that stores the number of bytes it was fed as the "video".
     fake = tmp_path / "bin" / "ffmpeg"
     fake.parent.mkdir()
-    fake.write_text(f"#!{sys.executable}\nimport sys\nn = len(sys.stdin.buffer.read())\n"
-                    "open(sys.argv[-1], 'w').write(str(n))\n")
+    fake.write_text(
+        f"#!{sys.executable}\nimport sys\nn = len(sys.stdin.buffer.read())\nopen(sys.argv[-1], 'w').write(str(n))\n"
+    )
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
     path = plots.animate(walk, tmp_path / "walk.mp4", fps=10.0)
@@ -163,8 +166,9 @@ def test_trajectories_draw_the_file_angles_in_degrees(walk, walk_file):
 def test_trajectories_mark_every_touchdown(walk, walk_file):
     fig = plots.trajectories_figure(walk)
     for ax in fig.axes:
-        verticals = sorted(line.get_xdata()[0] for line in ax.lines
-                           if not line.get_gid() and line.get_linestyle() == "--")
+        verticals = sorted(
+            line.get_xdata()[0] for line in ax.lines if not line.get_gid() and line.get_linestyle() == "--"
+        )
         np.testing.assert_allclose(verticals, walk_file["steps"]["time"])
 
 
@@ -179,8 +183,7 @@ def test_stick_segments_are_the_world_positions(walk, walk_file):
         for collection in ax.collections:
             if collection.get_gid():
                 collections.setdefault(collection.get_gid(), []).extend(collection.get_segments())
-    expected = {"stance-leg": ("stance_foot", "hip"), "torso": ("hip", "torso_com"),
-                "swing-leg": ("hip", "swing_foot")}
+    expected = {"stance-leg": ("stance_foot", "hip"), "torso": ("hip", "torso_com"), "swing-leg": ("hip", "swing_foot")}
     for gid, (a, b) in expected.items():
         drawn = np.array(collections[gid])
         np.testing.assert_array_equal(drawn, np.stack([walk_file[a][index], walk_file[b][index]], axis=1))
@@ -191,8 +194,9 @@ def test_footholds_are_where_the_stance_foot_stood(walk, walk_file):
     stance_x = walk_file["stance_foot"][:, 0]
     placements = np.concatenate([[stance_x[0]], stance_x[1:][np.diff(stance_x) != 0]])
     np.testing.assert_allclose(footholds(walk), placements, atol=1e-12)
-    drawn = np.concatenate([line.get_xdata() for ax in plots.stick_figure(walk).axes for line in ax.lines
-                            if line.get_gid() == "footholds"])
+    drawn = np.concatenate(
+        [line.get_xdata() for ax in plots.stick_figure(walk).axes for line in ax.lines if line.get_gid() == "footholds"]
+    )
     np.testing.assert_allclose(np.unique(drawn), placements, atol=1e-12)
 
 
@@ -212,8 +216,7 @@ def test_torque_saturation_levels_bound_the_stored_torques(walk, walk_file):
     np.testing.assert_allclose(motor_bound, [4000, 2500, 1500])
     assert np.all(np.abs(walk_file["torque"]) <= motor_bound + 1e-6)
     fig = plots.torques_figure(walk)
-    levels = sorted({abs(line.get_ydata()[0]) for ax in fig.axes for line in ax.lines
-                     if line.get_color() == "#B00020"})
+    levels = sorted({abs(line.get_ydata()[0]) for ax in fig.axes for line in ax.lines if line.get_color() == "#B00020"})
     np.testing.assert_allclose(levels, [1000, 1500, 2500, 4000])
 
 
@@ -241,12 +244,25 @@ def test_fsc_map_is_the_rule_table_at_the_rule_centres(walk):
 
 
 def test_compare_overlays_runs_and_prints_table_2(runs, tmp_path):
-    result = invoke("plot", runs["pole_0.2"], runs["pole_1.0"], "--kind", "compare", "--kind", "trajectories",
-                    "--out", tmp_path, "--dpi", DPI, "--json")
+    result = invoke(
+        "plot",
+        runs["pole_0.2"],
+        runs["pole_1.0"],
+        "--kind",
+        "compare",
+        "--kind",
+        "trajectories",
+        "--out",
+        tmp_path,
+        "--dpi",
+        DPI,
+        "--json",
+    )
     assert result.exit_code == 0, result.output
     names = [runs["pole_0.2"].name, runs["pole_1.0"].name]
-    assert json.loads(result.stdout) == [str(tmp_path / n / "trajectories.png") for n in names] + \
-        [str(tmp_path / "compare.png")]
+    assert json.loads(result.stdout) == [str(tmp_path / n / "trajectories.png") for n in names] + [
+        str(tmp_path / "compare.png")
+    ]
     loaded = [plots.load_run(runs[k]) for k in ("pole_0.2", "pole_1.0")]
     for run in loaded:
         assert f"{run.metrics['performance_index']:.4g}" in result.stderr
@@ -300,14 +316,17 @@ def test_bad_run_files_exit_2_with_one_line(runs, tmp_path):
     one_line_error(invoke("plot", text))
 
 
-@pytest.mark.parametrize("options, message", [
-    (["--kind", "pie"], "unknown --kind"),
-    (["--kind", "compare"], "two or more runs"),
-    (["--format", "jpg"], "--format"),
-    (["--dpi", "0"], "--dpi"),
-    (["--stick-interval", "0"], "--stick-interval"),
-    (["--kind", "animate", "--video", "avi"], "--video"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (["--kind", "pie"], "unknown --kind"),
+        (["--kind", "compare"], "two or more runs"),
+        (["--format", "jpg"], "--format"),
+        (["--dpi", "0"], "--dpi"),
+        (["--stick-interval", "0"], "--stick-interval"),
+        (["--kind", "animate", "--video", "avi"], "--video"),
+    ],
+)
 def test_bad_options_exit_2_with_one_line(runs, tmp_path, options, message):
     line = one_line_error(invoke("plot", runs["walk"], *options, "--out", tmp_path))
     assert message in line

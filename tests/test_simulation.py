@@ -127,17 +127,18 @@ def test_world_positions_follow_the_walk(fig09):
     """Kinematics in the world frame: the stance foot advances by each step's length and stays put."""
     feet = np.unique(fig09.stance_foot[:, 0])
     np.testing.assert_allclose(np.diff(feet), fig09.steps["length"][: len(feet) - 1], rtol=1e-12)
-    hip, _, swing = model.world_points(fig09.q, fig09.stance_foot, simulation.kernel_inputs(fig09.experiment).plant)
+    hip, _, _swing = model.world_points(fig09.q, fig09.stance_foot, simulation.kernel_inputs(fig09.experiment).plant)
     np.testing.assert_allclose(hip, fig09.hip)
     assert fig09.metrics["distance"] == pytest.approx(fig09.hip[-1, 0] - fig09.hip[0, 0])
 
 
 def passive_touchdown_time(dt):
     """A passive swing foot falling onto the ground: a smooth event, independent of the controller."""
-    exp = load_config(paper_config("fig09_small_error"), [f"simulation.dt={dt}", f"simulation.control_period={dt}",
-                                                           "simulation.duration=0.2"])
-    inputs = replace(simulation.kernel_inputs(exp), gains=np.zeros(3),
-                     y0=np.array([0.3, 0.0, -0.5, 1.0, 0.0, 2.0]))
+    exp = load_config(
+        paper_config("fig09_small_error"),
+        [f"simulation.dt={dt}", f"simulation.control_period={dt}", "simulation.duration=0.2"],
+    )
+    inputs = replace(simulation.kernel_inputs(exp), gains=np.zeros(3), y0=np.array([0.3, 0.0, -0.5, 1.0, 0.0, 2.0]))
     sink = simulation.MemorySink()
     raw = simulation.run_kernel(inputs, sink)
     assert raw["n_touchdowns"] >= 1
@@ -163,18 +164,20 @@ def test_rigid_impact_changes_the_post_touchdown_rates():
 
 def test_torque_pulse_and_push_act_only_in_their_window():
     base = run("fig09_small_error", "simulation.duration=0.4", "simulation.record_every=1")
-    for disturbance in ("{type: torque_pulse, joint: hip_torso, start: 0.2, duration: 0.05, torque: 80}",
-                        "{type: push, start: 0.2, duration: 0.05, force: 60}"):
-        hit = run("fig09_small_error", "simulation.duration=0.4", "simulation.record_every=1",
-                  f"disturbances=[{disturbance}]")
+    for disturbance in (
+        "{type: torque_pulse, joint: hip_torso, start: 0.2, duration: 0.05, torque: 80}",
+        "{type: push, start: 0.2, duration: 0.05, force: 60}",
+    ):
+        hit = run(
+            "fig09_small_error", "simulation.duration=0.4", "simulation.record_every=1", f"disturbances=[{disturbance}]"
+        )
         before = hit.time < 0.2
         np.testing.assert_array_equal(hit.q[before], base.q[before])
         assert np.abs(hit.q[~before] - base.q[~before]).max() > 1e-4
 
 
 def test_payload_merges_into_the_torso():
-    exp = load_config(paper_config("fig09_small_error"),
-                      ["disturbances=[{type: payload, mass_kg: 10, position: 0.5}]"])
+    exp = load_config(paper_config("fig09_small_error"), ["disturbances=[{type: payload, mass_kg: 10, position: 0.5}]"])
     plant = simulation.plant_with_payload(exp)
     base = exp.robot.to_array()
     m2 = base[model.P_M2] + 10
@@ -197,13 +200,22 @@ def test_explicit_scaling_factors_override_the_poles(fig09):
     from mlflc import design
 
     matrix = design.scaling_factors(design.PAPER_DESIGNS["fig09_small_error"]).tolist()
-    exp = load_config(paper_config("fig09_small_error"), ["controller.poles=null", f"controller.scaling_factors={matrix}"])
+    exp = load_config(
+        paper_config("fig09_small_error"), ["controller.poles=null", f"controller.scaling_factors={matrix}"]
+    )
     r = simulate(exp)
     np.testing.assert_array_equal(r.q, fig09.q)
     assert np.isnan(r.design["char_poly"]).all() and np.isnan(r.design["poles_re"]).all()
-    other = simulate(load_config(paper_config("fig09_small_error"),
-                                 ["controller.poles=null", f"controller.scaling_factors={(np.array(matrix) * 0.5).tolist()}",
-                                  "simulation.duration=1"]))
+    other = simulate(
+        load_config(
+            paper_config("fig09_small_error"),
+            [
+                "controller.poles=null",
+                f"controller.scaling_factors={(np.array(matrix) * 0.5).tolist()}",
+                "simulation.duration=1",
+            ],
+        )
+    )
     assert not np.array_equal(other.q, fig09.q[: len(other.q)])
 
 

@@ -15,11 +15,24 @@ Heavy modules load on first use, so that ``mlflc --help`` stays fast.
 from importlib import import_module
 
 __version__ = "0.1.0"
-__all__ = ["load_config", "simulate", "design", "fuzzy", "gait", "model", "config", "results", "__version__"]
+__all__ = ["__version__", "config", "design", "fuzzy", "gait", "load_config", "model", "results", "simulate"]
 
 _LAZY = {"load_config": ("config", "load_config"), "simulate": ("simulation", "simulate")}
-_MODULES = {"design", "fuzzy", "gait", "model", "config", "results", "metrics", "plots", "sweep", "paper", "status",
-            "reference", "simulation"}
+_MODULES = {
+    "design",
+    "fuzzy",
+    "gait",
+    "model",
+    "config",
+    "results",
+    "metrics",
+    "plots",
+    "sweep",
+    "paper",
+    "status",
+    "reference",
+    "simulation",
+}
 
 
 def __getattr__(name):

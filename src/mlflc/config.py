@@ -24,18 +24,19 @@ what was expected, e.g. ``varying.yaml: gait.schedule[1].T_m: must be > 0``.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     PlainSerializer,
-    BeforeValidator,
     ValidationError,
     field_validator,
     model_validator,
@@ -97,8 +98,20 @@ class RobotParameters(_Model):
         import numpy as np
 
         return np.array(
-            [self.m1, self.m2, self.m3, self.l1, self.l2, self.l3, self.la1, self.la3,
-             self.I1, self.I2, self.I3, self.g]
+            [
+                self.m1,
+                self.m2,
+                self.m3,
+                self.l1,
+                self.l2,
+                self.l3,
+                self.la1,
+                self.la3,
+                self.I1,
+                self.I2,
+                self.I3,
+                self.g,
+            ]
         )
 
 
@@ -131,7 +144,7 @@ class Gait(_Model):
     def _ordered(cls, v):
         if v[0].start != 0:
             raise ValueError("the first segment must start at from: 0")
-        for a, b in zip(v, v[1:]):
+        for a, b in itertools.pairwise(v):
             if not b.start > a.start:
                 raise ValueError("segments must be in increasing 'from' order")
         return v
@@ -189,7 +202,7 @@ class Controller(_Model):
             lv = self.output_levels
             if len(lv) != self.labels:
                 raise ValueError(f"output_levels must have {self.labels} values (one per label)")
-            if any(b < a for a, b in zip(lv, lv[1:])):
+            if any(b < a for a, b in itertools.pairwise(lv)):
                 raise ValueError("output_levels must be non-decreasing")
         return self
 
@@ -229,11 +242,11 @@ class Simulation(_Model):
 
     @property
     def control_every(self) -> int:
-        return int(round(self.control_period / self.dt))
+        return round(self.control_period / self.dt)
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.duration / self.dt))
+        return round(self.duration / self.dt)
 
 
 class Metrics(_Model):
@@ -286,7 +299,7 @@ class Payload(_Model):
     position: float | None = Field(None, ge=0, description="m from the hip along the torso; default its CoM")
 
 
-Disturbance = Annotated[Union[TouchdownForce, TorquePulse, Push, Payload], Field(discriminator="type")]
+Disturbance = Annotated[TouchdownForce | TorquePulse | Push | Payload, Field(discriminator="type")]
 DISTURBANCE_TYPES = ("touchdown_force", "torque_pulse", "push", "payload")
 
 
@@ -341,8 +354,12 @@ def _location(loc) -> str:
 def _expectation(err) -> str:
     kind = err["type"]
     ctx = err.get("ctx", {})
-    bounds = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"), "less_than": ("<", "lt"),
-              "less_than_equal": ("<=", "le")}
+    bounds = {
+        "greater_than": (">", "gt"),
+        "greater_than_equal": (">=", "ge"),
+        "less_than": ("<", "lt"),
+        "less_than_equal": ("<=", "le"),
+    }
     if kind in bounds:
         sign, key = bounds[kind]
         return f"must be {sign} {ctx[key]:g}"

@@ -28,8 +28,17 @@ from .paper import DESIGNS as PAPER_DESIGNS
 from .paper import NORMALIZATION as PAPER_NORMALIZATION
 
 __all__ = [
-    "PAPER_DESIGNS", "PAPER_NORMALIZATION", "characteristic_polynomial", "check_conjugate_pairs",
-    "conjugate_layout", "format_pole", "format_poles", "parse_pole", "pole_text", "rhp_poles", "scaling_factors",
+    "PAPER_DESIGNS",
+    "PAPER_NORMALIZATION",
+    "characteristic_polynomial",
+    "check_conjugate_pairs",
+    "conjugate_layout",
+    "format_pole",
+    "format_poles",
+    "parse_pole",
+    "pole_text",
+    "rhp_poles",
+    "scaling_factors",
 ]
 
 #: Relative tolerance of "real" and of "conjugate" (scaled by max(1, |p|)).
@@ -89,9 +98,16 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
         if abs(z.imag) <= tol * max(1.0, abs(z)):
             reals.append(i)
             continue
-        mate = next((j for j in range(i + 1, len(p)) if j not in used
-                     and abs(p[j].imag) > tol * max(1.0, abs(p[j]))
-                     and abs(p[j] - z.conjugate()) <= tol * max(1.0, abs(z))), None)
+        mate = next(
+            (
+                j
+                for j in range(i + 1, len(p))
+                if j not in used
+                and abs(p[j].imag) > tol * max(1.0, abs(p[j]))
+                and abs(p[j] - z.conjugate()) <= tol * max(1.0, abs(z))
+            ),
+            None,
+        )
         if mate is None:
             raise ValueError(f"complex pole {format_pole(z)} has no conjugate {format_pole(z.conjugate())}")
         used.add(mate)
@@ -153,8 +169,10 @@ def parse_pole(value):
             return complex(text)
         except ValueError:
             raise ValueError(f"cannot read {value!r} as a pole; write it like '-6+5j'") from None
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
+    if (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
     ):
         return complex(float(value[0]), float(value[1]))
     raise ValueError("a pole must be a number, a string like '-6+5j' or an [re, im] pair")

@@ -87,9 +87,8 @@ def fsc_scalar(e, ec, table):
     j = min(int(pc), n - 2)
     we = pe - i
     wc = pc - j
-    return (
-        (1.0 - we) * ((1.0 - wc) * table[i, j] + wc * table[i, j + 1])
-        + we * ((1.0 - wc) * table[i + 1, j] + wc * table[i + 1, j + 1])
+    return (1.0 - we) * ((1.0 - wc) * table[i, j] + wc * table[i, j + 1]) + we * (
+        (1.0 - wc) * table[i + 1, j] + wc * table[i + 1, j + 1]
     )
 
 
@@ -263,6 +262,12 @@ def mlflc(errors, scaling_factors, gains, labels=7, levels=None):
     flat = np.ascontiguousarray(x.reshape(-1, 6))
     control = np.empty((flat.shape[0], 3))
     surface = np.empty((flat.shape[0], 3))
-    _mlflc_array(flat, np.ascontiguousarray(scaling_factors, dtype=float), np.ascontiguousarray(gains, dtype=float),
-                 rule_table(output_levels(labels, levels)), control, surface)
-    return control.reshape(x.shape[:-1] + (3,)), surface.reshape(x.shape[:-1] + (3,))
+    _mlflc_array(
+        flat,
+        np.ascontiguousarray(scaling_factors, dtype=float),
+        np.ascontiguousarray(gains, dtype=float),
+        rule_table(output_levels(labels, levels)),
+        control,
+        surface,
+    )
+    return control.reshape((*x.shape[:-1], 3)), surface.reshape((*x.shape[:-1], 3))

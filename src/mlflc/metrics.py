@@ -196,17 +196,18 @@ def compute(raw: dict, experiment) -> dict:
     acc = raw["accumulators"]
     t_end = max(raw["t_end"], 1e-300)
     angle = slice(0, 6, 2)
-    x_sq = acc[ACC_X_SQ:ACC_X_SQ + 6]
-    t_sq = acc[ACC_T_SQ:ACC_T_SQ + 3]
-    x_max = acc[ACC_X_MAX:ACC_X_MAX + 6]
-    t_max = acc[ACC_T_MAX:ACC_T_MAX + 3]
+    x_sq = acc[ACC_X_SQ : ACC_X_SQ + 6]
+    t_sq = acc[ACC_T_SQ : ACC_T_SQ + 3]
+    x_max = acc[ACC_X_MAX : ACC_X_MAX + 6]
+    t_max = acc[ACC_T_MAX : ACC_T_MAX + 3]
     distance = float(raw["hip_x"][1] - raw["hip_x"][0])
     values = {
-        "performance_index": performance_index(x_sq, t_sq, x_max, t_max, experiment.metrics.state_weights,
-                                               experiment.metrics.torque_weights),
+        "performance_index": performance_index(
+            x_sq, t_sq, x_max, t_max, experiment.metrics.state_weights, experiment.metrics.torque_weights
+        ),
         "rms_error_deg": np.degrees(np.sqrt(x_sq[angle] / t_end)),
         "max_error_deg": np.degrees(x_max[angle]),
-        "rise_time": acc[ACC_RISE10:ACC_RISE10 + 3] - acc[ACC_RISE90:ACC_RISE90 + 3],
+        "rise_time": acc[ACC_RISE10 : ACC_RISE10 + 3] - acc[ACC_RISE90 : ACC_RISE90 + 3],
         "steps": int(raw["n_touchdowns"]),
         "distance": distance,
         "mean_speed": distance / t_end,

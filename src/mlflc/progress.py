@@ -14,15 +14,28 @@ class BarProgress:
 
     def __init__(self, name: str, stream):
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                   TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self._name = name
         self._bar = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-            TextColumn("{task.percentage:>3.0f}%"), TextColumn("{task.fields[failed]} failed"),
-            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-            console=Console(file=stream), refresh_per_second=4)
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.percentage:>3.0f}%"),
+            TextColumn("{task.fields[failed]} failed"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=Console(file=stream),
+            refresh_per_second=4,
+        )
 
     def start(self, total: int, done: int, failed: int, label: str) -> None:
         self._bar.start()
@@ -62,8 +75,10 @@ class LineProgress:
         elapsed = now - self._started
         rate = (self._done - self._first) / elapsed if elapsed > 0 else 0.0
         eta = f"{(self._total - self._done) / rate:.0f} s" if rate > 0 else "?"
-        return (f"{self._name}: {self._done}/{self._total} designs ({100 * self._done / max(self._total, 1):.0f}%), "
-                f"{self._failed} failed, {rate:.1f} designs/s, ETA {eta}")
+        return (
+            f"{self._name}: {self._done}/{self._total} designs ({100 * self._done / max(self._total, 1):.0f}%), "
+            f"{self._failed} failed, {rate:.1f} designs/s, ETA {eta}"
+        )
 
     def _print(self, line: str) -> None:
         print(line, file=self._stream, flush=True)

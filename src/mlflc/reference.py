@@ -25,17 +25,22 @@ def mass_matrix_and_bias(q, qd, plant):
     l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
     c12, s12 = np.cos(q[0] - q[1]), np.sin(q[0] - q[1])
     c13, s13 = np.cos(q[0] - q[2]), np.sin(q[0] - q[2])
-    mass = np.array([
-        [plant[P_I1] + m1 * (l1 - la1) ** 2 + (m2 + m3) * l1**2, m2 * l1 * l2 * c12, -m3 * l1 * la3 * c13],
-        [m2 * l1 * l2 * c12, plant[P_I2] + m2 * l2**2, 0.0],
-        [-m3 * l1 * la3 * c13, 0.0, plant[P_I3] + m3 * la3**2],
-    ])
-    bias = np.array([
-        -g * ((m1 + m2 + m3) * l1 - m1 * la1) * np.sin(q[0]) + m2 * l1 * l2 * qd[1] ** 2 * s12
-        - m3 * l1 * la3 * qd[2] ** 2 * s13,
-        -m2 * l2 * (g * np.sin(q[1]) + l1 * qd[0] ** 2 * s12),
-        m3 * la3 * (g * np.sin(q[2]) + l1 * qd[0] ** 2 * s13),
-    ])
+    mass = np.array(
+        [
+            [plant[P_I1] + m1 * (l1 - la1) ** 2 + (m2 + m3) * l1**2, m2 * l1 * l2 * c12, -m3 * l1 * la3 * c13],
+            [m2 * l1 * l2 * c12, plant[P_I2] + m2 * l2**2, 0.0],
+            [-m3 * l1 * la3 * c13, 0.0, plant[P_I3] + m3 * la3**2],
+        ]
+    )
+    bias = np.array(
+        [
+            -g * ((m1 + m2 + m3) * l1 - m1 * la1) * np.sin(q[0])
+            + m2 * l1 * l2 * qd[1] ** 2 * s12
+            - m3 * l1 * la3 * qd[2] ** 2 * s13,
+            -m2 * l2 * (g * np.sin(q[1]) + l1 * qd[0] ** 2 * s12),
+            m3 * la3 * (g * np.sin(q[2]) + l1 * qd[0] ** 2 * s13),
+        ]
+    )
     return mass, bias
 
 
@@ -57,13 +62,16 @@ def desired_state(tau, theta_m, step_period, omega):
     period = step_period
     a = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [1, period, period**2, period**3], [0, 1, 2 * period, 3 * period**2]])
     p = np.linalg.solve(a, np.array([theta_m, v, -theta_m, v]))
-    return np.array([
-        d1 * np.cosh(omega * tau) + d2 * np.sinh(omega * tau),
-        omega * (d1 * np.sinh(omega * tau) + d2 * np.cosh(omega * tau)),
-        0.0, 0.0,
-        p[0] + p[1] * tau + p[2] * tau**2 + p[3] * tau**3,
-        p[1] + 2 * p[2] * tau + 3 * p[3] * tau**2,
-    ])
+    return np.array(
+        [
+            d1 * np.cosh(omega * tau) + d2 * np.sinh(omega * tau),
+            omega * (d1 * np.sinh(omega * tau) + d2 * np.cosh(omega * tau)),
+            0.0,
+            0.0,
+            p[0] + p[1] * tau + p[2] * tau**2 + p[3] * tau**3,
+            p[1] + 2 * p[2] * tau + 3 * p[3] * tau**2,
+        ]
+    )
 
 
 def grades(value, labels):

@@ -34,7 +34,7 @@ import os
 import subprocess
 import sys
 from contextlib import contextmanager
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 
@@ -136,7 +136,7 @@ def write_text(path, text: str) -> Path:
 
 
 def utc_now() -> datetime:
-    return datetime.now(timezone.utc)
+    return datetime.now(UTC)
 
 
 def utc_stamp(moment: datetime) -> str:
@@ -198,8 +198,9 @@ class RunWriter:
         f.attrs["config_sha256"] = experiment.sha256()
         f.attrs["status"] = "running"
         self._scales = {}
-        time_ds = f.create_dataset("time", shape=(0,), maxshape=(None,), chunks=(CHUNK_ROWS,), dtype=float,
-                                   **self._filters(compression))
+        time_ds = f.create_dataset(
+            "time", shape=(0,), maxshape=(None,), chunks=(CHUNK_ROWS,), dtype=float, **self._filters(compression)
+        )
         time_ds.make_scale("time")
         _describe(time_ds, "s", "time")
         self._scales["time"] = time_ds
@@ -208,8 +209,14 @@ class RunWriter:
         self._series = {"time": time_ds}
         for name, (dims, units, long_name) in SERIES.items():
             width = len(COORDINATES[dims[1]])
-            ds = f.create_dataset(name, shape=(0, width), maxshape=(None, width), chunks=(CHUNK_ROWS, width),
-                                  dtype=float, **self._filters(compression))
+            ds = f.create_dataset(
+                name,
+                shape=(0, width),
+                maxshape=(None, width),
+                chunks=(CHUNK_ROWS, width),
+                dtype=float,
+                **self._filters(compression),
+            )
             _attach(ds, self._scales, dims)
             _describe(ds, units, long_name)
             self._series[name] = ds
@@ -219,8 +226,9 @@ class RunWriter:
         step_ds.attrs["long_name"] = "touchdown number"
         self._steps = {"step": step_ds}
         for name, (units, long_name) in STEPS.items():
-            ds = steps.create_dataset(name, shape=(0,), maxshape=(None,), chunks=(1024,), dtype=float,
-                                      **self._filters(SMALL_COMPRESSION))
+            ds = steps.create_dataset(
+                name, shape=(0,), maxshape=(None,), chunks=(1024,), dtype=float, **self._filters(SMALL_COMPRESSION)
+            )
             ds.dims[0].attach_scale(step_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
@@ -266,8 +274,9 @@ class RunWriter:
         for name in ("pole", "power", "error"):
             scales[name] = _coordinate(group, name, COORDINATES[name], name)
         for name, (dims, units, long_name) in DESIGN.items():
-            ds = group.create_dataset(name, data=np.asarray(design[name], dtype=float),
-                                      **self._filters(SMALL_COMPRESSION))
+            ds = group.create_dataset(
+                name, data=np.asarray(design[name], dtype=float), **self._filters(SMALL_COMPRESSION)
+            )
             _attach(ds, scales, dims)
             _describe(ds, units, long_name)
         write_metrics(f.create_group("metrics"), metrics, self._scales)
@@ -327,15 +336,14 @@ def git_commit() -> str | None:
     """The commit of the mlflc source tree, if it is a git checkout."""
     here = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5)
+        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None if out.returncode == 0 else None
 
 
 def package_versions() -> dict:
-    versions = {"python": sys.version.split()[0]}
+    versions: dict[str, str | None] = {"python": sys.version.split()[0]}
     for name in PACKAGES:
         try:
             versions[name] = metadata.version(name)
@@ -351,8 +359,9 @@ def remove_run_dir(run_dir: Path) -> None:
     run_dir.rmdir()
 
 
-def run_simulation_into(out_root: Path, experiment, argv, started: datetime, progress=None,
-                        compression: int = SERIES_COMPRESSION):
+def run_simulation_into(
+    out_root: Path, experiment, argv, started: datetime, progress=None, compression: int = SERIES_COMPRESSION
+):
     """Simulate ``experiment`` straight into a new run directory and return (run_dir, status, metrics).
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an

@@ -18,7 +18,7 @@ import typer
 from . import design, plot, run, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
-__all__ = ["app", "main", "ExitCode"]
+__all__ = ["ExitCode", "app", "main"]
 
 
 def main() -> None:

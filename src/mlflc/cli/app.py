@@ -35,8 +35,10 @@ class ExitCode(IntEnum):
 #: For a batch of runs, the worst code by this order wins.
 SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.ERROR: 2}
 
-EXIT_CODES_HELP = ("Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
-                   "4 sweep finished with failed designs, 130 interrupted.")
+EXIT_CODES_HELP = (
+    "Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
+    "4 sweep finished with failed designs, 130 interrupted."
+)
 
 app = typer.Typer(
     add_completion=False,

@@ -13,8 +13,7 @@ from .app import ExitCode, app, fail
 @app.command("design")
 def design_command(
     poles: str = typer.Option(..., "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'),
-    normalization: float = typer.Option(NORMALIZATION, "--normalization",
-                                        help="Divisor of the coefficients (Eq. 30)."),
+    normalization: float = typer.Option(NORMALIZATION, "--normalization", help="Divisor of the coefficients (Eq. 30)."),
     as_json: bool = typer.Option(False, "--json", help="Print {char_poly, scaling_factors, rhp_poles} as JSON."),
 ):
     """Characteristic polynomial and normalized scaling factors for five poles (Sections V–VI, E4)."""
@@ -32,11 +31,15 @@ def design_command(
         fail(f"design: --poles: {exc}", ExitCode.INVALID)
     rhp = design.rhp_poles(parsed)
     if as_json:
-        typer.echo(json.dumps({
-            "char_poly": coeff.tolist(),
-            "scaling_factors": matrix.tolist(),
-            "rhp_poles": [design.format_pole(p) for p in rhp],
-        }))
+        typer.echo(
+            json.dumps(
+                {
+                    "char_poly": coeff.tolist(),
+                    "scaling_factors": matrix.tolist(),
+                    "rhp_poles": [design.format_pole(p) for p in rhp],
+                }
+            )
+        )
         return
     terms = " ".join(f"{c:+.6g}·ϑ^{5 - k}" if k < 5 else f"{c:+.6g}" for k, c in enumerate(coeff))
     typer.echo(f"poles:             {', '.join(design.format_pole(p) for p in parsed)}")
@@ -45,5 +48,8 @@ def design_command(
     for l, row in enumerate(matrix, start=1):
         typer.echo(f"  S{l}  " + "  ".join(f"{v:10.5g}" for v in row))
     if rhp:
-        typer.echo(f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
-                   "(as in the paper; they are not closed-loop poles, E4)", err=True)
+        typer.echo(
+            f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
+            "(as in the paper; they are not closed-loop poles, E4)",
+            err=True,
+        )

@@ -5,28 +5,33 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 from .app import ExitCode, app, fail
 
-_PLOT_KINDS_HELP = ("trajectories, stick, torques, surfaces, phase, steps, fsc, compare (2+ runs), animate, "
-                    "all (every static kind + index.html; the default). Repeat for several.")
+_PLOT_KINDS_HELP = (
+    "trajectories, stick, torques, surfaces, phase, steps, fsc, compare (2+ runs), animate, "
+    "all (every static kind + index.html; the default). Repeat for several."
+)
 
 
 @app.command("plot")
 def plot_command(
-    paths: List[Path] = typer.Argument(..., metavar="PATH",
-                                       help="Run directories or result.h5 files (several: compare), or sweep files."),
-    kinds: List[str] = typer.Option([], "--kind", "-k", metavar="KIND", help=_PLOT_KINDS_HELP),
-    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: RUN/plots; for several runs "
-                                                            "OUT/RUN-DIRECTORY-NAME, compare in OUT)."),
+    paths: list[Path] = typer.Argument(
+        ..., metavar="PATH", help="Run directories or result.h5 files (several: compare), or sweep files."
+    ),
+    kinds: list[str] = typer.Option([], "--kind", "-k", metavar="KIND", help=_PLOT_KINDS_HELP),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        help="Output folder (default: RUN/plots; for several runs OUT/RUN-DIRECTORY-NAME, compare in OUT).",
+    ),
     fmt: str = typer.Option("png", "--format", help="png, pdf or svg."),
     dpi: int = typer.Option(150, "--dpi", help="Pixels per inch of raster output."),
     stick_interval: float = typer.Option(0.1, "--stick-interval", help="Seconds between stick figures."),
     video: str = typer.Option("gif", "--video", help="animate: gif (Pillow) or mp4 (needs ffmpeg)."),
-    metric: Optional[str] = typer.Option(None, "--metric", help="Sweep files: the metric to draw."),
+    metric: str | None = typer.Option(None, "--metric", help="Sweep files: the metric to draw."),
     as_json: bool = typer.Option(False, "--json", help="Print the list of written files as JSON."),
 ):
     """Draw figures of runs into RUN/plots/KIND.FORMAT (derived files: drawing again overwrites them).
@@ -44,12 +49,13 @@ def plot_command(
 
     sweep_files = [p for p in paths if plots.is_sweep_file(p)]
     run_paths = [p for p in paths if p not in sweep_files]
-    written: List[Path] = []
+    written: list[Path] = []
     try:
         runs = [plots.load_run(p) for p in run_paths]
         if runs:
-            written += plots.render(runs, kinds or ["all"], out=out, fmt=fmt, dpi=dpi,
-                                    stick_interval=stick_interval, video=video)
+            written += plots.render(
+                runs, kinds or ["all"], out=out, fmt=fmt, dpi=dpi, stick_interval=stick_interval, video=video
+            )
         for sweep in sweep_files:
             written += plots.plot_sweep(sweep, out, metric, fmt, dpi)
     except (ResultFileError, ConfigError, ValueError) as exc:
@@ -67,5 +73,3 @@ def plot_command(
             typer.echo(str(path), err=True)
     if runs and "compare" in plots.resolve_kinds(kinds or ["all"], len(runs)):
         typer.echo(plots.table_text(runs), err=True)
-
-

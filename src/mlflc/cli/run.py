@@ -6,16 +6,15 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 from .app import SEVERITY, ExitCode, UserError, app, fail
 
 
-def experiment_files(paths: List[str]) -> List[Path]:
+def experiment_files(paths: list[str]) -> list[Path]:
     """The experiment files named by ``paths``: files as given, folders as their ``*.yaml`` files."""
-    files: List[Path] = []
+    files: list[Path] = []
     for item in paths:
         path = Path(item)
         if path.is_dir():
@@ -43,8 +42,9 @@ def summary_single(run_dir: Path, name: str, status: str, metrics: dict) -> str:
 
 
 def summary_table(rows) -> str:
-    header = f"{'experiment':<24} {'status':<10} {'PI':>9} {'rms error θ1,θ2,θ3 (deg)':<28} {'steps':>5} " \
-             f"{'dist m':>7}  run"
+    header = (
+        f"{'experiment':<24} {'status':<10} {'PI':>9} {'rms error θ1,θ2,θ3 (deg)':<28} {'steps':>5} {'dist m':>7}  run"
+    )
     lines = [header, "-" * len(header)]
     for row in rows:
         if row["status"] == "error":
@@ -58,7 +58,7 @@ def summary_table(rows) -> str:
     return "\n".join(lines)
 
 
-def experiments_from_items(command: str, items: List[str]):
+def experiments_from_items(command: str, items: list[str]):
     """Split CLI items into files and overrides, load every file; (experiments, errors, single_file).
 
     Raises ``UserError`` when no file or folder is given or a folder holds no experiment.
@@ -80,7 +80,7 @@ def experiments_from_items(command: str, items: List[str]):
     return experiments, errors, single_file
 
 
-def experiment_from_sweep(path: Path, row: Optional[int], overrides: List[str]):
+def experiment_from_sweep(path: Path, row: int | None, overrides: list[str]):
     """One design of a sweep file, with dotted overrides applied on top."""
     from ..config import experiment_from_data
     from ..sweep import experiment_from_row
@@ -95,15 +95,23 @@ def experiment_from_sweep(path: Path, row: Optional[int], overrides: List[str]):
 
 @app.command("run")
 def run_command(
-    items: Optional[List[str]] = typer.Argument(None, metavar="CONFIG... [KEY=VALUE]...",
-                                                help="Experiment files or folders, then dotted overrides."),
+    items: list[str] | None = typer.Argument(
+        None, metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
+    ),
     out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
-    from_sweep: Optional[Path] = typer.Option(None, "--from-sweep", metavar="SWEEP.h5",
-                                              help="Re-run one design of a sweep file, with its full time series."),
-    row: Optional[int] = typer.Option(None, "--row", metavar="I", min=0, help="The design's row in --from-sweep."),
-    compress: int = typer.Option(0, "--compress", min=0, max=9, metavar="LEVEL",
-                                 help="Deflate level of the stored series, 0 (none, the default: fastest) to 9."),
+    from_sweep: Path | None = typer.Option(
+        None, "--from-sweep", metavar="SWEEP.h5", help="Re-run one design of a sweep file, with its full time series."
+    ),
+    row: int | None = typer.Option(None, "--row", metavar="I", min=0, help="The design's row in --from-sweep."),
+    compress: int = typer.Option(
+        0,
+        "--compress",
+        min=0,
+        max=9,
+        metavar="LEVEL",
+        help="Deflate level of the stored series, 0 (none, the default: fastest) to 9.",
+    ),
 ):
     """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
     from ..config import ConfigError
@@ -141,12 +149,20 @@ def run_command(
         except Exception as exc:  # one broken run must not hide the others in a batch
             if os.environ.get("MLFLC_DEBUG"):
                 raise
-            rows.append({"name": experiment.name, "status": "error", "message": f"{type(exc).__name__}: {exc}",
-                         "run_dir": None, "metrics": None})
+            rows.append(
+                {
+                    "name": experiment.name,
+                    "status": "error",
+                    "message": f"{type(exc).__name__}: {exc}",
+                    "run_dir": None,
+                    "metrics": None,
+                }
+            )
             codes.append(ExitCode.ERROR)
             continue
-        rows.append({"name": experiment.name, "status": status, "run_dir": str(run_dir),
-                     "metrics": metrics_json(metrics)})
+        rows.append(
+            {"name": experiment.name, "status": status, "run_dir": str(run_dir), "metrics": metrics_json(metrics)}
+        )
         codes.append(ExitCode.OK if status == "completed" else ExitCode.FELL)
         if not as_json and len(experiments) == 1:
             typer.echo(summary_single(run_dir, experiment.name, status, metrics), err=True)
@@ -161,8 +177,9 @@ def run_command(
 
 @app.command("validate")
 def validate_command(
-    items: List[str] = typer.Argument(..., metavar="CONFIG... [KEY=VALUE]...",
-                                      help="Experiment files or folders, then dotted overrides."),
+    items: list[str] = typer.Argument(
+        ..., metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
+    ),
 ):
     """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
     try:

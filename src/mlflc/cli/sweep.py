@@ -6,7 +6,6 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -15,28 +14,47 @@ from .app import ExitCode, app, fail
 
 @app.command("sweep-poles")
 def sweep_poles_command(
-    source: Path = typer.Argument(..., metavar="SWEEP.yaml|SWEEP.h5",
-                                  help="A sweep spec to run, or (with --top) a sweep file to read."),
-    sets: List[str] = typer.Option([], "--set", metavar="KEY=VALUES",
-                                   help="Add or replace an axis: 'poles.real=linspace(-1,-0.1,10)', "
-                                        "'poles.pairs[0].im=[3,5,7]', 'controller.gains[0]=range(500,2001,500)'."),
-    workers: Optional[int] = typer.Option(None, "--workers", min=1,
-                                          help="Worker processes (default: one per core); with local-dask, "
-                                               "its workers."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDR",
-                                            help="tcp://HOST:PORT of a Dask scheduler, or local-dask (default: "
-                                                 "$DASK_SCHEDULER_ADDRESS, else a local process pool)."),
-    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted sweep without redoing finished "
-                                                        "designs (refused if the spec or the base changed)."),
-    fail_fast: bool = typer.Option(False, "--fail-fast", help="Stop at the first design that diverges, raises "
-                                                              "or is invalid."),
+    source: Path = typer.Argument(
+        ..., metavar="SWEEP.yaml|SWEEP.h5", help="A sweep spec to run, or (with --top) a sweep file to read."
+    ),
+    sets: list[str] = typer.Option(
+        [],
+        "--set",
+        metavar="KEY=VALUES",
+        help="Add or replace an axis: 'poles.real=linspace(-1,-0.1,10)', "
+        "'poles.pairs[0].im=[3,5,7]', 'controller.gains[0]=range(500,2001,500)'.",
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", min=1, help="Worker processes (default: one per core); with local-dask, its workers."
+    ),
+    scheduler: str | None = typer.Option(
+        None,
+        "--scheduler",
+        metavar="ADDR",
+        help="tcp://HOST:PORT of a Dask scheduler, or local-dask (default: "
+        "$DASK_SCHEDULER_ADDRESS, else a local process pool).",
+    ),
+    resume: bool = typer.Option(
+        False,
+        "--resume",
+        help="Continue an interrupted sweep without redoing finished "
+        "designs (refused if the spec or the base changed).",
+    ),
+    fail_fast: bool = typer.Option(
+        False, "--fail-fast", help="Stop at the first design that diverges, raises or is invalid."
+    ),
     out: Path = typer.Option(Path("sweeps"), "--out", help="Folder of the sweep file <name>.h5."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout (with --top: the rows)."),
-    top: Optional[int] = typer.Option(None, "--top", min=1, metavar="K",
-                                      help="Print the best K completed designs of SWEEP.h5."),
-    by: str = typer.Option("performance_index", "--by", metavar="METRIC",
-                           help="Metric for --top: a scalar metric, NAME[i] for one joint of a vector metric, or "
-                                "NAME for its worst joint."),
+    top: int | None = typer.Option(
+        None, "--top", min=1, metavar="K", help="Print the best K completed designs of SWEEP.h5."
+    ),
+    by: str = typer.Option(
+        "performance_index",
+        "--by",
+        metavar="METRIC",
+        help="Metric for --top: a scalar metric, NAME[i] for one joint of a vector metric, or "
+        "NAME for its worst joint.",
+    ),
 ):
     """Run a sweep of controller designs (a grid or random samples of poles and settings) into <out>/<name>.h5.
 
@@ -51,8 +69,17 @@ def sweep_poles_command(
     from ..progress import progress_for
 
     if top is not None:
-        given = [name for name, value in (("--set", sets), ("--workers", workers), ("--scheduler", scheduler),
-                                          ("--resume", resume), ("--fail-fast", fail_fast)) if value]
+        given = [
+            name
+            for name, value in (
+                ("--set", sets),
+                ("--workers", workers),
+                ("--scheduler", scheduler),
+                ("--resume", resume),
+                ("--fail-fast", fail_fast),
+            )
+            if value
+        ]
         if given:
             fail(f"sweep-poles --top reads a sweep file; {', '.join(given)} do not apply", ExitCode.INVALID)
         try:
@@ -62,15 +89,18 @@ def sweep_poles_command(
         typer.echo(json.dumps(rows) if as_json else sweeps.format_top(rows))
         return
     if source.suffix in (".h5", ".partial"):
-        fail(f"sweep-poles: {source} is a sweep file: list its best designs with --top K, draw it with "
-              "mlflc plot", ExitCode.INVALID)
+        fail(
+            f"sweep-poles: {source} is a sweep file: list its best designs with --top K, draw it with mlflc plot",
+            ExitCode.INVALID,
+        )
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     plan = None
     try:
         plan = sweeps.load_spec(source, sets)
         progress = progress_for(plan.name, sys.stderr)
-        summary = sweeps.run_sweep(plan, out, workers=workers, scheduler=scheduler, resume=resume,
-                                   fail_fast=fail_fast, progress=progress)
+        summary = sweeps.run_sweep(
+            plan, out, workers=workers, scheduler=scheduler, resume=resume, fail_fast=fail_fast, progress=progress
+        )
     except ConfigError as exc:
         fail(f"sweep-poles: {exc}", ExitCode.INVALID)
     except KeyboardInterrupt:
@@ -80,21 +110,28 @@ def sweep_poles_command(
 
         _, partial = sweeps.output_paths(plan, out)
         again = ["mlflc", "sweep-poles", str(source)] + [f"--set={s}" for s in sets] + ["--out", str(out), "--resume"]
-        typer.echo(f"sweep-poles: stopped; the finished designs are in {partial}: continue with "
-                   f"{shlex.join(again)}", err=True)
+        typer.echo(
+            f"sweep-poles: stopped; the finished designs are in {partial}: continue with {shlex.join(again)}", err=True
+        )
         raise
     except (OSError, sweeps.WorkersLost) as exc:  # a full disk, a folder without write access, dying workers
         fail(f"sweep-poles: {exc}", ExitCode.ERROR)
     if as_json:
         typer.echo(json.dumps(summary.as_json()))
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
-    where = "already complete" if summary.complete and not summary.ran else \
-        f"in {summary.elapsed:.1f} s on {summary.executor}"
+    where = (
+        "already complete"
+        if summary.complete and not summary.ran
+        else f"in {summary.elapsed:.1f} s on {summary.executor}"
+    )
     typer.echo(f"{summary.name}: {summary.n_designs} designs ({counts}) {where} -> {summary.path}", err=True)
     if summary.best:
         best = summary.best
-        typer.echo(f"  best performance_index {best['performance_index']:.6g}: row {best['row']}"
-                   f"{' (' + best['name'] + ')' if best['name'] else ''}, poles {best['poles']}", err=True)
+        typer.echo(
+            f"  best performance_index {best['performance_index']:.6g}: row {best['row']}"
+            f"{' (' + best['name'] + ')' if best['name'] else ''}, poles {best['poles']}",
+            err=True,
+        )
     if summary.stopped:
         typer.echo(f"  --fail-fast stopped at {summary.stopped}; continue with --resume", err=True)
     raise typer.Exit(ExitCode.FAILED_DESIGNS if summary.failed or summary.stopped else ExitCode.OK)

@@ -42,24 +42,49 @@ from .time_series import phase_figure, steps_figure, surfaces_figure, torques_fi
 
 #: Kinds drawn once per run, in the order of ``all`` and of ``index.html``.
 RUN_KINDS = ("trajectories", "stick", "torques", "surfaces", "phase", "steps", "fsc")
-KINDS = RUN_KINDS + ("compare", "animate", "all")
+KINDS = (*RUN_KINDS, "compare", "animate", "all")
 FORMATS = ("png", "pdf", "svg")
 
-__all__ = ["KINDS", "RUN_KINDS", "FORMATS", "RunData", "load_run", "is_sweep_file", "figure", "render",
-           "trajectories_figure", "stick_figure", "torques_figure", "surfaces_figure", "phase_figure",
-           "steps_figure", "fsc_figure", "compare_figure", "table_text", "animate", "plot_sweep"]
+__all__ = [
+    "FORMATS",
+    "KINDS",
+    "RUN_KINDS",
+    "RunData",
+    "animate",
+    "compare_figure",
+    "figure",
+    "fsc_figure",
+    "is_sweep_file",
+    "load_run",
+    "phase_figure",
+    "plot_sweep",
+    "render",
+    "steps_figure",
+    "stick_figure",
+    "surfaces_figure",
+    "table_text",
+    "torques_figure",
+    "trajectories_figure",
+]
 
 
-def figure(kind: str, run: RunData, stick_interval: float = DEFAULT_STICK_INTERVAL,
-           row_length: float = DEFAULT_ROW_LENGTH):
+def figure(
+    kind: str, run: RunData, stick_interval: float = DEFAULT_STICK_INTERVAL, row_length: float = DEFAULT_ROW_LENGTH
+):
     """The Figure of one per-run ``kind`` (one of :data:`RUN_KINDS`) for ``run``."""
     import matplotlib
 
     with matplotlib.rc_context(RC):
         if kind == "stick":
             return stick_figure(run, interval=stick_interval, row_length=row_length)
-        builders = {"trajectories": trajectories_figure, "torques": torques_figure, "surfaces": surfaces_figure,
-                    "phase": phase_figure, "steps": steps_figure, "fsc": fsc_figure}
+        builders = {
+            "trajectories": trajectories_figure,
+            "torques": torques_figure,
+            "surfaces": surfaces_figure,
+            "phase": phase_figure,
+            "steps": steps_figure,
+            "fsc": fsc_figure,
+        }
         return builders[kind](run)
 
 
@@ -93,8 +118,9 @@ def save_figure(fig, path: Path, dpi: int) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix[1:]
     with atomic_write(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}}
-                                                 if fmt == "png" else {}))
+        fig.savefig(
+            tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {})
+        )
     return path
 
 
@@ -118,8 +144,9 @@ def _draw_all(tasks, jobs: int) -> list[Path]:
     if jobs > 1 and len(tasks) > 1 and sys.platform.startswith("linux"):
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)),
-                                 mp_context=multiprocessing.get_context("fork")) as pool:
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(tasks)), mp_context=multiprocessing.get_context("fork")
+        ) as pool:
             return list(pool.map(_draw_and_save, tasks))
     return [_draw_and_save(task) for task in tasks]
 
@@ -129,8 +156,16 @@ def default_jobs() -> int:
     return min(4, available_cores())
 
 
-def render(runs, kinds, out: Path | None = None, fmt: str = "png", dpi: int = 150,
-           stick_interval: float = DEFAULT_STICK_INTERVAL, video: str = "gif", jobs: int | None = None) -> list[Path]:
+def render(
+    runs,
+    kinds,
+    out: Path | None = None,
+    fmt: str = "png",
+    dpi: int = 150,
+    stick_interval: float = DEFAULT_STICK_INTERVAL,
+    video: str = "gif",
+    jobs: int | None = None,
+) -> list[Path]:
     """Draw ``kinds`` for ``runs`` and write the files.
 
     Parameters

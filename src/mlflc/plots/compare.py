@@ -6,8 +6,16 @@ import math
 
 import numpy as np
 
-from .style import (DESIRED_STYLE, FAILED_STATUS_COLOR, JOINT_COLORS, JOINT_NAMES, RUN_LINESTYLES, format_poles,
-                    legend_handles, new_figure)
+from .style import (
+    DESIRED_STYLE,
+    FAILED_STATUS_COLOR,
+    JOINT_COLORS,
+    JOINT_NAMES,
+    RUN_LINESTYLES,
+    format_poles,
+    legend_handles,
+    new_figure,
+)
 
 TABLE_COLUMNS = ("run", "poles", "status", "PI", "rise θ1 (s)", "rise θ2 (s)", "rise θ3 (s)")
 
@@ -28,17 +36,21 @@ def table_rows(runs) -> list[list[str]]:
     rows = []
     for label, run in zip(run_labels(runs), runs):
         rise = np.asarray(run.metrics.get("rise_time", [np.nan] * 3), dtype=float)
-        rows.append([label, format_poles(run.poles), run.status, _number(run.metrics["performance_index"])]
-                    + [_number(r, 3) for r in rise])
+        rows.append(
+            [label, format_poles(run.poles), run.status, _number(run.metrics["performance_index"])]
+            + [_number(r, 3) for r in rise]
+        )
     return rows
 
 
 def table_text(runs) -> str:
     """The Table 2 comparison as aligned plain text (what ``mlflc plot --kind compare`` prints)."""
-    rows = [list(TABLE_COLUMNS)] + table_rows(runs)
+    rows = [list(TABLE_COLUMNS), *table_rows(runs)]
     widths = [max(len(row[c]) for row in rows) for c in range(len(TABLE_COLUMNS))]
-    lines = ["  ".join(cell.ljust(w) if c < 3 else cell.rjust(w) for c, (cell, w) in enumerate(zip(row, widths)))
-             for row in rows]
+    lines = [
+        "  ".join(cell.ljust(w) if c < 3 else cell.rjust(w) for c, (cell, w) in enumerate(zip(row, widths)))
+        for row in rows
+    ]
     lines.insert(1, "-" * len(lines[0]))
     return "\n".join(lines)
 
@@ -64,10 +76,17 @@ def compare_figure(runs):
         error_deg = np.degrees(run.series["q"] - run.series["q_ref"])
         for i in range(3):
             axes[i, 0].plot(t, np.degrees(run.series["q_ref"][:, i]), gid=f"desired-{k}-{i}", **DESIRED_STYLE)
-            axes[i, 0].plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linestyle=style,
-                            linewidth=1.4, gid=f"actual-{k}-{i}")
-            axes[i, 1].plot(t, error_deg[:, i], color=JOINT_COLORS[i], linestyle=style, linewidth=1.4,
-                            gid=f"error-{k}-{i}")
+            axes[i, 0].plot(
+                t,
+                np.degrees(run.series["q"][:, i]),
+                color=JOINT_COLORS[i],
+                linestyle=style,
+                linewidth=1.4,
+                gid=f"actual-{k}-{i}",
+            )
+            axes[i, 1].plot(
+                t, error_deg[:, i], color=JOINT_COLORS[i], linestyle=style, linewidth=1.4, gid=f"error-{k}-{i}"
+            )
     for i in range(3):
         axes[i, 0].set_ylabel(f"{JOINT_NAMES[i]} (deg)", color=JOINT_COLORS[i])
         axes[i, 1].set_ylabel(f"θ{i + 1} − θ{i + 1}* (deg)", color=JOINT_COLORS[i])
@@ -94,17 +113,28 @@ def compare_figure(runs):
         elif rows[row - 1][2] != "completed":
             cell.get_text().set_color(FAILED_STATUS_COLOR)
     table.set_gid("table2")
-    table_ax.set_title("Table 2: performance index (Eq. 4, E6) and rise time (E7, |error| 90 % → 10 %)",
-                       fontsize=9.5)
+    table_ax.set_title("Table 2: performance index (Eq. 4, E6) and rise time (E7, |error| 90 % → 10 %)", fontsize=9.5)
 
-    entries = [(f"{label}  (poles {format_poles(run.poles)})", "line",
-                {"color": "0.2", "linestyle": RUN_LINESTYLES[k % len(RUN_LINESTYLES)], "linewidth": 1.4})
-               for k, (label, run) in enumerate(zip(labels, runs))]
+    entries = [
+        (
+            f"{label}  (poles {format_poles(run.poles)})",
+            "line",
+            {"color": "0.2", "linestyle": RUN_LINESTYLES[k % len(RUN_LINESTYLES)], "linewidth": 1.4},
+        )
+        for k, (label, run) in enumerate(zip(labels, runs))
+    ]
     entries.append(("desired (dotted)", "line", DESIRED_STYLE))
-    fig.legend(handles=legend_handles(entries), loc="outside lower center",
-               ncols=len(entries) if len(entries) <= 3 else 2, frameon=False)
+    fig.legend(
+        handles=legend_handles(entries),
+        loc="outside lower center",
+        ncols=len(entries) if len(entries) <= 3 else 2,
+        frameon=False,
+    )
     statuses = ", ".join(f"{label}: {run.status}" for label, run in zip(labels, runs))
-    fig.suptitle(f"Comparison of time responses (Fig. 6) — {' vs '.join(labels)}\n{statuses}", fontsize=10.5,
-                 linespacing=1.5,
-                 color="black" if all(r.status == "completed" for r in runs) else FAILED_STATUS_COLOR)
+    fig.suptitle(
+        f"Comparison of time responses (Fig. 6) — {' vs '.join(labels)}\n{statuses}",
+        fontsize=10.5,
+        linespacing=1.5,
+        color="black" if all(r.status == "completed" for r in runs) else FAILED_STATUS_COLOR,
+    )
     return fig

@@ -138,8 +138,10 @@ def load_run(path) -> RunData:
             for name in SERIES:
                 series[name] = np.asarray(f[name][()], dtype=float)
             steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEPS}
-            design = {name: np.asarray(f["design"][name][()]) for name in ("poles_re", "poles_im", "char_poly",
-                                                                            "scaling_factors", "gains")}
+            design = {
+                name: np.asarray(f["design"][name][()])
+                for name in ("poles_re", "poles_im", "char_poly", "scaling_factors", "gains")
+            }
             metrics = read_metrics(f["metrics"])
     except (KeyError, OSError, ValueError) as exc:
         # A file cut short can open yet fail on reading a dataset.
@@ -152,5 +154,13 @@ def load_run(path) -> RunData:
         experiment = experiment_from_data(yaml.safe_load(config_yaml), str(file), file.parent.name)
     except (ConfigError, yaml.YAMLError) as exc:
         raise ResultFileError(f"{file}: its stored experiment cannot be read ({exc})") from None
-    return RunData(source=file, status=status, experiment=experiment, config_yaml=config_yaml, series=series,
-                   steps=steps, design=design, metrics=metrics)
+    return RunData(
+        source=file,
+        status=status,
+        experiment=experiment,
+        config_yaml=config_yaml,
+        series=series,
+        steps=steps,
+        design=design,
+        metrics=metrics,
+    )

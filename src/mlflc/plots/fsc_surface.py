@@ -30,8 +30,16 @@ def fsc_figure(run):
 
     fig = new_figure(11.5, 5.6)
     ax_map, ax_cut = fig.subplots(1, 2, width_ratios=[1.15, 1.0])
-    image = ax_map.imshow(u, origin="lower", extent=(-1, 1, -1, 1), cmap="RdBu_r", vmin=levels.min(),
-                          vmax=levels.max(), interpolation="bilinear", gid="fsc-surface")
+    image = ax_map.imshow(
+        u,
+        origin="lower",
+        extent=(-1, 1, -1, 1),
+        cmap="RdBu_r",
+        vmin=levels.min(),
+        vmax=levels.max(),
+        interpolation="bilinear",
+        gid="fsc-surface",
+    )
     # The extreme levels bound the saturated plateaus (their contours are staircases of the
     # grid) and the middle level is the switching line, drawn on its own.
     inner = np.unique(levels)[1:-1]
@@ -47,17 +55,27 @@ def fsc_figure(run):
             ax_map.plot(ce, cc, "o", color="black", markersize=2.5)
             # Labels point into the square, so that those on its edges stay inside.
             right, up = ce < 0.99, cc < 0.99
-            ax_map.annotate(f"U{k}".replace("-", "−"), (ce, cc), xytext=(3 if right else -3, 3 if up else -3),
-                            textcoords="offset points", fontsize=6.5, ha="left" if right else "right",
-                            va="bottom" if up else "top", color="black")
+            ax_map.annotate(
+                f"U{k}".replace("-", "−"),
+                (ce, cc),
+                xytext=(3 if right else -3, 3 if up else -3),
+                textcoords="offset points",
+                fontsize=6.5,
+                ha="left" if right else "right",
+                va="bottom" if up else "top",
+                color="black",
+            )
     ax_map.set_xlim(-1, 1)
     ax_map.set_ylim(-1, 1)
     ax_map.set_aspect("equal")
     ax_map.grid(False)
     ax_map.set_xlabel("normalized error input E_e = G1·x1 (1)")
     ax_map.set_ylabel("normalized rate input E_c = G2·x2 (1)")
-    ax_map.set_title(f"{n} × {n} rules (dots: rule centres, firing U_k); dashed: switching line E_e + E_c = 0;\n"
-                     "thin lines: output levels; complement triangular sets, product, centre average", fontsize=9)
+    ax_map.set_title(
+        f"{n} × {n} rules (dots: rule centres, firing U_k); dashed: switching line E_e + E_c = 0;\n"
+        "thin lines: output levels; complement triangular sets, product, centre average",
+        fontsize=9,
+    )
     bar = fig.colorbar(image, ax=ax_map, shrink=0.9)
     bar.set_label("FSC output u (normalized, 1)")
 
@@ -65,8 +83,14 @@ def fsc_figure(run):
     ax_cut.plot(2 * axis, diag, color="black", linewidth=1.6, label="FSC output on E_e = E_c", gid="fsc-diagonal")
     if controller.output_levels is None:
         # With linear levels a sliding-mode boundary layer would be clip(E_e + E_c); E10.
-        ax_cut.plot(2 * axis, np.clip(2 * axis, -1.0, 1.0), color="#B00020", linestyle="--", linewidth=1.0,
-                    label="clip(E_e + E_c, −1, 1)")
+        ax_cut.plot(
+            2 * axis,
+            np.clip(2 * axis, -1.0, 1.0),
+            color="#B00020",
+            linestyle="--",
+            linewidth=1.0,
+            label="clip(E_e + E_c, −1, 1)",
+        )
     ax_cut.axvline(0.0, color="0.4", linewidth=0.8)
     ax_cut.set_xlabel("E_e + E_c (1); distance across the switching line")
     ax_cut.set_ylabel("FSC output u (normalized, 1)")

@@ -16,31 +16,36 @@ from .style import format_poles
 #: What each kind shows, as the caption under its figure in ``index.html``.
 CAPTIONS = {
     "trajectories": "Joint angles θ1 (stance leg), θ2 (torso), θ3 (swing leg) against time; dotted desired, "
-                    "solid actual (cf. Figs. 7, 9, 11, 13). Angles are in the current support frame, so θ1 and θ3 "
-                    "trade values at each touchdown (dashed verticals); shaded bands alternate with the gait-speed "
-                    "segments.",
+    "solid actual (cf. Figs. 7, 9, 11, 13). Angles are in the current support frame, so θ1 and θ3 "
+    "trade values at each touchdown (dashed verticals); shaded bands alternate with the gait-speed "
+    "segments.",
     "stick": "Stick diagram in the world frame (cf. Figs. 8, 10, 12, 14): stance leg, torso to its centre of mass, "
-             "swing leg (dashed), drawn at a regular interval, wrapped into rows of equal scale; triangles mark "
-             "the footholds, the grey line is the hip path.",
+    "swing leg (dashed), drawn at a regular interval, wrapped into rows of equal scale; triangles mark "
+    "the footholds, the grey line is the hip path.",
     "torques": "Motor torques per joint with their saturation levels. With decoupled actuation (E5) the "
-               "controller outputs u = B·T saturate at ±G_u and the motor torques T = B⁻¹u at ±|B⁻¹|·G_u.",
+    "controller outputs u = B·T saturate at ±G_u and the motor torques T = B⁻¹u at ±|B⁻¹|·G_u.",
     "surfaces": "Switching-surface values S1–S3 (Eqs. 13–15; the normalized inputs of the FSC cascade) and the "
-                "tracking errors x_i = θi − θi*.",
+    "tracking errors x_i = θi − θi*.",
     "phase": "Phase portraits θ against θ̇ per joint, desired dotted and actual solid; the lines break at each "
-             "leg swap. A steady gait closes into a limit cycle, one per speed segment.",
+    "leg swap. A steady gait closes into a limit cycle, one per speed segment.",
     "steps": "Per touchdown: step length, step duration and hip height, against the values the speed schedule "
-             "plans for that step (each step keeps the segment in force when it starts).",
+    "plans for that step (each step keeps the segment in force when it starts).",
     "fsc": "The Fuzzy Suction Controller surface (Fig. 3, Lemma 1): output over the normalized inputs with "
-           "contours at the output levels, the switching line E_e + E_c = 0 and the rule centres; right, the "
-           "section across the switching line (it is not clip(E_e + E_c), E10).",
+    "contours at the output levels, the switching line E_e + E_c = 0 and the rule centres; right, the "
+    "section across the switching line (it is not clip(E_e + E_c), E10).",
     "compare": "Fig. 6-style overlay of the time responses of the compared runs (runs by line style) and the "
-               "Table 2 comparison: performance index (Eq. 4, E6) and rise time per joint (E7).",
+    "Table 2 comparison: performance index (Eq. 4, E6) and rise time per joint (E7).",
 }
 
 TITLES = {
-    "trajectories": "Joint trajectories", "stick": "Stick diagram", "torques": "Motor torques",
-    "surfaces": "Switching surfaces and tracking errors", "phase": "Phase portraits", "steps": "Steps",
-    "fsc": "FSC control surface", "compare": "Comparison (Fig. 6, Table 2)",
+    "trajectories": "Joint trajectories",
+    "stick": "Stick diagram",
+    "torques": "Motor torques",
+    "surfaces": "Switching surfaces and tracking errors",
+    "phase": "Phase portraits",
+    "steps": "Steps",
+    "fsc": "FSC control surface",
+    "compare": "Comparison (Fig. 6, Table 2)",
 }
 
 STYLE = """
@@ -73,15 +78,18 @@ def _metrics_table(run) -> str:
     rows = "".join(
         f"<tr><td>{html.escape(name)}</td><td class='num'>{html.escape(_value_text(value))}</td>"
         f"<td>{html.escape(BY_NAME[name].unit if name in BY_NAME else '')}</td></tr>"
-        for name, value in run.metrics.items())
+        for name, value in run.metrics.items()
+    )
     return f"<table><tr><th>metric</th><th>value</th><th>unit</th></tr>{rows}</table>"
 
 
 def _schedule_table(run) -> str:
-    rows = "".join(f"<tr><td class='num'>{start:g}</td><td class='num'>{stop:g}</td><td class='num'>{theta:g}</td>"
-                   f"<td class='num'>{period:g}</td></tr>" for start, stop, theta, period in run.schedule)
-    return ("<table><tr><th>from (s)</th><th>to (s)</th><th>θm (deg)</th><th>T_m (s)</th></tr>"
-            f"{rows}</table>")
+    rows = "".join(
+        f"<tr><td class='num'>{start:g}</td><td class='num'>{stop:g}</td><td class='num'>{theta:g}</td>"
+        f"<td class='num'>{period:g}</td></tr>"
+        for start, stop, theta, period in run.schedule
+    )
+    return f"<table><tr><th>from (s)</th><th>to (s)</th><th>θm (deg)</th><th>T_m (s)</th></tr>{rows}</table>"
 
 
 def _steps_table(run) -> str:
@@ -91,23 +99,30 @@ def _steps_table(run) -> str:
     rows = "".join(
         f"<tr><td class='num'>{k + 1}</td><td class='num'>{t:.3f}</td><td class='num'>{d:.3f}</td>"
         f"<td class='num'>{length:.3f}</td><td class='num'>{np.degrees(a):.2f}</td><td class='num'>{h:.3f}</td></tr>"
-        for k, (t, d, length, a, h) in enumerate(zip(steps["time"], steps["duration"], steps["length"],
-                                                     steps["stance_angle"], steps["hip_height"])))
-    return ("<table><tr><th>step</th><th>touchdown (s)</th><th>duration (s)</th><th>length (m)</th>"
-            f"<th>stance angle (deg)</th><th>hip height (m)</th></tr>{rows}</table>")
+        for k, (t, d, length, a, h) in enumerate(
+            zip(steps["time"], steps["duration"], steps["length"], steps["stance_angle"], steps["hip_height"])
+        )
+    )
+    return (
+        "<table><tr><th>step</th><th>touchdown (s)</th><th>duration (s)</th><th>length (m)</th>"
+        f"<th>stance angle (deg)</th><th>hip height (m)</th></tr>{rows}</table>"
+    )
 
 
 def _figure_html(kind: str, path: Path, index_dir: Path) -> str:
     rel = html.escape(Path(os.path.relpath(path, index_dir)).as_posix())
     title = html.escape(TITLES.get(kind, kind))
     if path.suffix == ".pdf":
-        body = (f"<object data='{rel}' type='application/pdf' width='100%' height='700'>"
-                f"<a href='{rel}'>{rel}</a></object>")
+        body = (
+            f"<object data='{rel}' type='application/pdf' width='100%' height='700'><a href='{rel}'>{rel}</a></object>"
+        )
     else:
         body = f"<a href='{rel}'><img src='{rel}' alt='{title}' loading='lazy'></a>"
     caption = html.escape(CAPTIONS.get(kind, ""))
-    return (f"<h2 id='{html.escape(kind)}'>{title}</h2><figure>{body}"
-            f"<figcaption>{caption} <a href='{rel}'>[{html.escape(path.name)}]</a></figcaption></figure>")
+    return (
+        f"<h2 id='{html.escape(kind)}'>{title}</h2><figure>{body}"
+        f"<figcaption>{caption} <a href='{rel}'>[{html.escape(path.name)}]</a></figcaption></figure>"
+    )
 
 
 def write_index(run, figures: dict, out_dir: Path) -> Path:

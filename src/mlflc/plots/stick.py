@@ -78,7 +78,7 @@ def stick_rows(run, indices: np.ndarray, row_length: float) -> list[np.ndarray]:
         return [indices]
     hip_x = run.series["hip"][indices, 0]
     travel = float(np.max(hip_x) - hip_x[0])
-    n_rows = max(1, int(round(travel / row_length)))
+    n_rows = max(1, round(travel / row_length))
     # A hair more than travel / n_rows, so that the farthest figure lands in the last row.
     per_row = travel / n_rows * (1 + 1e-9) + 1e-12
     row = np.floor((hip_x - hip_x[0]) / per_row).astype(int)
@@ -111,12 +111,15 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
     indices = stick_sample_indices(run.time, interval)
     rows = stick_rows(run, indices, row_length)
     robot = run.experiment.robot
-    points = np.concatenate([s[k][indices] for k in ("stance_foot", "hip", "torso_com", "swing_foot")]) \
-        if indices.size else np.zeros((1, 2))
+    points = (
+        np.concatenate([s[k][indices] for k in ("stance_foot", "hip", "torso_com", "swing_foot")])
+        if indices.size
+        else np.zeros((1, 2))
+    )
     # Every row spans the same width (the longest row's hip travel plus a leg's reach either side).
     reach = max(robot.l1, robot.l3) * 0.75
     spans = [float(np.ptp(s["hip"][r, 0])) if r.size else 0.0 for r in rows]
-    width_m = max(spans + [0.5]) + 2 * reach
+    width_m = max([*spans, 0.5]) + 2 * reach
     y_low = min(-0.12, float(points[:, 1].min()) - 0.05)
     y_high = max(float(points[:, 1].max()), robot.l1) + 0.12
     height_m = y_high - y_low
@@ -139,25 +142,36 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
         for x, t_down in zip(holds[1:], run.steps["time"]):
             if x0 <= x <= x0 + width_m:
                 ax.text(x, 0.5 * y_low, f"{t_down:.2f} s", ha="center", va="center", fontsize=7, color="0.25")
-        ax.add_collection(LineCollection(_segments(s["stance_foot"][idx], s["hip"][idx]), gid="stance-leg",
-                                         zorder=3, **STANCE_STYLE))
-        ax.add_collection(LineCollection(_segments(s["hip"][idx], s["torso_com"][idx]), gid="torso", zorder=3,
-                                         **TORSO_STYLE))
-        ax.add_collection(LineCollection(_segments(s["hip"][idx], s["swing_foot"][idx]), gid="swing-leg",
-                                         zorder=3, **SWING_STYLE))
-        ax.plot(s["torso_com"][idx, 0], s["torso_com"][idx, 1], "o", color=JOINT_COLORS[1], markersize=2.5,
-                zorder=3)
+        ax.add_collection(
+            LineCollection(_segments(s["stance_foot"][idx], s["hip"][idx]), gid="stance-leg", zorder=3, **STANCE_STYLE)
+        )
+        ax.add_collection(
+            LineCollection(_segments(s["hip"][idx], s["torso_com"][idx]), gid="torso", zorder=3, **TORSO_STYLE)
+        )
+        ax.add_collection(
+            LineCollection(_segments(s["hip"][idx], s["swing_foot"][idx]), gid="swing-leg", zorder=3, **SWING_STYLE)
+        )
+        ax.plot(s["torso_com"][idx, 0], s["torso_com"][idx, 1], "o", color=JOINT_COLORS[1], markersize=2.5, zorder=3)
         ax.set_ylabel("height y (m)")
         if idx.size:
-            ax.set_title(f"t = {run.time[idx[0]]:.2f} – {run.time[idx[-1]]:.2f} s", loc="left", fontsize=9,
-                         pad=3)
+            ax.set_title(f"t = {run.time[idx[0]]:.2f} – {run.time[idx[-1]]:.2f} s", loc="left", fontsize=9, pad=3)
     axes[-1].set_xlabel("distance along the ground x (m)")
     set_title(fig, "Stick diagram", run)
-    entries = [("stance leg", "line", STANCE_STYLE), ("torso (to its centre of mass)", "line", TORSO_STYLE),
-               ("swing leg", "line", SWING_STYLE), ("hip path", "line", HIP_PATH_STYLE),
-               ("foothold (touchdown time below)", "line", FOOTHOLD_STYLE)]
-    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False,
-               title=f"one figure every {interval:g} s", title_fontsize=8.5)
+    entries = [
+        ("stance leg", "line", STANCE_STYLE),
+        ("torso (to its centre of mass)", "line", TORSO_STYLE),
+        ("swing leg", "line", SWING_STYLE),
+        ("hip path", "line", HIP_PATH_STYLE),
+        ("foothold (touchdown time below)", "line", FOOTHOLD_STYLE),
+    ]
+    fig.legend(
+        handles=legend_handles(entries),
+        loc="outside lower center",
+        ncols=len(entries),
+        frameon=False,
+        title=f"one figure every {interval:g} s",
+        title_fontsize=8.5,
+    )
     return fig
 
 
@@ -213,7 +227,7 @@ def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, win
         foot, hip, com, swing_foot = (s[n][k] for n in ("stance_foot", "hip", "torso_com", "swing_foot"))
         x0 = hip[0]
         moving["footholds"].set_data(holds - x0, np.zeros_like(holds))
-        moving["hip_path"].set_data(s["hip"][:k + 1, 0] - x0, s["hip"][:k + 1, 1])
+        moving["hip_path"].set_data(s["hip"][: k + 1, 0] - x0, s["hip"][: k + 1, 1])
         moving["stance"].set_data([foot[0] - x0, 0.0], [foot[1], hip[1]])
         moving["torso"].set_data([0.0, com[0] - x0], [hip[1], com[1]])
         moving["mass"].set_data([com[0] - x0], [com[1]])
@@ -269,8 +283,7 @@ def _write_gif(frames, path: Path, fps: float) -> None:
         if palette is None:
             palette = frame.quantize(colors=96, method=Image.Quantize.FASTOCTREE)
         images.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
-    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(round(1000 / fps)),
-                   loop=0)
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
 
 
 def _write_mp4(frames, path: Path, fps: float) -> None:
@@ -287,11 +300,33 @@ def _write_mp4(frames, path: Path, fps: float) -> None:
             if process is None:
                 height, width = rgb.shape[:2]
                 process = subprocess.Popen(
-                    [executable, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
-                     "-s", f"{width}x{height}", "-r", f"{fps:g}", "-i", "-",
-                     # H.264 in yuv420p needs even sides.
-                     "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-f", "mp4", str(path)],
-                    stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+                    [
+                        executable,
+                        "-loglevel",
+                        "error",
+                        "-y",
+                        "-f",
+                        "rawvideo",
+                        "-pix_fmt",
+                        "rgb24",
+                        "-s",
+                        f"{width}x{height}",
+                        "-r",
+                        f"{fps:g}",
+                        "-i",
+                        "-",
+                        # H.264 in yuv420p needs even sides.
+                        "-vf",
+                        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                        "-pix_fmt",
+                        "yuv420p",
+                        "-f",
+                        "mp4",
+                        str(path),
+                    ],
+                    stdin=subprocess.PIPE,
+                    stderr=subprocess.PIPE,
+                )
             process.stdin.write(rgb.tobytes())
     finally:
         if process is not None:
@@ -314,4 +349,3 @@ def movie_suffix(video: str) -> str:
     if video == "mp4" and not ffmpeg_available():
         raise ValueError("--video mp4 needs ffmpeg on the PATH (none found); use --video gif")
     return "." + video
-

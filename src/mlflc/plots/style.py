@@ -61,8 +61,10 @@ def format_poles(poles) -> str:
 def run_subtitle(run) -> str:
     """Poles, gains, actuation and run directory of a run: the second title line."""
     gains = ", ".join(f"{g:g}" for g in run.design["gains"])
-    return (f"poles {format_poles(run.poles)}   ·   G_u = [{gains}] N·m   ·   "
-            f"{run.experiment.controller.actuation} actuation   ·   {run.label}")
+    return (
+        f"poles {format_poles(run.poles)}   ·   G_u = [{gains}] N·m   ·   "
+        f"{run.experiment.controller.actuation} actuation   ·   {run.label}"
+    )
 
 
 def set_title(fig, what: str, run) -> None:
@@ -71,8 +73,9 @@ def set_title(fig, what: str, run) -> None:
     A run that did not complete gets its title in red, so that a fall is seen at a glance.
     """
     color = "black" if run.status == "completed" else FAILED_STATUS_COLOR
-    fig.suptitle(f"{what} — {run.name} ({run.status})\n{run_subtitle(run)}", fontsize=10.5, color=color,
-                 linespacing=1.5)
+    fig.suptitle(
+        f"{what} — {run.name} ({run.status})\n{run_subtitle(run)}", fontsize=10.5, color=color, linespacing=1.5
+    )
 
 
 def shade_schedule(ax, run, annotate: bool) -> None:
@@ -84,9 +87,17 @@ def shade_schedule(ax, run, annotate: bool) -> None:
         if k % 2 == 1:
             ax.axvspan(start, stop, **SEGMENT_SHADE)
         if annotate and stop > start:
-            ax.text(0.5 * (start + stop), 1.01, f"θm {theta_m_deg:g}°, T_m {period:g} s",
-                    transform=blended_transform_factory(ax.transData, ax.transAxes),
-                    ha="center", va="bottom", fontsize=8, color="0.3", clip_on=False)
+            ax.text(
+                0.5 * (start + stop),
+                1.01,
+                f"θm {theta_m_deg:g}°, T_m {period:g} s",
+                transform=blended_transform_factory(ax.transData, ax.transAxes),
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                color="0.3",
+                clip_on=False,
+            )
 
 
 def mark_touchdowns(ax, run) -> None:

@@ -21,14 +21,14 @@ from ..results import atomic_write
 from ..status import FAILED_STATUSES, RunStatus
 from ..sweep import SweepError, metric_column, open_sweep, text
 
-
 _FELL_STYLE = {"marker": "x", "color": "crimson", "s": 36, "linewidths": 1.4, "zorder": 4}
 _FAILED_STYLE = {"marker": "D", "facecolors": "none", "edgecolors": "black", "s": 30, "linewidths": 1.0, "zorder": 4}
 _NAMED_STYLE = {"marker": "o", "facecolors": "white", "edgecolors": "black", "s": 46, "linewidths": 1.3, "zorder": 5}
 
 
-def plot_sweep(path: Path, out_dir: Path | None = None, metric: str | None = None, fmt: str = "png",
-               dpi: int = 150) -> list[Path]:
+def plot_sweep(
+    path: Path, out_dir: Path | None = None, metric: str | None = None, fmt: str = "png", dpi: int = 150
+) -> list[Path]:
     """Draw a metric of a sweep over its first two varying axes.
 
     A heat map for grids (the best value over any further axes, in the title), a scatter for
@@ -79,8 +79,10 @@ def plot_sweep(path: Path, out_dir: Path | None = None, metric: str | None = Non
 
     fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     if fmt not in fig.canvas.get_supported_filetypes():
-        raise SweepError(f"{path}: cannot write format {fmt!r}; choose one of "
-                          f"{', '.join(sorted(fig.canvas.get_supported_filetypes()))}")
+        raise SweepError(
+            f"{path}: cannot write format {fmt!r}; choose one of "
+            f"{', '.join(sorted(fig.canvas.get_supported_filetypes()))}"
+        )
     ax = fig.add_subplot()
     ax.set_facecolor("0.88")  # grey shows through where no design completed
     colour_label = f"{label}{'' if units == '1' else f' [{units}]'}, {'lower' if lower else 'higher'} is better"
@@ -128,7 +130,7 @@ class _Sweep:
         column = self.columns[key]
         if column.dtype != object:
             return column.astype(float), None
-        categories = list(dict.fromkeys(column[self.n_named:].tolist()))
+        categories = list(dict.fromkeys(column[self.n_named :].tolist()))
         return np.array([categories.index(v) if v in categories else np.nan for v in column]), categories
 
     def label_named(self, ax, x, y) -> None:
@@ -142,8 +144,14 @@ class _Sweep:
         xy = np.array(list(places))
         ax.scatter(xy[:, 0], xy[:, 1], label="named designs", **_NAMED_STYLE)
         for (px, py), labels in places.items():
-            ax.annotate(", ".join(labels), (px, py), xytext=(6, 6), textcoords="offset points", fontsize=8,
-                        bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "linewidth": 0})
+            ax.annotate(
+                ", ".join(labels),
+                (px, py),
+                xytext=(6, 6),
+                textcoords="offset points",
+                fontsize=8,
+                bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.8, "linewidth": 0},
+            )
         ax.update_datalim(xy)
         ax.autoscale_view()
 
@@ -169,7 +177,7 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     cells = (grid_shape[i], grid_shape[j], -1)
 
     def grid(column):
-        return np.transpose(column[sweep.n_named:].reshape(grid_shape), order).reshape(cells)
+        return np.transpose(column[sweep.n_named :].reshape(grid_shape), order).reshape(cells)
 
     values, status, good = grid(sweep.values), grid(sweep.status), grid(sweep.good)
     with warnings.catch_warnings():
@@ -193,11 +201,16 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     if fell.any():
         ax.scatter(gx[fell], gy[fell], label=f"all fell ({_count(fell, 'cell')})", **_FELL_STYLE)
     if partly_fell.any():
-        ax.scatter(gx[partly_fell], gy[partly_fell], label=f"some fell ({_count(partly_fell, 'cell')})",
-                   **{**_FELL_STYLE, "s": 12, "linewidths": 0.9})
+        ax.scatter(
+            gx[partly_fell],
+            gy[partly_fell],
+            label=f"some fell ({_count(partly_fell, 'cell')})",
+            **{**_FELL_STYLE, "s": 12, "linewidths": 0.9},
+        )
     if failed.any():
-        ax.scatter(gx[failed], gy[failed], label=f"diverged / error / invalid ({_count(failed, 'cell')})",
-                   **_FAILED_STYLE)
+        ax.scatter(
+            gx[failed], gy[failed], label=f"diverged / error / invalid ({_count(failed, 'cell')})", **_FAILED_STYLE
+        )
     pending = int((grid(sweep.status) == RunStatus.PENDING).all(axis=2).sum())
     if pending:
         ax.text(0.01, 0.01, f"{pending} cells not run yet", transform=ax.transAxes, fontsize=8)
@@ -221,8 +234,9 @@ def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
     if fell.any():
         ax.scatter(x[fell], y[fell], label=f"fell ({_count(fell, 'design')})", **_FELL_STYLE)
     if failed.any():
-        ax.scatter(x[failed], y[failed], label=f"diverged / error / invalid ({_count(failed, 'design')})",
-                   **_FAILED_STYLE)
+        ax.scatter(
+            x[failed], y[failed], label=f"diverged / error / invalid ({_count(failed, 'design')})", **_FAILED_STYLE
+        )
     ax.set_facecolor("white")
     ax.set_xlabel(x_key)
     ax.set_ylabel(y_key)

@@ -8,14 +8,24 @@ so that tests can compare what is drawn against the file.
 from __future__ import annotations
 
 import numpy as np
-
 from matplotlib import patheffects
 
-from .style import (ACTUAL_WIDTH, DESIRED_STYLE, JOINT_COLORS, JOINT_NAMES, MOTOR_NAMES, color_ylabel,
-                    legend_handles, mark_touchdowns, new_figure, set_title, shade_schedule, time_legend_entries)
+from .style import (
+    ACTUAL_WIDTH,
+    DESIRED_STYLE,
+    JOINT_COLORS,
+    JOINT_NAMES,
+    MOTOR_NAMES,
+    color_ylabel,
+    legend_handles,
+    mark_touchdowns,
+    new_figure,
+    set_title,
+    shade_schedule,
+    time_legend_entries,
+)
 
 _DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
-
 
 
 def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: float = 7.5, touchdowns=True):
@@ -59,7 +69,7 @@ def running_mean(time: np.ndarray, values: np.ndarray, window: float = MEAN_WIND
     """Centred running mean over ``window`` seconds (shorter at the ends)."""
     if time.size < 3:
         return values.copy()
-    half = max(1, int(round(0.5 * window / float(np.median(np.diff(time))))))
+    half = max(1, round(0.5 * window / float(np.median(np.diff(time)))))
     sums = np.concatenate([[0.0], np.cumsum(values)])
     index = np.arange(time.size)
     lo, hi = np.clip(index - half, 0, time.size), np.clip(index + half + 1, 0, time.size)
@@ -78,11 +88,21 @@ def _plot_band(ax, time, values, color, gid: str, mean: bool) -> bool:
         ax.step(time, values, where="post", color=color, linewidth=1.0, gid=gid)
         return False
     # The outline keeps one-column spikes (a torque peak at touchdown) visible.
-    ax.fill_between(band_t, low, high, step="post", facecolor=color, alpha=0.5 if mean else 0.85,
-                    edgecolor=color, linewidth=0.5, gid=f"{gid}-band")
+    ax.fill_between(
+        band_t,
+        low,
+        high,
+        step="post",
+        facecolor=color,
+        alpha=0.5 if mean else 0.85,
+        edgecolor=color,
+        linewidth=0.5,
+        gid=f"{gid}-band",
+    )
     if mean:
-        ax.plot(time, running_mean(time, values), color=color, linewidth=1.2, gid=f"{gid}-mean",
-                path_effects=_DARK_EDGE)
+        ax.plot(
+            time, running_mean(time, values), color=color, linewidth=1.2, gid=f"{gid}-mean", path_effects=_DARK_EDGE
+        )
     return True
 
 
@@ -100,8 +120,7 @@ def trajectories_figure(run):
     for i in range(3):
         ax = axes[i, 0]
         ax.plot(t, np.degrees(run.series["q_ref"][:, i]), gid=f"desired-{i}", **DESIRED_STYLE)
-        ax.plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linewidth=ACTUAL_WIDTH,
-                gid=f"actual-{i}")
+        ax.plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linewidth=ACTUAL_WIDTH, gid=f"actual-{i}")
         color_ylabel(ax, f"{JOINT_NAMES[i]} (deg)", i)
     set_title(fig, "Joint trajectories", run)
     _figure_legend(fig, time_legend_entries(run))
@@ -159,9 +178,14 @@ def torques_figure(run):
         axes[0, 1].set_title("controller outputs u = B·T  (saturation ±G_u)", fontsize=9.5, pad=16)
     set_title(fig, "Motor torques", run)
     if banded:
-        entries = [("stored samples (min–max band)", "patch", {"facecolor": "0.6"}),
-                   (f"{MEAN_WINDOW * 1000:g} ms running mean", "line",
-                    {"color": "0.4", "linewidth": 1.2, "path_effects": _DARK_EDGE})]
+        entries = [
+            ("stored samples (min–max band)", "patch", {"facecolor": "0.6"}),
+            (
+                f"{MEAN_WINDOW * 1000:g} ms running mean",
+                "line",
+                {"color": "0.4", "linewidth": 1.2, "path_effects": _DARK_EDGE},
+            ),
+        ]
     else:
         entries = [("torque (held between controller updates)", "line", {"color": "0.4", "linewidth": 1.0})]
     entries.append(("saturation level", "line", {"color": "#B00020", "linestyle": "--", "linewidth": 0.9}))
@@ -187,8 +211,9 @@ def surfaces_figure(run):
     axes[0, 0].set_title("switching surfaces S = Σ G·x (normalized units)", fontsize=9.5, pad=16)
     axes[0, 1].set_title("tracking errors", fontsize=9.5, pad=16)
     set_title(fig, "Switching surfaces and tracking errors", run)
-    _figure_legend(fig, time_legend_entries(run, actual_label="value (joint colour; a dense S as its min–max band)",
-                                            desired=False))
+    _figure_legend(
+        fig, time_legend_entries(run, actual_label="value (joint colour; a dense S as its min–max band)", desired=False)
+    )
     return fig
 
 
@@ -213,17 +238,32 @@ def phase_figure(run):
         # The desired cycle goes on top: the actual one chatters into a band that would hide it.
         ax.plot(q_ref[:, i], qd_ref[:, i], gid=f"desired-{i}", zorder=4, **DESIRED_STYLE)
         if t.size:
-            ax.plot(np.degrees(run.series["q"][0, i]), np.degrees(run.series["qd"][0, i]), "o", color="black",
-                    markersize=4, zorder=5)
+            ax.plot(
+                np.degrees(run.series["q"][0, i]),
+                np.degrees(run.series["qd"][0, i]),
+                "o",
+                color="black",
+                markersize=4,
+                zorder=5,
+            )
         ax.set_xlabel(f"{JOINT_NAMES[i]} (deg)", color=JOINT_COLORS[i])
         ax.set_ylabel(f"θ̇{i + 1} (deg/s)", color=JOINT_COLORS[i])
     set_title(fig, "Phase portraits", run)
-    entries = [("actual (solid, joint colour)", "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH}),
-               ("desired (dotted)", "line", DESIRED_STYLE),
-               ("start", "line", {"color": "black", "marker": "o", "linestyle": "none", "markersize": 4})]
+    entries = [
+        ("actual (solid, joint colour)", "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH}),
+        ("desired (dotted)", "line", DESIRED_STYLE),
+        ("start", "line", {"color": "black", "marker": "o", "linestyle": "none", "markersize": 4}),
+    ]
     fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False)
-    fig.text(0.995, 0.01, "angles in the current support frame; lines break at each leg swap",
-             ha="right", va="bottom", fontsize=7.5, color="0.4")
+    fig.text(
+        0.995,
+        0.01,
+        "angles in the current support frame; lines break at each leg swap",
+        ha="right",
+        va="bottom",
+        fontsize=7.5,
+        color="0.4",
+    )
     return fig
 
 
@@ -251,13 +291,20 @@ def steps_figure(run):
         ("hip_height", "hip height at touchdown (m)", robot.l1 * np.cos(theta_m)),
     )
     for ax, (key, label, planned) in zip(axes[:, 0], panels):
-        ax.plot(t, planned, linestyle="none", marker="s", markersize=7, markerfacecolor="none",
-                markeredgecolor="0.45", gid=f"scheduled-{key}")
+        ax.plot(
+            t,
+            planned,
+            linestyle="none",
+            marker="s",
+            markersize=7,
+            markerfacecolor="none",
+            markeredgecolor="0.45",
+            gid=f"scheduled-{key}",
+        )
         ax.plot(t, steps[key], color="black", marker="o", markersize=4.5, linewidth=1.0, gid=f"step-{key}")
         ax.set_ylabel(label)
         if not t.size:
-            ax.text(0.5, 0.5, "no touchdown in this run", transform=ax.transAxes, ha="center", va="center",
-                    color="0.4")
+            ax.text(0.5, 0.5, "no touchdown in this run", transform=ax.transAxes, ha="center", va="center", color="0.4")
         else:
             # Leave room so that equal values do not sit on the frame.
             both = np.concatenate([planned, steps[key]])
@@ -265,9 +312,14 @@ def steps_figure(run):
             ax.set_ylim(float(np.min(both)) - 0.15 * span, float(np.max(both)) + 0.15 * span)
     axes[-1, 0].set_xlabel("touchdown time t (s)")
     set_title(fig, "Steps", run)
-    entries = [("actual, per touchdown", "line", {"color": "black", "marker": "o", "markersize": 4.5}),
-               ("scheduled: (ℓ1 + ℓ3) sin θm, T_m, ℓ1 cos θm", "line",
-                {"linestyle": "none", "marker": "s", "markerfacecolor": "none", "markeredgecolor": "0.45"})]
+    entries = [
+        ("actual, per touchdown", "line", {"color": "black", "marker": "o", "markersize": 4.5}),
+        (
+            "scheduled: (ℓ1 + ℓ3) sin θm, T_m, ℓ1 cos θm",
+            "line",
+            {"linestyle": "none", "marker": "s", "markerfacecolor": "none", "markeredgecolor": "0.45"},
+        ),
+    ]
     if len(run.schedule) > 1:
         entries.append(("alternate speed segments", "patch", {"facecolor": "0.88"}))
     _figure_legend(fig, entries)

@@ -1,6 +1,7 @@
 """``mlflc sweep-poles``: many controller designs of one experiment, in parallel, into one HDF5 file.
 
 =============  ================================================================
+``axes``       what an axis addresses and how its values are written
 ``spec``       the sweep spec: base experiment, axes, named designs (SweepPlan)
 ``worker``     what runs in a worker process: a batch of designs, metrics only
 ``executors``  a local process pool or a Dask cluster
@@ -17,7 +18,23 @@ from .spec import Axis, SweepError, SweepPlan, load_spec, plan_from_data
 from .store import KIND, open_sweep, output_paths
 
 __all__ = [
-    "KIND", "Axis", "SweepError", "SweepPlan", "SweepSummary", "WorkersLost", "available_cores",
-    "experiment_from_row", "format_top", "load_spec", "make_executor", "metric_column", "open_sweep",
-    "output_paths", "plan_from_data", "poles_text", "run_sweep", "text", "top_designs",
+    "KIND",
+    "Axis",
+    "SweepError",
+    "SweepPlan",
+    "SweepSummary",
+    "WorkersLost",
+    "available_cores",
+    "experiment_from_row",
+    "format_top",
+    "load_spec",
+    "make_executor",
+    "metric_column",
+    "open_sweep",
+    "output_paths",
+    "plan_from_data",
+    "poles_text",
+    "run_sweep",
+    "text",
+    "top_designs",
 ]

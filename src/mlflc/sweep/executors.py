@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 import re
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
 from .. import __version__
 from . import worker
@@ -117,8 +117,10 @@ class _LocalExecutor:
 
     def recover(self) -> None:
         if self.generation >= MAX_RESTARTS:
-            raise WorkersLost(f"the worker processes died {self.generation + 1} times; giving up "
-                               "(the finished designs stay in the .partial file: --resume continues)")
+            raise WorkersLost(
+                f"the worker processes died {self.generation + 1} times; giving up "
+                "(the finished designs stay in the .partial file: --resume continues)"
+            )
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._start()
         self.generation += 1
@@ -141,8 +143,13 @@ class _DaskExecutor:
         try:
             if scheduler == "local-dask":
                 with _single_threaded_environment():
-                    self._cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                                             host="127.0.0.1", dashboard_address=None)
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                    )
                 self._client = distributed.Client(self._cluster)
                 self.label = f"local Dask cluster of {workers} worker{'s' if workers > 1 else ''}"
             else:
@@ -157,8 +164,10 @@ class _DaskExecutor:
         if wrong:
             self.close(cancel=True)
             address, version = next(iter(wrong.items()))
-            raise SweepError(f"--scheduler {scheduler}: worker {address} runs mlflc {version}, this client "
-                             f"{__version__}; install the same mlflc on every worker")
+            raise SweepError(
+                f"--scheduler {scheduler}: worker {address} runs mlflc {version}, this client "
+                f"{__version__}; install the same mlflc on every worker"
+            )
         self.workers = sum(self._client.nthreads().values())
         self.slots = 2 * self.workers
 
@@ -169,10 +178,8 @@ class _DaskExecutor:
         return self._client.submit(fn, self._work, tasks, pure=False)
 
     def wait(self, futures, timeout: float):
-        try:
+        with suppress(TimeoutError):
             self._distributed.wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            pass
         return [f for f in futures if f.done()]
 
     def lost(self, exc) -> str | None:
@@ -199,4 +206,3 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
     if scheduler != "local-dask" and not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://\S+$", scheduler):
         raise SweepError(f"--scheduler: expected tcp://HOST:PORT or local-dask, got {scheduler!r}")
     return _DaskExecutor(scheduler, workers)
-

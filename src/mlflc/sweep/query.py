@@ -77,12 +77,22 @@ def top_designs(path, k: int, by: str = "performance_index") -> list[dict]:
         columns = {key: f[key][:] for key in axes}
         names = f["name"][:]
         poles_re, poles_im = f["poles_re"][:], f["poles_im"][:]
-        return [{"rank": rank, "row": int(row), "name": text(names[row]), "status": RunStatus(int(status[row])).label,
-                 "value": float(values[row]), "metric": label,
-                 "axes": {key: (text(columns[key][row]) if columns[key].dtype.kind in "OS"
-                                else float(columns[key][row])) for key in axes},
-                 "poles": poles_text(poles_re[row], poles_im[row])}
-                for rank, row in enumerate(order, start=1)]
+        return [
+            {
+                "rank": rank,
+                "row": int(row),
+                "name": text(names[row]),
+                "status": RunStatus(int(status[row])).label,
+                "value": float(values[row]),
+                "metric": label,
+                "axes": {
+                    key: (text(columns[key][row]) if columns[key].dtype.kind in "OS" else float(columns[key][row]))
+                    for key in axes
+                },
+                "poles": poles_text(poles_re[row], poles_im[row]),
+            }
+            for rank, row in enumerate(order, start=1)
+        ]
 
 
 def format_top(rows: list[dict]) -> str:
@@ -95,13 +105,21 @@ def format_top(rows: list[dict]) -> str:
     def cell(v):
         return f"{v:.5g}" if isinstance(v, float) else str(v)
 
-    header = ["rank", "row", "name"] + axes + ["poles", metric]
-    table = [[str(r["rank"]), str(r["row"]), r["name"] or "-"] + [cell(r["axes"][a]) for a in axes]
-             + [r["poles"], f"{r['value']:.6g}"] for r in rows]
+    header = ["rank", "row", "name", *axes, "poles", metric]
+    table = [
+        [str(r["rank"]), str(r["row"]), r["name"] or "-"]
+        + [cell(r["axes"][a]) for a in axes]
+        + [r["poles"], f"{r['value']:.6g}"]
+        for r in rows
+    ]
     widths = [max(len(h), *(len(line[i]) for line in table)) for i, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.rjust(w) if i != 2 and i != len(header) - 2 else c.ljust(w)
-                        for i, (c, w) in enumerate(zip(line, widths))) for line in table]
+    lines += [
+        "  ".join(
+            c.rjust(w) if i != 2 and i != len(header) - 2 else c.ljust(w) for i, (c, w) in enumerate(zip(line, widths))
+        )
+        for line in table
+    ]
     return "\n".join(lines)
 
 
@@ -138,10 +156,13 @@ def experiment_from_row(path, row: int) -> Experiment:
         values = {key: f[key][row] for key in json.loads(f.attrs["axes"])}
     plan = plan_from_data(spec, str(path), None, spec["name"])
     if plan.base.sha256() != stored_base:
-        raise SweepError(f"{path}: the sweep's base experiment resolves differently in mlflc {__version__}; "
-                         "its designs cannot be rebuilt exactly")
+        raise SweepError(
+            f"{path}: the sweep's base experiment resolves differently in mlflc {__version__}; "
+            "its designs cannot be rebuilt exactly"
+        )
     row = int(row)
     if row < len(plan.named):
         return plan.experiment(row)
-    return plan.experiment(row, [(a.key, a.python(text(values[a.key]) if a.text else values[a.key]))
-                                 for a in plan.axes])
+    return plan.experiment(
+        row, [(a.key, a.python(text(values[a.key]) if a.text else values[a.key])) for a in plan.axes]
+    )

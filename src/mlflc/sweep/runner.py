@@ -23,6 +23,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,14 +83,26 @@ class SweepSummary:
         return sum(self.counts.get(s.label, 0) for s in FAILED_STATUSES)
 
     def as_json(self) -> dict:
-        return {"file": str(self.path), "name": self.name, "n_designs": self.n_designs, "complete": self.complete,
-                "counts": self.counts, "failed": self.failed, "ran": self.ran, "rk4_steps": self.rk4_steps,
-                "elapsed_s": round(self.elapsed, 3), "executor": self.executor, "workers": self.workers,
-                "stopped": self.stopped, "best": self.best}
+        return {
+            "file": str(self.path),
+            "name": self.name,
+            "n_designs": self.n_designs,
+            "complete": self.complete,
+            "counts": self.counts,
+            "failed": self.failed,
+            "ran": self.ran,
+            "rk4_steps": self.rk4_steps,
+            "elapsed_s": round(self.elapsed, 3),
+            "executor": self.executor,
+            "workers": self.workers,
+            "stopped": self.stopped,
+            "best": self.best,
+        }
 
 
-def _summarize(path: Path, complete: bool, ran: int, rk4_steps: int, elapsed: float, executor: str, workers: int,
-               stopped=None) -> SweepSummary:
+def _summarize(
+    path: Path, complete: bool, ran: int, rk4_steps: int, elapsed: float, executor: str, workers: int, stopped=None
+) -> SweepSummary:
     with open_sweep(path) as f:
         status = f["status"][:]
         index = f["performance_index"][:]
@@ -97,19 +110,42 @@ def _summarize(path: Path, complete: bool, ran: int, rk4_steps: int, elapsed: fl
         best = None
         if ok.size:
             row = int(ok[np.argmin(index[ok])])
-            best = {"row": row, "name": text(f["name"][row]),
-                    "performance_index": float(index[row]),
-                    "poles": poles_text(f["poles_re"][row], f["poles_im"][row])}
+            best = {
+                "row": row,
+                "name": text(f["name"][row]),
+                "performance_index": float(index[row]),
+                "poles": poles_text(f["poles_re"][row], f["poles_im"][row]),
+            }
         counts = {s.label: int(np.count_nonzero(status == s)) for s in RunStatus if np.any(status == s)}
         name = f.attrs["name"]
-    return SweepSummary(path=path, name=name, n_designs=int(status.size), complete=complete, counts=counts, ran=ran,
-                        rk4_steps=rk4_steps, elapsed=elapsed, executor=executor, workers=workers, stopped=stopped,
-                        best=best)
+    return SweepSummary(
+        path=path,
+        name=name,
+        n_designs=int(status.size),
+        complete=complete,
+        counts=counts,
+        ran=ran,
+        rk4_steps=rk4_steps,
+        elapsed=elapsed,
+        executor=executor,
+        workers=workers,
+        stopped=stopped,
+        best=best,
+    )
 
 
-def run_sweep(plan: SweepPlan, out_dir, *, workers: int | None = None, scheduler: str | None = None,
-              resume: bool = False, fail_fast: bool = False, progress=None, batch_size: int | None = None,
-              executor=None) -> SweepSummary:
+def run_sweep(
+    plan: SweepPlan,
+    out_dir,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    fail_fast: bool = False,
+    progress=None,
+    batch_size: int | None = None,
+    executor=None,
+) -> SweepSummary:
     """Run every pending design of a sweep into ``<out_dir>/<name>.h5``.
 
     Parameters
@@ -154,18 +190,20 @@ def run_sweep(plan: SweepPlan, out_dir, *, workers: int | None = None, scheduler
     final, partial = output_paths(plan, out_dir)
     if final.exists():
         if not resume:
-            raise SweepError(f"{final} already exists; a sweep never overwrites one: use another --out, "
-                             "rename or delete it")
+            raise SweepError(
+                f"{final} already exists; a sweep never overwrites one: use another --out, rename or delete it"
+            )
         check_resumable(final, plan)
         return _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
     if partial.exists() and not resume:
-        raise SweepError(f"{partial}: an interrupted sweep is there; continue it with --resume, "
-                         "or delete it to start over")
+        raise SweepError(
+            f"{partial}: an interrupted sweep is there; continue it with --resume, or delete it to start over"
+        )
     status = check_resumable(partial, plan) if partial.exists() else None
 
     own_executor = executor is None
     executor = executor or make_executor(workers, scheduler)
-    counters = {"ran": 0, "rk4_steps": 0, "stopped": None}
+    counters: dict[str, Any] = {"ran": 0, "rk4_steps": 0, "stopped": None}
     showing = False
     try:
         if status is None:
@@ -176,8 +214,9 @@ def run_sweep(plan: SweepPlan, out_dir, *, workers: int | None = None, scheduler
         size = batch_size or int(min(32, max(1, math.ceil(len(pending) / (32 * executor.workers)))))
         executor.prepare({"base_data": plan.base_data})
         if progress is not None:
-            progress.start(plan.n_rows, plan.n_rows - len(pending), int(np.isin(status, FAILED_STATUSES).sum()),
-                           executor.label)
+            progress.start(
+                plan.n_rows, plan.n_rows - len(pending), int(np.isin(status, FAILED_STATUSES).sum()), executor.label
+            )
             showing = True
         import h5py
 
@@ -196,12 +235,21 @@ def run_sweep(plan: SweepPlan, out_dir, *, workers: int | None = None, scheduler
             executor.close(cancel=True)
     if complete:
         os.replace(partial, final)
-    return _summarize(final if complete else partial, complete, counters["ran"], counters["rk4_steps"],
-                      time.perf_counter() - started_clock, executor.label, executor.workers, counters["stopped"])
+    return _summarize(
+        final if complete else partial,
+        complete,
+        counters["ran"],
+        counters["rk4_steps"],
+        time.perf_counter() - started_clock,
+        executor.label,
+        executor.workers,
+        counters["stopped"],
+    )
 
 
-def _run_batches(f, plan: SweepPlan, executor, batches: deque, status: np.ndarray, fail_fast: bool, progress,
-                 counters: dict) -> None:
+def _run_batches(
+    f, plan: SweepPlan, executor, batches: deque, status: np.ndarray, fail_fast: bool, progress, counters: dict
+) -> None:
     """Keep ``executor.slots`` batches in flight and write each result as it arrives."""
     writer = SweepWriter(f)
     in_flight: dict = {}
@@ -226,8 +274,11 @@ def _run_batches(f, plan: SweepPlan, executor, batches: deque, status: np.ndarra
                         executor.recover()
                     batches.appendleft(np.array([t[0] for t in tasks]))
                     continue
-                result = lost_result(tasks, f"the worker running this design was lost {losses[key]} time(s) "
-                                             f"({type(exc).__name__}): killed, or out of memory?")
+                result = lost_result(
+                    tasks,
+                    f"the worker running this design was lost {losses[key]} time(s) "
+                    f"({type(exc).__name__}): killed, or out of memory?",
+                )
             writer.write(result)
             status[result["rows"]] = result["status"]
             counters["ran"] += len(tasks)
@@ -238,19 +289,26 @@ def _run_batches(f, plan: SweepPlan, executor, batches: deque, status: np.ndarra
             bad = np.flatnonzero(np.isin(result["status"], FAILED_STATUSES))
             if fail_fast and bad.size:
                 k = int(bad[0])
-                counters["stopped"] = (f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: "
-                                       f"{result['message'][k]}")
+                counters["stopped"] = (
+                    f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: {result['message'][k]}"
+                )
                 return
 
 
 def _record_session(f, started, label: str, ran: int) -> None:
     sessions = json.loads(f.attrs["sessions"])
-    sessions.append({"started_utc": started.isoformat(), "ended_utc": utc_now().isoformat(), "executor": label,
-                     "designs_run": ran, "mlflc_version": __version__})
+    sessions.append(
+        {
+            "started_utc": started.isoformat(),
+            "ended_utc": utc_now().isoformat(),
+            "executor": label,
+            "designs_run": ran,
+            "mlflc_version": __version__,
+        }
+    )
     f.attrs["sessions"] = json.dumps(sessions)
-
 
 
 def batches(rows: np.ndarray, size: int) -> deque:
     """Rows in consecutive batches of ``size``."""
-    return deque(rows[k:k + size] for k in range(0, len(rows), size))
+    return deque(rows[k : k + size] for k in range(0, len(rows), size))

@@ -67,8 +67,9 @@ def open_sweep(path):
     if not path.exists():
         partial = partial_path(path)
         if partial.exists():
-            raise SweepError(f"{path}: not finished, only {partial.name} exists "
-                             "(continue it with mlflc sweep-poles SPEC --resume)")
+            raise SweepError(
+                f"{path}: not finished, only {partial.name} exists (continue it with mlflc sweep-poles SPEC --resume)"
+            )
         raise SweepError(f"{path}: no such sweep file")
     if path.is_dir() or not h5py.is_hdf5(path):
         raise SweepError(f"{path}: not an HDF5 sweep file")
@@ -88,20 +89,36 @@ def create_file(path: Path, plan: SweepPlan, started) -> None:
     n = plan.n_rows
     text = h5py.string_dtype()
     with h5py.File(path, "w") as f:
-        f.attrs.update({
-            "kind": KIND, "format_version": FORMAT_VERSION, "name": plan.name, "description": plan.description,
-            "mode": plan.mode, "axes": json.dumps([a.key for a in plan.axes]),
-            "grid_shape": np.array(plan.grid_shape, dtype=np.int64), "n_named": len(plan.named),
-            "seed": -1 if plan.seed is None else plan.seed,
-            "spec_yaml": yaml.safe_dump(plan.spec, sort_keys=False), "spec_sha256": plan.spec_sha256,
-            "base_config_yaml": plan.base.to_yaml(), "base_config_sha256": plan.base.sha256(),
-            "mlflc_version": __version__, "versions": json.dumps(package_versions()),
-            "git_commit": git_commit() or "", "created_utc": started.isoformat(), "finished_utc": "",
-            "sessions": "[]",
-        })
+        f.attrs.update(
+            {
+                "kind": KIND,
+                "format_version": FORMAT_VERSION,
+                "name": plan.name,
+                "description": plan.description,
+                "mode": plan.mode,
+                "axes": json.dumps([a.key for a in plan.axes]),
+                "grid_shape": np.array(plan.grid_shape, dtype=np.int64),
+                "n_named": len(plan.named),
+                "seed": -1 if plan.seed is None else plan.seed,
+                "spec_yaml": yaml.safe_dump(plan.spec, sort_keys=False),
+                "spec_sha256": plan.spec_sha256,
+                "base_config_yaml": plan.base.to_yaml(),
+                "base_config_sha256": plan.base.sha256(),
+                "mlflc_version": __version__,
+                "versions": json.dumps(package_versions()),
+                "git_commit": git_commit() or "",
+                "created_utc": started.isoformat(),
+                "finished_utc": "",
+                "sessions": "[]",
+            }
+        )
         scales = {}
-        for dim, labels in (("design", np.arange(n, dtype=np.int64)), ("pole", np.arange(5, dtype=np.int64)),
-                            ("link", np.array(LINKS, dtype=object)), ("motor", np.array(MOTORS, dtype=object))):
+        for dim, labels in (
+            ("design", np.arange(n, dtype=np.int64)),
+            ("pole", np.arange(5, dtype=np.int64)),
+            ("link", np.array(LINKS, dtype=object)),
+            ("motor", np.array(MOTORS, dtype=object)),
+        ):
             ds = f.create_dataset(dim, data=labels, dtype=text if labels.dtype == object else labels.dtype)
             ds.make_scale(dim)
             scales[dim] = ds
@@ -115,21 +132,35 @@ def create_file(path: Path, plan: SweepPlan, started) -> None:
 
         column("name", np.array([d["name"] for d in plan.named] + [""] * (n - len(plan.named)), dtype=object))
         for axis in plan.axes:
-            column(axis.key, plan.axis_values[axis.key], long_name=axis.key,
-                   units="1/s" if axis.is_pole else "", axis_definition=str(axis.definition))
+            column(
+                axis.key,
+                plan.axis_values[axis.key],
+                long_name=axis.key,
+                units="1/s" if axis.is_pole else "",
+                axis_definition=str(axis.definition),
+            )
         for name in ("poles_re", "poles_im"):
             column(name, np.full((n, 5), np.nan), ("design", "pole"), units="1/s")
         for metric in METRICS:
             if metric.is_vector:
-                column(metric.name, np.full((n, 3), np.nan), ("design", metric.shape), units=metric.unit,
-                       long_name=metric.description)
+                column(
+                    metric.name,
+                    np.full((n, 3), np.nan),
+                    ("design", metric.shape),
+                    units=metric.unit,
+                    long_name=metric.description,
+                )
             else:
                 column(metric.name, np.full(n, np.nan), units=metric.unit, long_name=metric.description)
         column("rk4_steps", np.zeros(n, dtype=np.int64), units="1")
         column("t_end", np.full(n, np.nan), units="s")
-        column("status", np.full(n, RunStatus.PENDING, dtype=np.int8), legend=STATUS_LEGEND,
-               flag_values=np.array([int(s) for s in RunStatus], dtype=np.int8),
-               flag_meanings=" ".join(s.label for s in RunStatus))
+        column(
+            "status",
+            np.full(n, RunStatus.PENDING, dtype=np.int8),
+            legend=STATUS_LEGEND,
+            flag_values=np.array([int(s) for s in RunStatus], dtype=np.int8),
+            flag_meanings=" ".join(s.label for s in RunStatus),
+        )
         column("message", np.array([""] * n, dtype=object))
 
 
@@ -165,17 +196,25 @@ def check_resumable(partial: Path, plan: SweepPlan) -> np.ndarray:
         raise SweepError(f"{exc}; if it was damaged when the sweep was stopped, delete it to start over") from None
     with f:
         if f.attrs["base_config_sha256"] != plan.base.sha256():
-            raise SweepError(f"{partial}: --resume refused: the base experiment changed since the sweep started "
-                             f"(hash {f.attrs['base_config_sha256'][:12]}, now {plan.base.sha256()[:12]}); "
-                             "delete the file or use another --out to start a new sweep")
+            raise SweepError(
+                f"{partial}: --resume refused: the base experiment changed since the sweep started "
+                f"(hash {f.attrs['base_config_sha256'][:12]}, now {plan.base.sha256()[:12]}); "
+                "delete the file or use another --out to start a new sweep"
+            )
         if f.attrs["spec_sha256"] != plan.spec_sha256:
-            raise SweepError(f"{partial}: --resume refused: the sweep spec changed since the sweep started "
-                             "(axes, designs, overrides, --set or the base file's text); "
-                             "delete the file or use another --out to start a new sweep")
+            raise SweepError(
+                f"{partial}: --resume refused: the sweep spec changed since the sweep started "
+                "(axes, designs, overrides, --set or the base file's text); "
+                "delete the file or use another --out to start a new sweep"
+            )
         return f["status"][:]
 
 
 def lost_result(tasks, message: str) -> dict:
     n = len(tasks)
-    return {"rows": np.array([t[0] for t in tasks], dtype=np.int64), "status": np.full(n, RunStatus.ERROR, dtype=np.int8),
-            "message": [message] * n, "columns": {}}
+    return {
+        "rows": np.array([t[0] for t in tasks], dtype=np.int64),
+        "status": np.full(n, RunStatus.ERROR, dtype=np.int8),
+        "message": [message] * n,
+        "columns": {},
+    }

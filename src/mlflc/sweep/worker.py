@@ -40,8 +40,12 @@ def version() -> str:
 def empty_columns(n: int) -> dict:
     """NaN metric columns (and the bookkeeping ones) for ``n`` designs."""
     columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
-    columns.update(t_end=np.full(n, np.nan), rk4_steps=np.zeros(n, dtype=np.int64),
-                   poles_re=np.full((n, 5), np.nan), poles_im=np.full((n, 5), np.nan))
+    columns.update(
+        t_end=np.full(n, np.nan),
+        rk4_steps=np.zeros(n, dtype=np.int64),
+        poles_re=np.full((n, 5), np.nan),
+        poles_im=np.full((n, 5), np.nan),
+    )
     return columns
 
 
@@ -100,5 +104,9 @@ def run_designs(work: dict, tasks: list) -> dict:
             messages[i] = f"fell at t = {raw['t_end']:.4g} s"
         elif outcome == RunStatus.DIVERGED:
             messages[i] = f"diverged (non-finite state) at t = {raw['t_end']:.4g} s"
-    return {"rows": np.array([t[0] for t in tasks], dtype=np.int64), "status": status, "message": messages,
-            "columns": columns}
+    return {
+        "rows": np.array([t[0] for t in tasks], dtype=np.int64),
+        "status": status,
+        "message": messages,
+        "columns": columns,
+    }

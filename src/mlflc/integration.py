@@ -1,0 +1,212 @@
+"""The plant side of the closed loop: RK4 on the six state scalars, disturbances, walking events.
+
+Compiled helpers of :mod:`mlflc.kernel`, each inlined into it (numba ``inline="always"``, so
+that the arrays they read cost no reference counting per call):
+
+* :func:`rk4_step` — classical RK4 under a held control force, the angles' sines and
+  cosines of the start given (computed once per state and shared with the touchdown test);
+* :func:`add_disturbance_forces` — touchdown reactions, torque pulses and pushes by virtual work;
+* :func:`touchdown_function` and :func:`locate_touchdown` — the walking event of E8 and E12,
+  located inside an integration step by Illinois iteration;
+* :func:`exchange_support` — the leg swap, with the rigid impact map if asked (E8).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import model
+from ._jit import jit
+
+#: Illinois iterations and tolerances that locate a touchdown inside an integration step.
+TOUCHDOWN_MAX_ITERATIONS = 60
+TOUCHDOWN_EVENT_TOLERANCE = 1e-13  # |touchdown function|, rad or m
+TOUCHDOWN_TIME_TOLERANCE = 1e-15  # width of the bracket, s
+
+
+@jit(inline=True)
+def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbances):
+    """``force`` (generalized forces on θ1, θ2, θ3, N·m) plus those of the disturbances at time t.
+
+    ``disturbances`` is (touchdown forces (k, 3): [Fx, Fy, duration] on the swing foot after
+    each touchdown; torque pulses (k, 4): [motor, start, duration, torque]; pushes (k, 3):
+    [start, duration, Fx] at the hip). Forces enter by virtual work, Jᵀ F; a motor torque
+    through the column of B (E1).
+    """
+    touchdown_forces, pulses, pushes = disturbances
+    s1, c1, _s2, _c2, s3, c3 = sincos
+    l1, l3 = lengths
+    f1, f2, f3 = force
+    for k in range(touchdown_forces.shape[0]):
+        if last_touchdown >= 0.0 and t - last_touchdown < touchdown_forces[k, 2]:
+            fx = touchdown_forces[k, 0]
+            fy = touchdown_forces[k, 1]
+            f1 += l1 * c1 * fx - l1 * s1 * fy
+            f3 += -l3 * c3 * fx + l3 * s3 * fy
+    for k in range(pushes.shape[0]):
+        if pushes[k, 0] <= t < pushes[k, 0] + pushes[k, 1]:
+            f1 += l1 * c1 * pushes[k, 2]
+    for k in range(pulses.shape[0]):
+        if pulses[k, 1] <= t < pulses[k, 1] + pulses[k, 2]:
+            tau = pulses[k, 3]
+            j = int(pulses[k, 0])
+            if j == 0:
+                f1 += tau
+            elif j == 1:
+                f1 -= tau
+                f2 += tau
+            else:
+                f2 += tau
+                f3 -= tau
+    return f1, f2, f3
+
+
+@jit(inline=True)
+def stage_accelerations(t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown, disturbances):
+    """θ̈ at one RK4 stage: control plus disturbance forces through the dynamics of E1."""
+    f1, f2, f3 = add_disturbance_forces(control_force, t, sincos, lengths, last_touchdown, disturbances)
+    return model.accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, dynamics)
+
+
+@jit(inline=True)
+def rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances):
+    """One classical RK4 step of length h from (t, y), y = (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3).
+
+    ``sincos`` is :func:`mlflc.model.angle_sincos` of y's angles (already known to the caller).
+    The control force is held over the step (zero-order hold); disturbances are evaluated
+    at each stage's time.
+    """
+    q1, q2, q3, w1, w2, w3 = y
+    hh = 0.5 * h
+    a1, b1, c1 = stage_accelerations(
+        t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown, disturbances
+    )
+    v1, u1, z1 = w1 + hh * a1, w2 + hh * b1, w3 + hh * c1
+    a2, b2, c2 = stage_accelerations(
+        t + hh,
+        model.angle_sincos(q1 + hh * w1, q2 + hh * w2, q3 + hh * w3),
+        v1,
+        u1,
+        z1,
+        control_force,
+        dynamics,
+        lengths,
+        last_touchdown,
+        disturbances,
+    )
+    v2, u2, z2 = w1 + hh * a2, w2 + hh * b2, w3 + hh * c2
+    a3, b3, c3 = stage_accelerations(
+        t + hh,
+        model.angle_sincos(q1 + hh * v1, q2 + hh * u1, q3 + hh * z1),
+        v2,
+        u2,
+        z2,
+        control_force,
+        dynamics,
+        lengths,
+        last_touchdown,
+        disturbances,
+    )
+    v3, u3, z3 = w1 + h * a3, w2 + h * b3, w3 + h * c3
+    a4, b4, c4 = stage_accelerations(
+        t + h,
+        model.angle_sincos(q1 + h * v2, q2 + h * u2, q3 + h * z2),
+        v3,
+        u3,
+        z3,
+        control_force,
+        dynamics,
+        lengths,
+        last_touchdown,
+        disturbances,
+    )
+    s = h / 6.0
+    return (
+        q1 + s * (w1 + 2.0 * v1 + 2.0 * v2 + v3),
+        q2 + s * (w2 + 2.0 * u1 + 2.0 * u2 + u3),
+        q3 + s * (w3 + 2.0 * z1 + 2.0 * z2 + z3),
+        w1 + s * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+        w2 + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+        w3 + s * (c1 + 2.0 * c2 + 2.0 * c3 + c4),
+    )
+
+
+@jit(inline=True)
+def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
+    """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below (E12).
+
+    min(θ1 − fraction·θm, swing-foot x, −swing-foot height), relative to the stance foot: the
+    ground counts once the stance leg has passed fraction·θm with the swing foot ahead, and
+    then a foot at or below the ground is down — also one that scuffed below it while the
+    ground did not count yet.
+    """
+    s1, c1, _s2, _c2, s3, c3 = sincos
+    l1, l3 = lengths
+    ahead = l1 * s1 - l3 * s3
+    height = l1 * c1 - l3 * c3
+    return min(stance_angle - fraction * theta_m, ahead, -height)
+
+
+@jit(inline=True)
+def locate_touchdown(
+    t,
+    y,
+    sincos,
+    dt,
+    event_before,
+    event_after,
+    control_force,
+    dynamics,
+    lengths,
+    last_touchdown,
+    disturbances,
+    theta_m,
+    fraction,
+):
+    """Where inside the step (t, t + dt] the touchdown function crosses zero: Illinois iteration.
+
+    Returns
+    -------
+    h : float
+        Time from t to the crossing, s.
+    y_event : tuple of 6 float
+        The state there (integrated from y over h).
+    """
+    lo = 0.0
+    hi = dt
+    f_lo = event_before
+    f_hi = event_after
+    side = 0
+    h = dt
+    y_event = y
+    for _ in range(TOUCHDOWN_MAX_ITERATIONS):
+        h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        y_event = rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances)
+        f = touchdown_function(
+            y_event[0], model.angle_sincos(y_event[0], y_event[1], y_event[2]), lengths, theta_m, fraction
+        )
+        if abs(f) < TOUCHDOWN_EVENT_TOLERANCE or hi - lo < TOUCHDOWN_TIME_TOLERANCE:
+            break
+        if f < 0.0:
+            lo = h
+            f_lo = f
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi = h
+            f_hi = f
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+    return h, y_event
+
+
+@jit(inline=True)
+def exchange_support(y, plant, rigid_impact):
+    """The state in the new support frame: θ1 ↔ θ3 with their rates, after the impact map if rigid (E8)."""
+    w1, w2, w3 = y[3], y[4], y[5]
+    if rigid_impact:
+        post = model.rigid_impact(np.array([y[0], y[1], y[2]]), np.array([w1, w2, w3]), plant)
+        w1, w2, w3 = post[0], post[1], post[2]
+    return (y[2], y[1], y[0], w3, w2, w1)

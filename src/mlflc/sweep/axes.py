@@ -1,0 +1,324 @@
+"""Axes of a sweep: what a key may address, how values are written, and how a design is built.
+
+An axis is a pole axis (``poles.real``, ``poles.real[k]``, ``poles.pairs[k].re|im``: a
+conjugate pair moves as one) or any dotted key of an experiment file; its values are a list,
+``linspace(a, b, n)`` or ``range(a, b, step)`` in a grid, ``uniform(a, b)``,
+``loguniform(a, b)`` or a list to choose from in a random sweep (:mod:`mlflc.sweep.spec`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..config import ConfigError, Experiment, parse_key, set_path
+from ..design import conjugate_layout, parse_pole
+
+#: Experiment sections an axis key may address.
+SECTIONS = ("robot", "gait", "controller", "simulation", "metrics", "disturbances")
+MAX_DESIGNS = 2_000_000
+
+
+class SweepError(ConfigError, ValueError):
+    """An invalid sweep spec, option or sweep file; the message is meant for the user as is.
+
+    A :class:`~mlflc.config.ConfigError`, like the errors of experiment files, and a
+    ``ValueError``, which ``mlflc plot`` reports as invalid input.
+    """
+
+
+_FORM = re.compile(r"^\s*(linspace|range|uniform|loguniform)\s*\((.*)\)\s*$", re.DOTALL)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept setting.
+
+    Attributes
+    ----------
+    key : str
+        ``poles.real``, ``poles.real[k]``, ``poles.pairs[k].re|im`` or a dotted experiment key.
+    definition : object
+        The value list or form as written (kept in the stored spec).
+    values : tuple
+        Grid values, or the choices of a random list axis.
+    law : str
+        ``values``, ``uniform`` or ``loguniform``.
+    low, high : float
+        Bounds of a uniform or log-uniform axis.
+    text : bool
+        The values are strings.
+    integer : bool
+        Every value is a whole number written without a decimal point (kept an ``int``).
+    """
+
+    key: str
+    definition: Any
+    values: tuple = ()
+    law: str = "values"
+    low: float = math.nan
+    high: float = math.nan
+    text: bool = False
+    integer: bool = False
+
+    @property
+    def is_pole(self) -> bool:
+        return self.key.startswith("poles.")
+
+    def python(self, value):
+        """A stored value as the Python value an experiment file would hold."""
+        if self.text:
+            return str(value)
+        return round(float(value)) if self.integer else float(value)
+
+    def probes(self):
+        """The values checked against the base before the sweep runs."""
+        return self.values if self.law == "values" else (self.low, self.high)
+
+
+def _pole_target(parts):
+    """``('real', k)`` or ``('pair', k, 're' | 'im')`` for a pole-axis key, else None."""
+    if parts == ["poles", "real"]:
+        return ("real", 0)
+    if len(parts) == 3 and parts[:2] == ["poles", "real"] and isinstance(parts[2], int):
+        return ("real", parts[2])
+    if len(parts) == 4 and parts[:2] == ["poles", "pairs"] and isinstance(parts[2], int) and parts[3] in ("re", "im"):
+        return ("pair", parts[2], parts[3])
+    return None
+
+
+def _layout_text(poles, reals, pairs) -> str:
+    parts = [f"poles.real[{k}] = {poles[i].real:g}" for k, i in enumerate(reals)]
+    parts += [f"poles.pairs[{k}] = {poles[p].real:g}±{abs(poles[p].imag):g}j" for k, (p, _) in enumerate(pairs)]
+    return ", ".join(parts)
+
+
+def apply_assignment(data: dict, assignment, where: str) -> None:
+    """Apply ``[(key, value), ...]`` to raw experiment data; pole keys move real poles or whole pairs."""
+    layout = None
+    for key, value in assignment:
+        parts = parse_key(key)
+        target = _pole_target(parts) if parts[0] == "poles" else None
+        if target is None:
+            try:
+                set_path(data, parts, value, key)
+            except ValueError as exc:
+                raise SweepError(f"{where}: {exc}") from None
+            continue
+        controller = data.get("controller") or {}
+        if layout is None:
+            try:
+                poles = [parse_pole(p) for p in controller.get("poles") or []]
+                layout = conjugate_layout(poles)
+            except ValueError as exc:
+                raise SweepError(f"{where}: controller.poles: {exc}") from None
+            if not poles:
+                raise SweepError(f"{where}: {key}: the design has no controller.poles to move")
+            data["controller"]["poles"] = poles
+        reals, pairs = layout
+        if target[0] == "real":
+            if target[1] >= len(reals):
+                raise SweepError(
+                    f"{where}: {key}: the design has {len(reals)} real pole(s) ({_layout_text(poles, reals, pairs)})"
+                )
+            poles[reals[target[1]]] = complex(float(value), 0.0)
+        else:
+            if target[1] >= len(pairs):
+                raise SweepError(
+                    f"{where}: {key}: the design has {len(pairs)} conjugate pair(s) "
+                    f"({_layout_text(poles, reals, pairs)})"
+                )
+            positive, negative = pairs[target[1]]
+            z = poles[positive]
+            z = complex(float(value), z.imag) if target[2] == "re" else complex(z.real, float(value))
+            poles[positive], poles[negative] = z, z.conjugate()
+
+
+def _number(text: str, where: str) -> Decimal:
+    try:
+        value = Decimal(text.strip())
+    except InvalidOperation:
+        raise SweepError(f"{where}: {text.strip()!r} is not a number") from None
+    if not value.is_finite():
+        raise SweepError(f"{where}: {text.strip()!r} is not a finite number")
+    return value
+
+
+def _form(law: str, args_text: str, mode: str, where: str) -> dict:
+    allowed = ("linspace", "range") if mode == "grid" else ("uniform", "loguniform")
+    if law not in allowed:
+        other = "random" if mode == "grid" else "grid"
+        raise SweepError(
+            f"{where}: {law}(...) belongs in a {other} sweep; in {mode}: use "
+            f"{' or '.join(a + '(...)' for a in allowed)} or a list of values"
+        )
+    texts = args_text.split(",")
+    numbers = [_number(a, where) for a in texts]
+    if law == "linspace":
+        if len(numbers) != 3 or numbers[2] != numbers[2].to_integral_value() or numbers[2] < 1:
+            raise SweepError(f"{where}: write linspace(a, b, n) with a whole n >= 1")
+        values = np.linspace(float(numbers[0]), float(numbers[1]), int(numbers[2]))
+        return {"values": tuple(float(v) for v in values)}
+    if law == "range":
+        if len(numbers) not in (2, 3):
+            raise SweepError(f"{where}: write range(a, b, step) (or range(a, b) for step 1)")
+        start, stop = numbers[0], numbers[1]
+        step = numbers[2] if len(numbers) == 3 else Decimal(1)
+        if step == 0:
+            raise SweepError(f"{where}: range step must not be 0")
+        count = max(0, math.ceil((stop - start) / step))
+        if count == 0:
+            raise SweepError(f"{where}: range({', '.join(t.strip() for t in texts)}) is empty (b is excluded)")
+        if count > MAX_DESIGNS:
+            raise SweepError(f"{where}: range(...) has {count} values, more than {MAX_DESIGNS}")
+        # Decimal arithmetic: range(0.1, 0.4, 0.1) is 0.1, 0.2, 0.3, not 0.30000000000000004.
+        integer = all(re.fullmatch(r"\s*[-+]?\d+\s*", t) for t in texts)
+        exact = [start + k * step for k in range(count)]
+        return {"values": tuple(int(v) if integer else float(v) for v in exact), "integer": integer}
+    if len(numbers) != 2 or not numbers[0] < numbers[1]:
+        raise SweepError(f"{where}: write {law}(low, high) with low < high")
+    if law == "loguniform" and numbers[0] <= 0:
+        raise SweepError(f"{where}: loguniform needs low > 0")
+    return {"law": law, "low": float(numbers[0]), "high": float(numbers[1])}
+
+
+def _scalar(value, where: str):
+    """An axis value: a number, or a string (numeric strings such as YAML's '1e-3' become numbers)."""
+    if isinstance(value, bool) or value is None or not isinstance(value, (int, float, str)):
+        raise SweepError(
+            f"{where}: axis values must be numbers or strings, got {value!r} "
+            "(to sweep a list, sweep its items, e.g. controller.gains[0])"
+        )
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    if isinstance(value, float) and not math.isfinite(value):
+        raise SweepError(f"{where}: {value!r} is not a finite number")
+    return value
+
+
+def parse_axis(key, definition, mode: str, where: str) -> Axis:
+    key = str(key).strip()
+    try:
+        parts = parse_key(key)
+    except ValueError:
+        raise SweepError(
+            f"{where}: malformed key {key!r}; write it like controller.gains[0] or poles.pairs[0].re"
+        ) from None
+    if parts[0] == "poles":
+        if _pole_target(parts) is None:
+            raise SweepError(
+                f"{where}: unknown pole axis {key!r}; pole axes are poles.real, poles.real[k], "
+                "poles.pairs[k].re and poles.pairs[k].im"
+            )
+    elif parts[0] not in SECTIONS:
+        raise SweepError(
+            f"{where}: {key!r} is not an axis: use a pole axis (poles.real, poles.pairs[k].re|im) "
+            f"or a dotted experiment key under {', '.join(SECTIONS)}"
+        )
+    elif len(parts) == 1:
+        raise SweepError(f"{where}: {key!r} is a whole section; sweep one of its values, e.g. {key}.<field>")
+    if isinstance(definition, str) and (match := _FORM.match(definition)):
+        fields = _form(match.group(1), match.group(2), mode, where)
+        return Axis(
+            key=key,
+            definition=definition,
+            law=fields.get("law", "values"),
+            values=fields.get("values", ()),
+            low=fields.get("low", math.nan),
+            high=fields.get("high", math.nan),
+            integer=fields.get("integer", False),
+        )
+    raw_values = definition if isinstance(definition, list) else [definition]
+    if not raw_values:
+        raise SweepError(f"{where}: no values")
+    values = tuple(_scalar(v, where) for v in raw_values)
+    text = any(isinstance(v, str) for v in values)
+    if text and not all(isinstance(v, str) for v in values):
+        raise SweepError(f"{where}: values mix numbers and text: {list(values)}")
+    if text and parts[0] == "poles":
+        raise SweepError(f"{where}: pole axes take numbers (real or imaginary parts, 1/s), got {list(values)}")
+    integer = not text and all(isinstance(v, int) for v in values)
+    return Axis(key=key, definition=definition, values=values, text=text, integer=integer)
+
+
+def check_axes(axes, base: Experiment, where: str) -> None:
+    pole_axes = [a for a in axes if a.is_pole]
+    if not pole_axes:
+        return
+    if base.controller.poles is None:
+        raise SweepError(f"{where}: pole axes need a base designed by controller.poles (it gives scaling_factors)")
+    seen: dict = {}
+    for axis in pole_axes:
+        target = _pole_target(parse_key(axis.key))
+        if target in seen:
+            raise SweepError(f"{where}: {axis.key} and {seen[target]} are the same axis")
+        seen[target] = axis.key
+    clash = [a.key for a in axes if a.key.startswith(("controller.poles", "controller.scaling_factors"))]
+    if clash:
+        raise SweepError(
+            f"{where}: {clash[0]} cannot be swept together with pole axes; use poles.real[k] and poles.pairs[k].re|im"
+        )
+
+
+def value_at(experiment: Experiment, axis: Axis):
+    """The value a resolved experiment has for an axis (NaN or '' when it has none)."""
+    missing = "" if axis.text else math.nan
+    parts = parse_key(axis.key)
+    if axis.is_pole:
+        poles = experiment.controller.poles
+        if poles is None:
+            return missing
+        reals, pairs = conjugate_layout([complex(p) for p in poles])
+        target = _pole_target(parts)
+        if target[0] == "real":
+            return poles[reals[target[1]]].real if target[1] < len(reals) else missing
+        if target[1] >= len(pairs):
+            return missing
+        z = poles[pairs[target[1]][0]]
+        return z.real if target[2] == "re" else z.imag
+    node: Any = experiment.to_dict()
+    for part in parts:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return missing
+    if axis.text:
+        return node if isinstance(node, str) else missing
+    return float(node) if isinstance(node, (int, float)) and not isinstance(node, bool) else missing
+
+
+def parse_set(item: str, spec_data: dict) -> None:
+    """Apply one ``--set KEY=VALUES`` to the raw spec (a grid axis, or a random one in a random sweep)."""
+    where = f"--set {item!r}"
+    if "=" not in item:
+        raise SweepError(f"{where}: expected KEY=VALUES, e.g. 'poles.real=linspace(-1,-0.1,10)'")
+    key, text = (s.strip() for s in item.split("=", 1))
+    if not key or not text:
+        raise SweepError(f"{where}: expected KEY=VALUES, e.g. 'poles.real=linspace(-1,-0.1,10)'")
+    if _FORM.match(text):
+        value = text
+    else:
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise SweepError(
+                f"{where}: VALUES must be a form such as linspace(a, b, n) or YAML, e.g. [1000, 1500]"
+            ) from None
+    if isinstance(spec_data.get("random"), dict):
+        axes = spec_data["random"].setdefault("axes", {})
+    else:
+        if spec_data.get("grid") is None:
+            spec_data["grid"] = {}
+        axes = spec_data["grid"]
+    if not isinstance(axes, dict):
+        raise SweepError(f"{where}: the spec's axes are not a mapping")
+    axes[key] = value
