@@ -37,8 +37,9 @@ def record(overrides=()) -> dict:
         entry = {"status": result.status, "touchdowns": [float(t) for t in result.steps["time"]]}
         for name in [name for name, _ in SERIES] + list(WORLD):
             entry[name] = fingerprint(getattr(result, name))
-        for name in STEP_FIELDS:
-            entry[f"steps.{name}"] = fingerprint(result.steps[name])
+        for name, _ in STEP_FIELDS:
+            if name != "state_after":  # not stored by the first version
+                entry[f"steps.{name}"] = fingerprint(result.steps[name])
         for name, value in result.metrics.items():
             if name not in TIMING_METRICS:
                 entry[f"metrics.{name}"] = fingerprint(value)

@@ -48,9 +48,9 @@ def test_run_writes_the_documented_layout(short_run):
             assert ds.attrs["units"] == units and ds.attrs["long_name"]
             assert ds.shape == (n, len(COORDINATES[dims[1]]))
             assert ds.dims[0][0] == f["time"] and ds.dims[1][0] == f[dims[1]]
-        for name, (units, _) in STEPS.items():
+        for name, (dims, units, _) in STEPS.items():
             assert f["steps"][name].attrs["units"] == units
-            assert f["steps"][name].shape == (summary["metrics"]["steps"],)
+            assert f["steps"][name].shape == (summary["metrics"]["steps"], *(len(COORDINATES[d]) for d in dims))
             assert f["steps"][name].dims[0][0] == f["steps/step"]
         for name, (dims, units, _) in DESIGN.items():
             assert f["design"][name].attrs["units"] == units

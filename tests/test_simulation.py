@@ -228,3 +228,35 @@ def test_omega_from_the_model_and_fall_height_are_used():
     # The nominal hip is at 0.81 m: a fall height above that ends the run at once.
     low = run("fig09_small_error", "simulation.fall_hip_height=0.85")
     assert low.status == "fell" and low.time[-1] < 0.01
+
+
+@pytest.mark.parametrize("seconds", [0.0137, 1e9])
+def test_segments_do_not_change_a_run(monkeypatch, seconds):
+    """A run cut into kernel calls of any length is the same run, bit for bit."""
+    config = ["simulation.duration=2.5", "disturbances=[{type: push, start: 1.0, duration: 0.05, force: 40}]"]
+    reference_run = run("fig09_small_error", *config)
+    monkeypatch.setattr(simulation, "SEGMENT_SECONDS", seconds)
+    cut = run("fig09_small_error", *config)
+    for name in ("time", "q", "qd", "q_ref", "qd_ref", "torque", "surface", "stance_foot", "hip"):
+        np.testing.assert_array_equal(getattr(cut, name), getattr(reference_run, name), err_msg=name)
+    for name, value in reference_run.steps.items():
+        np.testing.assert_array_equal(cut.steps[name], value, err_msg=name)
+    for name, value in reference_run.metrics.items():
+        if name not in ("wall_time", "steps_per_second"):
+            np.testing.assert_array_equal(cut.metrics[name], value, err_msg=name)
+
+
+def test_a_run_can_stop_just_after_a_touchdown(fig09):
+    """``stop_after_touchdowns``: the run ends at that exchange, with the state the steps record gives."""
+    inputs = simulation.kernel_inputs(fig09.experiment)
+    inputs = replace(inputs, options=inputs.options._replace(stop_after_touchdowns=2))
+    sink = simulation.MemorySink(series=False)
+    raw = simulation.run_kernel(inputs, sink)
+    steps = sink.steps()
+    assert raw["n_touchdowns"] == 2 and raw["status"] == "completed"
+    assert raw["t_end"] == steps["time"][1] == fig09.steps["time"][1]
+    for name, value in steps.items():
+        np.testing.assert_array_equal(value, fig09.steps[name][:2], err_msg=name)
+    # The state after an exchange is the swapped pre-exchange posture: the new stance leg is the old swing leg.
+    after = steps["state_after"][0]
+    assert after[0] == pytest.approx(-fig09.steps["stance_angle"][0] * 1.0, abs=0.05)

@@ -39,7 +39,8 @@ ST_PLAN = 21  # the current step's reference plan, (gait.PLAN_SIZE,)
 ST_TOUCHDOWNS = ST_PLAN + gait.PLAN_SIZE  # support exchanges so far
 ST_STATUS = ST_TOUCHDOWNS + 1  # RunStatus value
 ST_STARTED = ST_STATUS + 1  # 1 once the initial control update and sample are done
-N_STATE = ST_STARTED + 1
+ST_STOPPED = ST_STARTED + 1  # 1 once the run stopped at its last asked-for touchdown
+N_STATE = ST_STOPPED + 1
 
 #: Stored series, in the order of the kernel's record tuple, and their widths.
 SERIES = (
@@ -52,8 +53,8 @@ SERIES = (
     ("surface", 3),
     ("stance_foot", 2),
 )
-#: Per-touchdown rows, in the order of the kernel's steps tuple.
-STEP_FIELDS = ("time", "duration", "length", "stance_angle", "hip_height")
+#: Per-touchdown rows, in the order of the kernel's steps tuple, and their widths.
+STEP_FIELDS = (("time", 0), ("duration", 0), ("length", 0), ("stance_angle", 0), ("hip_height", 0), ("state_after", 6))
 
 
 class KernelOptions(NamedTuple):
@@ -68,6 +69,7 @@ class KernelOptions(NamedTuple):
     decoupled: bool  # actuation of E5: u is the generalized force (True) or T = u through B
     fall_hip_height: float  # m
     fall_angle: float  # rad
+    stop_after_touchdowns: int  # end the run at this touchdown, just after the exchange (0: never)
 
 
 @jit(inline=True)
@@ -101,13 +103,16 @@ def record_sample(record, n, t, y, yref, torque, surface, foot_x):
 
 
 @jit(inline=True)
-def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height):
-    s_time, s_duration, s_length, s_stance, s_hip = steps
+def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after):
+    """Store touchdown n: its time, the step's duration and length, the posture, the state just after."""
+    s_time, s_duration, s_length, s_stance, s_hip, s_state = steps
     s_time[n] = t_event
     s_duration[n] = t_event - step_start
     s_length[n] = length
     s_stance[n] = stance_angle
     s_hip[n] = hip_height
+    for i in range(6):
+        s_state[n, i] = state_after[i]
 
 
 @jit(inline=True)
@@ -203,7 +208,7 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
     # k = control_every on) and store a sample (after a step): counted, not divided, per step.
     next_control = max(options.control_every, -(-k // options.control_every) * options.control_every)
     next_record = (k // options.record_every + 1) * options.record_every
-    while k < k_stop and status == COMPLETED:
+    while k < k_stop and status == COMPLETED and state[ST_STOPPED] == 0.0:
         if k == next_control:
             control_force, torque, surface, _ = control.control_update(
                 t - step_start, y, plan, scaling, gains, table, options.decoupled
@@ -232,14 +237,17 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
             )
             t_event = t + h
             length = lengths[0] * np.sin(y_event[0]) - lengths[1] * np.sin(y_event[2])
-            if n_steps < steps_capacity:
-                record_step(steps, n_steps, t_event, step_start, length, y_event[0], lengths[0] * np.cos(y_event[0]))
-                n_steps += 1
-            touchdowns += 1
             y = integration.exchange_support(y_event, plant, options.rigid_impact)
+            record_step(steps, n_steps, t_event, step_start, length, y_event[0], lengths[0] * np.cos(y_event[0]), y)
+            n_steps += 1
+            touchdowns += 1
             foot_x += length
             step_start = t_event
             last_touchdown = t_event
+            if touchdowns == options.stop_after_touchdowns:
+                t = t_event
+                state[ST_STOPPED] = 1.0
+                break
             segment = gait.segment_at(schedule, t_event)
             plan = gait.step_plan(schedule[segment, 1], schedule[segment, 2], omega)
             control_force, torque, surface, _ = control.control_update(

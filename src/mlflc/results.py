@@ -12,7 +12,8 @@ xarray (``engine="h5netcdf"``), netCDF4 and ``ncdump`` all read it::
     /torque           (time, motor) N·m    motor torques
     /surface          (time, link)  1      switching-surface values S1–S3
     /stance_foot /hip /torso_com /swing_foot   (time, xy) m, world frame
-    /steps/           step (step,); time, duration, length, stance_angle, hip_height
+    /steps/           step (step,), state (6,); time, duration, length, stance_angle,
+                      hip_height (step,); state_after (step, state): just after the exchange
     /design/          pole (5,), power (6,), error (6,); poles_re, poles_im, char_poly,
                       scaling_factors (link, error), gains (link)
     /metrics/         one variable per metric of :data:`mlflc.metrics.METRICS`
@@ -62,11 +63,12 @@ SERIES = {
 }
 #: One row per touchdown: units, long name.
 STEPS = {
-    "time": ("s", "touchdown time"),
-    "duration": ("s", "duration of the step that ended"),
-    "length": ("m", "step length (new stance foot ahead of the old)"),
-    "stance_angle": ("rad", "stance-leg angle at touchdown"),
-    "hip_height": ("m", "hip height at touchdown"),
+    "time": ((), "s", "touchdown time"),
+    "duration": ((), "s", "duration of the step that ended"),
+    "length": ((), "m", "step length (new stance foot ahead of the old)"),
+    "stance_angle": ((), "rad", "stance-leg angle at touchdown"),
+    "hip_height": ((), "m", "hip height at touchdown"),
+    "state_after": (("state",), "rad, rad/s", "state just after the support exchange, new support frame"),
 }
 DESIGN = {
     "poles_re": (("pole",), "1/s", "real parts of the switching-surface poles"),
@@ -83,6 +85,7 @@ COORDINATES = {
     "pole": tuple(range(5)),
     "power": (5, 4, 3, 2, 1, 0),
     "error": ("theta1", "theta1_rate", "theta2", "theta2_rate", "theta3", "theta3_rate"),
+    "state": ("theta1", "theta2", "theta3", "theta1_rate", "theta2_rate", "theta3_rate"),
 }
 #: Rows per HDF5 chunk of the series (and per write: the writer buffers this many).
 CHUNK_ROWS = 16384
@@ -182,6 +185,9 @@ class RunWriter:
         Deflate level of the series (0 = none, the default, see :data:`SERIES_COMPRESSION`).
     """
 
+    #: The kernel stores samples for this sink.
+    records_series = True
+
     def __init__(self, path, experiment, created: datetime, compression: int = SERIES_COMPRESSION):
         import h5py
 
@@ -225,11 +231,20 @@ class RunWriter:
         step_ds.make_scale("step")
         step_ds.attrs["long_name"] = "touchdown number"
         self._steps = {"step": step_ds}
-        for name, (units, long_name) in STEPS.items():
+        state_ds = _coordinate(steps, "state", COORDINATES["state"], "state component")
+        for name, (dims, units, long_name) in STEPS.items():
+            width = tuple(len(COORDINATES[d]) for d in dims)
             ds = steps.create_dataset(
-                name, shape=(0,), maxshape=(None,), chunks=(1024,), dtype=float, **self._filters(SMALL_COMPRESSION)
+                name,
+                shape=(0, *width),
+                maxshape=(None, *width),
+                chunks=(1024, *width),
+                dtype=float,
+                **self._filters(SMALL_COMPRESSION),
             )
             ds.dims[0].attach_scale(step_ds)
+            if dims:
+                ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
         self._pending: list[dict] = []

@@ -42,6 +42,7 @@ from .kernel import (
     ST_PLAN,
     ST_STATUS,
     ST_STEPS_TAKEN,
+    ST_STOPPED,
     ST_TIME,
     ST_TOUCHDOWNS,
     ST_Y,
@@ -181,6 +182,7 @@ def kernel_inputs(experiment) -> KernelInputs:
             decoupled=ctrl.actuation == "decoupled",
             fall_hip_height=float(sim.fall_hip_height),
             fall_angle=float(np.radians(sim.fall_angle_deg)),
+            stop_after_touchdowns=0,
         ),
         y0=y0,
         disturbances=(
@@ -209,13 +211,18 @@ def record_buffers(rows: int) -> tuple:
 
 
 def step_buffers(rows: int) -> tuple:
-    return tuple(np.zeros(rows) for _ in STEP_FIELDS)
+    """Empty buffers for ``rows`` touchdowns, in the order of :data:`STEP_FIELDS`."""
+    return tuple(np.zeros(rows) if width == 0 else np.zeros((rows, width)) for _, width in STEP_FIELDS)
 
 
 class MemorySink:
-    """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`)."""
+    """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`).
 
-    def __init__(self):
+    With ``series=False`` only the touchdown rows are kept (and the kernel stores no samples).
+    """
+
+    def __init__(self, series: bool = True):
+        self.records_series = series
         self._series: list[dict] = []
         self._steps: list[dict] = []
 
@@ -226,22 +233,26 @@ class MemorySink:
         self._steps.append({k: v.copy() for k, v in rows.items()})
 
     def series(self) -> dict:
-        names = [name for name, _ in SERIES] + ["hip", "torso_com", "swing_foot"]
-        empty = {name: np.zeros((0,) if width == 0 else (0, width)) for name, width in SERIES}
-        empty.update({name: np.zeros((0, 2)) for name in ("hip", "torso_com", "swing_foot")})
-        return {
-            name: np.concatenate([c[name] for c in self._series]) if self._series else empty[name] for name in names
-        }
+        widths = dict(SERIES) | dict.fromkeys(WORLD_POINTS, 2)
+        return {name: _concatenate([c[name] for c in self._series], width) for name, width in widths.items()}
 
     def steps(self) -> dict:
-        return {
-            name: np.concatenate([c[name] for c in self._steps]) if self._steps else np.zeros(0) for name in STEP_FIELDS
-        }
+        return {name: _concatenate([c[name] for c in self._steps], width) for name, width in STEP_FIELDS}
+
+
+#: World positions computed from each stored chunk (m).
+WORLD_POINTS = ("hip", "torso_com", "swing_foot")
+
+
+def _concatenate(chunks: list, width: int) -> np.ndarray:
+    if chunks:
+        return np.concatenate(chunks)
+    return np.zeros((0,) if width == 0 else (0, width))
 
 
 def _segment_steps(options: KernelOptions, recording: bool) -> int:
     """Integration steps per kernel call: about :data:`SEGMENT_SECONDS`, a whole number of stored samples."""
-    per_segment = max(1, round(SEGMENT_SECONDS / options.dt))
+    per_segment = max(1, min(options.n_total, round(SEGMENT_SECONDS / options.dt)))
     if recording:
         per_segment = max(options.record_every, per_segment // options.record_every * options.record_every)
     return per_segment
@@ -254,9 +265,9 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     ----------
     inputs : KernelInputs
     sink : object, optional
-        Anything with ``append_series(chunk)`` and ``append_steps(rows)`` (a
-        :class:`MemorySink`, :class:`mlflc.results.RunWriter`); None keeps no series (sweeps:
-        metrics only).
+        Anything with ``append_series(chunk)``, ``append_steps(rows)`` and a
+        ``records_series`` flag (a :class:`MemorySink`, :class:`mlflc.results.RunWriter`);
+        None keeps nothing (sweeps: metrics only).
     progress : callable, optional
         Called after each segment with the simulated time reached, s.
 
@@ -269,11 +280,12 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         the cached machine code happens in a call before the clock starts).
     """
     options = inputs.options
-    if sink is None:
-        # Nothing is stored: a sample only at the very end (and where the run stops).
+    recording = sink is not None and sink.records_series
+    if not recording:
+        # No series: a sample only at the very end (and where the run stops).
         options = options._replace(record_every=max(options.n_total, 1))
-    per_segment = _segment_steps(options, sink is not None)
-    rows = per_segment // options.record_every + 2 if sink is not None else 4
+    per_segment = _segment_steps(options, recording)
+    rows = per_segment // options.record_every + 2 if recording else 4
     record = record_buffers(rows)
     steps = step_buffers(max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8))
     state = initial_state(inputs)
@@ -296,16 +308,13 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         n_rec, n_steps = run_segment(*arguments, state, acc, record, steps, min(options.n_total, k + per_segment))
         wall += time.perf_counter() - start
         k = int(state[ST_STEPS_TAKEN])
-        if sink is not None:
-            if n_rec:
-                chunk = {name: buffer[:n_rec] for (name, _), buffer in zip(SERIES, record)}
-                chunk["hip"], chunk["torso_com"], chunk["swing_foot"] = model.world_points(
-                    chunk["q"], chunk["stance_foot"], inputs.plant
-                )
-                sink.append_series(chunk)
-            if n_steps:
-                sink.append_steps({name: buffer[:n_steps] for name, buffer in zip(STEP_FIELDS, steps)})
-        finished = k >= options.n_total or state[ST_STATUS] != COMPLETED
+        if recording and n_rec:
+            chunk = {name: buffer[:n_rec] for (name, _), buffer in zip(SERIES, record)}
+            chunk.update(zip(WORLD_POINTS, model.world_points(chunk["q"], chunk["stance_foot"], inputs.plant)))
+            sink.append_series(chunk)
+        if sink is not None and n_steps:
+            sink.append_steps({name: buffer[:n_steps] for (name, _), buffer in zip(STEP_FIELDS, steps)})
+        finished = k >= options.n_total or state[ST_STATUS] != COMPLETED or state[ST_STOPPED] != 0.0
         if progress is not None:
             progress(state[ST_TIME])
         if finished:

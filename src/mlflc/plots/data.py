@@ -137,7 +137,7 @@ def load_run(path) -> RunData:
             series = {"time": np.asarray(f["time"][()], dtype=float)}
             for name in SERIES:
                 series[name] = np.asarray(f[name][()], dtype=float)
-            steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEPS}
+            steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEPS if name in f["steps"]}
             design = {
                 name: np.asarray(f["design"][name][()])
                 for name in ("poles_re", "poles_im", "char_poly", "scaling_factors", "gains")
