@@ -232,18 +232,18 @@ class RunWriter:
         step_ds.attrs["long_name"] = "touchdown number"
         self._steps = {"step": step_ds}
         state_ds = _coordinate(steps, "state", COORDINATES["state"], "state component")
-        for name, (dims, units, long_name) in STEPS.items():
-            width = tuple(len(COORDINATES[d]) for d in dims)
+        for name, (step_dims, units, long_name) in STEPS.items():
+            extra = tuple(len(COORDINATES[d]) for d in step_dims)
             ds = steps.create_dataset(
                 name,
-                shape=(0, *width),
-                maxshape=(None, *width),
-                chunks=(1024, *width),
+                shape=(0, *extra),
+                maxshape=(None, *extra),
+                chunks=(1024, *extra),
                 dtype=float,
                 **self._filters(SMALL_COMPRESSION),
             )
             ds.dims[0].attach_scale(step_ds)
-            if dims:
+            if step_dims:
                 ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
