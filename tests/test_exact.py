@@ -3,9 +3,12 @@
 ``tests/data/exact_runs.json`` holds, for every shipped config, the status, the touchdown
 times and a SHA-256 of every stored series, step column and metric, as
 ``benchmarks/record_exact.py`` records them with ``MLFLC_FASTMATH=0`` (IEEE arithmetic, so
-the same on every x86-64 machine with the same libm). They were recorded from the first
-version of mlflc (commit 68b6336, its fast-math flags removed): a change that keeps these
-fingerprints has not changed a single bit of what the shipped experiments compute.
+the same on every x86-64 machine with the same libm): a change that keeps these fingerprints
+has not changed a single bit of what the shipped experiments compute. A change that means to
+change the arithmetic records them again, and says so. History: the redesign of the kernel
+into named helpers and segments kept every bit of the first version (commit 68b6336 with its
+fast-math flags removed); the stage trigonometry by angle addition (README, "Speed") changed the last bits
+and the file was recorded again from that build.
 
 The run happens in one subprocess (the code compiles there without the on-disk cache, about
 a minute); with fast-math on, rounding depends on how LLVM arranges the code, and the

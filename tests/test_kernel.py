@@ -16,7 +16,7 @@ def kernel_rk4(y, h, force, t=0.0, last_touchdown=-1.0, disturbances=NO_DISTURBA
     """One step of the kernel's RK4, as the kernel calls it (its angles' sines and cosines given)."""
     sincos = model.angle_sincos(y[0], y[1], y[2])
     return np.array(
-        integration.rk4_step(t, tuple(y), sincos, h, tuple(force), DYNAMICS, LENGTHS, last_touchdown, disturbances)
+        integration.rk4_step(t, tuple(y), sincos, h, (tuple(force), DYNAMICS, LENGTHS, last_touchdown, disturbances))
     )
 
 

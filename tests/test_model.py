@@ -23,7 +23,7 @@ test_dynamics_against_mujoco
     ``solve(M_abs, Q − h_abs)`` and MuJoCo's own forward dynamics with
     ``qfrc_applied = S⁻ᵀ Q``) at 200 random states per plant, relative tolerance 1e-9.
 test_forced_rk4_step_against_mujoco
-    One ``simulation.rk4_step`` (h = 1e-3) with random generalized forces against classical
+    One ``integration.rk4_step`` (h = 1e-3) with random generalized forces against classical
     RK4 written here on MuJoCo's forward-dynamics q̈; increments to 1e-9 relative. This
     covers the integrator's own acceleration routine, not only ``model.accelerations``.
 test_kinematics_against_mujoco
@@ -33,7 +33,7 @@ test_energy_formula
     ½ Σ m_i |v_i|² + ½ Σ I_i θ̇_i² + Σ m_i g y_i from the kinematics written here, against
     ``total_energy``; relative tolerance 1e-12.
 test_energy_conserved_by_rk4
-    Zero control, no disturbances: 1 s of ``simulation.rk4_step`` at dt = 1e-4 from the
+    Zero control, no disturbances: 1 s of ``integration.rk4_step`` at dt = 1e-4 from the
     reference initial state of E3 (θm = 30°, T_m = 0.5 s, ω = 3.094) and from a random state
     conserves ``total_energy`` (checked against the formula of this file) to 1e-8 relative.
 test_rigid_impact_conservation_laws
@@ -76,11 +76,13 @@ def rk4_step(y, h, force, plant):
             tuple(y),
             model.angle_sincos(y[0], y[1], y[2]),
             h,
-            tuple(force),
-            model.dynamics_constants(plant),
-            (plant[model.P_L1], plant[model.P_L3]),
-            -1.0,
-            no_disturbances,
+            (
+                tuple(force),
+                model.dynamics_constants(plant),
+                (plant[model.P_L1], plant[model.P_L3]),
+                -1.0,
+                no_disturbances,
+            ),
         )
     )
 

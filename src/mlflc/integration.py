@@ -62,64 +62,41 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
 
 
 @jit(inline=True)
-def stage_accelerations(t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown, disturbances):
-    """θ̈ at one RK4 stage: control plus disturbance forces through the dynamics of E1."""
+def stage_accelerations(t, sincos, w1, w2, w3, loop):
+    """θ̈ at one RK4 stage: control plus disturbance forces through the dynamics of E1.
+
+    ``loop`` is what a step holds fixed: (control force, dynamics constants, leg lengths,
+    time of the last touchdown, disturbances).
+    """
+    control_force, dynamics, lengths, last_touchdown, disturbances = loop
     f1, f2, f3 = add_disturbance_forces(control_force, t, sincos, lengths, last_touchdown, disturbances)
     return model.accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, dynamics)
 
 
 @jit(inline=True)
-def rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances):
+def _stage_sincos(sincos, y, d1, d2, d3):
+    """Trigonometry of a stage's angles θ + d (see :func:`mlflc.model.advanced_sincos`)."""
+    return model.advanced_sincos(sincos, y[0] + d1, y[1] + d2, y[2] + d3, d1, d2, d3)
+
+
+@jit(inline=True)
+def rk4_step(t, y, sincos, h, loop):
     """One classical RK4 step of length h from (t, y), y = (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3).
 
-    ``sincos`` is :func:`mlflc.model.angle_sincos` of y's angles (already known to the caller).
-    The control force is held over the step (zero-order hold); disturbances are evaluated
-    at each stage's time.
+    ``sincos`` is :func:`mlflc.model.angle_sincos` of y's angles (already known to the
+    caller); the stages' own trigonometry follows from it by angle addition. The control
+    force in ``loop`` (see :func:`stage_accelerations`) is held over the step (zero-order
+    hold); disturbances are evaluated at each stage's time.
     """
     q1, q2, q3, w1, w2, w3 = y
     hh = 0.5 * h
-    a1, b1, c1 = stage_accelerations(
-        t, sincos, w1, w2, w3, control_force, dynamics, lengths, last_touchdown, disturbances
-    )
+    a1, b1, c1 = stage_accelerations(t, sincos, w1, w2, w3, loop)
     v1, u1, z1 = w1 + hh * a1, w2 + hh * b1, w3 + hh * c1
-    a2, b2, c2 = stage_accelerations(
-        t + hh,
-        model.angle_sincos(q1 + hh * w1, q2 + hh * w2, q3 + hh * w3),
-        v1,
-        u1,
-        z1,
-        control_force,
-        dynamics,
-        lengths,
-        last_touchdown,
-        disturbances,
-    )
+    a2, b2, c2 = stage_accelerations(t + hh, _stage_sincos(sincos, y, hh * w1, hh * w2, hh * w3), v1, u1, z1, loop)
     v2, u2, z2 = w1 + hh * a2, w2 + hh * b2, w3 + hh * c2
-    a3, b3, c3 = stage_accelerations(
-        t + hh,
-        model.angle_sincos(q1 + hh * v1, q2 + hh * u1, q3 + hh * z1),
-        v2,
-        u2,
-        z2,
-        control_force,
-        dynamics,
-        lengths,
-        last_touchdown,
-        disturbances,
-    )
+    a3, b3, c3 = stage_accelerations(t + hh, _stage_sincos(sincos, y, hh * v1, hh * u1, hh * z1), v2, u2, z2, loop)
     v3, u3, z3 = w1 + h * a3, w2 + h * b3, w3 + h * c3
-    a4, b4, c4 = stage_accelerations(
-        t + h,
-        model.angle_sincos(q1 + h * v2, q2 + h * u2, q3 + h * z2),
-        v3,
-        u3,
-        z3,
-        control_force,
-        dynamics,
-        lengths,
-        last_touchdown,
-        disturbances,
-    )
+    a4, b4, c4 = stage_accelerations(t + h, _stage_sincos(sincos, y, h * v2, h * u2, h * z2), v3, u3, z3, loop)
     s = h / 6.0
     return (
         q1 + s * (w1 + 2.0 * v1 + 2.0 * v2 + v3),
@@ -148,21 +125,7 @@ def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
 
 
 @jit(inline=True)
-def locate_touchdown(
-    t,
-    y,
-    sincos,
-    dt,
-    event_before,
-    event_after,
-    control_force,
-    dynamics,
-    lengths,
-    last_touchdown,
-    disturbances,
-    theta_m,
-    fraction,
-):
+def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m, fraction):
     """Where inside the step (t, t + dt] the touchdown function crosses zero: Illinois iteration.
 
     Returns
@@ -181,10 +144,9 @@ def locate_touchdown(
     y_event = y
     for _ in range(TOUCHDOWN_MAX_ITERATIONS):
         h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        y_event = rk4_step(t, y, sincos, h, control_force, dynamics, lengths, last_touchdown, disturbances)
-        f = touchdown_function(
-            y_event[0], model.angle_sincos(y_event[0], y_event[1], y_event[2]), lengths, theta_m, fraction
-        )
+        y_event = rk4_step(t, y, sincos, h, loop)
+        sincos_event = model.angle_sincos(y_event[0], y_event[1], y_event[2])
+        f = touchdown_function(y_event[0], sincos_event, loop[2], theta_m, fraction)
         if abs(f) < TOUCHDOWN_EVENT_TOLERANCE or hi - lo < TOUCHDOWN_TIME_TOLERANCE:
             break
         if f < 0.0:

@@ -215,25 +215,14 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
             )
             next_control += options.control_every
         t_next = (k + 1) * dt
-        y_new = integration.rk4_step(t, y, sincos, dt, control_force, dynamics, lengths, last_touchdown, disturbances)
+        loop = (control_force, dynamics, lengths, last_touchdown, disturbances)
+        y_new = integration.rk4_step(t, y, sincos, dt, loop)
         sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
         event_after = integration.touchdown_function(y_new[0], sincos_new, lengths, plan[0], options.touchdown_fraction)
 
         if event_before < 0.0 and event_after >= 0.0:
             h, y_event = integration.locate_touchdown(
-                t,
-                y,
-                sincos,
-                dt,
-                event_before,
-                event_after,
-                control_force,
-                dynamics,
-                lengths,
-                last_touchdown,
-                disturbances,
-                plan[0],
-                options.touchdown_fraction,
+                t, y, sincos, dt, event_before, event_after, loop, plan[0], options.touchdown_fraction
             )
             t_event = t + h
             length = lengths[0] * np.sin(y_event[0]) - lengths[1] * np.sin(y_event[2])
@@ -256,7 +245,7 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
             # The rest of the step in the new support frame.
             sincos = model.angle_sincos(y[0], y[1], y[2])
             y_new = integration.rk4_step(
-                t_event, y, sincos, dt - h, control_force, dynamics, lengths, last_touchdown, disturbances
+                t_event, y, sincos, dt - h, (control_force, dynamics, lengths, last_touchdown, disturbances)
             )
             sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
             event_after = integration.touchdown_function(

@@ -84,6 +84,37 @@ def angle_sincos(q1, q2, q3):
     return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3)
 
 
+#: Largest angle increment (rad) for which :func:`advanced_sincos` uses series: their
+#: truncation error, |δ|⁷/5040 ≈ 2e-18 at the limit, is below the rounding of the result.
+SERIES_ANGLE_LIMIT = 1e-2
+
+
+@jit(inline=True)
+def _advanced(s, c, angle, delta):
+    """(sin, cos) of ``angle`` = θ + δ, from s = sin θ and c = cos θ (angle addition)."""
+    if abs(delta) > SERIES_ANGLE_LIMIT:
+        return np.sin(angle), np.cos(angle)
+    d2 = delta * delta
+    sd = delta * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@jit(inline=True)
+def advanced_sincos(sincos, q1, q2, q3, d1, d2, d3):
+    """:func:`angle_sincos` of (q1, q2, q3) = (θ1 + d1, θ2 + d2, θ3 + d3), given that of θ.
+
+    An RK4 stage moves the angles by h·θ̇, a few 1e-4 rad: sin and cos of the small
+    increments come from their Taylor series, and the stage's trigonometry from the angle
+    addition formulas, instead of three more calls of the library's sin and cos.
+    """
+    s1, c1, s2, c2, s3, c3 = sincos
+    a1, b1 = _advanced(s1, c1, q1, d1)
+    a2, b2 = _advanced(s2, c2, q2, d2)
+    a3, b3 = _advanced(s3, c3, q3, d3)
+    return a1, b1, a2, b2, a3, b3
+
+
 @jit(inline=True)
 def accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, constants):
     """:func:`accelerations` from the angles' :func:`angle_sincos` and the :func:`dynamics_constants`.
