@@ -19,9 +19,8 @@ import numpy as np
 from mlflc import simulate
 from mlflc.config import load_config
 from mlflc.metrics import TIMING_METRICS
+from shipped import CONFIGS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((ROOT / "configs" / "paper").glob("*.yaml")) + [ROOT / "configs" / "varying_speed.yaml"]
 MEMBERS, SCALE_DEG, SEED = 16, 1e-6, 2026
 
 

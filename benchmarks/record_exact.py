@@ -20,9 +20,8 @@ from mlflc import simulate
 from mlflc.config import load_config
 from mlflc.metrics import TIMING_METRICS
 from mlflc.simulation import SERIES, STEP_FIELDS
+from shipped import CONFIGS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = [*sorted((ROOT / "configs" / "paper").glob("*.yaml")), ROOT / "configs" / "varying_speed.yaml"]
 WORLD = ("hip", "torso_com", "swing_foot")
 
 

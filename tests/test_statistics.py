@@ -29,12 +29,9 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 @pytest.fixture(scope="module")
 def ensembles():
-    import importlib.util
+    from record_ensembles import record
 
-    spec = importlib.util.spec_from_file_location("record_ensembles", ROOT / "benchmarks" / "record_ensembles.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return {config: module.record(ROOT / config) for config in RECORDED["configs"]}
+    return {config: record(ROOT / config) for config in RECORDED["configs"]}
 
 
 def columns(rows, metric):
