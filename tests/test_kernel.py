@@ -132,3 +132,15 @@ def test_the_unrolled_cascade_is_the_general_one():
     work = np.empty(6)
     for z in rng.uniform(-1.3, 1.3, (300, 6)) * 10.0 ** rng.uniform(-3, 0, (300, 1)):
         assert fuzzy.gamma_six(*z, table) == pytest.approx(fuzzy.cascade_scalar(z, table, work), abs=1e-15)
+
+
+def test_the_small_linear_solver_agrees_with_lapack():
+    """``model.solve_linear`` (used by the impact map) against numpy.linalg.solve, pivoting included."""
+    rng = np.random.default_rng(15)
+    for n in (1, 3, 7):
+        for _ in range(50):
+            a = rng.normal(size=(n, n))
+            a[0, 0] = 1e-14  # forces a row exchange
+            b = rng.normal(size=n)
+            np.testing.assert_allclose(model.solve_linear(a, b), np.linalg.solve(a, b), rtol=1e-9, atol=1e-12)
+    assert np.isnan(model.solve_linear(np.zeros((2, 2)), np.ones(2))).all()

@@ -304,5 +304,49 @@ def rigid_impact(q, qd, plant):
     rhs = np.zeros(7)
     for i in range(5):
         rhs[i] = a[i, 0] * qd[0] + a[i, 1] * qd[1] + a[i, 2] * qd[2]
-    sol = np.linalg.solve(a, rhs)
+    sol = solve_linear(a, rhs)
     return sol[:3].copy()
+
+
+@jit
+def solve_linear(a, b):
+    """x with a x = b, by Gaussian elimination with partial pivoting (small dense systems).
+
+    The impact map's 7 × 7 system is the only linear solve of the compiled code; solving it
+    here keeps the kernel free of LAPACK (and numba from needing SciPy for it).
+
+    Parameters
+    ----------
+    a : ndarray, shape (n, n)
+    b : ndarray, shape (n,)
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        NaN everywhere if ``a`` is singular to working precision.
+    """
+    n = b.shape[0]
+    m = a.copy()
+    x = b.copy()
+    for col in range(n):
+        pivot = col
+        for row in range(col + 1, n):
+            if abs(m[row, col]) > abs(m[pivot, col]):
+                pivot = row
+        if m[pivot, col] == 0.0:
+            return np.full(n, np.nan)
+        if pivot != col:
+            for k in range(n):
+                m[col, k], m[pivot, k] = m[pivot, k], m[col, k]
+            x[col], x[pivot] = x[pivot], x[col]
+        for row in range(col + 1, n):
+            factor = m[row, col] / m[col, col]
+            for k in range(col, n):
+                m[row, k] -= factor * m[col, k]
+            x[row] -= factor * x[col]
+    for row in range(n - 1, -1, -1):
+        total = x[row]
+        for k in range(row + 1, n):
+            total -= m[row, k] * x[k]
+        x[row] = total / m[row, row]
+    return x

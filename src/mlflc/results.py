@@ -34,6 +34,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from importlib import metadata
@@ -89,6 +90,8 @@ COORDINATES = {
 }
 #: Rows per HDF5 chunk of the series (and per write: the writer buffers this many).
 CHUNK_ROWS = 16384
+#: Rows per HDF5 chunk (and per write) of the touchdown rows.
+STEP_CHUNK_ROWS = 1024
 #: Default deflate level of the series: none. Measured on a 200 s walk (1 kHz samples),
 #: gzip level 1 with shuffle writes about 60 MB/s and saves a third of the file, ten times
 #: the cost of writing it as it is (README, "Speed"); ``mlflc run --compress`` turns it on.
@@ -169,6 +172,49 @@ def _describe(ds, units: str, long_name: str):
     ds.attrs["long_name"] = long_name
 
 
+class BlockAppender:
+    """Appends rows to resizable datasets a block at a time (one allocation, one write per block).
+
+    Parameters
+    ----------
+    datasets : dict of str to h5py.Dataset
+        Extendable along their first axis.
+    block_rows : int
+        Rows held before they are written (the datasets' chunk length).
+    """
+
+    def __init__(self, datasets: dict, block_rows: int):
+        self._datasets = datasets
+        self._block = {name: np.empty((block_rows, *ds.shape[1:]), dtype=ds.dtype) for name, ds in datasets.items()}
+        self._capacity = block_rows
+        self._filled = 0
+        #: Rows written or held so far.
+        self.rows = 0
+
+    def append(self, rows: dict) -> None:
+        n = len(next(iter(rows.values())))
+        taken = 0
+        while taken < n:
+            count = min(n - taken, self._capacity - self._filled)
+            for name, block in self._block.items():
+                block[self._filled : self._filled + count] = rows[name][taken : taken + count]
+            self._filled += count
+            self.rows += count
+            taken += count
+            if self._filled == self._capacity:
+                self.flush()
+
+    def flush(self) -> None:
+        if not self._filled:
+            return
+        stop = self.rows
+        start = stop - self._filled
+        for name, ds in self._datasets.items():
+            ds.resize(stop, axis=0)
+            ds[start:stop] = self._block[name][: self._filled]
+        self._filled = 0
+
+
 class RunWriter:
     """Streams one run into ``result.h5``, written as ``result.h5.partial`` and renamed by :meth:`finish`.
 
@@ -194,7 +240,9 @@ class RunWriter:
         self.path = Path(path)
         self.partial = partial_path(self.path)
         self._experiment = experiment
-        self._file = h5py.File(self.partial, "w")
+        # The series are written a whole chunk at a time, so no chunk cache is needed (HDF5's
+        # default one keeps about 100 MB of written chunks of a long run).
+        self._file = h5py.File(self.partial, "w", rdcc_nbytes=0)
         f = self._file
         f.attrs["Conventions"] = "CF-1.8"
         f.attrs["title"] = f"mlflc run {experiment.name}"
@@ -227,7 +275,7 @@ class RunWriter:
             _describe(ds, units, long_name)
             self._series[name] = ds
         steps = f.create_group("steps")
-        step_ds = steps.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(1024,), dtype=np.int64)
+        step_ds = steps.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(STEP_CHUNK_ROWS,), dtype=np.int64)
         step_ds.make_scale("step")
         step_ds.attrs["long_name"] = "touchdown number"
         self._steps = {"step": step_ds}
@@ -238,7 +286,7 @@ class RunWriter:
                 name,
                 shape=(0, *extra),
                 maxshape=(None, *extra),
-                chunks=(1024, *extra),
+                chunks=(STEP_CHUNK_ROWS, *extra),
                 dtype=float,
                 **self._filters(SMALL_COMPRESSION),
             )
@@ -247,42 +295,31 @@ class RunWriter:
                 ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
-        self._pending: list[dict] = []
-        self._pending_rows = 0
-        self._rows = 0
+        self._series_rows = BlockAppender(self._series, CHUNK_ROWS)
+        self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS)
+        #: Wall time spent writing so far, s.
+        self.write_seconds = 0.0
 
     @staticmethod
     def _filters(level: int) -> dict:
         return {"compression": "gzip", "compression_opts": level, "shuffle": True} if level else {}
 
     def append_series(self, chunk: dict) -> None:
-        self._pending.append({k: np.array(v, copy=True) for k, v in chunk.items()})
-        self._pending_rows += len(chunk["time"])
-        if self._pending_rows >= CHUNK_ROWS:
-            self._flush_series()
-
-    def _flush_series(self) -> None:
-        if not self._pending:
-            return
-        start, stop = self._rows, self._rows + self._pending_rows
-        for name, ds in self._series.items():
-            block = np.concatenate([c[name] for c in self._pending])
-            ds.resize(stop, axis=0)
-            ds[start:stop] = block
-        self._rows = stop
-        self._pending = []
-        self._pending_rows = 0
+        start = time.perf_counter()
+        self._series_rows.append(chunk)
+        self.write_seconds += time.perf_counter() - start
 
     def append_steps(self, rows: dict) -> None:
-        n = len(rows["time"])
-        start = self._steps["step"].shape[0]
-        for name, ds in self._steps.items():
-            ds.resize(start + n, axis=0)
-            ds[start:] = np.arange(start, start + n) if name == "step" else rows[name]
+        start = time.perf_counter()
+        first = self._step_rows.rows
+        self._step_rows.append({"step": np.arange(first, first + len(rows["time"])), **rows})
+        self.write_seconds += time.perf_counter() - start
 
     def finish(self, status: str, metrics: dict, design: dict) -> Path:
         """Write the design and metrics, close the file and rename it to ``result.h5``."""
-        self._flush_series()
+        start = time.perf_counter()
+        self._series_rows.flush()
+        self._step_rows.flush()
         f = self._file
         group = f.create_group("design")
         scales = dict(self._scales)
@@ -298,6 +335,7 @@ class RunWriter:
         f.attrs["status"] = status
         f.close()
         os.replace(self.partial, self.path)
+        self.write_seconds += time.perf_counter() - start
         return self.path
 
     def abort(self) -> None:
@@ -392,7 +430,7 @@ def run_simulation_into(
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
         raw, values = run_experiment(experiment, writer, progress)
         writer.finish(raw["status"], values, design_record(experiment))
-        writer = None
+        write_seconds, writer = writer.write_seconds, None
         meta = {
             "mlflc_version": __version__,
             "packages": package_versions(),
@@ -402,6 +440,7 @@ def run_simulation_into(
             "finished_utc": utc_now().isoformat(),
             "status": raw["status"],
             "config_sha256": experiment.sha256(),
+            "timings_s": {"kernel": raw["wall_time"], "write": write_seconds},
         }
         write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
     except BaseException:

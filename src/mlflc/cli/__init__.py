@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import atexit
+import os
 import sys
 
 import typer
@@ -27,4 +29,26 @@ def main() -> None:
         app()
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
-        sys.exit(ExitCode.INTERRUPTED)
+        leave(ExitCode.INTERRUPTED)
+    except SystemExit as exc:
+        leave(exc.code)
+    leave(ExitCode.OK)
+
+
+def leave(code) -> None:
+    """Exit with ``code`` once every file is closed: run the exit handlers, flush, skip the teardown.
+
+    Tearing down the interpreter after the JIT has run (numba's and LLVM's objects) takes a
+    quarter of a second, longer than a short run itself; the command has closed its files, so
+    the exit handlers and a flush of the standard streams are all that is left to do.
+    """
+    status = code if isinstance(code, int) else (0 if code is None else 1)
+    if not isinstance(code, int) and code is not None:
+        print(code, file=sys.stderr)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            status = status or 1
+    os._exit(status)
