@@ -36,6 +36,7 @@ __all__ = [
     "format_pole",
     "format_poles",
     "parse_pole",
+    "parse_poles",
     "pole_text",
     "rhp_poles",
     "scaling_factors",
@@ -176,6 +177,11 @@ def parse_pole(value):
     ):
         return complex(float(value[0]), float(value[1]))
     raise ValueError("a pole must be a number, a string like '-6+5j' or an [re, im] pair")
+
+
+def parse_poles(text):
+    """Poles from comma-separated text, as ``--poles`` takes them: ``"-0.1794,-6+5j,-6-5j"``."""
+    return [parse_pole(p) for p in text.split(",") if p.strip()]
 
 
 def pole_text(z):

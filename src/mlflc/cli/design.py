@@ -20,7 +20,7 @@ def design_command(
     from .. import design
 
     try:
-        parsed = [design.parse_pole(p) for p in poles.split(",") if p.strip()]
+        parsed = design.parse_poles(poles)
         if len(parsed) != 5:
             raise ValueError(f"five poles are needed, got {len(parsed)}")
         if normalization == 0:
