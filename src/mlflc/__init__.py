@@ -20,6 +20,7 @@ __all__ = ["__version__", "config", "design", "fuzzy", "gait", "load_config", "m
 _LAZY = {"load_config": ("config", "load_config"), "simulate": ("simulation", "simulate")}
 _MODULES = {
     "design",
+    "export",
     "fuzzy",
     "gait",
     "model",

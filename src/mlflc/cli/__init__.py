@@ -4,6 +4,7 @@
 ``app``         the application, exit codes, shared helpers
 ``run``         ``mlflc run`` and ``mlflc validate``
 ``design``      ``mlflc design``
+``export``      ``mlflc export``
 ``plot``        ``mlflc plot``
 ``sweep``       ``mlflc sweep-poles``
 ==============  ===================================================
@@ -15,7 +16,7 @@ import sys
 
 import typer
 
-from . import design, plot, run, sweep  # noqa: F401  (each registers its commands)
+from . import design, export, plot, run, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]

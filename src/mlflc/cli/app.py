@@ -44,7 +44,7 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
-    "validate, plot and sweep experiments.",
+    "validate, plot and sweep experiments, and export the controller.",
     epilog=EXIT_CODES_HELP,
 )
 

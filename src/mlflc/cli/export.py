@@ -1,0 +1,140 @@
+"""``mlflc export``: the controller as fuzzylite (.fll) and MATLAB (.fis) files, and cascade.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from .app import ExitCode, UserError, app, fail
+
+#: ``--format`` values and the node formats each writes.
+FORMAT_CHOICES = {"fll": ("fll",), "fis": ("fis",), "both": ("fll", "fis")}
+
+
+def number_list(text: str, option: str) -> list[float]:
+    """Comma-separated numbers of an option, e.g. ``--gains 1500,1000,1500``."""
+    try:
+        return [float(item) for item in text.split(",") if item.strip()]
+    except ValueError:
+        raise UserError(f"export: {option}: expected comma-separated numbers, got {text!r}") from None
+
+
+def controller_from_options(poles: str, normalization, gains, labels, levels):
+    """The controller section the options describe, validated like an experiment file's."""
+    from pydantic import ValidationError
+
+    from .. import design
+    from ..config import Controller, format_validation_error
+
+    try:
+        data: dict = {"poles": design.parse_poles(poles)}
+    except ValueError as exc:
+        raise UserError(f"export: --poles: {exc}") from None
+    if normalization is not None:
+        data["normalization"] = normalization
+    if gains is not None:
+        data["gains"] = number_list(gains, "--gains")
+    if labels is not None:
+        data["labels"] = labels
+    if levels is not None:
+        data["output_levels"] = number_list(levels, "--levels")
+    try:
+        return Controller.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(format_validation_error("export: options", exc)) from None
+
+
+def controller_from_items(items: list[str]):
+    """The controller section of one experiment file with dotted overrides."""
+    from ..config import ConfigError, load_config
+
+    paths = [i for i in items if "=" not in i]
+    if len(paths) != 1:
+        raise UserError(f"export: give one experiment file (CONFIG), got {len(paths)}")
+    try:
+        return load_config(paths[0], [i for i in items if "=" in i]).controller
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+
+
+@app.command("export")
+def export_command(
+    items: list[str] | None = typer.Argument(
+        None,
+        metavar="[CONFIG] [KEY=VALUE]...",
+        help="An experiment file (its controller section is exported), then dotted overrides.",
+    ),
+    poles: str | None = typer.Option(
+        None, "--poles", help='Instead of CONFIG: five comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
+    ),
+    normalization: float | None = typer.Option(
+        None, "--normalization", help="With --poles: divisor of the coefficients (Eq. 30, default 62.8)."
+    ),
+    gains: str | None = typer.Option(
+        None, "--gains", help='With --poles: G_u per output, N·m (default "1500,1000,1500").'
+    ),
+    labels: int | None = typer.Option(
+        None, "--labels", help="With --poles: fuzzy sets per FSC input (odd, default 7)."
+    ),
+    levels: str | None = typer.Option(
+        None, "--levels", help="With --poles: the output levels U_-h … U_h, comma-separated (default linear)."
+    ),
+    fmt: str = typer.Option("both", "--format", metavar="fll|fis|both", help="Node file format(s)."),
+    out: Path = typer.Option(..., "--out", metavar="DIR", help="Folder for the files (created if missing)."),
+    force: bool = typer.Option(False, "--force", help="Replace files that exist in DIR."),
+    as_json: bool = typer.Option(False, "--json", help="Print the list of written files as JSON on stdout."),
+):
+    """Write the controller for fuzzylite and MATLAB: DIR/fsc.fll, DIR/fsc.fis and DIR/cascade.json.
+
+    fsc.fll and fsc.fis hold one Fuzzy Suction Controller (Fig. 3, E10), shared by every FSC of the cascade.
+
+    cascade.json wires them (Fig. 4): the 3 x 6 scaling factors, the gains G_u, the sign u_l = -G_l,u Γ_l.
+
+    Nothing is overwritten without --force.
+
+    Example: mlflc export --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --out fsc_export
+    """
+    items = items or []
+    pole_options = {"--normalization": normalization, "--gains": gains, "--labels": labels, "--levels": levels}
+    options_given = [name for name, value in pole_options.items() if value is not None]
+    try:
+        if fmt not in FORMAT_CHOICES:
+            raise UserError(f"export: --format: expected one of {', '.join(FORMAT_CHOICES)}, got {fmt!r}")
+        if out.exists() and not out.is_dir():
+            raise UserError(f"export: --out {out}: exists and is not a folder")
+        if poles is not None:
+            if items:
+                raise UserError("export: give either CONFIG (with controller.* overrides) or --poles, not both")
+            controller = controller_from_options(poles, normalization, gains, labels, levels)
+        else:
+            if options_given:
+                raise UserError(f"export: {options_given[0]} goes with --poles; with CONFIG use controller.* overrides")
+            if not items:
+                raise UserError("export: give an experiment file (CONFIG) or --poles")
+            controller = controller_from_items(items)
+    except UserError as exc:
+        fail(str(exc), ExitCode.INVALID)
+
+    from ..export import export_controller
+
+    try:
+        written = export_controller(
+            out,
+            controller.design_matrix(),
+            controller.gains,
+            controller.labels,
+            controller.output_levels,
+            FORMAT_CHOICES[fmt],
+            poles=controller.poles,
+            normalization=None if controller.poles is None else controller.normalization,
+            force=force,
+        )
+    except (FileExistsError, ValueError) as exc:
+        fail(f"export: {exc}", ExitCode.INVALID)
+    if as_json:
+        typer.echo(json.dumps([str(p) for p in written]))
+    else:
+        for path in written:
+            typer.echo(f"wrote {path}", err=True)
