@@ -19,7 +19,7 @@ import numpy as np
 from mlflc import simulate
 from mlflc.config import load_config
 from mlflc.metrics import TIMING_METRICS
-from mlflc.simulation import SERIES, STEP_FIELDS
+from mlflc.simulation import SERIES, STABILITY_SERIES, STEP_FIELDS
 from shipped import CONFIGS, ROOT
 
 WORLD = ("hip", "torso_com", "swing_foot")
@@ -34,11 +34,12 @@ def record(overrides=()) -> dict:
     for path in CONFIGS:
         result = simulate(load_config(path, list(overrides)))
         entry = {"status": result.status, "touchdowns": [float(t) for t in result.steps["time"]]}
-        for name in [name for name, _ in SERIES] + list(WORLD):
+        for name in [name for name, _ in SERIES if name not in STABILITY_SERIES] + list(WORLD):
             entry[name] = fingerprint(getattr(result, name))
+        for name in STABILITY_SERIES:
+            entry[f"stability.{name}"] = fingerprint(result.stability[name])
         for name, _ in STEP_FIELDS:
-            if name != "state_after":  # not stored by the first version
-                entry[f"steps.{name}"] = fingerprint(result.steps[name])
+            entry[f"steps.{name}"] = fingerprint(result.steps[name])
         for name, value in result.metrics.items():
             if name not in TIMING_METRICS:
                 entry[f"metrics.{name}"] = fingerprint(value)

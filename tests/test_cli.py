@@ -78,7 +78,7 @@ def test_run_writes_the_documented_layout(short_run):
     assert (run_dir / "config.yaml").read_text() == h5py.File(run_dir / "result.h5").attrs["config_yaml"]
     meta = json.loads((run_dir / "meta.json").read_text())
     assert meta["status"] == "completed" and "numpy" in meta["packages"] and meta["argv"]
-    assert set(summary) == {"name", "status", "run_dir", "metrics"}
+    assert set(summary) == {"name", "status", "reason", "run_dir", "metrics"} and summary["reason"] == ""
 
 
 def test_resolved_config_reruns_identically(short_run, tmp_path):

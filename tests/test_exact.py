@@ -5,7 +5,9 @@ times and a SHA-256 of every stored series, step column and metric, as
 ``benchmarks/record_exact.py`` records them with ``MLFLC_FASTMATH=0`` (IEEE arithmetic, so
 the same on every x86-64 machine with the same libm): a change that keeps these fingerprints
 has not changed a single bit of what the shipped experiments compute. A change that means to
-change the arithmetic records them again, and says so. History: the redesign of the kernel
+change the arithmetic records them again, and says so. The runs use the speed-change rules of
+the build they were recorded from (``LEGACY``): the varying-speed configs then take exactly
+the touchdowns they took before the transition step existed. History: the redesign of the kernel
 into named helpers and segments kept every bit of the first version (commit 68b6336 with its
 fast-math flags removed); the stage trigonometry by angle addition (README, "Speed") changed the last bits
 and the file was recorded again from that build.
@@ -27,11 +29,17 @@ from conftest import ROOT
 RECORDED = ROOT / "tests" / "data" / "exact_runs.json"
 
 
+#: The speed-change rules these fingerprints were recorded under, before the transition step
+#: and the nearest-touchdown rule existed (E17): with them, the new code paths are not taken.
+LEGACY = ["gait.switching=step_start", "gait.transition=jump"]
+
+
 @pytest.fixture(scope="module")
 def fingerprints(tmp_path_factory):
     out = tmp_path_factory.mktemp("exact") / "runs.json"
     env = {**os.environ, "MLFLC_FASTMATH": "0"}
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "record_exact.py"), str(out)], env=env, check=True)
+    script = str(ROOT / "benchmarks" / "record_exact.py")
+    subprocess.run([sys.executable, script, str(out), *LEGACY], env=env, check=True)
     return json.loads(out.read_text())
 
 

@@ -66,8 +66,11 @@ def test_controller_update_agrees_with_full_inference(design_name, decoupled):
         # Small errors, so that the FSCs work inside their boundary layers as well as saturated.
         scale = 10.0 ** rng.uniform(-5, -1)
         y = np.array([d[0], d[2], d[4], d[1], d[3], d[5]]) + scale * rng.normal(size=6)
-        force, torque, surface, _ = control.control_update(tau, tuple(y), plan, scaling, gains, table, decoupled)
-        u = np.array(torque if not decoupled else force)
+        u, surface, _ = control.control_update(tau, tuple(y), plan, scaling, gains, table)
+        torque = control.motor_command(u, decoupled, (np.inf, np.inf, np.inf))
+        force = control.ideal_forces(u, decoupled)
+        np.testing.assert_allclose(force, control.motor_forces(torque), rtol=1e-12, atol=1e-9)
+        u = np.array(u)
         t_ref, f_ref, s_ref = reference.controller_update(
             tau, y, theta_m, period, omega, scaling, gains, levels, decoupled
         )

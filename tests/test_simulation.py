@@ -54,26 +54,6 @@ def test_impact_3kg_walks_ten_seconds(fig09):
     assert impact.metrics["performance_index"] != fig09.metrics["performance_index"]
 
 
-def test_varying_speed_walks_and_changes_step_inside_4_to_6_s(varying):
-    assert varying.status == "completed" and varying.time[-1] == pytest.approx(10.0)
-    starts = np.concatenate([[0.0], varying.steps["time"][:-1]])
-    ends = varying.steps["time"]
-    inside = (ends > 4.0) & (ends < 6.5) & (starts >= 4.0)
-    before = ends < 4.0
-    assert inside.sum() >= 1 and before.sum() >= 3
-    assert np.all(varying.steps["duration"][inside] < 0.75)
-    assert np.all(varying.steps["length"][inside] < 0.7)
-    np.testing.assert_allclose(varying.steps["duration"][before], 1.0, atol=0.05)
-    assert np.all(varying.steps["length"][before] > 1.0)
-
-
-def test_a_step_uses_the_segment_in_force_when_it_starts(varying):
-    """The step that starts just before 4 s keeps T_m = 1.0 s although it ends in the 0.5 s segment."""
-    starts = np.concatenate([[0.0], varying.steps["time"][:-1]])
-    k = np.flatnonzero((starts > 3.0) & (starts < 4.0))[0]
-    assert varying.steps["duration"][k] > 0.9
-
-
 def test_paper_actuation_falls_quickly():
     """E5: with T = −G_u Γ through the paper's B the swing leg runs away within about 0.06 s."""
     r = run("fig09_small_error", "controller.actuation=paper")

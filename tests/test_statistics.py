@@ -4,8 +4,9 @@ With fast-math the rounding, and so a single trajectory, depends on how LLVM arr
 (E14); what must not change is the distribution. ``tests/data/first_version_ensembles.json``
 holds every metric of 16 starts per config perturbed by up to 1e-6° (``benchmarks/
 record_ensembles.py``), from the first version of mlflc. Here the same starts run with this
-build: the fraction that walks must agree (95 % Wilson intervals overlap), and each metric's
-median over the members must lie within the larger of the two ensembles' ranges.
+build, with the first version's rules for speed changes: the fraction that walks must agree
+(95 % Wilson intervals overlap), and each metric's median over the members must lie within the
+larger of the two ensembles' ranges.
 """
 
 import json
@@ -27,11 +28,15 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return centre - half, centre + half
 
 
+#: The speed-change rules of the first version (E17), so that like is compared with like.
+LEGACY = ["gait.switching=step_start", "gait.transition=jump"]
+
+
 @pytest.fixture(scope="module")
 def ensembles():
     from record_ensembles import record
 
-    return {config: record(ROOT / config) for config in RECORDED["configs"]}
+    return {config: record(ROOT / config, LEGACY) for config in RECORDED["configs"]}
 
 
 def columns(rows, metric):

@@ -58,6 +58,54 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", populate_by_name=True, validate_default=True)
 
 
+class Motors(_Model):
+    """The motors between the controller and the joints (all ideal by default, E21)."""
+
+    torque_limit: float | list[float] | None = Field(
+        None, description="|T| limit of each motor [ankle, hip_torso, hip_swing], N·m; one number for all"
+    )
+    time_constant: float = Field(0.0, ge=0, description="first-order lag of the motors' torque, s (0: none)")
+    delay_periods: int = Field(
+        0, ge=0, le=1000, description="control periods between a controller update and the motors acting on it"
+    )
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _limits(cls, v):
+        values = [v] * 3 if isinstance(v, (int, float)) else v
+        if values is not None and (len(values) != 3 or not all(x > 0 for x in values)):
+            raise ValueError("must be a number > 0 or three numbers > 0 (N·m per motor)")
+        return v
+
+    def limits(self) -> list[float]:
+        """The three torque limits, N·m (inf for none)."""
+        if self.torque_limit is None:
+            return [math.inf] * 3
+        if isinstance(self.torque_limit, (int, float)):
+            return [float(self.torque_limit)] * 3
+        return [float(x) for x in self.torque_limit]
+
+    @property
+    def ideal(self) -> bool:
+        return self.torque_limit is None and self.time_constant == 0 and self.delay_periods == 0
+
+
+class Sensors(_Model):
+    """What the controller measures of the state (exact by default, E21)."""
+
+    angle_noise_deg: float = Field(0.0, ge=0, description="std of Gaussian noise on the measured angles, deg")
+    rate_noise_deg_s: float = Field(0.0, ge=0, description="std of Gaussian noise on the measured rates, deg/s")
+    angle_resolution_deg: float = Field(0.0, ge=0, description="encoder quantization of the angles, deg (0: none)")
+    rate_resolution_deg_s: float = Field(0.0, ge=0, description="quantization of the rates, deg/s (0: none)")
+    seed: int = Field(0, ge=0, lt=2**63, description="seed of the noise")
+
+    @property
+    def ideal(self) -> bool:
+        return not (
+            self.angle_noise_deg or self.rate_noise_deg_s or self.angle_resolution_deg or self.rate_resolution_deg_s
+        )
+
+
 class RobotParameters(_Model):
     """Three-link biped (Table 1; E2 for what the paper leaves out). Lengths m, masses kg."""
 
@@ -73,6 +121,8 @@ class RobotParameters(_Model):
     I2: float | None = Field(None, gt=0, description="torso inertia about its CoM, kg m² (rod of 2 l2)")
     I3: float | None = Field(None, gt=0, description="swing-leg inertia about its CoM, kg m² (rod)")
     g: float = Field(9.81, gt=0, description="gravity, m/s²")
+    motors: Motors = Field(default_factory=Motors)
+    sensors: Sensors = Field(default_factory=Sensors)
 
     @model_validator(mode="after")
     def _defaults(self):
@@ -130,6 +180,14 @@ class Gait(_Model):
     schedule: list[ScheduleSegment] = Field(
         default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=paper.THETA_M_DEG, T_m=paper.STEP_PERIOD)],
         min_length=1,
+    )
+    switching: Literal["nearest_touchdown", "step_start"] = Field(
+        "nearest_touchdown",
+        description="when a segment takes effect: at the touchdown nearest its 'from' (E17), or at the first "
+        "step that starts after it",
+    )
+    transition: Literal["blend", "jump"] = Field(
+        "blend", description="the first step of a new segment: a transition step (E17), or the new gait at once"
     )
 
     @field_validator("omega")
@@ -250,10 +308,16 @@ class Simulation(_Model):
 
 
 class Metrics(_Model):
-    """Weights of the performance index, Eq. (4): Q and R are diagonal (E6: Q = I6, R = I3)."""
+    """Weights of the paper's index, Eq. (4) (Q and R diagonal, E6: Q = I6, R = I3), and the
+    tolerances of the absolute index (E13)."""
 
     state_weights: list[float] = Field([1.0] * 6, min_length=6, max_length=6)
     torque_weights: list[float] = Field([1.0] * 3, min_length=3, max_length=3)
+    angle_tolerance_deg: float = Field(1.0, gt=0, description="angle error of one unit of the absolute index, deg")
+    rate_tolerance_deg_s: float = Field(10.0, gt=0, description="rate error of one unit of the absolute index, deg/s")
+    torque_tolerance: list[float] | None = Field(
+        None, min_length=3, max_length=3, description="motor torque of one unit of the absolute index, N·m; default G_u"
+    )
 
 
 class TouchdownForce(_Model):

@@ -219,3 +219,63 @@ def format_poles(poles, digits=None):
     first.update({a: f"{p[a].real:{spec}}±{p[a].imag:{spec}}j" for a, _ in pairs})
     order = sorted(reals + [min(a, b) for a, b in pairs])
     return ", ".join(first[i] if i in first else first[next(a for a, b in pairs if b == i)] for i in order)
+
+
+def sliding_motion(scaling):
+    """What a design places: the motion of the errors on the switching manifold S = C0ᵀx = 0 (E19).
+
+    Split each surface into the coefficients of the angle errors C_e and of the rate errors C_r
+    (S = C_e e + C_r ė over the three joints). On the manifold ė = Λ e with Λ = −C_r⁻¹ C_e:
+    Λ's eigenvalues are the decay rates the sliding motion really has, whatever poles built
+    the surfaces. In the paper's designs C_e ≈ r C_r (exactly for Figs. 7 and 9, whose
+    characteristic polynomial is (ϑ + r) times an even polynomial; within 0.3 % for Table 2's),
+    so Λ ≈ −r I: every joint's error decays as ė = −r e, and the complex pole pairs only weight
+    the joints within each surface.
+
+    Parameters
+    ----------
+    scaling : array_like, shape (3, 6)
+        Normalized scaling factors over [x1, ẋ1, x2, ẋ2, x3, ẋ3] (:func:`scaling_factors`).
+
+    Returns
+    -------
+    dict
+        ``angle_coefficients`` and ``rate_coefficients`` (3, 3), surface × joint;
+        ``sliding_matrix`` Λ (3, 3) and ``sliding_eigenvalues`` (3,), 1/s (NaN when C_r is
+        singular); ``joint_rates`` (3,): −Λ_jj, the rate at which joint j's own error decays
+        on the manifold, 1/s; ``coupling``: the largest off-diagonal |Λ_ij| over the largest
+        |Λ_jj|; ``shared_rate``: r when Λ = −r I to within :data:`SHARED_RATE_TOLERANCE`
+        (eigenvalues and coupling), else None; ``rate_spread``: the eigenvalues' range over
+        their mean's magnitude.
+    """
+    s = np.asarray(scaling, dtype=float)
+    angle, rate = s[:, 0::2], s[:, 1::2]
+    try:
+        sliding = -np.linalg.solve(rate, angle)
+    except np.linalg.LinAlgError:
+        sliding = np.full((3, 3), np.nan)
+    finite = bool(np.all(np.isfinite(sliding)))
+    eigenvalues = np.linalg.eigvals(sliding) if finite else np.full(3, np.nan)
+    diagonal = np.diag(sliding)
+    off = sliding - np.diag(diagonal)
+    scale = float(np.max(np.abs(diagonal))) if finite else float("nan")
+    coupling = float(np.max(np.abs(off)) / scale) if finite and scale > 0 else float("inf")
+    mean = complex(np.mean(eigenvalues))
+    spread = float(np.max(np.abs(eigenvalues - mean)) / abs(mean)) if finite and mean != 0 else float("inf")
+    shared = -mean.real if spread <= SHARED_RATE_TOLERANCE and coupling <= SHARED_RATE_TOLERANCE else None
+    return {
+        "angle_coefficients": angle,
+        "rate_coefficients": rate,
+        "sliding_matrix": sliding,
+        "sliding_eigenvalues": eigenvalues,
+        "joint_rates": -diagonal,
+        "coupling": coupling,
+        "shared_rate": shared,
+        "rate_spread": spread,
+    }
+
+
+#: Sliding rates within this relative spread (and joints coupled this weakly) count as one shared
+#: rate (the Table 2 designs, whose pair 4.8±5i is not the mirror of −5±5i, spread by about 0.3 %;
+#: Figs. 7 and 9 by none).
+SHARED_RATE_TOLERANCE = 0.01

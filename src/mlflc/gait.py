@@ -27,8 +27,12 @@ from ._jit import jit
 from .model import P_G, P_I1, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
 from .paper import OMEGA as PAPER_OMEGA
 
-#: Number of floats in a step plan (:func:`step_plan`).
-PLAN_SIZE = 8
+#: A step's reference plan is a tuple of PLAN_SIZE floats: (kind, θm, T_m, ω, D1, D2, P1, P2,
+#: P3, then per joint the cubic c0..c3 of a transition step). kind NOMINAL is the gait of
+#: Eqs. (5)–(7); kind BLEND a transition step (E17).
+PLAN_SIZE = 21
+NOMINAL = 0.0
+BLEND = 1.0
 
 
 @jit(inline=True)
@@ -46,15 +50,73 @@ def step_plan(theta_m, step_period, omega):
 
     Returns
     -------
-    tuple of 8 float
-        (θm, T_m, ω, D1, D2, P1, P2, P3).
+    tuple of PLAN_SIZE float
+        (NOMINAL, θm, T_m, ω, D1, D2, P1, P2, P3, 0, …).
     """
     d1 = -theta_m
     d2 = theta_m / np.tanh(0.5 * omega * step_period)
     p1 = omega * (d1 * np.sinh(omega * step_period) + d2 * np.cosh(omega * step_period))
     p2 = -(6.0 * theta_m + 3.0 * p1 * step_period) / step_period**2
     p3 = (4.0 * theta_m + 2.0 * p1 * step_period) / step_period**3
-    return (theta_m, step_period, omega, d1, d2, p1, p2, p3)
+    z = 0.0
+    return (NOMINAL, theta_m, step_period, omega, d1, d2, p1, p2, p3, z, z, z, z, z, z, z, z, z, z, z, z)
+
+
+@jit(inline=True)
+def _hermite(a0, v0, a1, v1, period):
+    """Cubic c0 + c1 τ + c2 τ² + c3 τ³ with angle a0, rate v0 at τ = 0 and a1, v1 at τ = period."""
+    c2 = (3.0 * (a1 - a0) - (2.0 * v0 + v1) * period) / period**2
+    c3 = (2.0 * (a0 - a1) + (v0 + v1) * period) / period**3
+    return a0, v0, c2, c3
+
+
+@jit(inline=True)
+def blend_plan(theta_m, step_period, omega, start):
+    """A transition step (E17): from the state ``start`` to the end of the new gait's step.
+
+    Each joint follows the cubic that matches ``start`` = (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3) at τ = 0
+    and, at τ = T_m, the state in which the new gait (θm, T_m) ends its steps: θ1 = θm,
+    θ2 = 0, θ3 = −θm with the rates θ̇1 = θ̇3 = ω D2, θ̇2 = 0. The next step is the new gait's.
+
+    Returns
+    -------
+    tuple of PLAN_SIZE float
+        (BLEND, θm, T_m, ω, D1, D2, P1, P2, P3 of the new gait, cubic of θ1, of θ2, of θ3).
+    """
+    nominal = step_plan(theta_m, step_period, omega)
+    end_rate = omega * nominal[5]
+    a = _hermite(start[0], start[3], theta_m, end_rate, step_period)
+    b = _hermite(start[1], start[4], 0.0, 0.0, step_period)
+    c = _hermite(start[2], start[5], -theta_m, end_rate, step_period)
+    return (
+        BLEND,
+        nominal[1],
+        nominal[2],
+        nominal[3],
+        nominal[4],
+        nominal[5],
+        nominal[6],
+        nominal[7],
+        nominal[8],
+        a[0],
+        a[1],
+        a[2],
+        a[3],
+        b[0],
+        b[1],
+        b[2],
+        b[3],
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+    )
+
+
+@jit(inline=True)
+def _cubic(plan, at, tau):
+    c0, c1, c2, c3 = plan[at], plan[at + 1], plan[at + 2], plan[at + 3]
+    return c0 + tau * (c1 + tau * (c2 + tau * c3)), c1 + tau * (2.0 * c2 + 3.0 * tau * c3), 2.0 * c2 + 6.0 * c3 * tau
 
 
 @jit(inline=True)
@@ -65,17 +127,21 @@ def reference_state(tau, plan):
     ----------
     tau : float
         Time since the step began, s.
-    plan : tuple of 8 float
-        From :func:`step_plan`.
+    plan : tuple of PLAN_SIZE float
+        From :func:`step_plan` or :func:`blend_plan`.
 
     Returns
     -------
     tuple of 6 float
         rad and rad/s, in the paper's ordering of Y.
     """
-    theta_m, period, omega, d1, d2, p1, p2, p3 = plan
+    theta_m, period, omega = plan[1], plan[2], plan[3]
     if tau >= period:
         return (theta_m, 0.0, 0.0, 0.0, -theta_m, 0.0)
+    if plan[0] == BLEND:
+        a, b, c = _cubic(plan, 9, tau), _cubic(plan, 13, tau), _cubic(plan, 17, tau)
+        return (a[0], a[1], b[0], b[1], c[0], c[1])
+    d1, d2, p1, p2, p3 = plan[4], plan[5], plan[6], plan[7], plan[8]
     e = np.exp(omega * tau)
     ch = 0.5 * (e + 1.0 / e)
     sh = 0.5 * (e - 1.0 / e)
@@ -90,6 +156,19 @@ def reference_state(tau, plan):
 
 
 @jit(inline=True)
+def reference_acceleration(tau, plan):
+    """Desired accelerations (θ̈1*, θ̈2*, θ̈3*) at time τ into the step, rad/s² (zero past T_m)."""
+    period, omega = plan[2], plan[3]
+    if tau >= period:
+        return (0.0, 0.0, 0.0)
+    if plan[0] == BLEND:
+        return (_cubic(plan, 9, tau)[2], _cubic(plan, 13, tau)[2], _cubic(plan, 17, tau)[2])
+    d1, d2, p2, p3 = plan[4], plan[5], plan[7], plan[8]
+    e = np.exp(omega * tau)
+    return (omega * omega * (d1 * 0.5 * (e + 1.0 / e) + d2 * 0.5 * (e - 1.0 / e)), 0.0, 2.0 * p2 + 6.0 * p3 * tau)
+
+
+@jit(inline=True)
 def segment_at(schedule, t):
     """Index of the schedule segment in force at time t (rows sorted by start time)."""
     k = 0
@@ -97,6 +176,18 @@ def segment_at(schedule, t):
         if schedule[i, 0] <= t:
             k = i
     return k
+
+
+@jit(inline=True)
+def segment_of_step(schedule, t_touchdown, ending_period, nearest):
+    """The schedule segment of the step that starts at a touchdown at ``t_touchdown`` (E17).
+
+    With ``nearest``, a segment takes effect at the touchdown nearest its ``from``: the one in
+    force at t + T/2, T the period of the step that ends (so a change asked for at 4.0 s is
+    made at a touchdown at 3.993 s, not one step later). Without, the segment in force at t
+    (a step keeps the gait in force when it started).
+    """
+    return segment_at(schedule, t_touchdown + 0.5 * ending_period if nearest else t_touchdown)
 
 
 @jit

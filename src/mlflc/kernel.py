@@ -1,11 +1,14 @@
 """The compiled closed loop: one call advances a run by a segment of integration steps.
 
 :func:`run_segment` reads as the algorithm it runs, over the helpers of
-:mod:`mlflc.integration` and :mod:`mlflc.control`: update the controller (every control
-period), take an RK4 step, locate a touchdown inside it and exchange support, accumulate the
-metrics (:func:`mlflc.metrics.accumulate`), check for a fall, store a sample. It takes plain
-arrays and tuples, and everything a run needs to go on is in its ``state`` vector (layout
-``ST_*``) and accumulators, so a run cut into segments is the same run as one call.
+:mod:`mlflc.integration`, :mod:`mlflc.control` and :mod:`mlflc.lemma3`: update the controller
+every control period (measure, compute u = −G_u Γ, evaluate Lemma 3, command the motors
+through the delay line), take an RK4 step with the motors' applied torque, locate a touchdown
+inside it, exchange support and plan the next step (a transition step where the speed changes,
+E17), accumulate the metrics (:func:`mlflc.metrics.accumulate`), check for a fall, store a
+sample. It takes plain arrays and tuples, and everything a run needs to go on is in its
+``state`` vector (layout ``ST_*``), its accumulators, its delay line and its random generator,
+so a run cut into segments is the same run as one call.
 """
 
 from __future__ import annotations
@@ -14,9 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import control, gait, integration, model
+from . import control, gait, integration, lemma3, model
 from ._jit import jit
-from .metrics import accumulate, start_accumulators
+from .metrics import accumulate, accumulate_control, start_accumulators
 from .model import P_L1, P_L3
 from .status import RunStatus
 
@@ -32,15 +35,21 @@ ST_STEP_START = 8  # time the current single-support step began, s
 ST_LAST_TOUCHDOWN = 9  # time of the last touchdown, s (−1: none yet)
 ST_FOOT_X = 10  # world x of the stance foot, m
 ST_EVENT = 11  # touchdown function at the current state
-ST_FORCE = 12  # held generalized control forces, (3,) N·m
-ST_TORQUE = 15  # held motor torques, (3,) N·m
-ST_SURFACE = 18  # held switching-surface values, (3,)
-ST_PLAN = 21  # the current step's reference plan, (gait.PLAN_SIZE,)
-ST_TOUCHDOWNS = ST_PLAN + gait.PLAN_SIZE  # support exchanges so far
-ST_STATUS = ST_TOUCHDOWNS + 1  # RunStatus value
-ST_STARTED = ST_STATUS + 1  # 1 once the initial control update and sample are done
-ST_STOPPED = ST_STARTED + 1  # 1 once the run stopped at its last asked-for touchdown
-N_STATE = ST_STOPPED + 1
+ST_FORCE = 12  # held generalized control forces of ideal motors, (3,) N·m
+ST_TARGET = 15  # motor torques the motors are driven towards (after limit and delay), (3,) N·m
+ST_APPLIED = 18  # motor torques applied (after the lag), (3,) N·m
+ST_SURFACE = 21  # held switching-surface values, (3,)
+ST_LEMMA = 24  # held Lemma 3 quantities: g_ℓ, |F_l| (3), needed gain (3), margin (3), inside (3)
+ST_SEGMENT = 37  # index of the schedule segment of the current step
+ST_DELAY_HEAD = 38  # position of the oldest command in the delay line
+ST_TOUCHDOWNS = 39  # support exchanges so far
+ST_STATUS = 40  # RunStatus value
+ST_STARTED = 41  # 1 once the initial control update and sample are done
+ST_STOPPED = 42  # 1 once the run stopped at its last asked-for touchdown
+ST_FALL = 43  # why the run fell: FALL_* below (0: it did not)
+ST_PLAN = 44  # the current step's reference plan, (gait.PLAN_SIZE,)
+N_STATE = ST_PLAN + gait.PLAN_SIZE
+N_LEMMA = 13
 
 #: Stored series, in the order of the kernel's record tuple, and their widths.
 SERIES = (
@@ -52,9 +61,23 @@ SERIES = (
     ("torque", 3),
     ("surface", 3),
     ("stance_foot", 2),
+    ("g_lower", 0),
+    ("drift", 3),
+    ("needed_gain", 3),
+    ("margin", 3),
+    ("in_boundary_layer", 3),
 )
 #: Per-touchdown rows, in the order of the kernel's steps tuple, and their widths.
-STEP_FIELDS = (("time", 0), ("duration", 0), ("length", 0), ("stance_angle", 0), ("hip_height", 0), ("state_after", 6))
+STEP_FIELDS = (
+    ("time", 0),
+    ("duration", 0),
+    ("length", 0),
+    ("stance_angle", 0),
+    ("hip_height", 0),
+    ("state_after", 6),
+    ("segment", 0),
+    ("transition", 0),
+)
 
 
 class KernelOptions(NamedTuple):
@@ -70,12 +93,38 @@ class KernelOptions(NamedTuple):
     fall_hip_height: float  # m
     fall_angle: float  # rad
     stop_after_touchdowns: int  # end the run at this touchdown, just after the exchange (0: never)
+    nearest_touchdown: bool  # a speed change takes effect at the touchdown nearest its start (E17)
+    blend: bool  # the first step after a speed change is a transition step (E17)
+    ideal_motors: bool  # no torque limit, lag or delay: u acts at once, exactly
+    torque_limit: tuple  # |T_i| limits, N·m (inf: none)
+    lag_factor: float  # 1 − exp(−dt/τ) of the motors' first-order lag (1: none)
+    delay_periods: int  # control periods between a command and the motors (E21)
+    ideal_sensors: bool  # no noise or quantization
+    sensors: tuple  # (angle noise std rad, rate noise std rad/s, angle resolution rad, rate resolution rad/s)
+
+
+#: Why a run fell (state slot ST_FALL).
+FALL_HIP, FALL_STANCE, FALL_TORSO, FALL_SWING = 1, 2, 3, 4
+FALL_REASONS = {
+    FALL_HIP: "the hip fell below fall_hip_height",
+    FALL_STANCE: "the stance leg passed fall_angle_deg",
+    FALL_TORSO: "the torso passed fall_angle_deg",
+    FALL_SWING: "the swing leg passed fall_angle_deg",
+}
 
 
 @jit(inline=True)
-def has_fallen(y, hip_height, fall_hip_height, fall_angle):
-    """Hip below the fall height, or a link past ±fall_angle from the vertical."""
-    return hip_height < fall_hip_height or abs(y[0]) > fall_angle or abs(y[1]) > fall_angle or abs(y[2]) > fall_angle
+def fall_reason(y, hip_height, fall_hip_height, fall_angle):
+    """0, or why the biped has fallen: hip below the fall height, or a link past ±fall_angle."""
+    if hip_height < fall_hip_height:
+        return FALL_HIP
+    if abs(y[0]) > fall_angle:
+        return FALL_STANCE
+    if abs(y[1]) > fall_angle:
+        return FALL_TORSO
+    if abs(y[2]) > fall_angle:
+        return FALL_SWING
+    return 0
 
 
 @jit(inline=True)
@@ -87,9 +136,9 @@ def all_finite(y):
 
 
 @jit(inline=True)
-def record_sample(record, n, t, y, yref, torque, surface, foot_x):
-    """Store sample n: state, its reference, the held torque and surfaces, the stance foot."""
-    r_time, r_q, r_qd, r_qref, r_qdref, r_torque, r_surface, r_foot = record
+def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
+    """Store sample n: state, its reference, the applied torque, surfaces, stance foot, Lemma 3."""
+    r_time, r_q, r_qd, r_qref, r_qdref, r_torque, r_surface, r_foot, r_g, r_drift, r_needed, r_margin, r_inside = record
     r_time[n] = t
     for i in range(3):
         r_q[n, i] = y[i]
@@ -98,14 +147,40 @@ def record_sample(record, n, t, y, yref, torque, surface, foot_x):
         r_qdref[n, i] = yref[2 * i + 1]
         r_torque[n, i] = torque[i]
         r_surface[n, i] = surface[i]
+        r_drift[n, i] = lemma[1 + i]
+        r_needed[n, i] = lemma[4 + i]
+        r_margin[n, i] = lemma[7 + i]
+        r_inside[n, i] = lemma[10 + i]
     r_foot[n, 0] = foot_x
     r_foot[n, 1] = 0.0
+    r_g[n] = lemma[0]
 
 
 @jit(inline=True)
-def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after):
-    """Store touchdown n: its time, the step's duration and length, the posture, the state just after."""
-    s_time, s_duration, s_length, s_stance, s_hip, s_state = steps
+def lemma_record(g_lower, drift, needed, margin, inside):
+    """The held Lemma 3 quantities as one tuple: g_ℓ, |F_l| (3), needed gain (3), margin (3), inside (3)."""
+    return (
+        g_lower,
+        drift[0],
+        drift[1],
+        drift[2],
+        needed[0],
+        needed[1],
+        needed[2],
+        margin[0],
+        margin[1],
+        margin[2],
+        inside[0],
+        inside[1],
+        inside[2],
+    )
+
+
+@jit(inline=True)
+def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition):
+    """Store touchdown n: its time, the step's duration and length, the posture, the state just
+    after, the schedule segment of the step it starts and whether that step is a transition."""
+    s_time, s_duration, s_length, s_stance, s_hip, s_state, s_segment, s_transition = steps
     s_time[n] = t_event
     s_duration[n] = t_event - step_start
     s_length[n] = length
@@ -113,11 +188,16 @@ def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height,
     s_hip[n] = hip_height
     for i in range(6):
         s_state[n, i] = state_after[i]
+    s_segment[n] = segment
+    s_transition[n] = transition
 
 
 @jit(inline=True)
-def _load3(state, at):
-    return state[at], state[at + 1], state[at + 2]
+def _load(state, at, n):
+    """``n`` consecutive slots of the state as a tuple (n a compile-time constant)."""
+    if n == 3:
+        return (state[at], state[at + 1], state[at + 2])
+    return (state[at], state[at + 1], state[at + 2], state[at + 3], state[at + 4], state[at + 5])
 
 
 @jit(inline=True)
@@ -126,8 +206,68 @@ def _store(state, at, values):
         state[at + i] = values[i]
 
 
+@jit(inline=True)
+def next_plan(schedule, omega, t_event, plan, segment, measured, options):
+    """The schedule segment and the reference plan of the step that starts at a touchdown (E17).
+
+    With ``nearest_touchdown`` a segment takes effect at the touchdown nearest its start: at a
+    touchdown t, the segment in force at t + T/2 (T the period of the step that ends); else
+    the segment in force at t. A step that starts a new segment is, with ``blend``, a
+    transition step from the measured state to the new gait's end of step.
+    """
+    new_segment = gait.segment_of_step(schedule, t_event, plan[2], options.nearest_touchdown)
+    theta_m, period = schedule[new_segment, 1], schedule[new_segment, 2]
+    if options.blend and new_segment != segment:
+        return new_segment, gait.blend_plan(theta_m, period, omega, measured)
+    return new_segment, gait.step_plan(theta_m, period, omega)
+
+
+@jit(inline=True)
+def through_delay_line(command, delay_line, head):
+    """Push a periodic update's command into the delay line and take out the oldest (the new target).
+
+    Returns (target, new head). ``delay_line`` holds the commands in flight, oldest at ``head``.
+    """
+    oldest = (delay_line[head, 0], delay_line[head, 1], delay_line[head, 2])
+    delay_line[head, 0], delay_line[head, 1], delay_line[head, 2] = command
+    return oldest, (head + 1) % delay_line.shape[0]
+
+
+@jit(inline=True)
+def replace_newest(command, delay_line, head):
+    """The extra update at a support exchange replaces the newest command in flight (the reference restarted)."""
+    newest = (head - 1) % delay_line.shape[0]
+    delay_line[newest, 0], delay_line[newest, 1], delay_line[newest, 2] = command
+
+
+@jit(inline=True)
+def motor_targets(command, options, delay_line, head, periodic, target):
+    """Where the motors are driven after an update's ``command``: at once, or after the delay line."""
+    if options.delay_periods == 0:
+        return command, head
+    if periodic:
+        return through_delay_line(command, delay_line, head)
+    replace_newest(command, delay_line, head)
+    return target, head
+
+
 @jit(nogil=True)
-def run_segment(dynamics, plant, controller, schedule, omega, options, disturbances, state, acc, record, steps, k_stop):
+def run_segment(
+    dynamics,
+    plant,
+    controller,
+    schedule,
+    omega,
+    options,
+    disturbances,
+    state,
+    acc,
+    delay_line,
+    rng,
+    record,
+    steps,
+    k_stop,
+):
     """Advance the closed loop from ``state`` to integration step ``k_stop`` (see the module docstring).
 
     Parameters
@@ -146,9 +286,13 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
         See :func:`mlflc.integration.add_disturbance_forces`.
     state, acc : ndarray
         The run's state (``ST_*`` layout) and metric accumulators; updated in place.
-    record : tuple of 8 ndarray
+    delay_line : ndarray, shape (max(1, delay), 3)
+        Motor commands in flight; updated in place.
+    rng : ndarray of uint64, shape (1,)
+        State of the sensors' random generator; updated in place.
+    record : tuple of ndarray
         Buffers of the stored series (:data:`SERIES`), filled from row 0.
-    steps : tuple of 5 ndarray
+    steps : tuple of ndarray
         Buffers of the touchdown rows (:data:`STEP_FIELDS`), filled from row 0.
     k_stop : int
         Stop before this integration step (or earlier: a fall, a divergence, or a full buffer).
@@ -166,16 +310,32 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
     record_capacity = record[0].shape[0]
     steps_capacity = steps[0].shape[0]
 
-    y = (state[0], state[1], state[2], state[3], state[4], state[5])
+    y = _load(state, ST_Y, 6)
     t = state[ST_TIME]
     k = int(state[ST_STEPS_TAKEN])
     step_start = state[ST_STEP_START]
     last_touchdown = state[ST_LAST_TOUCHDOWN]
     foot_x = state[ST_FOOT_X]
     event_before = state[ST_EVENT]
-    control_force = _load3(state, ST_FORCE)
-    torque = _load3(state, ST_TORQUE)
-    surface = _load3(state, ST_SURFACE)
+    control_force = _load(state, ST_FORCE, 3)
+    target = _load(state, ST_TARGET, 3)
+    applied = _load(state, ST_APPLIED, 3)
+    surface = _load(state, ST_SURFACE, 3)
+    lemma = (
+        state[ST_LEMMA],
+        state[ST_LEMMA + 1],
+        state[ST_LEMMA + 2],
+        state[ST_LEMMA + 3],
+        state[ST_LEMMA + 4],
+        state[ST_LEMMA + 5],
+        state[ST_LEMMA + 6],
+        state[ST_LEMMA + 7],
+        state[ST_LEMMA + 8],
+        state[ST_LEMMA + 9],
+        state[ST_LEMMA + 10],
+        state[ST_LEMMA + 11],
+        state[ST_LEMMA + 12],
+    )
     plan = (
         state[ST_PLAN],
         state[ST_PLAN + 1],
@@ -185,49 +345,100 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
         state[ST_PLAN + 5],
         state[ST_PLAN + 6],
         state[ST_PLAN + 7],
+        state[ST_PLAN + 8],
+        state[ST_PLAN + 9],
+        state[ST_PLAN + 10],
+        state[ST_PLAN + 11],
+        state[ST_PLAN + 12],
+        state[ST_PLAN + 13],
+        state[ST_PLAN + 14],
+        state[ST_PLAN + 15],
+        state[ST_PLAN + 16],
+        state[ST_PLAN + 17],
+        state[ST_PLAN + 18],
+        state[ST_PLAN + 19],
+        state[ST_PLAN + 20],
     )
+    segment = int(state[ST_SEGMENT])
+    head = int(state[ST_DELAY_HEAD])
     touchdowns = int(state[ST_TOUCHDOWNS])
     status = int(state[ST_STATUS])
     sincos = model.angle_sincos(y[0], y[1], y[2])
     n_rec = 0
     n_steps = 0
-
-    if state[ST_STARTED] == 0.0:
-        # The initial error (E7), the first control update (τ = 0) and the first sample.
-        yref = gait.reference_state(0.0, plan)
-        start_accumulators(acc, (y[0] - yref[0], y[1] - yref[2], y[2] - yref[4]))
-        control_force, torque, surface, yref = control.control_update(
-            0.0, y, plan, scaling, gains, table, options.decoupled
-        )
-        record_sample(record, 0, 0.0, y, yref, torque, surface, foot_x)
-        n_rec = 1
-        event_before = integration.touchdown_function(y[0], sincos, lengths, plan[0], options.touchdown_fraction)
-        state[ST_STARTED] = 1.0
-
-    # The next integration steps that update the controller (at the top of a step, from
-    # k = control_every on) and store a sample (after a step): counted, not divided, per step.
-    next_control = max(options.control_every, -(-k // options.control_every) * options.control_every)
+    # The next integration steps after which the controller updates and a sample is stored:
+    # counted, not divided, per step. An update due when the last segment ended was done then.
+    next_control = (k // options.control_every + 1) * options.control_every
     next_record = (k // options.record_every + 1) * options.record_every
-    while k < k_stop and status == COMPLETED and state[ST_STOPPED] == 0.0:
-        if k == next_control:
-            control_force, torque, surface, _ = control.control_update(
-                t - step_start, y, plan, scaling, gains, table, options.decoupled
+    update = state[ST_STARTED] == 0.0  # the first update, at τ = 0
+    while True:
+        if update and status == COMPLETED and k < max(options.n_total, 1):
+            # One control update: measure, the MLFLC, Lemma 3 on the true state, the motors.
+            tau = t - step_start
+            measured = y if options.ideal_sensors else control.measure(y, options.sensors, rng)
+            u, surface, yref = control.control_update(tau, measured, plan, scaling, gains, table)
+            g_lower, drift, needed, margin = lemma3.lemma3_terms(
+                y, sincos, tau, plan, scaling, gains, dynamics, options.decoupled
             )
-            next_control += options.control_every
+            inside = control.inside_boundary_layer(u, gains)
+            lemma = lemma_record(g_lower, drift, needed, margin, inside)
+            accumulate_control(acc, g_lower, needed, margin, inside)
+            command = control.motor_command(u, options.decoupled, options.torque_limit)
+            if options.ideal_motors:
+                control_force = control.ideal_forces(u, options.decoupled)
+                target = applied = command
+            else:
+                target, head = motor_targets(command, options, delay_line, head, True, target)
+            if state[ST_STARTED] == 0.0:
+                # The initial error (E7) and the first sample.
+                if not options.ideal_motors:
+                    applied = control.driven(applied, target, options.lag_factor)
+                start_accumulators(acc, (y[0] - yref[0], y[1] - yref[2], y[2] - yref[4]), applied)
+                record_sample(record, 0, 0.0, y, yref, applied, surface, foot_x, lemma)
+                n_rec = 1
+                event_before = integration.touchdown_function(
+                    y[0], sincos, lengths, plan[1], options.touchdown_fraction
+                )
+                state[ST_STARTED] = 1.0
+        update = False
+        if (
+            k >= k_stop
+            or status != COMPLETED
+            or state[ST_STOPPED] != 0.0
+            or n_rec == record_capacity
+            or n_steps == steps_capacity
+        ):
+            break  # done, or the caller empties the buffers and calls again
+        if not options.ideal_motors:
+            applied = control.driven(applied, target, options.lag_factor)
+            control_force = control.motor_forces(applied)
         t_next = (k + 1) * dt
         loop = (control_force, dynamics, lengths, last_touchdown, disturbances)
         y_new = integration.rk4_step(t, y, sincos, dt, loop)
         sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
-        event_after = integration.touchdown_function(y_new[0], sincos_new, lengths, plan[0], options.touchdown_fraction)
+        event_after = integration.touchdown_function(y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction)
 
         if event_before < 0.0 and event_after >= 0.0:
             h, y_event = integration.locate_touchdown(
-                t, y, sincos, dt, event_before, event_after, loop, plan[0], options.touchdown_fraction
+                t, y, sincos, dt, event_before, event_after, loop, plan[1], options.touchdown_fraction
             )
             t_event = t + h
             length = lengths[0] * np.sin(y_event[0]) - lengths[1] * np.sin(y_event[2])
             y = integration.exchange_support(y_event, plant, options.rigid_impact)
-            record_step(steps, n_steps, t_event, step_start, length, y_event[0], lengths[0] * np.cos(y_event[0]), y)
+            measured = y if options.ideal_sensors else control.measure(y, options.sensors, rng)
+            segment, plan = next_plan(schedule, omega, t_event, plan, segment, measured, options)
+            record_step(
+                steps,
+                n_steps,
+                t_event,
+                step_start,
+                length,
+                y_event[0],
+                lengths[0] * np.cos(y_event[0]),
+                y,
+                segment,
+                plan[0],
+            )
             n_steps += 1
             touchdowns += 1
             foot_x += length
@@ -237,19 +448,25 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
                 t = t_event
                 state[ST_STOPPED] = 1.0
                 break
-            segment = gait.segment_at(schedule, t_event)
-            plan = gait.step_plan(schedule[segment, 1], schedule[segment, 2], omega)
-            control_force, torque, surface, _ = control.control_update(
-                0.0, y, plan, scaling, gains, table, options.decoupled
-            )
-            # The rest of the step in the new support frame.
+            # The reference restarts: one more control update, then the rest of the step in the
+            # new support frame.
             sincos = model.angle_sincos(y[0], y[1], y[2])
+            u, surface, _ = control.control_update(0.0, measured, plan, scaling, gains, table)
+            command = control.motor_command(u, options.decoupled, options.torque_limit)
+            if options.ideal_motors:
+                control_force = control.ideal_forces(u, options.decoupled)
+                target = applied = command
+            else:
+                target, head = motor_targets(command, options, delay_line, head, False, target)
+                if options.lag_factor >= 1.0:
+                    applied = target
+                control_force = control.motor_forces(applied)
             y_new = integration.rk4_step(
                 t_event, y, sincos, dt - h, (control_force, dynamics, lengths, last_touchdown, disturbances)
             )
             sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
             event_after = integration.touchdown_function(
-                y_new[0], sincos_new, lengths, plan[0], options.touchdown_fraction
+                y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction
             )
 
         event_before = event_after
@@ -262,19 +479,22 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
         if not all_finite(y):
             status = DIVERGED
         else:
-            accumulate(acc, control.tracking_error(y, yref), torque, (y[3], y[4], y[5]), t, dt)
-            if has_fallen(y, lengths[0] * sincos[1], options.fall_hip_height, options.fall_angle):
+            accumulate(acc, control.tracking_error(y, yref), applied, (y[3], y[4], y[5]), t, dt, options.torque_limit)
+            reason = fall_reason(y, lengths[0] * sincos[1], options.fall_hip_height, options.fall_angle)
+            if reason:
+                state[ST_FALL] = reason
                 status = FELL
 
         if k == next_record:
             next_record += options.record_every
-            record_sample(record, n_rec, t, y, yref, torque, surface, foot_x)
+            record_sample(record, n_rec, t, y, yref, applied, surface, foot_x, lemma)
             n_rec += 1
         elif status != COMPLETED or k == options.n_total:
-            record_sample(record, n_rec, t, y, yref, torque, surface, foot_x)
+            record_sample(record, n_rec, t, y, yref, applied, surface, foot_x, lemma)
             n_rec += 1
-        if n_rec == record_capacity or n_steps == steps_capacity:
-            break  # the caller empties the buffers and calls again
+        if k == next_control:
+            update = True
+            next_control += options.control_every
 
     _store(state, ST_Y, y)
     state[ST_TIME] = t
@@ -284,9 +504,13 @@ def run_segment(dynamics, plant, controller, schedule, omega, options, disturban
     state[ST_FOOT_X] = foot_x
     state[ST_EVENT] = event_before
     _store(state, ST_FORCE, control_force)
-    _store(state, ST_TORQUE, torque)
+    _store(state, ST_TARGET, target)
+    _store(state, ST_APPLIED, applied)
     _store(state, ST_SURFACE, surface)
+    _store(state, ST_LEMMA, lemma)
     _store(state, ST_PLAN, plan)
+    state[ST_SEGMENT] = segment
+    state[ST_DELAY_HEAD] = head
     state[ST_TOUCHDOWNS] = touchdowns
     state[ST_STATUS] = status
     return n_rec, n_steps

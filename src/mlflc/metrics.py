@@ -20,9 +20,28 @@ name                          unit   definition
 ``mean_speed``                m/s    distance / simulated time
 ``peak_torque``               N·m    (3,) max |T| per motor [ankle, hip–torso, hip–swing]
 ``energy``                    J      ∫ |T · ω_rel| dt, ω_rel = Bᵀ q̇ (the joints' relative rates)
+``absolute_index``            1      E13's absolute tracking index: (1/t) ∫ [Σ (e_θi/tol_θ)²
+                                     + Σ (e_ωi/tol_ω)² + Σ (T_i/tol_T,i)²] dt, the three terms
+                                     also stored alone (``_angle``, ``_rate``, ``_torque``);
+                                     tolerances under ``metrics:`` (1°, 10°/s, G_u by default)
+``cost_of_transport``         1      energy / (m_total g distance); NaN without forward travel
+``rms_torque``                N·m    (3,) time-RMS of each motor's torque
+``time_at_limit``             1      (3,) fraction of time a motor sits at its torque limit
+``torque_variation``          N·m/s  (3,) total variation of each motor's torque per second
+                                     (chattering)
+``lemma3_holds``              1      (3,) fraction of control updates where Lemma 3's condition
+                                     G_l,u > |F_l|/g_ℓ holds for surface l (E18)
+``lemma3_min_margin``         N·m    (3,) smallest G_l,u − |F_l|/g_ℓ (−inf where g_ℓ ≤ 0)
+``lemma3_needed_gain_p95``    N·m    (3,) 95th percentile of the gain |F_l|/g_ℓ surface l needs
+``lemma3_g_lower_min``        s/(kg·m²)  smallest g_ℓ along the run
+``boundary_layer``            1      (3,) fraction of control updates Γ_l spends unsaturated,
+                                     inside its boundary layer
 ``wall_time``                 s      kernel time
 ``steps_per_second``          1/s    RK4 steps per second of wall time
 ============================  =====  ==========================================================
+
+The per-integration-step metrics use the torque the motors apply (after any limit and lag);
+the Lemma 3 metrics are evaluated at the control rate, on the true (not the measured) state.
 """
 
 from __future__ import annotations
@@ -32,6 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit
+from .lemma3 import GAIN_BINS, gain_bin, gain_percentile
+from .model import P_G, P_M1, P_M2, P_M3
 
 
 @dataclass(frozen=True)
@@ -72,6 +93,19 @@ METRICS = (
     Metric("mean_speed", "m/s", "scalar", "higher", "distance over simulated time"),
     Metric("peak_torque", "N*m", "motor", "lower", "largest |T| per motor"),
     Metric("energy", "J", "scalar", "lower", "motor work, integral of |T . omega_rel| dt"),
+    Metric("absolute_index", "1", "scalar", "lower", "absolute tracking index per second of walk (E13)"),
+    Metric("absolute_index_angle", "1", "scalar", "lower", "angle-error term of the absolute index"),
+    Metric("absolute_index_rate", "1", "scalar", "lower", "rate-error term of the absolute index"),
+    Metric("absolute_index_torque", "1", "scalar", "lower", "torque term of the absolute index"),
+    Metric("cost_of_transport", "1", "scalar", "lower", "energy over (total mass x g x distance)"),
+    Metric("rms_torque", "N*m", "motor", "lower", "time-RMS of each motor's torque"),
+    Metric("time_at_limit", "1", "motor", "lower", "fraction of time a motor sits at its torque limit"),
+    Metric("torque_variation", "N*m/s", "motor", "lower", "total variation of motor torque per second"),
+    Metric("lemma3_holds", "1", "link", "higher", "fraction of control updates where Lemma 3's condition holds (E18)"),
+    Metric("lemma3_min_margin", "N*m", "link", "higher", "smallest margin G_l,u - |F_l|/g_l of Lemma 3"),
+    Metric("lemma3_needed_gain_p95", "N*m", "link", "lower", "95th percentile of the gain Lemma 3 needs"),
+    Metric("lemma3_g_lower_min", "s/(kg*m^2)", "scalar", "higher", "smallest g_l = lambda_min(C0^T G) of Lemma 3"),
+    Metric("boundary_layer", "1", "link", "higher", "fraction of control updates inside the FSC boundary layer"),
     Metric("wall_time", "s", "scalar", "lower", "wall time of the compiled kernel"),
     Metric("steps_per_second", "1/s", "scalar", "higher", "RK4 steps per second of kernel wall time"),
 )
@@ -89,23 +123,40 @@ ACC_RISE90 = 19  # time |error_i| first reached 90 % of its initial value, (3,)
 ACC_RISE10 = 22  # ... 10 %, (3,)
 ACC_E0 = 25  # initial |error_i|, (3,)
 ACC_PREV_ABS = 28  # |error_i| at the previous step, (3,)
-N_ACC = 31
+ACC_AT_LIMIT = 31  # time at the torque limit, (3,) s
+ACC_VARIATION = 34  # Σ |ΔT_i| over integration steps, (3,) N·m
+ACC_PREV_TORQUE = 37  # T_i at the previous step, (3,)
+ACC_UPDATES = 40  # control updates evaluated for Lemma 3
+ACC_HOLDS = 41  # updates where Lemma 3's condition holds, (3,)
+ACC_MIN_MARGIN = 44  # smallest margin, (3,) N·m
+ACC_INSIDE = 47  # updates inside the boundary layer, (3,)
+ACC_G_MIN = 50  # smallest g_ℓ
+ACC_HISTOGRAM = 51  # needed-gain histograms, 3 × (GAIN_BINS + 2)
+N_ACC = ACC_HISTOGRAM + 3 * (GAIN_BINS + 2)
+
+#: A torque within this relative distance of its limit counts as at the limit.
+LIMIT_TOLERANCE = 1e-9
 
 
 def new_accumulators() -> np.ndarray:
-    """A fresh accumulator vector (zeros; :func:`start_accumulators` sets the rise-time slots)."""
-    return np.zeros(N_ACC)
+    """A fresh accumulator vector (:func:`start_accumulators` sets the rise-time slots)."""
+    acc = np.zeros(N_ACC)
+    acc[ACC_MIN_MARGIN : ACC_MIN_MARGIN + 3] = np.inf
+    acc[ACC_G_MIN] = np.inf
+    return acc
 
 
 @jit(inline=True)
-def start_accumulators(acc, angle_errors):
-    """Record the initial |error| of each joint (E7) and mark the rise-time crossings as not yet seen."""
+def start_accumulators(acc, angle_errors, torque):
+    """Record the initial |error| of each joint (E7), mark the rise-time crossings as not yet
+    seen, and the first applied torque (from which the torque's variation is counted)."""
     for i in range(3):
         e0 = abs(angle_errors[i])
         acc[ACC_E0 + i] = e0
         acc[ACC_PREV_ABS + i] = e0
         acc[ACC_RISE90 + i] = np.nan
         acc[ACC_RISE10 + i] = np.nan
+        acc[ACC_PREV_TORQUE + i] = torque[i]
 
 
 @jit(inline=True)
@@ -117,7 +168,7 @@ def _first_crossing(acc, slot, level, before, after, t, dt):
 
 
 @jit(inline=True)
-def accumulate(acc, error, torque, rates, t, dt):
+def accumulate(acc, error, torque, rates, t, dt, limit):
     """Add one integration step to the accumulators.
 
     Parameters
@@ -126,11 +177,13 @@ def accumulate(acc, error, torque, rates, t, dt):
     error : tuple of 6 float
         x = Y − Y_d at the end of the step, paper's ordering (rad, rad/s).
     torque : tuple of 3 float
-        Motor torques held over the step, N·m.
+        Motor torques applied over the step, N·m.
     rates : tuple of 3 float
         θ̇1, θ̇2, θ̇3 at the end of the step, rad/s.
     t, dt : float
         Time at the end of the step and its length, s.
+    limit : tuple of 3 float
+        The motors' torque limits, N·m (inf for none).
     """
     for i in range(6):
         ax = abs(error[i])
@@ -148,9 +201,29 @@ def accumulate(acc, error, torque, rates, t, dt):
             _first_crossing(acc, ACC_RISE90 + i, 0.9 * e0, acc[ACC_PREV_ABS + i], ae, t, dt)
             _first_crossing(acc, ACC_RISE10 + i, 0.1 * e0, acc[ACC_PREV_ABS + i], ae, t, dt)
         acc[ACC_PREV_ABS + i] = ae
+        if at >= limit[i] * (1.0 - LIMIT_TOLERANCE):
+            acc[ACC_AT_LIMIT + i] += dt
+        acc[ACC_VARIATION + i] += abs(torque[i] - acc[ACC_PREV_TORQUE + i])
+        acc[ACC_PREV_TORQUE + i] = torque[i]
     # Mechanical work of the motors, ∫ |T · ω_rel| dt with ω_rel = Bᵀ q̇.
     w1, w2, w3 = rates
     acc[ACC_ENERGY] += (abs(torque[0] * w1) + abs(torque[1] * (w2 - w1)) + abs(torque[2] * (w2 - w3))) * dt
+
+
+@jit(inline=True)
+def accumulate_control(acc, g_lower, needed, margin, inside):
+    """Add one control update's Lemma 3 quantities (see :mod:`mlflc.lemma3`) to the accumulators."""
+    acc[ACC_UPDATES] += 1.0
+    if g_lower < acc[ACC_G_MIN]:
+        acc[ACC_G_MIN] = g_lower
+    for l in range(3):
+        if margin[l] > 0.0:
+            acc[ACC_HOLDS + l] += 1.0
+        if margin[l] < acc[ACC_MIN_MARGIN + l]:
+            acc[ACC_MIN_MARGIN + l] = margin[l]
+        if inside[l]:
+            acc[ACC_INSIDE + l] += 1.0
+        acc[ACC_HISTOGRAM + l * (GAIN_BINS + 2) + gain_bin(needed[l])] += 1.0
 
 
 def performance_index(x_sq_int, t_sq_int, x_max, t_max, state_weights, torque_weights):
@@ -178,15 +251,19 @@ def performance_index(x_sq_int, t_sq_int, x_max, t_max, state_weights, torque_we
     return state + effort
 
 
-def compute(raw: dict, experiment) -> dict:
+def compute(raw: dict, experiment, gains, plant) -> dict:
     """Metrics of one kernel run.
 
     Parameters
     ----------
     raw : dict
-        From :func:`mlflc.simulation.run_experiment`: ``accumulators``, ``t_end``,
+        From :func:`mlflc.simulation.run_kernel`: ``accumulators``, ``t_end``,
         ``n_touchdowns``, ``n_integrated``, ``wall_time``, ``hip_x`` (first, last; m).
     experiment : mlflc.config.Experiment
+    gains : ndarray, shape (3,)
+        G_u, N·m (the default torque tolerance of the absolute index).
+    plant : ndarray
+        The plant array (masses, g) for the cost of transport.
 
     Returns
     -------
@@ -196,11 +273,24 @@ def compute(raw: dict, experiment) -> dict:
     acc = raw["accumulators"]
     t_end = max(raw["t_end"], 1e-300)
     angle = slice(0, 6, 2)
+    rate = slice(1, 6, 2)
     x_sq = acc[ACC_X_SQ : ACC_X_SQ + 6]
     t_sq = acc[ACC_T_SQ : ACC_T_SQ + 3]
     x_max = acc[ACC_X_MAX : ACC_X_MAX + 6]
     t_max = acc[ACC_T_MAX : ACC_T_MAX + 3]
     distance = float(raw["hip_x"][1] - raw["hip_x"][0])
+    energy = float(acc[ACC_ENERGY])
+    tolerances = experiment.metrics
+    torque_tolerance = np.asarray(
+        gains if tolerances.torque_tolerance is None else tolerances.torque_tolerance, dtype=float
+    )
+    angle_term = float(np.sum(x_sq[angle]) / np.radians(tolerances.angle_tolerance_deg) ** 2 / t_end)
+    rate_term = float(np.sum(x_sq[rate]) / np.radians(tolerances.rate_tolerance_deg_s) ** 2 / t_end)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a diverged run
+        torque_term = float(np.sum(t_sq / torque_tolerance**2) / t_end)
+    weight = (plant[P_M1] + plant[P_M2] + plant[P_M3]) * plant[P_G]
+    updates = max(acc[ACC_UPDATES], 1.0)
+    histograms = acc[ACC_HISTOGRAM:].reshape(3, GAIN_BINS + 2)
     values = {
         "performance_index": performance_index(
             x_sq, t_sq, x_max, t_max, experiment.metrics.state_weights, experiment.metrics.torque_weights
@@ -212,7 +302,20 @@ def compute(raw: dict, experiment) -> dict:
         "distance": distance,
         "mean_speed": distance / t_end,
         "peak_torque": t_max.copy(),
-        "energy": float(acc[ACC_ENERGY]),
+        "energy": energy,
+        "absolute_index": angle_term + rate_term + torque_term,
+        "absolute_index_angle": angle_term,
+        "absolute_index_rate": rate_term,
+        "absolute_index_torque": torque_term,
+        "cost_of_transport": energy / (weight * distance) if distance > 0 else float("nan"),
+        "rms_torque": np.sqrt(t_sq / t_end),
+        "time_at_limit": acc[ACC_AT_LIMIT : ACC_AT_LIMIT + 3] / t_end,
+        "torque_variation": acc[ACC_VARIATION : ACC_VARIATION + 3] / t_end,
+        "lemma3_holds": acc[ACC_HOLDS : ACC_HOLDS + 3] / updates,
+        "lemma3_min_margin": acc[ACC_MIN_MARGIN : ACC_MIN_MARGIN + 3].copy(),
+        "lemma3_needed_gain_p95": np.array([gain_percentile(h, 0.95) for h in histograms]),
+        "lemma3_g_lower_min": float(acc[ACC_G_MIN]),
+        "boundary_layer": acc[ACC_INSIDE : ACC_INSIDE + 3] / updates,
         "wall_time": float(raw["wall_time"]),
         "steps_per_second": raw["n_integrated"] / raw["wall_time"] if raw["wall_time"] > 0 else float("nan"),
     }

@@ -12,8 +12,11 @@ xarray (``engine="h5netcdf"``), netCDF4 and ``ncdump`` all read it::
     /torque           (time, motor) N·m    motor torques
     /surface          (time, link)  1      switching-surface values S1–S3
     /stance_foot /hip /torso_com /swing_foot   (time, xy) m, world frame
+    /stability/       Lemma 3 at the stored samples (E18): g_lower (time,); drift, needed_gain,
+                      margin, in_boundary_layer (time, link)
     /steps/           step (step,), state (6,); time, duration, length, stance_angle,
-                      hip_height (step,); state_after (step, state): just after the exchange
+                      hip_height, segment, transition (step,); state_after (step, state):
+                      the state just after the exchange
     /design/          pole (5,), power (6,), error (6,); poles_re, poles_im, char_poly,
                       scaling_factors (link, error), gains (link)
     /metrics/         one variable per metric of :data:`mlflc.metrics.METRICS`
@@ -62,6 +65,14 @@ SERIES = {
     "torso_com": (("time", "xy"), "m", "torso centre of mass, world frame"),
     "swing_foot": (("time", "xy"), "m", "swing foot, world frame"),
 }
+#: Lemma 3 along the run (group ``/stability``, E18): dimensions, units, long name.
+STABILITY = {
+    "g_lower": (("time",), "s/(kg*m^2)", "g_l = smallest eigenvalue of the symmetric part of C0^T G (Eq. 19)"),
+    "drift": (("time", "link"), "1/s", "|F_l|: drift of surface l, C0^T (F - dY_d/dt)"),
+    "needed_gain": (("time", "link"), "N*m", "gain surface l needs, |F_l| / g_l (inf where g_l <= 0)"),
+    "margin": (("time", "link"), "N*m", "G_l,u - |F_l| / g_l: Lemma 3 holds where positive"),
+    "in_boundary_layer": (("time", "link"), "1", "1 where Gamma_l is unsaturated (inside its boundary layer)"),
+}
 #: One row per touchdown: units, long name.
 STEPS = {
     "time": ((), "s", "touchdown time"),
@@ -70,6 +81,8 @@ STEPS = {
     "stance_angle": ((), "rad", "stance-leg angle at touchdown"),
     "hip_height": ((), "m", "hip height at touchdown"),
     "state_after": (("state",), "rad, rad/s", "state just after the support exchange, new support frame"),
+    "segment": ((), "1", "schedule segment of the step that starts here"),
+    "transition": ((), "1", "1 where the step that starts here is a transition step (E17)"),
 }
 DESIGN = {
     "poles_re": (("pole",), "1/s", "real parts of the switching-surface poles"),
@@ -261,19 +274,21 @@ class RunWriter:
         for name in ("link", "motor", "xy"):
             self._scales[name] = _coordinate(f, name, COORDINATES[name], name)
         self._series = {"time": time_ds}
-        for name, (dims, units, long_name) in SERIES.items():
-            width = len(COORDINATES[dims[1]])
-            ds = f.create_dataset(
-                name,
-                shape=(0, width),
-                maxshape=(None, width),
-                chunks=(CHUNK_ROWS, width),
-                dtype=float,
-                **self._filters(compression),
-            )
-            _attach(ds, self._scales, dims)
-            _describe(ds, units, long_name)
-            self._series[name] = ds
+        stability = f.create_group("stability")
+        for group, layout in ((f, SERIES), (stability, STABILITY)):
+            for name, (dims, units, long_name) in layout.items():
+                width = tuple(len(COORDINATES[d]) for d in dims[1:])
+                ds = group.create_dataset(
+                    name,
+                    shape=(0, *width),
+                    maxshape=(None, *width),
+                    chunks=(CHUNK_ROWS, *width),
+                    dtype=float,
+                    **self._filters(compression),
+                )
+                _attach(ds, self._scales, dims)
+                _describe(ds, units, long_name)
+                self._series[name] = ds
         steps = f.create_group("steps")
         step_ds = steps.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(STEP_CHUNK_ROWS,), dtype=np.int64)
         step_ds.make_scale("step")
@@ -415,7 +430,9 @@ def remove_run_dir(run_dir: Path) -> None:
 def run_simulation_into(
     out_root: Path, experiment, argv, started: datetime, progress=None, compression: int = SERIES_COMPRESSION
 ):
-    """Simulate ``experiment`` straight into a new run directory and return (run_dir, status, metrics).
+    """Simulate ``experiment`` straight into a new run directory; return (run_dir, raw, metrics).
+
+    ``raw`` is :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...).
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
@@ -448,7 +465,7 @@ def run_simulation_into(
             writer.abort()
         remove_run_dir(run_dir)
         raise
-    return run_dir, raw["status"], values
+    return run_dir, raw, values
 
 
 def result_path(path) -> Path:

@@ -35,11 +35,14 @@ import numpy as np
 from . import fuzzy, gait, metrics, model
 from .kernel import (
     COMPLETED,
+    FALL_REASONS,
     N_STATE,
     SERIES,
+    ST_FALL,
     ST_FOOT_X,
     ST_LAST_TOUCHDOWN,
     ST_PLAN,
+    ST_SEGMENT,
     ST_STATUS,
     ST_STEPS_TAKEN,
     ST_STOPPED,
@@ -75,8 +78,12 @@ class SimulationResult:
         Switching-surface values S_l = Σ_j G_l,j x_j.
     stance_foot, hip, torso_com, swing_foot : ndarray (n, 2)
         World positions, m.
+    stability : dict of ndarray
+        Lemma 3 along the run (E18), at the stored samples: ``g_lower`` (n,), ``drift``,
+        ``needed_gain``, ``margin`` and ``in_boundary_layer`` (n, 3), per surface.
     steps : dict of ndarray
-        ``time``, ``duration``, ``length``, ``stance_angle``, ``hip_height``, one row per touchdown.
+        ``time``, ``duration``, ``length``, ``stance_angle``, ``hip_height``, ``state_after``,
+        ``segment``, ``transition``, one row per touchdown.
     design : dict of ndarray
         ``poles_re``, ``poles_im``, ``char_poly``, ``scaling_factors``, ``gains``.
     metrics : dict
@@ -97,6 +104,7 @@ class SimulationResult:
     hip: np.ndarray
     torso_com: np.ndarray
     swing_foot: np.ndarray
+    stability: dict
     steps: dict
     design: dict
     metrics: dict
@@ -117,6 +125,7 @@ class KernelInputs:
     options: KernelOptions
     y0: np.ndarray
     disturbances: tuple
+    seed: int = 0  # of the sensors' noise
 
     @property
     def controller(self) -> tuple:
@@ -143,6 +152,7 @@ def kernel_inputs(experiment) -> KernelInputs:
     """Translate a validated experiment into the kernel's arrays."""
     sim = experiment.simulation
     ctrl = experiment.controller
+    motors, sensors = experiment.robot.motors, experiment.robot.sensors
     plant = plant_with_payload(experiment)
     omega = gait.stance_frequency(plant) if experiment.gait.omega == "model" else float(experiment.gait.omega)
     schedule = np.array([[s.start, np.radians(s.theta_m_deg), s.T_m] for s in experiment.gait.schedule], dtype=float)
@@ -183,7 +193,21 @@ def kernel_inputs(experiment) -> KernelInputs:
             fall_hip_height=float(sim.fall_hip_height),
             fall_angle=float(np.radians(sim.fall_angle_deg)),
             stop_after_touchdowns=0,
+            nearest_touchdown=experiment.gait.switching == "nearest_touchdown",
+            blend=experiment.gait.transition == "blend",
+            ideal_motors=motors.ideal,
+            torque_limit=tuple(motors.limits()),
+            lag_factor=float(-np.expm1(-sim.dt / motors.time_constant)) if motors.time_constant > 0 else 1.0,
+            delay_periods=int(motors.delay_periods),
+            ideal_sensors=sensors.ideal,
+            sensors=(
+                float(np.radians(sensors.angle_noise_deg)),
+                float(np.radians(sensors.rate_noise_deg_s)),
+                float(np.radians(sensors.angle_resolution_deg)),
+                float(np.radians(sensors.rate_resolution_deg_s)),
+            ),
         ),
+        seed=int(sensors.seed),
         y0=y0,
         disturbances=(
             np.array(touchdown, dtype=float).reshape(-1, 3),
@@ -201,6 +225,7 @@ def initial_state(inputs: KernelInputs) -> np.ndarray:
     state[ST_PLAN : ST_PLAN + gait.PLAN_SIZE] = gait.step_plan(
         inputs.schedule[0, 1], inputs.schedule[0, 2], inputs.omega
     )
+    state[ST_SEGMENT] = 0
     state[ST_STATUS] = COMPLETED
     return state
 
@@ -242,6 +267,8 @@ class MemorySink:
 
 #: World positions computed from each stored chunk (m).
 WORLD_POINTS = ("hip", "torso_com", "swing_foot")
+#: The stored series of Lemma 3 (the rest of :data:`SERIES` describe the walk).
+STABILITY_SERIES = ("g_lower", "drift", "needed_gain", "margin", "in_boundary_layer")
 
 
 def _concatenate(chunks: list, width: int) -> np.ndarray:
@@ -274,7 +301,8 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     Returns
     -------
     dict
-        ``status`` (str), ``n_touchdowns``, ``n_integrated`` (RK4 steps; a located touchdown
+        ``status`` (str), ``reason`` (why it fell or diverged, when, else ""), ``n_touchdowns``,
+        ``n_integrated`` (RK4 steps; a located touchdown
         counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first and last
         world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading
         the cached machine code happens in a call before the clock starts).
@@ -290,6 +318,8 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     steps = step_buffers(max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8))
     state = initial_state(inputs)
     acc = metrics.new_accumulators()
+    delay_line = np.zeros((max(1, options.delay_periods), 3))
+    rng = np.array([inputs.seed], dtype=np.uint64)
     arguments = (
         inputs.dynamics,
         inputs.plant,
@@ -299,13 +329,16 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         options,
         inputs.disturbances,
     )
-    run_segment(*arguments, state.copy(), acc.copy(), record, steps, 0)  # load (or compile) the machine code
+    # Load (or compile) the machine code on copies, before the clock starts.
+    run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
     hip_start = _hip_x(state, inputs.plant)
     wall = 0.0
     k = 0
     while True:
         start = time.perf_counter()
-        n_rec, n_steps = run_segment(*arguments, state, acc, record, steps, min(options.n_total, k + per_segment))
+        n_rec, n_steps = run_segment(
+            *arguments, state, acc, delay_line, rng, record, steps, min(options.n_total, k + per_segment)
+        )
         wall += time.perf_counter() - start
         k = int(state[ST_STEPS_TAKEN])
         if recording and n_rec:
@@ -319,8 +352,15 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
             progress(state[ST_TIME])
         if finished:
             break
+    status = RunStatus(int(state[ST_STATUS]))
+    reason = ""
+    if status == RunStatus.FELL:
+        reason = f"fell at t = {state[ST_TIME]:.4g} s: {FALL_REASONS[int(state[ST_FALL])]}"
+    elif status == RunStatus.DIVERGED:
+        reason = f"diverged (non-finite state) at t = {state[ST_TIME]:.4g} s"
     return {
-        "status": RunStatus(int(state[ST_STATUS])).label,
+        "status": status.label,
+        "reason": reason,
         "n_touchdowns": int(state[ST_TOUCHDOWNS]),
         "n_integrated": k,
         "t_end": float(state[ST_TIME]),
@@ -372,8 +412,9 @@ def run_experiment(experiment, sink=None, progress=None):
     values : dict
         The metrics (:func:`mlflc.metrics.compute`).
     """
-    raw = run_kernel(kernel_inputs(experiment), sink, progress)
-    return raw, metrics.compute(raw, experiment)
+    inputs = kernel_inputs(experiment)
+    raw = run_kernel(inputs, sink, progress)
+    return raw, metrics.compute(raw, experiment, inputs.gains, inputs.plant)
 
 
 def simulate(experiment, record=True) -> SimulationResult:
@@ -411,8 +452,49 @@ def simulate(experiment, record=True) -> SimulationResult:
         hip=s["hip"],
         torso_com=s["torso_com"],
         swing_foot=s["swing_foot"],
+        stability={name: s[name] for name in STABILITY_SERIES},
         steps=sink.steps() if sink is not None else MemorySink().steps(),
         design=design_record(experiment),
         metrics=values,
         experiment=experiment,
     )
+
+
+def lemma3_at(experiment, y=None, tau: float = 0.0) -> dict:
+    """Lemma 3's quantities (E18, :mod:`mlflc.lemma3`) at one state of an experiment.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    y : array_like, shape (6,), optional
+        (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3) in rad and rad/s; default the experiment's start.
+    tau : float, optional
+        Time into the first step, s (for the reference's motion Ẏ_d).
+
+    Returns
+    -------
+    dict
+        ``g_lower`` (s/(kg·m²)), ``drift`` |F_l| (1/s), ``needed_gain`` |F_l|/g_ℓ and
+        ``margin`` G_l,u − |F_l|/g_ℓ (N·m), per surface, for the experiment's actuation.
+    """
+    from . import lemma3
+
+    inputs = kernel_inputs(experiment)
+    state = tuple(float(v) for v in (inputs.y0 if y is None else y))
+    plan = gait.step_plan(inputs.schedule[0, 1], inputs.schedule[0, 2], inputs.omega)
+    g_lower, drift, needed, margin = lemma3.lemma3_terms(
+        state,
+        model.angle_sincos(*state[:3]),
+        float(tau),
+        plan,
+        inputs.scaling,
+        inputs.gains,
+        inputs.dynamics,
+        inputs.options.decoupled,
+    )
+    return {
+        "g_lower": float(g_lower),
+        "drift": np.array(drift),
+        "needed_gain": np.array(needed),
+        "margin": np.array(margin),
+    }

@@ -3,6 +3,7 @@
 ==============  ===================================================
 ``app``         the application, exit codes, shared helpers
 ``run``         ``mlflc run`` and ``mlflc validate``
+``check``       ``mlflc check``
 ``design``      ``mlflc design``
 ``export``      ``mlflc export``
 ``plot``        ``mlflc plot``
@@ -18,7 +19,7 @@ import sys
 
 import typer
 
-from . import design, export, plot, run, sweep  # noqa: F401  (each registers its commands)
+from . import check, design, export, plot, run, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]

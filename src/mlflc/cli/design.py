@@ -1,55 +1,145 @@
-"""``mlflc design``: the characteristic polynomial and scaling factors of five poles."""
+"""``mlflc design``: what five poles make of the MLFLC's switching surfaces, and what they do not."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import typer
 
 from ..paper import NORMALIZATION
-from .app import ExitCode, app, fail
+from .app import ExitCode, UserError, app, fail
+
+JOINTS = ("θ1 stance", "θ2 torso", "θ3 swing")
 
 
 @app.command("design")
 def design_command(
-    poles: str = typer.Option(..., "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'),
+    poles: str | None = typer.Option(
+        None, "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
+    ),
     normalization: float = typer.Option(NORMALIZATION, "--normalization", help="Divisor of the coefficients (Eq. 30)."),
-    as_json: bool = typer.Option(False, "--json", help="Print {char_poly, scaling_factors, rhp_poles} as JSON."),
+    config: Path | None = typer.Option(
+        None,
+        "--config",
+        metavar="FILE",
+        help="An experiment: its design (unless --poles), and the gains Lemma 3 needs at its start.",
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the whole analysis as JSON on stdout."),
 ):
-    """Characteristic polynomial and normalized scaling factors for five poles (Sections V–VI, E4)."""
+    """Characteristic polynomial, scaling factors and the sliding motion of a design (Sections V–VI, E4, E19).
+
+    Example: mlflc design --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --config configs/paper/fig09_small_error.yaml
+    """
+    from .. import design
+    from ..config import ConfigError, load_config
+
+    experiment = None
+    try:
+        if config is not None:
+            try:
+                experiment = load_config(config, [f"controller.poles=[{poles}]"] if poles else [])
+            except ConfigError as exc:
+                raise UserError(str(exc)) from None
+            parsed = experiment.controller.poles
+            matrix = experiment.controller.design_matrix()
+            normalization = experiment.controller.normalization
+        elif poles is None:
+            raise UserError("design: give --poles, or --config with an experiment file")
+        else:
+            try:
+                parsed = design.parse_poles(poles)
+                if len(parsed) != 5:
+                    raise ValueError(f"five poles are needed, got {len(parsed)}")
+                if normalization == 0:
+                    raise ValueError("--normalization must be non-zero")
+                matrix = design.scaling_factors(parsed, normalization)
+            except ValueError as exc:
+                raise UserError(f"design: --poles: {exc}") from None
+    except UserError as exc:
+        fail(str(exc), ExitCode.INVALID)
+    coeff = design.characteristic_polynomial(parsed) if parsed is not None else None
+    rhp = design.rhp_poles(parsed) if parsed is not None else []
+    sliding = design.sliding_motion(matrix)
+    lemma = None
+    if experiment is not None:
+        from ..simulation import lemma3_at
+
+        lemma = lemma3_at(experiment)
+    if as_json:
+        typer.echo(json.dumps(_as_json(parsed, coeff, matrix, rhp, sliding, lemma, experiment)))
+        return
+    _print_text(parsed, coeff, matrix, normalization, rhp, sliding, lemma, experiment)
+
+
+def _as_json(parsed, coeff, matrix, rhp, sliding, lemma, experiment) -> dict:
+    from .. import design
+    from ..metrics import json_value
+
+    out = {
+        "poles": None if parsed is None else [design.format_pole(p) for p in parsed],
+        "char_poly": None if coeff is None else coeff.tolist(),
+        "scaling_factors": matrix.tolist(),
+        "rhp_poles": [design.format_pole(p) for p in rhp],
+        "sliding": {
+            "angle_coefficients": sliding["angle_coefficients"].tolist(),
+            "rate_coefficients": sliding["rate_coefficients"].tolist(),
+            "joint_rates": json_value(sliding["joint_rates"]),
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in sliding["sliding_eigenvalues"]],
+            "coupling": json_value(sliding["coupling"]),
+            "shared_rate": json_value(sliding["shared_rate"]),
+        },
+    }
+    if lemma is not None:
+        out["lemma3_at_start"] = {k: json_value(v) for k, v in lemma.items()}
+        out["lemma3_at_start"]["gains"] = list(experiment.controller.gains)
+        out["lemma3_at_start"]["actuation"] = experiment.controller.actuation
+    return out
+
+
+def _print_text(parsed, coeff, matrix, normalization, rhp, sliding, lemma, experiment) -> None:
     from .. import design
 
-    try:
-        parsed = design.parse_poles(poles)
-        if len(parsed) != 5:
-            raise ValueError(f"five poles are needed, got {len(parsed)}")
-        if normalization == 0:
-            raise ValueError("--normalization must be non-zero")
-        coeff = design.characteristic_polynomial(parsed)
-        matrix = design.scaling_factors(parsed, normalization)
-    except ValueError as exc:
-        fail(f"design: --poles: {exc}", ExitCode.INVALID)
-    rhp = design.rhp_poles(parsed)
-    if as_json:
-        typer.echo(
-            json.dumps(
-                {
-                    "char_poly": coeff.tolist(),
-                    "scaling_factors": matrix.tolist(),
-                    "rhp_poles": [design.format_pole(p) for p in rhp],
-                }
-            )
-        )
-        return
-    terms = " ".join(f"{c:+.6g}·ϑ^{5 - k}" if k < 5 else f"{c:+.6g}" for k, c in enumerate(coeff))
-    typer.echo(f"poles:             {', '.join(design.format_pole(p) for p in parsed)}")
-    typer.echo(f"characteristic:    {terms}")
+    if parsed is not None:
+        terms = " ".join(f"{c:+.6g}·ϑ^{5 - k}" if k < 5 else f"{c:+.6g}" for k, c in enumerate(coeff))
+        typer.echo(f"poles:             {', '.join(design.format_pole(p) for p in parsed)}")
+        typer.echo(f"characteristic:    {terms}")
     typer.echo(f"scaling factors (÷ {normalization:g}), columns x1 ẋ1 x2 ẋ2 x3 ẋ3:")
     for l, row in enumerate(matrix, start=1):
         typer.echo(f"  S{l}  " + "  ".join(f"{v:10.5g}" for v in row))
+    typer.echo("coefficients per joint (angle, rate) in each surface:")
+    for l in range(3):
+        cells = "   ".join(
+            f"{sliding['angle_coefficients'][l, j]:9.4g}, {sliding['rate_coefficients'][l, j]:9.4g}" for j in range(3)
+        )
+        typer.echo(f"  S{l + 1}  {cells}")
+    rates = ", ".join(f"{name} {r:.4g}" for name, r in zip(JOINTS, sliding["joint_rates"]))
+    eigen = ", ".join(
+        design.format_pole(complex(round(z.real, 6), round(z.imag, 6))) for z in sliding["sliding_eigenvalues"]
+    )
+    typer.echo(f"on the switching manifold (ė = Λe): decay rate of each joint's own error {rates} 1/s;")
+    typer.echo(f"  eigenvalues of Λ {eigen} 1/s; coupling between joints {sliding['coupling']:.3g}")
+    if sliding["shared_rate"] is not None:
+        typer.echo(
+            f"warning: the design reduces to one shared rate per joint: on the switching manifold every "
+            f"joint's error decays as ė = −{sliding['shared_rate']:.4g}·e, whatever the complex poles; they only "
+            "weight the joints within each surface (E19)",
+            err=True,
+        )
     if rhp:
         typer.echo(
             f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
             "(as in the paper; they are not closed-loop poles, E4)",
             err=True,
         )
+    if lemma is not None:
+        gains = experiment.controller.gains
+        typer.echo(
+            f"Lemma 3 at the start of {experiment.name} ({experiment.controller.actuation} actuation, E18): "
+            f"g_ℓ = {lemma['g_lower']:.4g} s/(kg·m²)"
+        )
+        for l in range(3):
+            typer.echo(
+                f"  S{l + 1}: |F_l| = {lemma['drift'][l]:.4g} 1/s, needed gain {lemma['needed_gain'][l]:.5g} N·m, "
+                f"G_u = {gains[l]:g} N·m, margin {lemma['margin'][l]:.5g} N·m"
+            )

@@ -31,10 +31,10 @@ def format_vector(v) -> str:
     return "[" + ", ".join("—" if x != x else f"{x:.4g}" for x in v) + "]"
 
 
-def summary_single(run_dir: Path, name: str, status: str, metrics: dict) -> str:
+def summary_single(run_dir: Path, name: str, status: str, reason: str, metrics: dict) -> str:
     from ..metrics import BY_NAME
 
-    lines = [f"{name}: {status}   ({run_dir})"]
+    lines = [f"{name}: {status}{' - ' + reason if reason else ''}   ({run_dir})"]
     for key, value in metrics.items():
         text = format_vector(value) if hasattr(value, "__len__") else f"{value:.6g}"
         lines.append(f"  {key:<20} {text:<40} {BY_NAME[key].unit}")
@@ -143,7 +143,7 @@ def run_command(
     for experiment in experiments:
         started = utc_now()
         try:
-            run_dir, status, metrics = run_simulation_into(out, experiment, sys.argv, started, compression=compress)
+            run_dir, raw, metrics = run_simulation_into(out, experiment, sys.argv, started, compression=compress)
         except KeyboardInterrupt:
             raise
         except Exception as exc:  # one broken run must not hide the others in a batch
@@ -160,12 +160,19 @@ def run_command(
             )
             codes.append(ExitCode.ERROR)
             continue
+        status = raw["status"]
         rows.append(
-            {"name": experiment.name, "status": status, "run_dir": str(run_dir), "metrics": metrics_json(metrics)}
+            {
+                "name": experiment.name,
+                "status": status,
+                "reason": raw["reason"],
+                "run_dir": str(run_dir),
+                "metrics": metrics_json(metrics),
+            }
         )
         codes.append(ExitCode.OK if status == "completed" else ExitCode.FELL)
         if not as_json and len(experiments) == 1:
-            typer.echo(summary_single(run_dir, experiment.name, status, metrics), err=True)
+            typer.echo(summary_single(run_dir, experiment.name, status, raw["reason"], metrics), err=True)
     if as_json:
         typer.echo(json.dumps(rows[0] if single_file else rows))
     elif len(experiments) > 1:

@@ -98,12 +98,8 @@ def run_designs(work: dict, tasks: list) -> dict:
             columns[metric.name][i] = values[metric.name]
         columns["rk4_steps"][i] = raw["n_integrated"]
         columns["t_end"][i] = raw["t_end"]
-        outcome = RunStatus.from_label(raw["status"])
-        status[i] = outcome
-        if outcome == RunStatus.FELL:
-            messages[i] = f"fell at t = {raw['t_end']:.4g} s"
-        elif outcome == RunStatus.DIVERGED:
-            messages[i] = f"diverged (non-finite state) at t = {raw['t_end']:.4g} s"
+        status[i] = RunStatus.from_label(raw["status"])
+        messages[i] = raw["reason"]
     return {
         "rows": np.array([t[0] for t in tasks], dtype=np.int64),
         "status": status,
