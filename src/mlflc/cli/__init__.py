@@ -6,6 +6,7 @@
 ``design``      ``mlflc design``
 ``plot``        ``mlflc plot``
 ``sweep``       ``mlflc sweep-poles``
+``stability``   ``mlflc stability``
 ==============  ===================================================
 """
 
@@ -15,7 +16,7 @@ import sys
 
 import typer
 
-from . import design, plot, run, sweep  # noqa: F401  (each registers its commands)
+from . import design, plot, run, stability, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]

@@ -19,7 +19,7 @@ _PLOT_KINDS_HELP = (
 @app.command("plot")
 def plot_command(
     paths: list[Path] = typer.Argument(
-        ..., metavar="PATH", help="Run directories or result.h5 files (several: compare), or sweep files."
+        ..., metavar="PATH", help="Run directories or result.h5 files (several: compare), sweep or stability files."
     ),
     kinds: list[str] = typer.Option([], "--kind", "-k", metavar="KIND", help=_PLOT_KINDS_HELP),
     out: Path | None = typer.Option(
@@ -38,7 +38,8 @@ def plot_command(
 
     Several runs each get their own figures; compare overlays them (into --out, or the first run's plots).
 
-    A sweep file is drawn as its metric map. Exit 2 for a missing, partial or non-run file.
+    A sweep file is drawn as its metric map, a stability file as its multipliers and basin slice.
+    Exit 2 for a missing, partial or non-run file.
     """
     import matplotlib
 
@@ -48,7 +49,8 @@ def plot_command(
     from ..results import ResultFileError
 
     sweep_files = [p for p in paths if plots.is_sweep_file(p)]
-    run_paths = [p for p in paths if p not in sweep_files]
+    stability_files = [p for p in paths if plots.is_stability_file(p)]
+    run_paths = [p for p in paths if p not in sweep_files and p not in stability_files]
     written: list[Path] = []
     try:
         runs = [plots.load_run(p) for p in run_paths]
@@ -58,6 +60,8 @@ def plot_command(
             )
         for sweep in sweep_files:
             written += plots.plot_sweep(sweep, out, metric, fmt, dpi)
+        for stability_file in stability_files:
+            written += plots.plot_stability(stability_file, out, fmt, dpi)
     except (ResultFileError, ConfigError, ValueError) as exc:
         fail(f"plot: {exc}", ExitCode.INVALID)
     except KeyboardInterrupt:

@@ -17,6 +17,9 @@ state; :func:`render` saves them. Kinds:
 ``all``           every static kind (``compare`` too for several runs) and ``index.html``
 ================  =========================================================================
 
+Sweep files (:func:`plot_sweep`) and stability files (:func:`plot_stability`: multipliers
+and the basin slice) are drawn by their own modules.
+
 Files go to ``<run>/plots/<kind>.<format>`` unless an output folder is given (then
 ``OUT/<kind>.<format>`` for one run, ``OUT/<run directory name>/<kind>.<format>`` for
 several; ``compare`` goes to ``OUT/compare.<format>``, or without an output folder to the
@@ -30,7 +33,9 @@ import sys
 from pathlib import Path
 
 from ..results import atomic_write
+from ..stability import is_stability_file
 from ..sweep import available_cores
+from .basin import plot_stability, stability_figure
 from .compare import compare_figure, table_text
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
@@ -54,11 +59,14 @@ __all__ = [
     "compare_figure",
     "figure",
     "fsc_figure",
+    "is_stability_file",
     "is_sweep_file",
     "load_run",
     "phase_figure",
+    "plot_stability",
     "plot_sweep",
     "render",
+    "stability_figure",
     "steps_figure",
     "stick_figure",
     "surfaces_figure",

@@ -1,0 +1,184 @@
+"""``mlflc stability``: the limit cycle of a gait, its multipliers, push recovery and a basin slice."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import typer
+
+from .app import ExitCode, UserError, app, fail
+
+_EXAMPLE = """
+Example (Fig. 9's gait, with push recovery at mid-step and a basin slice, on every core):
+
+    mlflc stability configs/paper/fig09_small_error.yaml --push \
+        --basin theta1,theta1_rate --basin-range=-10:10:21,-120:120:21
+
+Exit 0: measured (an unstable verdict is a result too); 2: invalid input, nothing written;
+3: the walk falls from its own start (no gait to analyse), nothing written.
+"""
+
+
+@app.command("stability", epilog=_EXAMPLE)
+def stability_command(
+    items: list[str] = typer.Argument(
+        ..., metavar="CONFIG [KEY=VALUE]...", help="One experiment file (one gait segment), then dotted overrides."
+    ),
+    members: int = typer.Option(
+        1200, "--members", help="Perturbed starts of the least-squares fit (and runs of each other estimate)."
+    ),
+    fd_scale: float = typer.Option(
+        4.0, "--fd-scale", metavar="K", help="Finite-difference step, in units of the map's roughness."
+    ),
+    fit_scale: float = typer.Option(
+        2.0, "--fit-scale", metavar="K", help="Std. dev. of the fit's perturbations, in roughness units."
+    ),
+    decay_steps: int = typer.Option(3, "--decay-steps", help="Steps of the predicted-against-observed decay check."),
+    push: bool = typer.Option(False, "--push", help="Largest hip impulse survived, forward and backward (bisection)."),
+    push_step: int | None = typer.Option(
+        None, "--push-step", metavar="K", help="Step pushed, 1 = the first from x* (default 1)."
+    ),
+    push_phase: float | None = typer.Option(
+        None, "--push-phase", metavar="F", help="Fraction of that step when the push starts (0.5)."
+    ),
+    push_duration: float | None = typer.Option(None, "--push-duration", metavar="S", help="Push duration, s (0.05)."),
+    push_tol: float | None = typer.Option(None, "--push-tol", metavar="NS", help="Bisection tolerance, N·s (0.5)."),
+    payload: bool = typer.Option(False, "--payload", help="Largest extra torso payload survived, kg."),
+    touchdown_force: bool = typer.Option(
+        False, "--touchdown-force", help="Largest extra touchdown force survived, kg·g."
+    ),
+    load_tol: float = typer.Option(
+        0.5, "--load-tol", metavar="KG", help="Bisection tolerance of --payload and --touchdown-force, kg."
+    ),
+    survive_steps: int = typer.Option(
+        10, "--survive-steps", metavar="N", help="Steps a disturbed walk must make to survive."
+    ),
+    repeats: int = typer.Option(
+        3, "--repeats", metavar="N", help="Dithered starts per candidate disturbance (all must survive)."
+    ),
+    basin: str | None = typer.Option(
+        None,
+        "--basin",
+        metavar="X,Y",
+        help="Basin slice over two initial offsets: theta1..theta3, theta1_rate..theta3_rate.",
+    ),
+    basin_range: str | None = typer.Option(
+        None,
+        "--basin-range",
+        metavar="LO:HI:N,LO:HI:N",
+        help="Offsets in deg or deg/s (default ±10 deg, ±120 deg/s, 21 each).",
+    ),
+    basin_steps: int | None = typer.Option(
+        None, "--basin-steps", metavar="N", help="Steps walked from each basin start (20)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random draw."),
+    workers: int | None = typer.Option(None, "--workers", help="Worker processes (default: one per core)."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
+    ),
+    out: Path = typer.Option(Path("stability"), "--out", help="Folder of the stability file (a new file every time)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the numbers as one JSON object on stdout."),
+):
+    """Measure a gait's stability: its Poincaré map's multipliers, push recovery, a basin slice.
+
+    Finds the fixed point of the map (the state just after each support exchange), its Jacobian by finite
+    differences and by least squares, the multipliers with bootstrap intervals; with --push, --payload,
+    --touchdown-force the largest disturbances survived; with --basin a slice of its basin of attraction.
+    Writes OUT/<name>-stability-<UTC>-<hash>.h5 (a new file every time, never overwriting one).
+    """
+    from .. import stability
+    from ..config import ConfigError
+    from ..results import utc_now
+    from .run import experiments_from_items
+
+    started = utc_now()
+    try:
+        loaded, errors, single_file = experiments_from_items("stability", items)
+        if errors:
+            raise UserError("\n".join(message for _, message in errors))
+        if not single_file or len(loaded) != 1:
+            raise UserError("stability: give exactly one experiment file (not a folder), then KEY=VALUE overrides")
+        source, experiment = loaded[0]
+        options = stability.StabilityOptions(
+            members=members,
+            fd_scale=fd_scale,
+            fit_scale=fit_scale,
+            decay_steps=decay_steps,
+            survive_steps=survive_steps,
+            repeats=repeats,
+            push=_push_options(push, push_step, push_phase, push_duration, push_tol),
+            payload=payload,
+            touchdown_force=touchdown_force,
+            load_tolerance=load_tol,
+            basin=_basin_options(basin, basin_range, basin_steps),
+            seed=seed,
+        ).check()
+        stability.check_experiment(experiment, str(source))
+        if out.exists() and not out.is_dir():
+            raise UserError(f"stability: --out {out} is a file, not a folder")
+    except (UserError, ConfigError) as exc:
+        fail(str(exc), ExitCode.INVALID)
+
+    from ..sweep import make_executor
+
+    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    executor = None
+    try:
+        executor = make_executor(workers, scheduler)
+        result = stability.analyze(
+            experiment, options, executor, progress=lambda text: typer.echo(f"{experiment.name}: {text}", err=True)
+        )
+    except ConfigError as exc:
+        fail(f"stability: {exc}", ExitCode.INVALID)
+    except stability.MapFailure as exc:
+        fail(f"stability: {source}: {exc}", ExitCode.FELL)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a bug, lost workers: one line, unless debugging
+        if os.environ.get("MLFLC_DEBUG"):
+            raise
+        fail(f"stability: {type(exc).__name__}: {exc}", ExitCode.ERROR)
+    finally:
+        if executor is not None:
+            executor.close(cancel=True)
+    try:
+        path = stability.write_stability(result, stability.output_path(out, experiment, options, started), started)
+    except ConfigError as exc:
+        fail(f"stability: {exc}", ExitCode.INVALID)
+    except OSError as exc:
+        fail(f"stability: cannot write into {out}: {exc}", ExitCode.ERROR)
+    if as_json:
+        typer.echo(json.dumps({"file": str(path), **result.as_json()}))
+    else:
+        typer.echo(result.summary_text(path), err=True)
+
+
+def _push_options(push: bool, step, phase, duration, tolerance):
+    from ..stability import PushOptions
+
+    given = {"--push-step": step, "--push-phase": phase, "--push-duration": duration, "--push-tol": tolerance}
+    if not push:
+        stray = [name for name, value in given.items() if value is not None]
+        if stray:
+            raise UserError(f"stability: {', '.join(stray)} go with --push")
+        return None
+    defaults = PushOptions()
+    return PushOptions(
+        step=defaults.step if step is None else step,
+        phase=defaults.phase if phase is None else phase,
+        duration=defaults.duration if duration is None else duration,
+        tolerance=defaults.tolerance if tolerance is None else tolerance,
+    )
+
+
+def _basin_options(components, ranges, steps):
+    from ..stability import parse_basin
+
+    if components is None:
+        stray = [name for name, value in (("--basin-range", ranges), ("--basin-steps", steps)) if value is not None]
+        if stray:
+            raise UserError(f"stability: {', '.join(stray)} go with --basin X,Y")
+        return None
+    return parse_basin(components, ranges, steps)

@@ -1,0 +1,48 @@
+"""Gait stability as walking researchers measure it: ``mlflc stability``.
+
+The Poincaré section is the state just after each support exchange, in the new support
+frame; the Poincaré map P runs one step of the closed loop from such a state (E22).
+
+=================  ===================================================================
+``estimators``     any step map: roughness, fixed point, Jacobian by finite differences
+                   and by least squares, multipliers, the decay check (numpy only)
+``search``         the largest disturbance survived: k-section on a batch predicate
+``gait_map``       the biped's map and walks on the kernel, in this process or on an executor
+``options``        what an analysis is asked to do, checked before anything runs
+``analysis``       :func:`analyze`: every measurement of one experiment
+``store``          the stability file (HDF5, netCDF-readable, ``kind = "mlflc-stability"``)
+=================  ===================================================================
+
+From Python::
+
+    from mlflc import load_config, stability
+    result = stability.analyze(load_config("configs/paper/fig09_small_error.yaml"))
+    result.claim()        # "fig09_small_error: orbitally stable, max |λ| = … (95 % interval …)"
+    result.multipliers_fit.values, result.multipliers_fd.values
+"""
+
+from .analysis import OUTCOMES, BasinResult, PushResult, StabilityResult, analyze, verdict
+from .estimators import MapFailure
+from .options import BasinOptions, PushOptions, StabilityError, StabilityOptions, check_experiment, parse_basin
+from .store import KIND, is_stability_file, output_path, read_stability, write_stability
+
+__all__ = [
+    "KIND",
+    "OUTCOMES",
+    "BasinOptions",
+    "BasinResult",
+    "MapFailure",
+    "PushOptions",
+    "PushResult",
+    "StabilityError",
+    "StabilityOptions",
+    "StabilityResult",
+    "analyze",
+    "check_experiment",
+    "is_stability_file",
+    "output_path",
+    "parse_basin",
+    "read_stability",
+    "verdict",
+    "write_stability",
+]

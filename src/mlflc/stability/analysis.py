@@ -1,0 +1,474 @@
+"""Gait stability of one experiment: fixed point, Jacobians, multipliers, push recovery, basin slice.
+
+:func:`analyze` runs the estimators of :mod:`mlflc.stability.estimators` on the biped's
+Poincaré map (:class:`mlflc.stability.gait_map.GaitMap`) and returns a
+:class:`StabilityResult` with every number; :mod:`mlflc.stability.store` writes it.
+Garcia et al. (1998) and Westervelt et al. (2007, ch. 4) judge a gait by the eigenvalues of
+its linearized stride map; this is that measurement, made on a map that is rough (E22).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Experiment
+from . import estimators as est
+from .gait_map import GaitMap, section_normal
+from .options import COMPONENTS, BasinOptions, PushOptions, StabilityOptions, check_experiment
+from .search import Threshold, find_threshold
+
+#: Basin outcomes, as stored (int8) and drawn.
+CONVERGES, OFF_CYCLE, FALLS = 0, 1, 2
+OUTCOMES = ("converges", "off_cycle", "falls")
+#: A basin start converges when each of its last :data:`CONVERGED_STEPS` post-exchange states
+#: is within :data:`CONVERGENCE_TOLERANCE` units of roughness of x* in every component: the
+#: walk's own states scatter about x* by one unit (a standard deviation), so four is a state
+#: the gait itself reaches, and a different gait (or a shuffle) is not.
+CONVERGED_STEPS = 3
+CONVERGENCE_TOLERANCE = 4.0
+#: First candidate and cap of the threshold searches: impulse N·s, payload kg, touchdown force kg.
+SEARCH_START = {"push": 5.0, "payload": 5.0, "touchdown_force": 5.0}
+SEARCH_CAP = {"push": 1000.0, "payload": 1000.0, "touchdown_force": 1000.0}
+
+
+@dataclass
+class PushResult:
+    """Push recovery: thresholds forward (+x) and backward, and when the push acts."""
+
+    options: PushOptions
+    start_time: float
+    step_duration: float
+    forward: Threshold
+    backward: Threshold
+
+
+@dataclass
+class BasinResult:
+    """A basin slice: outcome per start (``y`` rows, ``x`` columns) and the distances behind it.
+
+    ``distance`` is the largest |x − x*| / unit over the last :data:`CONVERGED_STEPS` states
+    and every component (NaN where the walk fell or stalled); ``fixed_point_offset`` is where
+    x* itself lies in the slice's offsets (deg, deg/s).
+    """
+
+    options: BasinOptions
+    outcome: np.ndarray
+    distance: np.ndarray
+    exchanges: np.ndarray
+    fixed_point_offset: tuple[float, float]
+
+    def counts(self) -> dict:
+        return {name: int(np.count_nonzero(self.outcome == k)) for k, name in enumerate(OUTCOMES)}
+
+
+@dataclass
+class StabilityResult:
+    """Everything :func:`analyze` measured (units: rad, rad/s, s unless named).
+
+    Attributes
+    ----------
+    fixed_point : estimators.FixedPoint
+    roughness : estimators.Roughness
+        Of the map at x*.
+    unit : ndarray (6,)
+        The perturbation unit of each component (the roughness, or a small step for a smooth map).
+    fd, fit : estimators.JacobianEstimate
+        Finite differences and least squares.
+    multipliers_fd, multipliers_fit : estimators.Multipliers
+    spread : dict
+        ``max_modulus`` (|difference of the two largest moduli|), ``eigenvalues`` (largest
+        distance of the paired section multipliers), ``matrix`` (‖J_fd − J_fit‖_F / ‖J_fit‖_F, scaled).
+    verdict : str
+        ``orbitally stable``, ``unstable`` or ``undecided`` (see :func:`verdict`).
+    decay : estimators.DecayCheck
+    normal : ndarray (6,)
+        Gradient of the section's defining function at x*.
+    push : PushResult or None
+    payload, touchdown_force : Threshold or None
+    basin : BasinResult or None
+    """
+
+    experiment: Experiment
+    options: StabilityOptions
+    fixed_point: est.FixedPoint
+    roughness: est.Roughness
+    unit: np.ndarray
+    fd: est.JacobianEstimate
+    fit: est.JacobianEstimate
+    multipliers_fd: est.Multipliers
+    multipliers_fit: est.Multipliers
+    spread: dict
+    verdict: str
+    decay: est.DecayCheck
+    normal: np.ndarray
+    push: PushResult | None = None
+    payload: Threshold | None = None
+    touchdown_force: Threshold | None = None
+    basin: BasinResult | None = None
+    runs: int = 0
+    elapsed: float = 0.0
+    executor: str = "this process"
+
+    @property
+    def max_modulus(self) -> float:
+        """Largest multiplier modulus on the section, least squares (the headline number)."""
+        return self.multipliers_fit.max_modulus
+
+    def claim(self) -> str:
+        """One sentence for a report, e.g. ``fig09_small_error: orbitally stable, max |λ| = 0.12 …``."""
+        fit, fd = self.multipliers_fit, self.multipliers_fd
+        return (
+            f"{self.experiment.name}: {self.verdict}, max |λ| = {fit.max_modulus:.3f} "
+            f"(95 % interval {fit.interval[0]:.3f}–{fit.interval[1]:.3f}, least squares over {self.fit.runs} starts; "
+            f"finite differences {fd.max_modulus:.3f}, {fd.interval[0]:.3f}–{fd.interval[1]:.3f})"
+        )
+
+    def summary_text(self, path=None) -> str:
+        """The numbers for a terminal: what was measured, in a few lines."""
+        fp, fit, fd = self.fixed_point, self.multipliers_fit, self.multipliers_fd
+        how = f"mean of {fp.samples} settled steps" if fp.method == "mean" else f"Newton, {fp.samples} iterations"
+        lines = [
+            f"{self.experiment.name}: {self.verdict}" + (f"   ({path})" if path else ""),
+            f"  fixed point x*      {_vector(fp.x)} rad, rad/s ({how})",
+            f"  unit (roughness)    {_vector(self.unit)} rad, rad/s",
+        ]
+        for label, m, e in (("least squares", fit, self.fit), ("finite diff.", fd, self.fd)):
+            lines.append(
+                f"  {label:<18}  max |λ| {m.max_modulus:.3f} [{m.interval[0]:.3f}, {m.interval[1]:.3f}]  "
+                f"λ = {', '.join(_complex(v) for v in m.values[:-1])}  (section normal {_complex(m.values[-1])})"
+            )
+            extra = f", R² {e.explained:.2f}" if np.isfinite(e.explained) else ""
+            lines.append(f"  {'':<18}  {e.runs} runs, residual {_vector(e.residual, 2)} unit{extra}")
+        s = self.spread
+        lines.append(
+            f"  spread              |Δ max|λ|| {s['max_modulus']:.3f}, paired multipliers {s['eigenvalues']:.3f}, "
+            f"matrices {s['matrix']:.2f}"
+        )
+        d = self.decay
+        lines.append(
+            f"  decay, k = 1…{d.steps[-1]}      predicted {_vector(d.predicted)} ± {_vector(d.predicted_sd, 3)}; "
+            f"observed {_vector(d.observed)} ± {_vector(d.observed_sd, 3)} (RMS gain, {d.members} walks)"
+        )
+        if self.push is not None:
+            p = self.push.options
+            lines.append(f"  push (step {p.step}, phase {p.phase:g}, {p.duration:g} s)")
+            lines.append(f"    forward           {_threshold(self.push.forward, 'N·s')}")
+            lines.append(f"    backward          {_threshold(self.push.backward, 'N·s')}")
+        for label, t in (("largest payload", self.payload), ("touchdown force", self.touchdown_force)):
+            if t is not None:
+                lines.append(f"  {label:<18}  {_threshold(t, 'kg')}")
+        if self.basin is not None:
+            b, counts = self.basin.options, self.basin.counts()
+            lines.append(
+                f"  basin {b.x.component} x {b.y.component}: {counts['converges']} converge, "
+                f"{counts['off_cycle']} walk off the cycle, {counts['falls']} fall ({b.steps} steps each)"
+            )
+        lines.append(f"  {self.runs} walks in {self.elapsed:.1f} s on {self.executor}")
+        return "\n".join(lines)
+
+    def as_json(self) -> dict:
+        """The numbers as plain JSON types (complex numbers as [re, im])."""
+
+        def complex_list(values):
+            return [[float(np.real(v)), float(np.imag(v))] for v in values]
+
+        def threshold(t: Threshold | None):
+            if t is None:
+                return None
+            return {
+                "survived": t.survived,
+                "failed": t.failed if t.bounded else None,
+                "tolerance": t.tolerance,
+                "evaluations": t.evaluations,
+                "non_monotone": t.non_monotone,
+            }
+
+        def multiplier_json(m: est.Multipliers):
+            return {
+                "values": complex_list(m.values),
+                "modulus": [float(abs(v)) for v in m.values],
+                "max_modulus": m.max_modulus,
+                "interval": list(m.interval),
+                "section_normal": None if m.section_normal is None else complex_list([m.section_normal])[0],
+                "largest_gain": m.largest_gain,
+            }
+
+        out = {
+            "name": self.experiment.name,
+            "verdict": self.verdict,
+            "claim": self.claim(),
+            "fixed_point": {
+                "x": self.fixed_point.x.tolist(),
+                "standard_error": self.fixed_point.standard_error.tolist(),
+                "method": self.fixed_point.method,
+                "reason": self.fixed_point.reason,
+                "samples": self.fixed_point.samples,
+            },
+            "components": list(COMPONENTS),
+            "unit": self.unit.tolist(),
+            "smooth": self.roughness.smooth,
+            "finite_differences": {
+                **multiplier_json(self.multipliers_fd),
+                "runs": self.fd.runs,
+                "failed": self.fd.failed,
+                "step": self.fd.step.tolist(),
+                "residual": self.fd.residual.tolist(),
+            },
+            "least_squares": {
+                **multiplier_json(self.multipliers_fit),
+                "runs": self.fit.runs,
+                "failed": self.fit.failed,
+                "residual": self.fit.residual.tolist(),
+                "explained": self.fit.explained,
+                "intercept": self.fit.intercept.tolist(),
+            },
+            "spread": self.spread,
+            "decay": {
+                "steps": self.decay.steps.tolist(),
+                "predicted": self.decay.predicted.tolist(),
+                "predicted_sd": self.decay.predicted_sd.tolist(),
+                "observed": self.decay.observed.tolist(),
+                "observed_sd": self.decay.observed_sd.tolist(),
+                "modulus_power": self.decay.modulus_power.tolist(),
+                "members": self.decay.members,
+            },
+            "push": None,
+            "payload_kg": threshold(self.payload),
+            "touchdown_force_kg": threshold(self.touchdown_force),
+            "basin": None,
+            "runs": self.runs,
+            "elapsed_s": round(self.elapsed, 3),
+            "executor": self.executor,
+        }
+        if self.push is not None:
+            out["push"] = {
+                "step": self.push.options.step,
+                "phase": self.push.options.phase,
+                "duration_s": self.push.options.duration,
+                "start_time_s": self.push.start_time,
+                "forward_Ns": threshold(self.push.forward),
+                "backward_Ns": threshold(self.push.backward),
+            }
+        if self.basin is not None:
+            b = self.basin.options
+            out["basin"] = {
+                "x": [b.x.component, b.x.low, b.x.high, b.x.count],
+                "y": [b.y.component, b.y.low, b.y.high, b.y.count],
+                "steps": b.steps,
+                "counts": self.basin.counts(),
+            }
+        return out
+
+
+def _vector(values, digits: int = 4) -> str:
+    return "[" + ", ".join("—" if not np.isfinite(v) else f"{v:.{digits}g}" for v in values) + "]"
+
+
+def _complex(value) -> str:
+    re, im = float(np.real(value)), float(np.imag(value))
+    return f"{re:.3f}" if abs(im) < 5e-4 else f"{re:.3f}{'+' if im >= 0 else '−'}{abs(im):.3f}i"
+
+
+def _threshold(t: Threshold, unit: str) -> str:
+    if not t.bounded:
+        return f"≥ {t.survived:g} {unit} (nothing up to the cap failed)"
+    odd = f", {t.non_monotone} larger survived" if t.non_monotone else ""
+    return f"{t.survived:.3g} {unit} (fails at {t.failed:.3g}, tolerance {t.tolerance:g}{odd})"
+
+
+def verdict(fd: est.Multipliers, fit: est.Multipliers) -> str:
+    """The verdict on the largest multiplier modulus of both estimates.
+
+    ``orbitally stable`` if both bootstrap intervals lie below 1, ``unstable`` if both lie
+    above, ``undecided`` otherwise.
+    """
+    if max(fd.interval[1], fit.interval[1]) < 1:
+        return "orbitally stable"
+    if min(fd.interval[0], fit.interval[0]) > 1:
+        return "unstable"
+    return "undecided"
+
+
+def analyze(experiment, options: StabilityOptions | None = None, executor=None, progress=None, source: str = ""):
+    """Measure the stability of an experiment's periodic gait.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        One gait segment, no push or torque pulse (:func:`check_experiment`).
+    options : StabilityOptions, optional
+    executor : optional
+        From :func:`mlflc.sweep.make_executor`; None runs every walk in this process.
+    progress : callable, optional
+        Called with a short text as each stage starts.
+    source : str
+        Names the experiment in error messages (its file).
+
+    Returns
+    -------
+    StabilityResult
+
+    Raises
+    ------
+    StabilityError
+        Invalid options or an experiment without one periodic gait.
+    estimators.MapFailure
+        The walk falls before it settles (no gait to analyse), or everything perturbed fell.
+    """
+    started = time.perf_counter()
+    options = (options or StabilityOptions()).check()
+    check_experiment(experiment, source or experiment.name)
+    say = progress or (lambda text: None)
+    rng = np.random.default_rng(options.seed)
+    gait = GaitMap(experiment, executor)
+
+    say("fixed point")
+    fixed = est.find_fixed_point(gait.step, gait.start, rng)
+    x = fixed.x
+    roughness = est.probe(gait.step, x, rng)
+    unit = np.maximum(roughness.spread, est.smooth_unit(x))
+    dither = 0.0 if roughness.smooth else est.DITHER
+    pairs = 1 if roughness.smooth else max(2, math.ceil(options.members / 12))
+
+    say(f"Jacobian: finite differences ({12 * pairs} runs)")
+    fd = est.fd_jacobian(gait.step, x, unit, rng, options.fd_scale, pairs, dither)
+    say(f"Jacobian: least squares ({options.members} runs)")
+    fit = est.fit_jacobian(gait.step, x, unit, rng, options.fit_scale, options.members, dither)
+    normal = section_normal(x, gait.plant)
+    m_fd, m_fit = est.multipliers(fd, unit, normal), est.multipliers(fit, unit, normal)
+    on_section = len(COMPONENTS) - 1
+    spread = {
+        "max_modulus": abs(m_fd.max_modulus - m_fit.max_modulus),
+        "eigenvalues": est.eigenvalue_spread(m_fd, m_fit, on_section),
+        "matrix": float(np.linalg.norm(fd.scaled - fit.scaled) / np.linalg.norm(fit.scaled)),
+    }
+    say(f"decay check ({options.members} walks of {options.decay_steps} steps)")
+    decay = est.decay_check(
+        gait.walk, x, unit, fit, m_fit.max_modulus, rng, options.members, options.decay_steps, dither
+    )
+    result = StabilityResult(
+        experiment=experiment,
+        options=options,
+        fixed_point=fixed,
+        roughness=roughness,
+        unit=unit,
+        fd=fd,
+        fit=fit,
+        multipliers_fd=m_fd,
+        multipliers_fit=m_fit,
+        spread=spread,
+        verdict=verdict(m_fd, m_fit),
+        decay=decay,
+        normal=normal,
+    )
+    if options.push is not None or options.payload or options.touchdown_force:
+        _check_undisturbed(gait, x, options, rng, dither)
+    if options.push is not None:
+        say("push recovery")
+        result.push = push_recovery(gait, x, options.push, options, rng, dither)
+    if options.payload:
+        say("largest payload")
+        result.payload = load_threshold(gait, x, options, "payload", rng, dither)
+    if options.touchdown_force:
+        say("largest touchdown force")
+        result.touchdown_force = load_threshold(gait, x, options, "touchdown_force", rng, dither)
+    if options.basin is not None:
+        b = options.basin
+        say(f"basin slice ({b.x.count} x {b.y.count} starts, {b.steps} steps each)")
+        result.basin = basin_slice(gait, x, unit, b)
+    result.runs = gait.runs
+    result.elapsed = time.perf_counter() - started
+    result.executor = getattr(executor, "label", "this process")
+    return result
+
+
+def _check_undisturbed(gait: GaitMap, x, options: StabilityOptions, rng, dither: float) -> None:
+    """The searches start from "nothing added survives": check it."""
+    steps = options.survive_steps + (options.push.step if options.push is not None else 0)
+    if not gait.survives(est.dithered(x, options.repeats, rng, dither), steps).all():
+        raise est.MapFailure(f"the undisturbed walk from the fixed point does not make {steps} steps: nothing to push")
+
+
+def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions, rng, dither: float) -> PushResult:
+    """The largest hip impulse (N·s) forward and backward the walk survives for ``survive_steps`` more steps.
+
+    The push acts at ``phase`` of step ``step`` of the undisturbed walk from x* (its timing
+    from one undisturbed run) for ``duration`` s with force impulse / duration.
+    """
+    _, times, _, _ = gait.walks([x], push.step)
+    step_start = 0.0 if push.step == 1 else float(times[0, push.step - 2])
+    duration = float(times[0, push.step - 1]) - step_start
+    start = step_start + push.phase * duration
+    n_exchanges = push.step + options.survive_steps
+
+    def survives(sign):
+        def predicate(impulses):
+            variants: list = []
+            starts: list = []
+            for impulse in impulses:
+                variant = ("push", start, push.duration, sign * impulse / push.duration)
+                variants += [variant] * options.repeats
+                starts.extend(est.dithered(x, options.repeats, rng, dither))
+            ok = gait.survives(starts, n_exchanges, variants).reshape(len(impulses), options.repeats)
+            return ok.all(axis=1).tolist()
+
+        return predicate
+
+    thresholds = [
+        find_threshold(survives(sign), push.tolerance, SEARCH_START["push"], SEARCH_CAP["push"]) for sign in (1, -1)
+    ]
+    return PushResult(push, start, duration, thresholds[0], thresholds[1])
+
+
+def load_threshold(gait: GaitMap, x, options: StabilityOptions, kind: str, rng, dither: float) -> Threshold:
+    """The largest extra ``payload`` or ``touchdown_force`` (kg) with which the walk from x* makes ``survive_steps``."""
+
+    def predicate(masses):
+        variants: list = []
+        starts: list = []
+        for mass in masses:
+            variants += [(kind, mass)] * options.repeats
+            starts.extend(est.dithered(x, options.repeats, rng, dither))
+        ok = gait.survives(starts, options.survive_steps, variants).reshape(len(masses), options.repeats)
+        return ok.all(axis=1).tolist()
+
+    return find_threshold(predicate, options.load_tolerance, SEARCH_START[kind], SEARCH_CAP[kind])
+
+
+def basin_slice(gait: GaitMap, x, unit, basin: BasinOptions) -> BasinResult:
+    """Walk ``basin.steps`` steps from every start of the slice and classify it (see :data:`OUTCOMES`).
+
+    A start is the experiment's own start with two of its initial offsets
+    (``simulation.initial_offset_deg[i]``, ``initial_rate_offset_deg_s[i]``) set to the grid's
+    values; the other four keep the experiment's values.
+    """
+    sim = gait.experiment.simulation
+    configured = np.radians(np.concatenate([sim.initial_offset_deg, sim.initial_rate_offset_deg_s]))
+    reference_start = gait.start - configured
+    xs, ys = basin.x.values, basin.y.values
+    starts = []
+    for yv in ys:
+        for xv in xs:
+            offsets = configured.copy()
+            offsets[basin.x.index] = np.radians(xv)
+            offsets[basin.y.index] = np.radians(yv)
+            starts.append(reference_start + offsets)
+    states, _, status, made = gait.walks(starts, basin.steps)
+    last = states[:, -min(CONVERGED_STEPS, basin.steps) :]
+    distance = np.max(np.abs(last - x) / unit, axis=(1, 2))
+    walked = (status == 0) & (made == basin.steps)
+    distance[~walked] = np.nan
+    outcome = np.where(status != 0, FALLS, np.where(walked & (distance <= CONVERGENCE_TOLERANCE), CONVERGES, OFF_CYCLE))
+    shape = (ys.size, xs.size)
+    offset = np.degrees(x - reference_start)
+    return BasinResult(
+        options=basin,
+        outcome=outcome.astype(np.int8).reshape(shape),
+        distance=distance.reshape(shape),
+        exchanges=made.reshape(shape),
+        fixed_point_offset=(float(offset[basin.x.index]), float(offset[basin.y.index])),
+    )

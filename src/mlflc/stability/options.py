@@ -1,0 +1,221 @@
+"""What a stability analysis is asked to do, checked before anything runs.
+
+Every check raises :class:`StabilityError` with one line naming the option (or the
+experiment's field) and what was expected; ``mlflc stability`` prints it and exits 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..config import ConfigError
+from ..results import COORDINATES
+from .estimators import FD_SCALE, FIT_SCALE
+
+#: The six state components, in the kernel's order (as in ``/steps/state_after``).
+COMPONENTS: tuple[str, ...] = tuple(str(c) for c in COORDINATES["state"])
+#: Default basin range of an angle offset (deg) and of a rate offset (deg/s), and the count.
+DEFAULT_ANGLE_RANGE = (-10.0, 10.0)
+DEFAULT_RATE_RANGE = (-120.0, 120.0)
+DEFAULT_COUNT = 21
+
+
+class StabilityError(ConfigError):
+    """An invalid stability option or an experiment it cannot analyse; the message is for the user."""
+
+
+def component_unit(component: str) -> str:
+    """Unit of a basin offset of ``component``: deg for angles, deg/s for rates."""
+    return "deg/s" if component.endswith("_rate") else "deg"
+
+
+def component_offset_key(component: str) -> str:
+    """The experiment key that the basin offset of ``component`` sets."""
+    i = COMPONENTS.index(component)
+    return f"simulation.initial_offset_deg[{i}]" if i < 3 else f"simulation.initial_rate_offset_deg_s[{i - 3}]"
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis of a basin slice: offsets of one state component, ``count`` values from ``low`` to ``high``."""
+
+    component: str
+    low: float
+    high: float
+    count: int
+
+    @property
+    def index(self) -> int:
+        return COMPONENTS.index(self.component)
+
+    @property
+    def unit(self) -> str:
+        return component_unit(self.component)
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.linspace(self.low, self.high, self.count)
+
+
+@dataclass(frozen=True)
+class BasinOptions:
+    """A 2-D slice of initial offsets, each start walked ``steps`` steps."""
+
+    x: Axis
+    y: Axis
+    steps: int = 20
+
+
+@dataclass(frozen=True)
+class PushOptions:
+    """A horizontal push at the hip: during step ``step`` (1 = the first from x*), at ``phase`` of it.
+
+    ``duration`` s (the force is impulse / duration); the bisection stops at ``tolerance`` N·s.
+    """
+
+    step: int = 1
+    phase: float = 0.5
+    duration: float = 0.05
+    tolerance: float = 0.5
+
+
+@dataclass(frozen=True)
+class StabilityOptions:
+    """Options of :func:`mlflc.stability.analyze`.
+
+    Attributes
+    ----------
+    members : int
+        Perturbed starts of the least-squares fit; the finite differences use as many runs
+        (members / 12 pairs per component, at least 2) and the decay check as many walks.
+    fd_scale, fit_scale : float
+        Finite-difference step and standard deviation of the fit's perturbations, in units of
+        the map's roughness (E22).
+    decay_steps : int
+        Steps of the decay check.
+    survive_steps : int
+        Steps a disturbed walk must make after the disturbance began to count as surviving.
+    repeats : int
+        Dithered starts per candidate disturbance; it survives only if every one does.
+    push : PushOptions or None
+    payload, touchdown_force : bool
+        Also find the largest extra torso payload (kg) and touchdown force (kg·g on the
+        trailing foot for 0.1 s after each touchdown) the walk survives.
+    load_tolerance : float
+        Bisection tolerance of those two, kg.
+    basin : BasinOptions or None
+    seed : int
+        Of every random draw (perturbations, dithers, bootstrap).
+    """
+
+    members: int = 1200
+    fd_scale: float = FD_SCALE
+    fit_scale: float = FIT_SCALE
+    decay_steps: int = 3
+    survive_steps: int = 10
+    repeats: int = 3
+    push: PushOptions | None = None
+    payload: bool = False
+    touchdown_force: bool = False
+    load_tolerance: float = 0.5
+    basin: BasinOptions | None = None
+    seed: int = 0
+
+    def check(self) -> StabilityOptions:
+        """Raise :class:`StabilityError` for a value out of range; returns self."""
+        positive_ints = {
+            "--members": (self.members, 24),
+            "--decay-steps": (self.decay_steps, 1),
+            "--survive-steps": (self.survive_steps, 1),
+            "--repeats": (self.repeats, 1),
+        }
+        for name, (count, least) in positive_ints.items():
+            if int(count) != count or count < least:
+                raise StabilityError(f"stability: {name} must be a whole number >= {least}, got {count}")
+        for name, number in (
+            ("--fd-scale", self.fd_scale),
+            ("--fit-scale", self.fit_scale),
+            ("--load-tol", self.load_tolerance),
+        ):
+            if not (math.isfinite(number) and number > 0):
+                raise StabilityError(f"stability: {name} must be > 0, got {number:g}")
+        if self.push is not None:
+            p = self.push
+            if int(p.step) != p.step or p.step < 1:
+                raise StabilityError(f"stability: --push-step must be a whole number >= 1, got {p.step}")
+            if not 0 <= p.phase < 1:
+                raise StabilityError(
+                    f"stability: --push-phase must be in [0, 1) (a fraction of the step), got {p.phase:g}"
+                )
+            for name, number in (("--push-duration", p.duration), ("--push-tol", p.tolerance)):
+                if not (math.isfinite(number) and number > 0):
+                    raise StabilityError(f"stability: {name} must be > 0, got {number:g}")
+        if self.basin is not None and (int(self.basin.steps) != self.basin.steps or self.basin.steps < 1):
+            raise StabilityError(f"stability: --basin-steps must be a whole number >= 1, got {self.basin.steps}")
+        return self
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def parse_basin(components: str, ranges: str | None = None, steps: int | None = None) -> BasinOptions:
+    """``"theta1,theta1_rate"`` and ``"-10:10:21,-120:120:21"`` (LO:HI:COUNT per axis) → BasinOptions.
+
+    Offsets are in deg (angles) and deg/s (rates). Without ``ranges``: ±10 deg, ±120 deg/s,
+    21 values each; without ``steps``, the default of :class:`BasinOptions`.
+    """
+    names = [c.strip() for c in components.split(",")]
+    if len(names) != 2 or not all(names):
+        raise StabilityError(f"stability: --basin needs two state components X,Y, got {components!r}")
+    for name in names:
+        if name not in COMPONENTS:
+            raise StabilityError(
+                f"stability: --basin: unknown component {name!r} (choose from {', '.join(COMPONENTS)})"
+            )
+    if names[0] == names[1]:
+        raise StabilityError(f"stability: --basin needs two different components, got {components!r}")
+    if ranges is None:
+        parts = [(*(DEFAULT_RATE_RANGE if n.endswith("_rate") else DEFAULT_ANGLE_RANGE), DEFAULT_COUNT) for n in names]
+    else:
+        texts = [t.strip() for t in ranges.split(",")]
+        if len(texts) != 2:
+            raise StabilityError(f"stability: --basin-range needs LO:HI:COUNT for each of the two axes, got {ranges!r}")
+        parts = [_parse_range(t, n) for t, n in zip(texts, names)]
+    axes = [Axis(n, float(lo), float(hi), int(count)) for n, (lo, hi, count) in zip(names, parts)]
+    return BasinOptions(axes[0], axes[1]) if steps is None else BasinOptions(axes[0], axes[1], steps)
+
+
+def _parse_range(text: str, component: str) -> tuple[float, float, int]:
+    fields = text.split(":")
+    where = f"stability: --basin-range for {component}"
+    if len(fields) != 3:
+        raise StabilityError(f"{where}: expected LO:HI:COUNT, got {text!r}")
+    try:
+        low, high = float(fields[0]), float(fields[1])
+        count = int(fields[2])
+    except ValueError:
+        raise StabilityError(f"{where}: expected numbers LO:HI:COUNT (COUNT whole), got {text!r}") from None
+    if not (math.isfinite(low) and math.isfinite(high)) or not low < high:
+        raise StabilityError(f"{where}: LO must be below HI (an empty or reversed range), got {text!r}")
+    if count < 2:
+        raise StabilityError(f"{where}: COUNT must be >= 2, got {count}")
+    return low, high, count
+
+
+def check_experiment(experiment, source: str) -> None:
+    """The analysis needs one periodic gait: one schedule segment, no disturbance at a fixed time."""
+    segments = len(experiment.gait.schedule)
+    if segments != 1:
+        raise StabilityError(
+            f"{source}: gait.schedule has {segments} segments; a stability analysis needs one periodic gait "
+            "(one theta_m_deg/T_m segment)"
+        )
+    for i, d in enumerate(experiment.disturbances):
+        if d.type in ("push", "torque_pulse"):
+            raise StabilityError(
+                f"{source}: disturbances[{i}]: a {d.type} at a fixed time makes the gait non-periodic; "
+                "remove it (push recovery is --push)"
+            )

@@ -1,0 +1,291 @@
+"""The stability file: one HDF5 (netCDF-4) file per analysis, never overwritten.
+
+``<out>/<name>-stability-<UTC time>-<hash>.h5`` (the hash is of the resolved experiment and
+the options), written under a temporary name and renamed when complete
+(:func:`mlflc.results.atomic_write`). Every variable has a dimension scale on each axis,
+``units`` and ``long_name``, so ``xarray.open_dataset(path, engine="h5netcdf")`` reads it::
+
+    /                          attrs: kind = "mlflc-stability", format_version, Conventions,
+                               title, mlflc_version, created_utc, config_yaml, config_sha256,
+                               options (JSON), verdict, claim, fixed_point_method,
+                               fixed_point_reason, executor, runs, elapsed_s
+    /state /state_from         the six components: output (row) and input (column) of a Jacobian
+    /multiplier                0 … 5, by decreasing modulus; 5 is the section-normal one
+    /fixed_point (state)       rad, rad/s; with its standard error, the unit, the roughness
+    /jacobian_fd /jacobian_fit (state, state_from): in the map's units; *_scaled in units of /unit
+    /multipliers_{fd,fit}_{re,im,modulus} (multiplier)
+    /max_modulus_{fd,fit}{,_low,_high}, /largest_gain_*, /spread_*  scalars
+    /decay_step, /decay_{predicted,observed}{,_sd}, /decay_modulus_power
+    /direction (forward, backward), /push_survived /push_failed (direction) N*s   (with --push)
+    /payload_survived ... kg, /touchdown_force_survived ... kg                     (if asked)
+    /basin_x /basin_y          offsets of two components, deg or deg/s             (with --basin)
+    /basin_outcome (basin_y, basin_x) int8: 0 converges, 1 off_cycle, 2 falls; /basin_distance
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..results import atomic_write, git_commit, package_versions, partial_path, utc_stamp
+from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
+from .options import COMPONENTS, StabilityError, component_offset_key
+
+#: Root attribute ``kind`` of a stability file.
+KIND = "mlflc-stability"
+FORMAT_VERSION = 1
+_COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+_STATE_UNITS = "rad, rad/s"
+_JACOBIAN_UNITS = "row unit per column unit (rad, rad/s)"
+
+
+def output_path(out_dir, experiment, options, moment) -> Path:
+    """A path in ``out_dir`` that does not exist yet: ``<name>-stability-<UTC>-<hash>[-k].h5``."""
+    digest = hashlib.sha256((experiment.to_yaml() + json.dumps(options.as_dict(), sort_keys=True)).encode())
+    base = f"{experiment.name}-stability-{utc_stamp(moment)}-{digest.hexdigest()[:8]}"
+    out_dir = Path(out_dir)
+    for k in range(1, 10_000):
+        path = out_dir / (f"{base}.h5" if k == 1 else f"{base}-{k}.h5")
+        if not path.exists() and not partial_path(path).exists():
+            return path
+    raise StabilityError(f"{out_dir}: no free file name for {base}.h5")
+
+
+class _Writer:
+    """Variables into an open h5py file, each with dimension scales, units and long_name."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def coordinate(self, name, values, units: str, long_name: str, **attrs):
+        import h5py
+
+        data = np.asarray(values)
+        if data.dtype.kind in "US":
+            ds = self.f.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
+        else:
+            ds = self.f.create_dataset(name, data=data)
+        ds.make_scale(name)
+        ds.attrs.update({"units": units, "long_name": long_name, **attrs})
+
+    def variable(self, name, data, dims: tuple, units: str, long_name: str, **attrs):
+        data = np.asarray(data)
+        ds = self.f.create_dataset(name, data=data, **(_COMPRESSION if data.ndim else {}))
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(self.f[dim])
+        ds.attrs.update({"units": units, "long_name": long_name, **attrs})
+
+
+def write_stability(result: StabilityResult, path, created) -> Path:
+    """Write ``result`` to ``path`` (a name from :func:`output_path`) atomically; returns the path."""
+    import h5py
+
+    path = Path(path)
+    if path.exists():
+        raise StabilityError(f"{path} already exists; a stability file is never overwritten")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
+        _write(_Writer(f), result, created)
+    return path
+
+
+def _write(w: _Writer, r: StabilityResult, created) -> None:
+    experiment = r.experiment
+    w.f.attrs.update(
+        {
+            "kind": KIND,
+            "format_version": FORMAT_VERSION,
+            "Conventions": "CF-1.8",
+            "title": f"mlflc gait stability of {experiment.name}",
+            "mlflc_version": __version__,
+            "versions": json.dumps(package_versions()),
+            "git_commit": git_commit() or "",
+            "created_utc": created.isoformat(),
+            "config_yaml": experiment.to_yaml(),
+            "config_sha256": experiment.sha256(),
+            "options": json.dumps(r.options.as_dict()),
+            "verdict": r.verdict,
+            "claim": r.claim(),
+            "fixed_point_method": r.fixed_point.method,
+            "fixed_point_reason": r.fixed_point.reason,
+            "executor": r.executor,
+            "runs": r.runs,
+            "elapsed_s": r.elapsed,
+        }
+    )
+    w.coordinate("state", COMPONENTS, "1", "state component (Jacobian row: after the step)")
+    w.coordinate("state_from", COMPONENTS, "1", "state component (Jacobian column: before the step)")
+    w.coordinate(
+        "multiplier",
+        np.arange(len(COMPONENTS)),
+        "1",
+        "multiplier, by decreasing modulus; the last is the section-normal one",
+    )
+    fp = r.fixed_point
+    w.variable("fixed_point", fp.x, ("state",), _STATE_UNITS, "fixed point x* of the Poincare map", method=fp.method)
+    w.variable("fixed_point_standard_error", fp.standard_error, ("state",), _STATE_UNITS, "standard error of x*")
+    w.variable("unit", r.unit, ("state",), _STATE_UNITS, "perturbation unit: the map's roughness at x*")
+    w.variable("roughness", r.roughness.spread, ("state",), _STATE_UNITS, "spread of P(x* + 1e-9 dither)")
+    w.variable("mean_step", r.roughness.mean_step, ("state",), _STATE_UNITS, "mean of P(x* + 1e-9 dither) - x*")
+    w.variable("section_normal", r.normal, ("state",), "m", "gradient of the touchdown surface at x*")
+    for label, estimate, m in (("fd", r.fd, r.multipliers_fd), ("fit", r.fit, r.multipliers_fit)):
+        words = "finite differences" if label == "fd" else "least squares"
+        w.variable(f"jacobian_{label}", estimate.matrix, ("state", "state_from"), _JACOBIAN_UNITS, f"Jacobian, {words}")
+        w.variable(
+            f"jacobian_{label}_scaled",
+            estimate.scaled,
+            ("state", "state_from"),
+            "1",
+            f"Jacobian in units of /unit, {words}",
+        )
+        w.variable(f"{label}_step", estimate.step, ("state_from",), _STATE_UNITS, f"perturbation size, {words}")
+        w.variable(
+            f"{label}_residual", estimate.residual, ("state",), "1", f"RMS scatter about the linear map, {words}"
+        )
+        w.variable(f"multipliers_{label}_re", np.real(m.values), ("multiplier",), "1", f"multipliers (real), {words}")
+        w.variable(f"multipliers_{label}_im", np.imag(m.values), ("multiplier",), "1", f"multipliers (imag), {words}")
+        w.variable(f"multipliers_{label}_modulus", np.abs(m.values), ("multiplier",), "1", f"|multiplier|, {words}")
+        w.variable(f"max_modulus_{label}", m.max_modulus, (), "1", f"largest |multiplier| on the section, {words}")
+        w.variable(f"max_modulus_{label}_low", m.interval[0], (), "1", f"95 % bootstrap interval, low, {words}")
+        w.variable(f"max_modulus_{label}_high", m.interval[1], (), "1", f"95 % bootstrap interval, high, {words}")
+        w.variable(f"largest_gain_{label}", m.largest_gain, (), "1", f"largest singular value, scaled, {words}")
+        w.variable(f"{label}_runs", estimate.runs, (), "1", f"map evaluations, {words}")
+    w.variable("fit_intercept", r.fit.intercept, ("state",), "1", "least-squares constant term, in units of /unit")
+    w.variable("fit_explained", r.fit.explained, (), "1", "fraction of the variance the least-squares fit explains")
+    w.variable("spread_max_modulus", r.spread["max_modulus"], (), "1", "|max modulus fd - max modulus fit|")
+    w.variable("spread_eigenvalues", r.spread["eigenvalues"], (), "1", "largest distance of paired section multipliers")
+    w.variable("spread_matrix", r.spread["matrix"], (), "1", "|J_fd - J_fit|_F / |J_fit|_F, scaled")
+    d = r.decay
+    w.coordinate("decay_step", d.steps, "1", "steps after the perturbed start")
+    for name, values, words in (
+        ("decay_predicted", d.predicted, "RMS gain of A^k (least squares)"),
+        ("decay_predicted_sd", d.predicted_sd, "bootstrap standard deviation of the predicted gain"),
+        ("decay_observed", d.observed, "RMS gain of the observed k-step response"),
+        ("decay_observed_sd", d.observed_sd, "bootstrap standard deviation of the observed gain"),
+        ("decay_modulus_power", d.modulus_power, "largest |multiplier| to the power k"),
+    ):
+        w.variable(name, values, ("decay_step",), "1", words, members=d.members)
+    if r.push is not None:
+        p = r.push
+        w.coordinate("direction", ("forward", "backward"), "1", "direction of the push (+x forward)")
+        attrs = {
+            "step": p.options.step,
+            "phase": p.options.phase,
+            "duration_s": p.options.duration,
+            "start_time_s": p.start_time,
+            "tolerance": p.options.tolerance,
+        }
+        both = (p.forward, p.backward)
+        w.variable(
+            "push_survived", [t.survived for t in both], ("direction",), "N*s", "largest impulse survived", **attrs
+        )
+        w.variable(
+            "push_failed", [t.failed for t in both], ("direction",), "N*s", "smallest impulse that failed", **attrs
+        )
+        w.variable(
+            "push_non_monotone", [t.non_monotone for t in both], ("direction",), "1", "impulses above it survived"
+        )
+    for name, t in (("payload", r.payload), ("touchdown_force", r.touchdown_force)):
+        if t is not None:
+            words = "extra torso payload" if name == "payload" else "extra touchdown force (mass * g)"
+            attrs = {"tolerance": t.tolerance, "non_monotone": t.non_monotone}
+            w.variable(f"{name}_survived", t.survived, (), "kg", f"largest {words} survived", **attrs)
+            w.variable(f"{name}_failed", t.failed, (), "kg", f"smallest {words} that failed", **attrs)
+    if r.basin is not None:
+        _write_basin(w, r.basin)
+
+
+def _write_basin(w: _Writer, b: BasinResult) -> None:
+    for dim, axis in (("basin_x", b.options.x), ("basin_y", b.options.y)):
+        key = component_offset_key(axis.component)
+        w.coordinate(
+            dim, axis.values, axis.unit, f"initial offset of {axis.component} ({key})", component=axis.component
+        )
+    dims = ("basin_y", "basin_x")
+    w.variable(
+        "basin_outcome",
+        b.outcome,
+        dims,
+        "1",
+        "outcome of the walk from each start",
+        flag_values=np.arange(len(OUTCOMES), dtype=np.int8),
+        flag_meanings=" ".join(OUTCOMES),
+        steps=b.options.steps,
+        converged_steps=CONVERGED_STEPS,
+        tolerance=CONVERGENCE_TOLERANCE,
+        fixed_point_offset=np.array(b.fixed_point_offset),
+    )
+    w.variable(
+        "basin_distance", b.distance, dims, "1", f"largest |x - x*| / unit over the last {CONVERGED_STEPS} states"
+    )
+    w.variable("basin_exchanges", b.exchanges, dims, "1", "support exchanges made")
+
+
+def is_stability_file(path) -> bool:
+    """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-stability``."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind")
+    except OSError:
+        return False
+    return (kind.decode() if isinstance(kind, bytes) else kind) == KIND
+
+
+def read_stability(path) -> dict:
+    """The numbers of a stability file for drawing: attrs, multipliers, basin (or None).
+
+    Raises :class:`StabilityError` for a missing, partial or foreign file.
+    """
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        if partial_path(path).exists():
+            raise StabilityError(f"{path}: still being written (or interrupted): only {path.name}.partial exists")
+        raise StabilityError(f"{path}: no such stability file")
+    if not is_stability_file(path):
+        raise StabilityError(f"{path}: not an mlflc stability file (no kind = {KIND!r} attribute)")
+    try:
+        with h5py.File(path, "r") as f:
+            out = {
+                "attrs": {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()},
+                "multipliers": {
+                    label: f[f"multipliers_{label}_re"][()] + 1j * f[f"multipliers_{label}_im"][()]
+                    for label in ("fd", "fit")
+                },
+                "max_modulus": {
+                    label: (
+                        float(f[f"max_modulus_{label}"][()]),
+                        float(f[f"max_modulus_{label}_low"][()]),
+                        float(f[f"max_modulus_{label}_high"][()]),
+                    )
+                    for label in ("fd", "fit")
+                },
+                "basin": None,
+            }
+            if "basin_outcome" in f:
+                outcome = f["basin_outcome"]
+                out["basin"] = {
+                    "x": f["basin_x"][()],
+                    "y": f["basin_y"][()],
+                    "x_component": f["basin_x"].attrs["component"],
+                    "y_component": f["basin_y"].attrs["component"],
+                    "x_units": f["basin_x"].attrs["units"],
+                    "y_units": f["basin_y"].attrs["units"],
+                    "outcome": outcome[()],
+                    "steps": int(outcome.attrs["steps"]),
+                    "tolerance": float(outcome.attrs["tolerance"]),
+                    "fixed_point_offset": tuple(float(v) for v in outcome.attrs["fixed_point_offset"]),
+                }
+    except (KeyError, OSError) as exc:
+        raise StabilityError(f"{path}: damaged or incomplete stability file ({exc})") from None
+    return out
