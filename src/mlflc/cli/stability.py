@@ -11,10 +11,9 @@ import typer
 from .app import ExitCode, UserError, app, fail
 
 _EXAMPLE = """
-Example (Fig. 9's gait, with push recovery at mid-step and a basin slice, on every core):
+Example: Fig. 9's gait, with push recovery at mid-step and a basin slice over θ1 and θ̇1 offsets:
 
-    mlflc stability configs/paper/fig09_small_error.yaml --push \
-        --basin theta1,theta1_rate --basin-range=-10:10:21,-120:120:21
+mlflc stability configs/paper/fig09_small_error.yaml --push --basin theta1,theta1_rate
 
 Exit 0: measured (an unstable verdict is a result too); 2: invalid input, nothing written;
 3: the walk falls from its own start (no gait to analyse), nothing written.

@@ -121,7 +121,7 @@ def _basin(fig, ax, data: dict) -> None:
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncols=2, fontsize=8, frameon=False)
     ax.set_title(
         f"basin slice: {b['steps']} steps from each start\n"
-        f"converges: its last states within {b['tolerance']:g} units of roughness of x*",
+        f"converges: RMS distance of its last states from x* ≤ {b['tolerance']:g} × the gait's scatter",
         fontsize=9,
     )
 

@@ -24,12 +24,15 @@ from .search import Threshold, find_threshold
 #: Basin outcomes, as stored (int8) and drawn.
 CONVERGES, OFF_CYCLE, FALLS = 0, 1, 2
 OUTCOMES = ("converges", "off_cycle", "falls")
-#: A basin start converges when each of its last :data:`CONVERGED_STEPS` post-exchange states
-#: is within :data:`CONVERGENCE_TOLERANCE` units of roughness of x* in every component: the
-#: walk's own states scatter about x* by one unit (a standard deviation), so four is a state
-#: the gait itself reaches, and a different gait (or a shuffle) is not.
+#: A basin start converges when the RMS of (x − x*) / scatter over its last
+#: :data:`CONVERGED_STEPS` post-exchange states and all six components is at most
+#: :data:`CONVERGENCE_TOLERANCE`, the scatter being the walk's own (the standard deviation of
+#: the settled states of continuous walks). On the gait that RMS is about 1; over 1,500
+#: three-step windows of 200-step walks of each paper design it never exceeded 2.3. The
+#: largest single |z| is a worse test: heavy tails put it above 4 in 2 % of the gait's own
+#: windows of Fig. 9.
 CONVERGED_STEPS = 3
-CONVERGENCE_TOLERANCE = 4.0
+CONVERGENCE_TOLERANCE = 3.0
 #: First candidate and cap of the threshold searches: impulse N·s, payload kg, touchdown force kg.
 SEARCH_START = {"push": 5.0, "payload": 5.0, "touchdown_force": 5.0}
 SEARCH_CAP = {"push": 1000.0, "payload": 1000.0, "touchdown_force": 1000.0}
@@ -50,9 +53,10 @@ class PushResult:
 class BasinResult:
     """A basin slice: outcome per start (``y`` rows, ``x`` columns) and the distances behind it.
 
-    ``distance`` is the largest |x − x*| / unit over the last :data:`CONVERGED_STEPS` states
-    and every component (NaN where the walk fell or stalled); ``fixed_point_offset`` is where
-    x* itself lies in the slice's offsets (deg, deg/s).
+    ``distance`` is the RMS of (x − x*) / scatter over the last :data:`CONVERGED_STEPS` states
+    and every component, scatter being the walk's own (``StabilityResult.scatter``); NaN where
+    the walk fell or stalled. ``fixed_point_offset`` is where x* lies in the slice's offsets
+    (deg, deg/s).
     """
 
     options: BasinOptions
@@ -76,6 +80,10 @@ class StabilityResult:
         Of the map at x*.
     unit : ndarray (6,)
         The perturbation unit of each component (the roughness, or a small step for a smooth map).
+    scatter : ndarray (6,)
+        The walk's own scatter about x*: the standard deviation of the settled post-exchange
+        states of continuous walks (at least ``unit``). Larger than the roughness of P where
+        the phase of the zero-order hold at a step's start matters (E22).
     fd, fit : estimators.JacobianEstimate
         Finite differences and least squares.
     multipliers_fd, multipliers_fit : estimators.Multipliers
@@ -97,6 +105,7 @@ class StabilityResult:
     fixed_point: est.FixedPoint
     roughness: est.Roughness
     unit: np.ndarray
+    scatter: np.ndarray
     fd: est.JacobianEstimate
     fit: est.JacobianEstimate
     multipliers_fd: est.Multipliers
@@ -135,6 +144,7 @@ class StabilityResult:
             f"{self.experiment.name}: {self.verdict}" + (f"   ({path})" if path else ""),
             f"  fixed point x*      {_vector(fp.x)} rad, rad/s ({how})",
             f"  unit (roughness)    {_vector(self.unit)} rad, rad/s",
+            f"  walk's own scatter  {_vector(self.scatter)} rad, rad/s",
         ]
         for label, m, e in (("least squares", fit, self.fit), ("finite diff.", fd, self.fd)):
             lines.append(
@@ -210,6 +220,7 @@ class StabilityResult:
             },
             "components": list(COMPONENTS),
             "unit": self.unit.tolist(),
+            "scatter": self.scatter.tolist(),
             "smooth": self.roughness.smooth,
             "finite_differences": {
                 **multiplier_json(self.multipliers_fd),
@@ -327,10 +338,11 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     gait = GaitMap(experiment, executor)
 
     say("fixed point")
-    fixed = est.find_fixed_point(gait.step, gait.start, rng)
+    fixed = est.find_fixed_point(gait.step, gait.start, rng, walk=gait.walk)
     x = fixed.x
     roughness = est.probe(gait.step, x, rng)
     unit = np.maximum(roughness.spread, est.smooth_unit(x))
+    scatter = np.maximum(fixed.settled_spread, unit)
     dither = 0.0 if roughness.smooth else est.DITHER
     pairs = 1 if roughness.smooth else max(2, math.ceil(options.members / 12))
 
@@ -356,6 +368,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
         fixed_point=fixed,
         roughness=roughness,
         unit=unit,
+        scatter=scatter,
         fd=fd,
         fit=fit,
         multipliers_fd=m_fd,
@@ -379,7 +392,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     if options.basin is not None:
         b = options.basin
         say(f"basin slice ({b.x.count} x {b.y.count} starts, {b.steps} steps each)")
-        result.basin = basin_slice(gait, x, unit, b)
+        result.basin = basin_slice(gait, x, scatter, b)
     result.runs = gait.runs
     result.elapsed = time.perf_counter() - started
     result.executor = getattr(executor, "label", "this process")
@@ -400,6 +413,8 @@ def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions
     from one undisturbed run) for ``duration`` s with force impulse / duration.
     """
     _, times, _, _ = gait.walks([x], push.step)
+    if not np.isfinite(times[0, -1]):
+        raise est.MapFailure(f"the undisturbed walk from the fixed point does not reach step {push.step}")
     step_start = 0.0 if push.step == 1 else float(times[0, push.step - 2])
     duration = float(times[0, push.step - 1]) - step_start
     start = step_start + push.phase * duration
@@ -439,7 +454,7 @@ def load_threshold(gait: GaitMap, x, options: StabilityOptions, kind: str, rng, 
     return find_threshold(predicate, options.load_tolerance, SEARCH_START[kind], SEARCH_CAP[kind])
 
 
-def basin_slice(gait: GaitMap, x, unit, basin: BasinOptions) -> BasinResult:
+def basin_slice(gait: GaitMap, x, scatter, basin: BasinOptions) -> BasinResult:
     """Walk ``basin.steps`` steps from every start of the slice and classify it (see :data:`OUTCOMES`).
 
     A start is the experiment's own start with two of its initial offsets
@@ -459,7 +474,7 @@ def basin_slice(gait: GaitMap, x, unit, basin: BasinOptions) -> BasinResult:
             starts.append(reference_start + offsets)
     states, _, status, made = gait.walks(starts, basin.steps)
     last = states[:, -min(CONVERGED_STEPS, basin.steps) :]
-    distance = np.max(np.abs(last - x) / unit, axis=(1, 2))
+    distance = np.sqrt(np.mean(((last - x) / scatter) ** 2, axis=(1, 2)))
     walked = (status == 0) & (made == basin.steps)
     distance[~walked] = np.nan
     outcome = np.where(status != 0, FALLS, np.where(walked & (distance <= CONVERGENCE_TOLERANCE), CONVERGES, OFF_CYCLE))

@@ -35,11 +35,12 @@ SMOOTH_STEP = 1e-6
 #: Default finite-difference step and least-squares perturbation size, in units of ρ. The
 #: response to a perturbation of one ρ is smaller than the scatter (the multipliers are
 #: small), so both estimates average, their error falling as 1/(scale·√runs). The walk's mean
-#: map is not smooth on the scale of ρ: central differences at ±2ρ along single components
-#: still see its local asymmetries (they disagree with the fit beyond their intervals); at ±4ρ
-#: they agree with it for both paper designs. The fit uses 2ρ: there its residual stays at
-#: the scatter and its prediction of the decay over three steps holds, at 4ρ the residual
-#: grows by a third to a half and the prediction fails for Fig. 7 (README, "Gait stability").
+#: map is not smooth on the scale of ρ: secants along single components at ±1ρ and ±2ρ depend
+#: on its fine structure near x* (Fig. 9's largest multiplier is 1.1 at ±1ρ, 0.18 at ±2ρ),
+#: at ±4ρ they are steady and agree with the fit for both paper designs. The fit uses 2ρ:
+#: there its residual stays near the scatter and its prediction of the decay over three
+#: steps holds; at 4ρ Fig. 9's residual grows up to tenfold and the prediction fails for
+#: Fig. 7 (README, "Gait stability").
 FD_SCALE = 4.0
 FIT_SCALE = 2.0
 #: Dithered evaluations that measure the roughness.
@@ -273,7 +274,8 @@ def find_fixed_point(
     answer to a 1e-9 change is as large as its scatter), so it is tried only when
     :func:`probe` finds the map smooth at x0. Otherwise ``chains`` dithered chains walk
     ``settle + keep`` steps from x0 and x* is the mean of the last ``keep`` states of each
-    (the centre of the attractor), with the standard error over chains.
+    (the centre of the attractor), with the standard error over chains (chains are
+    independent; the steps within one need not be).
 
     Parameters
     ----------
@@ -283,7 +285,9 @@ def find_fixed_point(
         Where the chains start (for the walk: the experiment's own start).
     rng : numpy.random.Generator
     walk : callable, optional
-        ``walk(starts, n_steps) -> (members, n_steps, n)``; default :func:`iterate` on ``step``.
+        ``walk(starts, n_steps) -> (members, n_steps, n)`` (for the biped: continuous walks,
+        so that x* and the settled spread are those of the walk itself); default
+        :func:`iterate` on ``step``.
     """
     x0 = np.asarray(x0, dtype=float)
     n = x0.size

@@ -11,7 +11,7 @@ the options), written under a temporary name and renamed when complete
                                fixed_point_reason, executor, runs, elapsed_s
     /state /state_from         the six components: output (row) and input (column) of a Jacobian
     /multiplier                0 … 5, by decreasing modulus; 5 is the section-normal one
-    /fixed_point (state)       rad, rad/s; with its standard error, the unit, the roughness
+    /fixed_point (state)       rad, rad/s; with its standard error, the unit, the scatter, the roughness
     /jacobian_fd /jacobian_fit (state, state_from): in the map's units; *_scaled in units of /unit
     /multipliers_{fd,fit}_{re,im,modulus} (multiplier)
     /max_modulus_{fd,fit}{,_low,_high}, /largest_gain_*, /spread_*  scalars
@@ -129,6 +129,7 @@ def _write(w: _Writer, r: StabilityResult, created) -> None:
     w.variable("fixed_point", fp.x, ("state",), _STATE_UNITS, "fixed point x* of the Poincare map", method=fp.method)
     w.variable("fixed_point_standard_error", fp.standard_error, ("state",), _STATE_UNITS, "standard error of x*")
     w.variable("unit", r.unit, ("state",), _STATE_UNITS, "perturbation unit: the map's roughness at x*")
+    w.variable("scatter", r.scatter, ("state",), _STATE_UNITS, "the walk's own scatter: std of settled states")
     w.variable("roughness", r.roughness.spread, ("state",), _STATE_UNITS, "spread of P(x* + 1e-9 dither)")
     w.variable("mean_step", r.roughness.mean_step, ("state",), _STATE_UNITS, "mean of P(x* + 1e-9 dither) - x*")
     w.variable("section_normal", r.normal, ("state",), "m", "gradient of the touchdown surface at x*")
@@ -220,7 +221,7 @@ def _write_basin(w: _Writer, b: BasinResult) -> None:
         fixed_point_offset=np.array(b.fixed_point_offset),
     )
     w.variable(
-        "basin_distance", b.distance, dims, "1", f"largest |x - x*| / unit over the last {CONVERGED_STEPS} states"
+        "basin_distance", b.distance, dims, "1", f"RMS of (x - x*) / scatter over the last {CONVERGED_STEPS} states"
     )
     w.variable("basin_exchanges", b.exchanges, dims, "1", "support exchanges made")
 
