@@ -161,7 +161,8 @@ def test_the_search_reports_a_cap_and_survival_that_is_not_monotone():
 
 @pytest.fixture(scope="module")
 def fig09_stability():
-    return stability.analyze(load_config(FIG09), stability.StabilityOptions(members=240, seed=1))
+    basin = stability.parse_basin("theta1,theta1_rate", "-5:5:3,0:600:2")
+    return stability.analyze(load_config(FIG09), stability.StabilityOptions(members=240, seed=1, basin=basin))
 
 
 def test_fig09_fixed_point_is_on_the_touchdown_surface_and_the_map_is_rough(fig09_stability):
@@ -171,6 +172,15 @@ def test_fig09_fixed_point_is_on_the_touchdown_surface_and_the_map_is_rough(fig0
     assert abs(r.fixed_point.x[0] + r.fixed_point.x[2]) < 1e-9  # equal legs: θ3 = −θ1 just after an exchange
     for m in (r.multipliers_fd, r.multipliers_fit):
         assert abs(m.section_normal) < 1e-6
+
+
+def test_fig09_basin_its_own_start_converges_and_a_fast_forward_start_falls(fig09_stability):
+    b = fig09_stability.basin
+    converges, falls = stability.OUTCOMES.index("converges"), stability.OUTCOMES.index("falls")
+    assert b.options.x.values.tolist() == [-5, 0, 5] and b.options.y.values.tolist() == [0, 600]
+    assert b.outcome[0, 1] == converges  # the experiment's own start: it walks 10 s onto the gait
+    assert np.all(b.outcome[1] == falls)  # 600 deg/s more on the stance leg (10.5 rad/s)
+    assert np.all(np.isnan(b.distance[1])) and np.all(b.exchanges[1] < b.options.steps)
 
 
 def observed_gains(experiment, fixed, unit, scale, members, n_steps, seed):

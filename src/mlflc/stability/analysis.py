@@ -161,7 +161,8 @@ class StabilityResult:
         d = self.decay
         lines.append(
             f"  decay, k = 1…{d.steps[-1]}      predicted {_vector(d.predicted)} ± {_vector(d.predicted_sd, 3)}; "
-            f"observed {_vector(d.observed)} ± {_vector(d.observed_sd, 3)} (RMS gain, {d.members} walks)"
+            f"observed {_vector(d.observed)} ± {_vector(d.observed_sd, 3)} (RMS gain, {d.members} walks; "
+            f"z {_vector(d.z, 2)})"
         )
         if self.push is not None:
             p = self.push.options
@@ -245,6 +246,7 @@ class StabilityResult:
                 "observed": self.decay.observed.tolist(),
                 "observed_sd": self.decay.observed_sd.tolist(),
                 "modulus_power": self.decay.modulus_power.tolist(),
+                "z": self.decay.z.tolist(),
                 "members": self.decay.members,
             },
             "push": None,
@@ -261,6 +263,7 @@ class StabilityResult:
                 "phase": self.push.options.phase,
                 "duration_s": self.push.options.duration,
                 "start_time_s": self.push.start_time,
+                "step_duration_s": self.push.step_duration,
                 "forward_Ns": threshold(self.push.forward),
                 "backward_Ns": threshold(self.push.backward),
             }

@@ -152,11 +152,6 @@ class GaitMap:
         return np.array(self.inputs.y0, dtype=float)
 
     @property
-    def step_period(self) -> float:
-        """T_m of the gait, s."""
-        return float(self.inputs.schedule[0, 2])
-
-    @property
     def plant(self) -> np.ndarray:
         return self.inputs.plant
 

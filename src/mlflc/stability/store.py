@@ -178,6 +178,7 @@ def _write(w: _Writer, r: StabilityResult, created) -> None:
             "phase": p.options.phase,
             "duration_s": p.options.duration,
             "start_time_s": p.start_time,
+            "step_duration_s": p.step_duration,
             "tolerance": p.options.tolerance,
         }
         both = (p.forward, p.backward)
