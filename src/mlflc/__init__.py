@@ -33,6 +33,8 @@ _MODULES = {
     "status",
     "reference",
     "simulation",
+    "stability",
+    "lemma3",
 }
 
 

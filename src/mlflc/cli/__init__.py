@@ -8,6 +8,7 @@
 ``export``      ``mlflc export``
 ``plot``        ``mlflc plot``
 ``sweep``       ``mlflc sweep-poles``
+``stability``   ``mlflc stability``
 ==============  ===================================================
 """
 
@@ -19,7 +20,7 @@ import sys
 
 import typer
 
-from . import check, design, export, plot, run, sweep  # noqa: F401  (each registers its commands)
+from . import check, design, export, plot, run, stability, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]
