@@ -27,7 +27,7 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
-    result = invoke("run", FIG09, "simulation.duration=1.2", "--out", out, "--json")
+    result = invoke("run", FIG09, "simulation.duration=1.2", "expect=[]", "--out", out, "--json")
     assert result.exit_code == 0, result.output
     return json.loads(result.stdout), out
 
@@ -84,7 +84,7 @@ def test_run_writes_the_documented_layout(short_run):
 def test_resolved_config_reruns_identically(short_run, tmp_path):
     summary, _ = short_run
     again = load_config(Path(summary["run_dir"]) / "config.yaml")
-    original = load_config(FIG09, ["simulation.duration=1.2"])
+    original = load_config(FIG09, ["simulation.duration=1.2", "expect=[]"])
     assert again.sha256() == original.sha256()
 
 
@@ -105,7 +105,7 @@ def test_pole_override_reaches_the_design(tmp_path):
 
 
 def test_fall_exits_3_and_still_writes(tmp_path):
-    result = invoke("run", FIG09, "controller.gains=[0,0,0]", "--out", tmp_path, "--json")
+    result = invoke("run", FIG09, "controller.gains=[0,0,0]", "expect=[]", "--out", tmp_path, "--json")
     assert result.exit_code == 3
     summary = json.loads(result.stdout)
     assert summary["status"] == "fell"

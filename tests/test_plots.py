@@ -38,7 +38,7 @@ simulation: {duration: 1.2}
 
 
 def make_run(out: Path, config: Path, *overrides: str) -> Path:
-    run_dir, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"], datetime.now(UTC))
+    run_dir, _, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"], datetime.now(UTC))
     return run_dir
 
 

@@ -10,3 +10,6 @@ controller:
   gains: [1500, 1000, 1500]
 simulation:
   duration: 10.0
+expect:                     # what the figure shows, for CI (mlflc run exits 5 when one fails)
+  - {status: completed}
+  - {metric: "rms_error_deg[0]", min: 3.0}   # a large tracking error (Fig. 9's is about 1 deg)

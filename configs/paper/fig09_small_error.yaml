@@ -10,3 +10,7 @@ controller:
   gains: [1500, 1000, 1500]
 simulation:
   duration: 10.0
+expect:                     # what the figure shows, for CI (mlflc run exits 5 when one fails)
+  - {status: completed}
+  - {metric: mean_speed, min: 1.5}           # about 1.85 m/s: 0.5 s steps of about 0.93 m
+  - {metric: "rms_error_deg[0]", max: 2.0}

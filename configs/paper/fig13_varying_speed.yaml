@@ -13,3 +13,6 @@ controller:
   gains: [1500, 1000, 1500]
 simulation:
   duration: 10.0
+expect:                     # what the figure shows, for CI (mlflc run exits 5 when one fails)
+  - {status: completed}
+  - {metric: "max_error_deg[0]", max: 8.0}   # no jolt at the speed changes (E17)

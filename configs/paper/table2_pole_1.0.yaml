@@ -13,3 +13,6 @@ controller:
 simulation:
   duration: 0.5
   initial_offset_deg: [2, 2, 2]
+expect:                     # what the table shows, for CI (mlflc run exits 5 when one fails)
+  - {status: completed}
+  - {metric: "rms_error_deg[0]", max: 2.0}

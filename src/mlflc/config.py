@@ -320,6 +320,65 @@ class Metrics(_Model):
     )
 
 
+class Ensemble(_Model):
+    """Several runs of the experiment from perturbed starts (E14, :mod:`mlflc.ensemble`)."""
+
+    members: int = Field(1, ge=1, le=100_000, description="runs; 1 is a single run")
+    initial_offset_std_deg: list[float] = Field(
+        [1e-6, 1e-6, 1e-6], min_length=3, max_length=3, description="std of the start's angle perturbation, deg"
+    )
+    initial_rate_offset_std_deg_s: list[float] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="std of the start's rate perturbation, deg/s"
+    )
+    seed: int = Field(0, ge=0, lt=2**63)
+
+    @field_validator("initial_offset_std_deg", "initial_rate_offset_std_deg_s")
+    @classmethod
+    def _non_negative(cls, v):
+        if not all(x >= 0 for x in v):
+            raise ValueError("standard deviations must be >= 0")
+        return v
+
+
+class Expectation(_Model):
+    """What a run (or each member of an ensemble) must show: a status, or a metric within bounds.
+
+    ``fraction`` of the members must satisfy it (1 by default; for a single run, the run).
+    """
+
+    status: Literal["completed", "fell", "diverged"] | None = None
+    metric: str | None = Field(None, description="a metric, NAME[i] for one component, or a vector NAME (worst)")
+    min: float | None = None
+    max: float | None = None
+    fraction: float = Field(1.0, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _one_thing(self):
+        from .metrics import parse_metric_key
+
+        if (self.status is None) == (self.metric is None):
+            raise ValueError("an expectation names either a status or a metric")
+        if self.metric is not None:
+            parse_metric_key(self.metric)
+            if self.min is None and self.max is None:
+                raise ValueError(f"expectation on {self.metric}: give min, max or both")
+        elif self.min is not None or self.max is not None:
+            raise ValueError("min and max go with a metric, not a status")
+        return self
+
+    def text(self) -> str:
+        """The expectation as one line, e.g. ``rms_error_deg[0] <= 2`` or ``status = completed``."""
+        if self.status is not None:
+            what = f"status = {self.status}"
+        elif self.min is not None and self.max is not None:
+            what = f"{self.min:g} <= {self.metric} <= {self.max:g}"
+        elif self.min is not None:
+            what = f"{self.metric} >= {self.min:g}"
+        else:
+            what = f"{self.metric} <= {self.max:g}"
+        return what if self.fraction == 1 else f"{what} (in {self.fraction:.0%} of members)"
+
+
 class TouchdownForce(_Model):
     """Ground reaction mass_kg·g on the trailing foot for ``duration`` after each touchdown (Figs. 11–12)."""
 
@@ -378,6 +437,8 @@ class Experiment(_Model):
     simulation: Simulation = Field(default_factory=Simulation)
     metrics: Metrics = Field(default_factory=Metrics)
     disturbances: list[Disturbance] = Field(default_factory=list)
+    ensemble: Ensemble = Field(default_factory=Ensemble)
+    expect: list[Expectation] = Field(default_factory=list)
 
     def to_dict(self) -> dict:
         """The resolved experiment, every default filled in, as plain YAML-able data."""

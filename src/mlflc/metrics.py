@@ -110,6 +110,46 @@ METRICS = (
     Metric("steps_per_second", "1/s", "scalar", "higher", "RK4 steps per second of kernel wall time"),
 )
 BY_NAME = {m.name: m for m in METRICS}
+
+
+def parse_metric_key(key: str) -> tuple[Metric, int | None]:
+    """A metric and a component from text: ``steps``, ``rms_error_deg[0]``, or a vector metric's
+    name alone (its worst component, see :func:`select`).
+
+    Raises
+    ------
+    ValueError
+        An unknown metric or component, with the choices in the message.
+    """
+    import re
+
+    match = re.fullmatch(r"\s*([a-z0-9_]+)\s*(?:\[\s*(\d)\s*\])?\s*", key)
+    metric = BY_NAME.get(match.group(1)) if match else None
+    index = int(match.group(2)) if match and match.group(2) is not None else None
+    if metric is None or (index is not None and (not metric.is_vector or index > 2)):
+        choices = ", ".join(m.name + ("[0-2]" if m.is_vector else "") for m in METRICS)
+        raise ValueError(f"unknown metric {key!r}; choose one of {choices}")
+    return metric, index
+
+
+def select(values, metric: Metric, index: int | None) -> np.ndarray:
+    """One metric's values over rows (members, designs) from an (n,) or (n, 3) array.
+
+    A vector metric without an index gives its worst component: the largest value where lower
+    is better, the smallest where higher is better.
+    """
+    import warnings
+
+    data = np.asarray(values, dtype=float)
+    if not metric.is_vector:
+        return data
+    if index is not None:
+        return data[:, index]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows stay NaN
+        return np.nanmin(data, axis=1) if metric.better == "higher" else np.nanmax(data, axis=1)
+
+
 #: Metrics that measure the machine, not the design (excluded from exact comparisons).
 TIMING_METRICS = ("wall_time", "steps_per_second")
 

@@ -330,8 +330,8 @@ class RunWriter:
         self._step_rows.append({"step": np.arange(first, first + len(rows["time"])), **rows})
         self.write_seconds += time.perf_counter() - start
 
-    def finish(self, status: str, metrics: dict, design: dict) -> Path:
-        """Write the design and metrics, close the file and rename it to ``result.h5``."""
+    def finish(self, status: str, metrics: dict, design: dict, ensemble=None) -> Path:
+        """Write the design and metrics (and an ensemble's), close the file and rename it to ``result.h5``."""
         start = time.perf_counter()
         self._series_rows.flush()
         self._step_rows.flush()
@@ -347,6 +347,8 @@ class RunWriter:
             _attach(ds, scales, dims)
             _describe(ds, units, long_name)
         write_metrics(f.create_group("metrics"), metrics, self._scales)
+        if ensemble is not None and ensemble.members > 1:
+            write_ensemble(f.create_group("ensemble"), ensemble, self._scales)
         f.attrs["status"] = status
         f.close()
         os.replace(self.partial, self.path)
@@ -370,6 +372,47 @@ def write_metrics(group, metrics: dict, scales: dict) -> None:
         if metric.is_vector:
             ds.dims[0].attach_scale(scales[metric.shape])
         _describe(ds, metric.unit, metric.description)
+
+
+def write_ensemble(group, ensemble, scales: dict) -> None:
+    """``/ensemble``: every member's metrics (dimension ``member``), starts and outcome, and the summary."""
+    import h5py
+
+    from .ensemble import STATISTICS
+    from .status import RunStatus
+
+    member = _coordinate(group, "member", np.arange(ensemble.members), "ensemble member (0: as written)")
+    statistic = _coordinate(group, "statistic", STATISTICS, "summary statistic over the members")
+    group.attrs["members"] = ensemble.members
+    group.attrs["walked"] = ensemble.walked
+    local = {**scales, "member": member, "statistic": statistic}
+    for name, values, units in (
+        ("initial_offset_deg", ensemble.initial_offset_deg, "deg"),
+        ("initial_rate_offset_deg_s", ensemble.initial_rate_offset_deg_s, "deg/s"),
+    ):
+        ds = group.create_dataset(name, data=values)
+        _attach(ds, local, ("member", "link"))
+        _describe(ds, units, f"member's {name.replace('_', ' ')}")
+    ds = group.create_dataset("status", data=ensemble.status.astype(np.int8))
+    _attach(ds, local, ("member",))
+    ds.attrs.update(
+        long_name="how the member's run ended",
+        flag_values=np.array([int(s) for s in RunStatus], dtype=np.int8),
+        flag_meanings=" ".join(s.label for s in RunStatus),
+    )
+    ds = group.create_dataset("reason", data=np.array(ensemble.reasons, dtype=object), dtype=h5py.string_dtype())
+    _attach(ds, local, ("member",))
+    ds.attrs["long_name"] = "why the member fell, diverged or raised"
+    summary = group.create_group("summary")
+    for metric in METRICS_BY_NAME.values():
+        dims = ("member", metric.shape) if metric.is_vector else ("member",)
+        ds = group.create_dataset(metric.name, data=np.asarray(ensemble.metrics[metric.name], dtype=float))
+        _attach(ds, local, dims)
+        _describe(ds, metric.unit, metric.description)
+        stats = ensemble.summary(metric.name)
+        ds = summary.create_dataset(metric.name, data=np.array([stats[k] for k in STATISTICS], dtype=float))
+        _attach(ds, local, ("statistic", metric.shape) if metric.is_vector else ("statistic",))
+        _describe(ds, metric.unit, f"{metric.description}: median, quartiles, min, max over the members")
 
 
 def read_metrics(group) -> dict:
@@ -428,16 +471,25 @@ def remove_run_dir(run_dir: Path) -> None:
 
 
 def run_simulation_into(
-    out_root: Path, experiment, argv, started: datetime, progress=None, compression: int = SERIES_COMPRESSION
+    out_root: Path,
+    experiment,
+    argv,
+    started: datetime,
+    progress=None,
+    compression: int = SERIES_COMPRESSION,
+    executor=None,
 ):
-    """Simulate ``experiment`` straight into a new run directory; return (run_dir, raw, metrics).
+    """Simulate ``experiment`` straight into a new run directory; return (run_dir, raw, metrics, ensemble).
 
-    ``raw`` is :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...).
+    ``raw`` is :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...) of the
+    run (member 0 of an ensemble, whose series are stored); ``ensemble`` every member's metrics
+    (:class:`mlflc.ensemble.EnsembleResult`, one member for a single run), run on ``executor``.
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
     ``meta.json`` last. On any failure or interrupt, the directory is removed again.
     """
+    from .ensemble import run_ensemble, single_member
     from .simulation import design_record, run_experiment
 
     run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
@@ -445,8 +497,12 @@ def run_simulation_into(
     try:
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
-        raw, values = run_experiment(experiment, writer, progress)
-        writer.finish(raw["status"], values, design_record(experiment))
+        if experiment.ensemble.members > 1:
+            raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
+        else:
+            raw, values = run_experiment(experiment, writer, progress)
+            ensemble = single_member(experiment, raw, values)
+        writer.finish(raw["status"], values, design_record(experiment), ensemble)
         write_seconds, writer = writer.write_seconds, None
         meta = {
             "mlflc_version": __version__,
@@ -465,7 +521,7 @@ def run_simulation_into(
             writer.abort()
         remove_run_dir(run_dir)
         raise
-    return run_dir, raw, values
+    return run_dir, raw, values, ensemble
 
 
 def result_path(path) -> Path:

@@ -8,6 +8,8 @@ Exit codes (all commands):
 2     invalid input: a bad experiment file, override, option or run file
 3     ``run``: an experiment fell or diverged (its run directory is still written)
 4     ``sweep-poles``: the sweep finished, but some designs failed (or ``--fail-fast`` stopped it)
+5     ``run``: an expectation of an experiment failed; ``reproduce``: a verdict differs from
+      the one expected
 130   interrupted (Ctrl-C); nothing half-written is left looking finished
 ====  ==========================================================================
 
@@ -29,15 +31,16 @@ class ExitCode(IntEnum):
     INVALID = 2
     FELL = 3
     FAILED_DESIGNS = 4
+    EXPECTATION = 5
     INTERRUPTED = 130
 
 
 #: For a batch of runs, the worst code by this order wins.
-SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.ERROR: 2}
+SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.EXPECTATION: 2, ExitCode.ERROR: 3}
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
-    "4 sweep finished with failed designs, 130 interrupted."
+    "4 sweep finished with failed designs, 5 an expectation or a reproduced verdict differs, 130 interrupted."
 )
 
 app = typer.Typer(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import typer
@@ -112,11 +113,23 @@ def run_command(
         metavar="LEVEL",
         help="Deflate level of the stored series, 0 (none, the default: fastest) to 9.",
     ),
+    members: int | None = typer.Option(
+        None, "--members", min=1, metavar="N", help="Run each experiment as an ensemble of N perturbed starts."
+    ),
+    junit: Path | None = typer.Option(
+        None, "--junit", metavar="FILE", help="Write JUnit XML: one case per experiment and per expectation."
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", min=1, help="Processes for ensemble members (default: cores)."
+    ),
 ):
-    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json."""
+    """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json.
+
+    Exit 5 when an experiment's expectation (expect: in its file) fails.
+    """
     from ..config import ConfigError
 
-    items = items or []
+    items = [*(items or []), *([f"ensemble.members={members}"] if members is not None else [])]
     try:
         if from_sweep is not None:
             if any("=" not in i for i in items):
@@ -130,49 +143,87 @@ def run_command(
             if row is not None:
                 raise UserError("run: --row goes with --from-sweep")
             loaded, errors, single_file = experiments_from_items("run", items)
+            single_file = single_file and len(loaded) + len(errors) == 1
             if errors:
                 raise UserError("\n".join(message for _, message in errors))
             experiments = [experiment for _, experiment in loaded]
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
 
+    from ..expectations import evaluate, junit_xml
     from ..metrics import as_json as metrics_json
-    from ..results import run_simulation_into, utc_now
+    from ..results import run_simulation_into, utc_now, write_text
 
-    rows, codes = [], []
-    for experiment in experiments:
-        started = utc_now()
-        try:
-            run_dir, raw, metrics = run_simulation_into(out, experiment, sys.argv, started, compression=compress)
-        except KeyboardInterrupt:
-            raise
-        except Exception as exc:  # one broken run must not hide the others in a batch
-            if os.environ.get("MLFLC_DEBUG"):
+    executor = None
+    if any(e.ensemble.members > 1 for e in experiments):
+        from ..sweep import make_executor
+
+        executor = make_executor(workers)
+    rows, codes, cases = [], [], []
+    try:
+        for experiment in experiments:
+            started = utc_now()
+            clock = time.perf_counter()
+            try:
+                run_dir, raw, metrics, ensemble = run_simulation_into(
+                    out, experiment, sys.argv, started, compression=compress, executor=executor
+                )
+            except KeyboardInterrupt:
                 raise
-            rows.append(
-                {
-                    "name": experiment.name,
-                    "status": "error",
-                    "message": f"{type(exc).__name__}: {exc}",
-                    "run_dir": None,
-                    "metrics": None,
-                }
-            )
-            codes.append(ExitCode.ERROR)
-            continue
-        status = raw["status"]
-        rows.append(
-            {
+            except Exception as exc:  # one broken run must not hide the others in a batch
+                if os.environ.get("MLFLC_DEBUG"):
+                    raise
+                message = f"{type(exc).__name__}: {exc}"
+                rows.append(
+                    {"name": experiment.name, "status": "error", "message": message, "run_dir": None, "metrics": None}
+                )
+                codes.append(ExitCode.ERROR)
+                cases.append({"classname": experiment.name, "name": "run", "failure": message})
+                continue
+            status = raw["status"]
+            outcomes = evaluate(experiment.expect, ensemble)
+            failed = [o for o in outcomes if not o.passed]
+            row = {
                 "name": experiment.name,
                 "status": status,
                 "reason": raw["reason"],
                 "run_dir": str(run_dir),
                 "metrics": metrics_json(metrics),
             }
-        )
-        codes.append(ExitCode.OK if status == "completed" else ExitCode.FELL)
-        if not as_json and len(experiments) == 1:
-            typer.echo(summary_single(run_dir, experiment.name, status, raw["reason"], metrics), err=True)
+            if ensemble.members > 1:
+                row["ensemble"] = ensemble.as_json()
+            if outcomes:
+                row["expectations"] = [
+                    {"expectation": o.text, "satisfied": o.satisfied, "members": o.members, "passed": o.passed}
+                    for o in outcomes
+                ]
+            rows.append(row)
+            walked = status == "completed" and ensemble.walked == ensemble.members
+            codes.append(ExitCode.EXPECTATION if failed else ExitCode.OK if walked else ExitCode.FELL)
+            elapsed = time.perf_counter() - clock
+            cases.append(
+                {
+                    "classname": experiment.name,
+                    "name": "run",
+                    "time": elapsed,
+                    "failure": None if status == "completed" else raw["reason"],
+                }
+            )
+            cases += [
+                {"classname": experiment.name, "name": o.text, "failure": None if o.passed else o.message()}
+                for o in outcomes
+            ]
+            if not as_json and len(experiments) == 1:
+                typer.echo(summary_single(run_dir, experiment.name, status, raw["reason"], metrics), err=True)
+                if ensemble.members > 1:
+                    typer.echo(summary_ensemble(ensemble), err=True)
+            for outcome in failed:
+                typer.echo(f"{experiment.name}: expectation failed: {outcome.message()}", err=True)
+    finally:
+        if executor is not None:
+            executor.close(cancel=True)
+    if junit is not None:
+        write_text(junit, junit_xml("mlflc run", cases))
     if as_json:
         typer.echo(json.dumps(rows[0] if single_file else rows))
     elif len(experiments) > 1:
@@ -180,6 +231,21 @@ def run_command(
     elif rows[0]["status"] == "error":
         typer.echo(f"{rows[0]['name']}: error: {rows[0]['message']}", err=True)
     raise typer.Exit(max(codes, key=lambda c: SEVERITY[c]))
+
+
+def summary_ensemble(ensemble) -> str:
+    """Median [interquartile range], min–max of the main metrics over an ensemble's members."""
+    import numpy as np
+
+    lines = [f"  ensemble of {ensemble.members}: {ensemble.walked} walked ({ensemble.walked / ensemble.members:.0%})"]
+    for name in ("absolute_index", "performance_index", "rms_error_deg", "max_error_deg", "steps"):
+        stats = ensemble.summary(name)
+        lines.append(
+            f"    {name:<20} median {format_vector(np.atleast_1d(stats['median']))} "
+            f"IQR {format_vector(np.atleast_1d(stats['q25']))}–{format_vector(np.atleast_1d(stats['q75']))} "
+            f"range {format_vector(np.atleast_1d(stats['min']))}–{format_vector(np.atleast_1d(stats['max']))}"
+        )
+    return "\n".join(lines)
 
 
 @app.command("validate")

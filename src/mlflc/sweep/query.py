@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +11,7 @@ import yaml
 from .. import __version__
 from ..config import Experiment
 from ..design import format_poles
-from ..metrics import BY_NAME as METRICS_BY_NAME
-from ..metrics import METRICS
+from ..metrics import parse_metric_key, select
 from ..status import LINKS, MOTORS, RunStatus
 from .spec import SweepError, plan_from_data
 from .store import open_sweep
@@ -29,26 +26,20 @@ def metric_column(f, metric: str, source) -> tuple[np.ndarray, str, bool, str]:
     """``(values, label, lower_is_better, units)`` of a metric in an open sweep file.
 
     ``metric`` is a scalar metric, ``NAME[i]`` for one joint of a vector metric, or a vector
-    metric's ``NAME`` for its worst joint (the largest value).
+    metric's ``NAME`` for its worst joint (:func:`mlflc.metrics.select`).
     """
-    match = re.fullmatch(r"([a-z_]+)(?:\[(\d)\])?", metric.strip())
-    name, index = (match.group(1), match.group(2)) if match else (metric, None)
-    known = METRICS_BY_NAME.get(name)
-    choices = ", ".join(m.name + ("[0-2]" if m.is_vector else "") for m in METRICS)
-    if known is not None and not known.is_vector and index is None:
-        values, label = f[name][:].astype(float), name
-    elif known is not None and known.is_vector and (index is None or int(index) < 3):
-        data = f[name][:]
-        if index is None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                values = np.nanmax(data, axis=1)
-            label = f"{name} (worst joint)"
-        else:
-            labels = MOTORS if known.shape == "motor" else LINKS
-            values, label = data[:, int(index)], f"{name}[{index}] ({labels[int(index)]})"
+    try:
+        known, index = parse_metric_key(metric)
+    except ValueError as exc:
+        raise SweepError(f"{source}: {exc}") from None
+    values = select(f[known.name][:], known, index)
+    if not known.is_vector:
+        label = known.name
+    elif index is None:
+        label = f"{known.name} (worst joint)"
     else:
-        raise SweepError(f"{source}: unknown metric {metric!r}; choose one of {choices}")
+        labels = MOTORS if known.shape == "motor" else LINKS
+        label = f"{known.name}[{index}] ({labels[index]})"
     return values, label, known.better != "higher", known.unit
 
 

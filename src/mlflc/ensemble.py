@@ -1,0 +1,211 @@
+"""Ensembles: one experiment from several perturbed starts, run in parallel and summarized (E14).
+
+The closed loop is chaotic at the scale of rounding, so one run is a sample. An experiment's
+``ensemble: {members: N, initial_offset_std_deg: [...], initial_rate_offset_std_deg_s: [...],
+seed: S}`` (or ``mlflc run --members N``) runs it N times: member 0 is the experiment as
+written (its series are the ones stored), members 1 … N−1 add to its initial offsets Gaussian
+perturbations of the given standard deviations, drawn from ``numpy.random.default_rng(S)``
+member after member (angles, then rates). A member's sensor noise, if any, uses seed
+``robot.sensors.seed + m``. Members 1 … N−1 run on the sweep executors (a local process pool or
+a Dask cluster), metrics only.
+
+The summary of each metric is its median, interquartile range, minimum and maximum over the
+members (NaN values left out), and the fraction of members that walked the whole duration.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .metrics import METRICS
+from .status import RunStatus
+
+#: The statistics of an ensemble summary, in the order files store them.
+STATISTICS = ("median", "q25", "q75", "min", "max")
+
+
+def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
+    """Initial angle (deg) and rate (deg/s) offsets of every member, shape (N, 3) each."""
+    ensemble = experiment.ensemble
+    base_angle = np.asarray(experiment.simulation.initial_offset_deg, dtype=float)
+    base_rate = np.asarray(experiment.simulation.initial_rate_offset_deg_s, dtype=float)
+    rng = np.random.default_rng(ensemble.seed)
+    angles = np.tile(base_angle, (ensemble.members, 1))
+    rates = np.tile(base_rate, (ensemble.members, 1))
+    for m in range(1, ensemble.members):
+        angles[m] += rng.normal(0.0, 1.0, 3) * np.asarray(ensemble.initial_offset_std_deg)
+        rates[m] += rng.normal(0.0, 1.0, 3) * np.asarray(ensemble.initial_rate_offset_std_deg_s)
+    return angles, rates
+
+
+def member_data(experiment, m: int, angles: np.ndarray, rates: np.ndarray) -> dict:
+    """The raw experiment data of member m (a single run: no ensemble, no expectations)."""
+    data = copy.deepcopy(experiment.to_dict())
+    data["name"] = experiment.name if m == 0 else f"{experiment.name}-member{m}"
+    data["simulation"]["initial_offset_deg"] = [float(v) for v in angles[m]]
+    data["simulation"]["initial_rate_offset_deg_s"] = [float(v) for v in rates[m]]
+    data["robot"]["sensors"]["seed"] = int(experiment.robot.sensors.seed + m) % (2**63)
+    data["ensemble"] = {"members": 1}
+    data["expect"] = []
+    return data
+
+
+def run_members(work: dict, tasks: list) -> dict:
+    """Run ensemble members without series (in a worker process); ``tasks`` are (m, data)."""
+    import warnings
+
+    from . import simulation
+    from .config import experiment_from_data
+
+    n = len(tasks)
+    columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
+    status = np.full(n, RunStatus.ERROR, dtype=np.int8)
+    reasons = [""] * n
+    for i, (member, data) in enumerate(tasks):
+        try:
+            experiment = experiment_from_data(data, f"member {member}", data["name"])
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                raw, values = simulation.run_experiment(experiment)
+        except Exception as exc:  # a member that raises is recorded, the others go on
+            reasons[i] = f"{type(exc).__name__}: {exc}"
+            continue
+        for metric in METRICS:
+            columns[metric.name][i] = values[metric.name]
+        status[i] = RunStatus.from_label(raw["status"])
+        reasons[i] = raw["reason"]
+    return {"members": [t[0] for t in tasks], "status": status, "reason": reasons, "columns": columns}
+
+
+@dataclass
+class EnsembleResult:
+    """Every member's metrics and outcome.
+
+    Attributes
+    ----------
+    name : str
+    initial_offset_deg, initial_rate_offset_deg_s : ndarray, shape (N, 3)
+    status : ndarray of int8, shape (N,)
+        :class:`~mlflc.status.RunStatus` values.
+    reasons : list of str
+        Why a member fell, diverged or raised ("" otherwise).
+    metrics : dict of str to ndarray
+        Every metric of :data:`mlflc.metrics.METRICS`, shape (N,) or (N, 3).
+    """
+
+    name: str
+    initial_offset_deg: np.ndarray
+    initial_rate_offset_deg_s: np.ndarray
+    status: np.ndarray
+    reasons: list
+    metrics: dict
+
+    @property
+    def members(self) -> int:
+        return int(self.status.size)
+
+    @property
+    def walked(self) -> int:
+        return int(np.count_nonzero(self.status == RunStatus.COMPLETED))
+
+    def summary(self, name: str) -> dict:
+        """Median, quartiles, minimum and maximum of a metric over the members (NaN left out)."""
+        values = np.asarray(self.metrics[name], dtype=float)
+        return {stat: _statistic(values, stat) for stat in STATISTICS}
+
+    def as_json(self) -> dict:
+        from .metrics import json_value
+
+        return {
+            "members": self.members,
+            "walked": self.walked,
+            "walked_fraction": self.walked / self.members,
+            "summary": {m.name: {k: json_value(v) for k, v in self.summary(m.name).items()} for m in METRICS},
+            "status": [RunStatus(int(s)).label for s in self.status],
+        }
+
+
+def _statistic(values: np.ndarray, stat: str):
+    finite = np.isfinite(values)
+    if values.ndim == 1:
+        kept = values[finite]
+        return _reduce(kept, stat)
+    return np.array([_reduce(values[finite[:, j], j], stat) for j in range(values.shape[1])])
+
+
+def _reduce(values: np.ndarray, stat: str) -> float:
+    if values.size == 0:
+        return math.nan
+    quantile = {"median": 0.5, "q25": 0.25, "q75": 0.75, "min": 0.0, "max": 1.0}[stat]
+    return float(np.quantile(values, quantile))
+
+
+def run_ensemble(experiment, sink=None, progress=None, executor=None, workers=None, scheduler=None):
+    """Run an experiment's ensemble: member 0 here (into ``sink``), the others on an executor.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    sink, progress
+        For member 0, as :func:`mlflc.simulation.run_kernel` takes them.
+    executor : optional
+        From :func:`mlflc.sweep.make_executor`; made here (``workers``, ``scheduler``) and
+        closed again when not given and the ensemble has more than one member.
+
+    Returns
+    -------
+    raw, values : dict
+        Member 0's :func:`mlflc.simulation.run_experiment` outcome.
+    ensemble : EnsembleResult
+    """
+    from . import simulation
+    from .config import experiment_from_data
+
+    angles, rates = member_offsets(experiment)
+    n = experiment.ensemble.members
+    first = experiment_from_data(member_data(experiment, 0, angles, rates), experiment.name, experiment.name)
+    columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
+    status = np.full(n, RunStatus.ERROR, dtype=np.int8)
+    reasons = [""] * n
+    own = None
+    futures = []
+    if n > 1:
+        if executor is None:
+            from .sweep import make_executor
+
+            executor = own = make_executor(workers, scheduler)
+        executor.prepare({})
+        tasks = [(m, member_data(experiment, m, angles, rates)) for m in range(1, n)]
+        size = max(1, math.ceil(len(tasks) / (4 * executor.workers)))
+        futures = [executor.submit(run_members, tasks[k : k + size]) for k in range(0, len(tasks), size)]
+    try:
+        raw, values = simulation.run_experiment(first, sink, progress)
+        for metric in METRICS:
+            columns[metric.name][0] = values[metric.name]
+        status[0] = RunStatus.from_label(raw["status"])
+        reasons[0] = raw["reason"]
+        for future in futures:
+            part = future.result()
+            rows = np.array(part["members"])
+            status[rows] = part["status"]
+            for k, row in enumerate(rows):
+                reasons[row] = part["reason"][k]
+            for name, values_of in part["columns"].items():
+                columns[name][rows] = values_of
+    finally:
+        if own is not None:
+            own.close(cancel=True)
+    return raw, values, EnsembleResult(experiment.name, angles, rates, status, reasons, columns)
+
+
+def single_member(experiment, raw: dict, values: dict) -> EnsembleResult:
+    """An :class:`EnsembleResult` of one run (for expectations on a single run)."""
+    angles = np.asarray([experiment.simulation.initial_offset_deg], dtype=float)
+    rates = np.asarray([experiment.simulation.initial_rate_offset_deg_s], dtype=float)
+    metrics = {k: np.asarray([v], dtype=float) for k, v in values.items()}
+    status = np.array([RunStatus.from_label(raw["status"])], dtype=np.int8)
+    return EnsembleResult(experiment.name, angles, rates, status, [raw["reason"]], metrics)
