@@ -8,45 +8,24 @@ import json
 import os
 import subprocess
 import sys
-from datetime import UTC, datetime
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 from PIL import Image
-from typer.testing import CliRunner
 
 from conftest import PAPER, invoke
 from mlflc import fuzzy, plots
-from mlflc.config import load_config
 from mlflc.plots.stick import footholds, stick_sample_indices
 from mlflc.plots.time_series import min_max_band, running_mean, torque_bounds
-from mlflc.results import run_simulation_into
-
-DPI = 50
-runner = CliRunner()
-
-SPEED_CHANGE = """\
-name: plot_speed_change
-gait:
-  schedule:
-    - {from: 0.0, theta_m_deg: 30, T_m: 0.5}
-    - {from: 0.5, theta_m_deg: 20, T_m: 0.4}
-simulation: {duration: 1.2}
-"""
-
-
-def make_run(out: Path, config: Path, *overrides: str) -> Path:
-    run_dir, _, _ = run_simulation_into(out, load_config(config, list(overrides)), ["test"], datetime.now(UTC))
-    return run_dir
+from plot_helpers import DPI, image_size, lines_by_gid, make_run, one_line_error, speed_change_config
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("plot-runs")
-    config = out / "speed_change.yaml"
-    config.write_text(SPEED_CHANGE)
+    config = speed_change_config(out)
     return {
         "walk": make_run(out, config),
         "pole_0.2": make_run(out, PAPER / "table2_pole_0.2.yaml"),
@@ -71,12 +50,6 @@ def walk_file(runs):
             **{k: f[k][()] for k in ("stance_foot", "hip", "torso_com", "swing_foot", "torque")},
             "steps": {k: f["steps"][k][()] for k in f["steps"]},
         }
-
-
-def image_size(fig, dpi):
-    """Pixels of a saved figure: Agg truncates size × dpi (no tight bounding box is used)."""
-    width, height = fig.get_size_inches()
-    return int(width * dpi), int(height * dpi)
 
 
 def test_the_short_walk_has_what_the_figures_need(walk):
@@ -147,10 +120,6 @@ def test_vector_formats(runs, tmp_path, fmt, magic):
     assert result.exit_code == 0, result.output
     assert Path(json.loads(result.stdout)[0]) == tmp_path / f"trajectories.{fmt}"
     assert (tmp_path / f"trajectories.{fmt}").read_bytes().startswith(magic)
-
-
-def lines_by_gid(fig):
-    return {line.get_gid(): line for ax in fig.axes for line in ax.lines if line.get_gid()}
 
 
 def test_trajectories_draw_the_file_angles_in_degrees(walk, walk_file):
@@ -287,14 +256,6 @@ def test_a_run_that_fell_still_draws_every_kind(runs, tmp_path):
     fell = plots.load_run(runs["fell"])
     assert fell.status == "fell" and fell.steps["time"].size == 0
     assert "(fell)" in plots.trajectories_figure(fell)._suptitle.get_text()
-
-
-def one_line_error(result):
-    assert result.exit_code == 2, result.output
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("plot: "), result.stderr
-    assert "Traceback" not in result.output
-    return lines[0]
 
 
 def test_bad_run_files_exit_2_with_one_line(runs, tmp_path):

@@ -9,7 +9,7 @@ state; :func:`render` saves them. Kinds:
 ``stick``         stick diagram in the world frame, wrapped into rows
 ``torques``       motor torques with the saturation levels (and u = B·T against ±G_u)
 ``surfaces``      switching-surface values S1–S3 and the tracking errors
-``phase``         θ against θ̇ per joint
+``phase``         θ against θ̇ per joint, over the whole run and over one step
 ``steps``         step length, duration and hip height per touchdown, against the schedule
 ``fsc``           the FSC control surface over its normalized inputs (Fig. 3)
 ``compare``       two or more runs: Fig. 6-style overlay and the Table 2 table
@@ -34,11 +34,12 @@ from ..sweep import available_cores
 from .compare import compare_figure, table_text
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
+from .phase import default_phase_step, phase_figure, step_window
 from .report import write_index
 from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
 from .style import RC
-from .sweep import plot_sweep
-from .time_series import phase_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
+from .sweep import SweepPlot, plot_sweep, read_sweep, sweep_figure, write_sweep_plot
+from .time_series import steps_figure, surfaces_figure, torques_figure, trajectories_figure
 
 #: Kinds drawn once per run, in the order of ``all`` and of ``index.html``.
 RUN_KINDS = ("trajectories", "stick", "torques", "surfaces", "phase", "steps", "fsc")
@@ -50,38 +51,52 @@ __all__ = [
     "KINDS",
     "RUN_KINDS",
     "RunData",
+    "SweepPlot",
     "animate",
     "compare_figure",
+    "default_phase_step",
     "figure",
     "fsc_figure",
     "is_sweep_file",
     "load_run",
     "phase_figure",
     "plot_sweep",
+    "read_sweep",
     "render",
     "steps_figure",
     "stick_figure",
     "surfaces_figure",
+    "sweep_figure",
     "table_text",
     "torques_figure",
     "trajectories_figure",
+    "write_sweep_plot",
 ]
 
 
 def figure(
-    kind: str, run: RunData, stick_interval: float = DEFAULT_STICK_INTERVAL, row_length: float = DEFAULT_ROW_LENGTH
+    kind: str,
+    run: RunData,
+    stick_interval: float = DEFAULT_STICK_INTERVAL,
+    row_length: float = DEFAULT_ROW_LENGTH,
+    phase_step: int | None = None,
 ):
-    """The Figure of one per-run ``kind`` (one of :data:`RUN_KINDS`) for ``run``."""
+    """The Figure of one per-run ``kind`` (one of :data:`RUN_KINDS`) for ``run``.
+
+    ``stick_interval`` (s) and ``row_length`` (m) shape ``stick``; ``phase_step`` is the step
+    of ``phase``'s one-cycle view (default :func:`default_phase_step`).
+    """
     import matplotlib
 
     with matplotlib.rc_context(RC):
         if kind == "stick":
             return stick_figure(run, interval=stick_interval, row_length=row_length)
+        if kind == "phase":
+            return phase_figure(run, step=phase_step)
         builders = {
             "trajectories": trajectories_figure,
             "torques": torques_figure,
             "surfaces": surfaces_figure,
-            "phase": phase_figure,
             "steps": steps_figure,
             "fsc": fsc_figure,
         }
@@ -125,15 +140,15 @@ def save_figure(fig, path: Path, dpi: int) -> Path:
 
 
 def _draw_and_save(task) -> Path:
-    kind, run, path, dpi, stick_interval = task
+    kind, run, path, dpi, stick_interval, phase_step = task
     import matplotlib
 
     with matplotlib.rc_context(RC):
-        return save_figure(figure(kind, run, stick_interval), path, dpi)
+        return save_figure(figure(kind, run, stick_interval, phase_step=phase_step), path, dpi)
 
 
 def _draw_all(tasks, jobs: int) -> list[Path]:
-    """Draw and save (kind, run, path, dpi, interval) tasks, in worker processes where that pays.
+    """Draw and save (kind, run, path, dpi, interval, phase step) tasks, in worker processes where that pays.
 
     Drawing is single-threaded matplotlib work, so a 10 s run's seven figures take about
     half the time on two cores. Workers are forked (cheap: matplotlib is already imported),
@@ -165,6 +180,7 @@ def render(
     stick_interval: float = DEFAULT_STICK_INTERVAL,
     video: str = "gif",
     jobs: int | None = None,
+    phase_step: int | None = None,
 ) -> list[Path]:
     """Draw ``kinds`` for ``runs`` and write the files.
 
@@ -185,6 +201,9 @@ def render(
     jobs : int, optional
         Worker processes for the static figures (default :func:`default_jobs`; 1 draws
         everything in this process).
+    phase_step : int, optional
+        The step of ``phase``'s one-cycle view, from 1 (default: a settled step in the
+        middle of each run, :func:`default_phase_step`).
 
     Returns
     -------
@@ -194,7 +213,8 @@ def render(
     Raises
     ------
     ValueError
-        Bad kind, format, dpi, interval or video option (the message is for the user).
+        Bad kind, format, dpi, interval, video option or phase step (the message is for the
+        user); raised before anything is written.
     """
     import matplotlib
 
@@ -206,11 +226,14 @@ def render(
         raise ValueError(f"--stick-interval must be > 0 s, got {stick_interval:g}")
     resolved = resolve_kinds(kinds, len(runs))
     suffix = movie_suffix(video) if "animate" in resolved else None
+    if phase_step is not None and "phase" in resolved:
+        for run in runs:
+            step_window(run, phase_step)
     tasks, per_run = [], []
     for run in runs:
         directory = output_dir(run, out, len(runs))
         files = {kind: directory / f"{kind}.{fmt}" for kind in resolved if kind in RUN_KINDS}
-        tasks += [(kind, run, path, dpi, stick_interval) for kind, path in files.items()]
+        tasks += [(kind, run, path, dpi, stick_interval, phase_step) for kind, path in files.items()]
         per_run.append(files)
     written = _draw_all(tasks, default_jobs() if jobs is None else jobs)
     # Saving reads rc settings too (font embedding), so the style covers it.

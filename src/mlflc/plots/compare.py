@@ -11,6 +11,7 @@ from .style import (
     FAILED_STATUS_COLOR,
     JOINT_COLORS,
     JOINT_NAMES,
+    JOINT_SYMBOLS,
     RUN_LINESTYLES,
     format_poles,
     legend_handles,
@@ -18,6 +19,8 @@ from .style import (
 )
 
 TABLE_COLUMNS = ("run", "poles", "status", "PI", "rise θ1 (s)", "rise θ2 (s)", "rise θ3 (s)")
+#: The same columns as figure text (mathtext symbols).
+FIGURE_COLUMNS = ("run", "poles", "status", "PI", *(f"rise {symbol} (s)" for symbol in JOINT_SYMBOLS))
 
 
 def run_labels(runs) -> list[str]:
@@ -89,19 +92,19 @@ def compare_figure(runs):
             )
     for i in range(3):
         axes[i, 0].set_ylabel(f"{JOINT_NAMES[i]} (deg)", color=JOINT_COLORS[i])
-        axes[i, 1].set_ylabel(f"θ{i + 1} − θ{i + 1}* (deg)", color=JOINT_COLORS[i])
+        axes[i, 1].set_ylabel(rf"$\theta_{i + 1} - \theta_{i + 1}^*$ (deg)", color=JOINT_COLORS[i])
         axes[i, 1].axhline(0.0, color="0.2", linewidth=0.8)
     axes[0, 0].set_title("joint angles", fontsize=9.5)
     axes[0, 1].set_title("tracking errors", fontsize=9.5)
     for c in range(2):
-        axes[2, c].set_xlabel("time t (s)")
+        axes[2, c].set_xlabel("time $t$ (s)")
     end = max(float(r.time[-1]) for r in runs if r.time.size)
     axes[0, 0].set_xlim(min(float(r.time[0]) for r in runs if r.time.size), end)
 
     table_ax = fig.add_subplot(grid[3, :])
     table_ax.axis("off")
     rows = table_rows(runs)
-    table = table_ax.table(cellText=rows, colLabels=TABLE_COLUMNS, loc="center", cellLoc="center")
+    table = table_ax.table(cellText=rows, colLabels=FIGURE_COLUMNS, loc="center", cellLoc="center")
     table.auto_set_font_size(False)
     table.set_fontsize(8.5)
     table.scale(1.0, 1.35)

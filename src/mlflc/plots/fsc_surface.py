@@ -6,6 +6,9 @@ import numpy as np
 
 from .style import new_figure, set_title
 
+#: A light box behind the rule labels, so that they read on the darkest cells of the map.
+LABEL_BOX = {"boxstyle": "round,pad=0.1", "facecolor": "white", "alpha": 0.7, "linewidth": 0}
+
 #: Grid points per normalized input for the heat map.
 GRID_POINTS = 301
 
@@ -52,35 +55,41 @@ def fsc_figure(run):
     for i, ce in enumerate(centres):
         for j, cc in enumerate(centres):
             k = int(np.clip(i + j - h, 0, n - 1)) - h
-            ax_map.plot(ce, cc, "o", color="black", markersize=2.5)
-            # Labels point into the square, so that those on its edges stay inside.
+            # Centres on the edges of the square are drawn whole, not cut by the frame.
+            ax_map.plot(ce, cc, "o", color="black", markersize=2.5, clip_on=False)
+            # Labels point into the square, so that those on its edges stay inside; they are
+            # never clipped (a centre exactly on the frame would count as outside the axes).
             right, up = ce < 0.99, cc < 0.99
             ax_map.annotate(
-                f"U{k}".replace("-", "−"),
+                f"$U_{{{k}}}$",
                 (ce, cc),
                 xytext=(3 if right else -3, 3 if up else -3),
                 textcoords="offset points",
-                fontsize=6.5,
+                fontsize=7,
                 ha="left" if right else "right",
                 va="bottom" if up else "top",
                 color="black",
+                annotation_clip=False,
+                clip_on=False,
+                bbox=LABEL_BOX,
+                gid=f"rule-label-{i}-{j}",
             )
     ax_map.set_xlim(-1, 1)
     ax_map.set_ylim(-1, 1)
     ax_map.set_aspect("equal")
     ax_map.grid(False)
-    ax_map.set_xlabel("normalized error input E_e = G1·x1 (1)")
-    ax_map.set_ylabel("normalized rate input E_c = G2·x2 (1)")
+    ax_map.set_xlabel(r"normalized error input $E_e = G_1 x_1$ (1)")
+    ax_map.set_ylabel(r"normalized rate input $E_c = G_2 x_2$ (1)")
     ax_map.set_title(
-        f"{n} × {n} rules (dots: rule centres, firing U_k); dashed: switching line E_e + E_c = 0;\n"
-        "thin lines: output levels; complement triangular sets, product, centre average",
+        rf"{n} × {n} rules (dots: rule centres, firing $U_k$); dashed: switching line $E_e + E_c = 0$;"
+        "\nthin lines: output levels; complement triangular sets, product, centre average",
         fontsize=9,
     )
     bar = fig.colorbar(image, ax=ax_map, shrink=0.9)
-    bar.set_label("FSC output u (normalized, 1)")
+    bar.set_label("FSC output $u$ (normalized, 1)")
 
     diag = fuzzy.fsc(axis, axis, labels=controller.labels, levels=controller.output_levels)
-    ax_cut.plot(2 * axis, diag, color="black", linewidth=1.6, label="FSC output on E_e = E_c", gid="fsc-diagonal")
+    ax_cut.plot(2 * axis, diag, color="black", linewidth=1.6, label="FSC output on $E_e = E_c$", gid="fsc-diagonal")
     if controller.output_levels is None:
         # With linear levels a sliding-mode boundary layer would be clip(E_e + E_c); E10.
         ax_cut.plot(
@@ -89,12 +98,12 @@ def fsc_figure(run):
             color="#B00020",
             linestyle="--",
             linewidth=1.0,
-            label="clip(E_e + E_c, −1, 1)",
+            label=r"$\mathrm{clip}(E_e + E_c, -1, 1)$",
         )
     ax_cut.axvline(0.0, color="0.4", linewidth=0.8)
-    ax_cut.set_xlabel("E_e + E_c (1); distance across the switching line")
-    ax_cut.set_ylabel("FSC output u (normalized, 1)")
-    ax_cut.set_title("section across the switching line (E_e = E_c)", fontsize=9)
+    ax_cut.set_xlabel("$E_e + E_c$ (1); distance across the switching line")
+    ax_cut.set_ylabel("FSC output $u$ (normalized, 1)")
+    ax_cut.set_title("section across the switching line ($E_e = E_c$)", fontsize=9)
     ax_cut.legend(loc="upper left")
     ax_cut.set_xlim(-2, 2)
     fig.get_layout_engine().set(wspace=0.06)

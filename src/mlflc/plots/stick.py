@@ -152,15 +152,15 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
             LineCollection(_segments(s["hip"][idx], s["swing_foot"][idx]), gid="swing-leg", zorder=3, **SWING_STYLE)
         )
         ax.plot(s["torso_com"][idx, 0], s["torso_com"][idx, 1], "o", color=JOINT_COLORS[1], markersize=2.5, zorder=3)
-        ax.set_ylabel("height y (m)")
+        ax.set_ylabel("height $y$ (m)")
         if idx.size:
-            ax.set_title(f"t = {run.time[idx[0]]:.2f} – {run.time[idx[-1]]:.2f} s", loc="left", fontsize=9, pad=3)
-    axes[-1].set_xlabel("distance along the ground x (m)")
+            ax.set_title(f"$t$ = {run.time[idx[0]]:.2f} – {run.time[idx[-1]]:.2f} s", loc="left", fontsize=9, pad=3)
+    axes[-1].set_xlabel("distance along the ground $x$ (m)")
     set_title(fig, "Stick diagram", run)
     entries = [
-        ("stance leg", "line", STANCE_STYLE),
-        ("torso (to its centre of mass)", "line", TORSO_STYLE),
-        ("swing leg", "line", SWING_STYLE),
+        (r"stance leg $\theta_1$", "line", STANCE_STYLE),
+        (r"torso $\theta_2$ (to its centre of mass)", "line", TORSO_STYLE),
+        (r"swing leg $\theta_3$", "line", SWING_STYLE),
         ("hip path", "line", HIP_PATH_STYLE),
         ("foothold (touchdown time below)", "line", FOOTHOLD_STYLE),
     ]
@@ -203,8 +203,8 @@ def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, win
     ax.grid(False)
     ax.axhspan(bottom, 0.0, color="0.9", zorder=0, linewidth=0)
     ax.axhline(0.0, color="black", linewidth=1.0)
-    ax.set_xlabel("distance from the hip x − x_hip (m)")
-    ax.set_ylabel("height y (m)")
+    ax.set_xlabel(r"distance from the hip $x - x_\mathrm{hip}$ (m)")
+    ax.set_ylabel("height $y$ (m)")
     ax.set_title(f"{run.name} ({run.status}) — {speed:g}× real time", fontsize=9.5)
     holds = footholds(run)
     moving = {
@@ -232,7 +232,7 @@ def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, win
         moving["torso"].set_data([0.0, com[0] - x0], [hip[1], com[1]])
         moving["mass"].set_data([com[0] - x0], [com[1]])
         moving["swing"].set_data([0.0, swing_foot[0] - x0], [hip[1], swing_foot[1]])
-        moving["clock"].set_text(f"t = {run.time[k]:5.2f} s    hip at x = {x0:5.2f} m")
+        moving["clock"].set_text(rf"$t$ = {run.time[k]:5.2f} s    hip at $x$ = {x0:5.2f} m")
         canvas.restore_region(background)
         for artist in moving.values():
             ax.draw_artist(artist)

@@ -8,14 +8,19 @@ The desired trajectory is dotted and dark, the actual one solid in the joint's c
 
 from __future__ import annotations
 
+from matplotlib import patheffects
+
 from .. import design
 
 #: Colour of joint i (θ1 stance, θ2 torso, θ3 swing) in every figure.
 JOINT_COLORS = ("#0072B2", "#E69F00", "#009E73")
+#: Mathtext symbols of the joint angles, their rates and references (the paper's θi, θ̇i, θi*).
+JOINT_SYMBOLS = (r"$\theta_1$", r"$\theta_2$", r"$\theta_3$")
+RATE_SYMBOLS = (r"$\dot\theta_1$", r"$\dot\theta_2$", r"$\dot\theta_3$")
 #: Axis names of the joint angles.
-JOINT_NAMES = ("θ1 stance leg", "θ2 torso", "θ3 swing leg")
+JOINT_NAMES = tuple(f"{symbol} {name}" for symbol, name in zip(JOINT_SYMBOLS, ("stance leg", "torso", "swing leg")))
 #: Names of the motors, in the order of the ``torque`` series.
-MOTOR_NAMES = ("T1 ankle", "T2 hip–torso", "T3 hip–swing")
+MOTOR_NAMES = (r"$T_1$ ankle", r"$T_2$ hip–torso", r"$T_3$ hip–swing")
 DESIRED_STYLE = {"color": "0.15", "linestyle": ":", "linewidth": 1.3}
 ACTUAL_WIDTH = 1.5
 TOUCHDOWN_STYLE = {"color": "0.45", "linestyle": "--", "linewidth": 0.7, "alpha": 0.8}
@@ -23,6 +28,8 @@ SEGMENT_SHADE = {"color": "0.88", "zorder": 0, "linewidth": 0}
 #: Line styles that tell runs apart in overlays (the joint keeps its colour).
 RUN_LINESTYLES = ("-", "-.", "--", ":", (0, (5, 1, 1, 1, 1, 1)))
 FAILED_STATUS_COLOR = "#B00020"
+#: A dark outline that keeps a line readable over a band of its own colour (running means).
+DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
 
 #: Matplotlib settings applied to every figure.
 RC = {
@@ -62,7 +69,7 @@ def run_subtitle(run) -> str:
     """Poles, gains, actuation and run directory of a run: the second title line."""
     gains = ", ".join(f"{g:g}" for g in run.design["gains"])
     return (
-        f"poles {format_poles(run.poles)}   ·   G_u = [{gains}] N·m   ·   "
+        f"poles {format_poles(run.poles)}   ·   $G_u$ = [{gains}] N·m   ·   "
         f"{run.experiment.controller.actuation} actuation   ·   {run.label}"
     )
 
@@ -78,6 +85,11 @@ def set_title(fig, what: str, run) -> None:
     )
 
 
+def segment_text(theta_m_deg: float, period: float) -> str:
+    """A gait-speed segment as figure text, e.g. ``θm = 35°, T_m = 1 s`` in mathtext."""
+    return rf"$\theta_m$ = {theta_m_deg:g}°, $T_m$ = {period:g} s"
+
+
 def shade_schedule(ax, run, annotate: bool) -> None:
     """Shade every other gait-speed segment; with ``annotate``, write θm and T_m over each."""
     from matplotlib.transforms import blended_transform_factory
@@ -90,7 +102,7 @@ def shade_schedule(ax, run, annotate: bool) -> None:
             ax.text(
                 0.5 * (start + stop),
                 1.01,
-                f"θm {theta_m_deg:g}°, T_m {period:g} s",
+                segment_text(theta_m_deg, period),
                 transform=blended_transform_factory(ax.transData, ax.transAxes),
                 ha="center",
                 va="bottom",
@@ -124,7 +136,7 @@ def time_legend_entries(run, actual_label="actual (solid, joint colour)", desire
     """The legend shared by the time-series figures."""
     entries = [(actual_label, "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH})]
     if desired:
-        entries.append(("desired (dotted)", "line", DESIRED_STYLE))
+        entries.append((r"desired $\theta_i^*$ (dotted)", "line", DESIRED_STYLE))
     if run.steps["time"].size:
         entries.append(("touchdown", "line", TOUCHDOWN_STYLE))
     if len(run.schedule) > 1:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import re
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,186 @@ _FAILED_STYLE = {"marker": "D", "facecolors": "none", "edgecolors": "black", "s"
 _NAMED_STYLE = {"marker": "o", "facecolors": "white", "edgecolors": "black", "s": 46, "linewidths": 1.3, "zorder": 5}
 
 
+#: Pole-axis keys of a sweep spec (see :mod:`mlflc.sweep.axes`): ``poles.real``,
+#: ``poles.real[k]``, ``poles.pairs[k].re`` and ``poles.pairs[k].im``.
+_POLE_KEY = re.compile(r"poles\.(?:real(?:\[(?P<real>\d+)\])?|pairs\[(?P<pair>\d+)\]\.(?P<part>re|im))")
+_GAIN_KEY = re.compile(r"controller\.gains\[(?P<link>[0-2])\]")
+
+
+def readable_units(units: str) -> str:
+    """UDUNITS-style units as figure text: ``N*m`` → ``N·m``; ``1`` and empty stay as they are."""
+    return units.replace("*", "·")
+
+
+def axis_title(key: str, long_name: str = "", units: str = "") -> str:
+    """The name of a swept axis for a figure, with its units, e.g. ``Re of pole pair 1 (1/s)``.
+
+    Pole axes and the saturation levels G_l,u get readable names (pairs and real poles
+    numbered from 1, as a reader counts); any other axis its ``long_name`` attribute when
+    it says more than the key, else the key. ``units`` is the axis dataset's attribute
+    (pole axes are 1/s and gains N·m when the file does not say).
+    """
+    from ..results import DESIGN
+
+    pole, gain = _POLE_KEY.fullmatch(key), _GAIN_KEY.fullmatch(key)
+    if pole and pole["pair"] is not None:
+        name, units = f"{'Re' if pole['part'] == 're' else 'Im'} of pole pair {int(pole['pair']) + 1}", units or "1/s"
+    elif pole:
+        name = "real pole" if pole["real"] is None else f"real pole {int(pole['real']) + 1}"
+        units = units or "1/s"
+    elif gain:
+        link = int(gain["link"]) + 1
+        name, units = rf"saturation level $G_{{{link},u}}$", units or DESIGN["gains"][1]
+    else:
+        name = long_name if long_name and long_name != key else key
+    return f"{name} ({readable_units(units)})" if units else name
+
+
+@dataclass(frozen=True)
+class SweepPlot:
+    """A metric of a sweep file and its axes, read completely (see :func:`read_sweep`).
+
+    Attributes
+    ----------
+    source : Path
+        The sweep file.
+    metric : str
+        The metric asked for (the stem of the written file).
+    title : str
+        ``<sweep name>: <metric label>``.
+    colour_label : str
+        The metric with its units and which direction is better.
+    mode : str
+        ``grid`` or ``random``.
+    grid_shape : tuple of int
+    keys : list of str
+        Every swept axis, in the spec's order.
+    axis_titles : dict of str to str
+        :func:`axis_title` per key.
+    sweep : _Sweep
+        The columns.
+    """
+
+    source: Path
+    metric: str
+    title: str
+    colour_label: str
+    mode: str
+    grid_shape: tuple
+    keys: list
+    axis_titles: dict
+    sweep: _Sweep
+
+
+def read_sweep(path: Path, metric: str | None = None) -> SweepPlot:
+    """Read what a plot of ``metric`` needs from a sweep file, before anything is drawn.
+
+    Raises
+    ------
+    SweepError
+        Not a sweep file, an unknown metric, or a damaged file (the message names it).
+    """
+    path = Path(path)
+    metric = metric or "performance_index"
+    with open_sweep(path) as f:
+        try:
+            values, label, lower, units = metric_column(f, metric, path)
+            status = f["status"][:]
+            names = [text(v) for v in f["name"][:]]
+            keys = json.loads(f.attrs["axes"])
+            mode = text(f.attrs["mode"])
+            grid_shape = tuple(int(v) for v in f.attrs["grid_shape"])
+            n_named = int(f.attrs["n_named"])
+            title = f"{text(f.attrs['name'])}: {label}"
+            columns, titles = {}, {}
+            for key in keys:
+                data = f[key][:]
+                columns[key] = np.array([text(v) for v in data], dtype=object) if data.dtype.kind in "OS" else data
+                titles[key] = axis_title(
+                    key, text(f[key].attrs.get("long_name", "")), text(f[key].attrs.get("units", ""))
+                )
+        except SweepError:
+            raise
+        except (KeyError, OSError, ValueError, TypeError) as exc:
+            raise SweepError(f"{path}: damaged sweep file ({exc})") from None
+    if any(column.shape[0] != values.shape[0] for column in (status, *columns.values())):
+        raise SweepError(f"{path}: damaged sweep file (columns of unequal length)")
+    if mode == "grid" and int(np.prod(grid_shape)) != values.shape[0] - n_named:
+        raise SweepError(f"{path}: damaged sweep file (grid_shape {grid_shape} does not match the rows)")
+    shown_units = "" if units == "1" else f" ({readable_units(units)})"
+    return SweepPlot(
+        source=path,
+        metric=metric,
+        title=title,
+        colour_label=f"{label}{shown_units}, {'lower' if lower else 'higher'} is better",
+        mode=mode,
+        grid_shape=grid_shape,
+        keys=keys,
+        axis_titles=titles,
+        sweep=_Sweep(values, status, names, columns, n_named, lower),
+    )
+
+
+def sweep_figure(plot: SweepPlot):
+    """The Figure of a :class:`SweepPlot` (heat map, scatter, line or bars; see the module docstring)."""
+    from matplotlib.figure import Figure
+
+    sweep, titles = plot.sweep, plot.axis_titles
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.set_facecolor("0.88")  # grey shows through where no design completed
+    varying = [k for k in plot.keys if len(set(sweep.columns[k][sweep.n_named :].tolist())) > 1]
+    title = plot.title
+    if len(varying) >= 2 and plot.mode == "grid":
+        _heat_map(fig, ax, sweep, plot.keys, plot.grid_shape, varying[0], varying[1], plot.colour_label)
+        if varying[2:]:
+            title += f"\nbest over {', '.join(titles[k] for k in varying[2:])}"
+    elif len(varying) >= 2:
+        _scatter(fig, ax, sweep, varying[0], varying[1], plot.colour_label)
+        if varying[2:]:
+            title += f"\n{', '.join(titles[k] for k in varying[2:])} vary too"
+    elif len(varying) == 1:
+        _line(ax, sweep, varying[0], plot.colour_label)
+    else:
+        _bars(ax, sweep, plot.colour_label)
+    if len(varying) >= 1:
+        ax.set_xlabel(titles[varying[0]])
+    if len(varying) >= 2:
+        ax.set_ylabel(titles[varying[1]])
+    ax.set_title(title)
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+    return fig
+
+
+def default_sweep_plot_dir(path: Path) -> Path:
+    """``<sweep>.plots/`` next to the sweep file."""
+    stem = path.name.removesuffix(".partial").removesuffix(".h5")
+    return path.with_name(f"{stem}.plots")
+
+
+def check_sweep_format(fmt: str, source) -> None:
+    """Raise :class:`SweepError` unless matplotlib writes ``fmt``."""
+    from matplotlib.figure import Figure
+
+    supported = Figure().canvas.get_supported_filetypes()
+    if fmt not in supported:
+        raise SweepError(f"{source}: cannot write format {fmt!r}; choose one of {', '.join(sorted(supported))}")
+
+
+def write_sweep_plot(plot: SweepPlot, out_dir: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
+    """Draw ``plot`` and write ``<out_dir>/<metric>.<fmt>`` (default folder :func:`default_sweep_plot_dir`)."""
+    check_sweep_format(fmt, plot.source)
+    fig = sweep_figure(plot)
+    out_dir = default_sweep_plot_dir(plot.source) if out_dir is None else Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', plot.metric).strip('_')}.{fmt}"
+    with atomic_write(target) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=dpi)
+    return [target]
+
+
 def plot_sweep(
     path: Path, out_dir: Path | None = None, metric: str | None = None, fmt: str = "png", dpi: int = 150
 ) -> list[Path]:
@@ -34,7 +215,7 @@ def plot_sweep(
     A heat map for grids (the best value over any further axes, in the title), a scatter for
     random sweeps, a line for one varying axis, bars for a sweep of named designs only.
     Fallen designs are marked ×, failed ones (diverged, error, invalid) ◇, named designs
-    labelled.
+    labelled. Axes are named with their units (:func:`axis_title`).
 
     Parameters
     ----------
@@ -59,62 +240,8 @@ def plot_sweep(
     SweepError
         Not a sweep file, an unknown metric or format.
     """
-    from matplotlib.figure import Figure
-
-    path = Path(path)
-    metric = metric or "performance_index"
-    with open_sweep(path) as f:
-        values, label, lower, units = metric_column(f, metric, path)
-        status = f["status"][:]
-        names = [text(v) for v in f["name"][:]]
-        axes = json.loads(f.attrs["axes"])
-        mode = text(f.attrs["mode"])
-        grid_shape = tuple(int(v) for v in f.attrs["grid_shape"])
-        n_named = int(f.attrs["n_named"])
-        title = f"{text(f.attrs['name'])}: {label}"
-        columns = {}
-        for key in axes:
-            data = f[key][:]
-            columns[key] = np.array([text(v) for v in data], dtype=object) if data.dtype.kind in "OS" else data
-
-    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
-    if fmt not in fig.canvas.get_supported_filetypes():
-        raise SweepError(
-            f"{path}: cannot write format {fmt!r}; choose one of "
-            f"{', '.join(sorted(fig.canvas.get_supported_filetypes()))}"
-        )
-    ax = fig.add_subplot()
-    ax.set_facecolor("0.88")  # grey shows through where no design completed
-    colour_label = f"{label}{'' if units == '1' else f' [{units}]'}, {'lower' if lower else 'higher'} is better"
-    varying = [k for k in axes if len(set(columns[k][n_named:].tolist())) > 1]
-    sweep = _Sweep(values, status, names, columns, n_named, lower)
-    if len(varying) >= 2 and mode == "grid":
-        others = varying[2:]
-        _heat_map(fig, ax, sweep, axes, grid_shape, varying[0], varying[1], colour_label)
-        if others:
-            title += f"\nbest over {', '.join(others)}"
-    elif len(varying) >= 2:
-        _scatter(fig, ax, sweep, varying[0], varying[1], colour_label)
-        if len(varying) > 2:
-            title += f"\n{', '.join(varying[2:])} vary too"
-    elif len(varying) == 1:
-        _line(ax, sweep, varying[0], colour_label)
-    else:
-        _bars(ax, sweep, colour_label)
-    ax.set_title(title)
-    handles, _ = ax.get_legend_handles_labels()
-    if handles:
-        fig.legend(loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
-
-    if out_dir is None:
-        stem = path.name.removesuffix(".partial").removesuffix(".h5")
-        out_dir = path.with_name(f"{stem}.plots")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', metric).strip('_')}.{fmt}"
-    with atomic_write(target) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=dpi)
-    return [target]
+    check_sweep_format(fmt, path)
+    return write_sweep_plot(read_sweep(path, metric), out_dir, fmt, dpi)
 
 
 class _Sweep:
@@ -214,8 +341,6 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     pending = int((grid(sweep.status) == RunStatus.PENDING).all(axis=2).sum())
     if pending:
         ax.text(0.01, 0.01, f"{pending} cells not run yet", transform=ax.transAxes, fontsize=8)
-    ax.set_xlabel(x_key)
-    ax.set_ylabel(y_key)
     _ticks(ax, "x", x_categories)
     _ticks(ax, "y", y_categories)
     sweep.label_named(ax, x_all, y_all)
@@ -238,8 +363,6 @@ def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
             x[failed], y[failed], label=f"diverged / error / invalid ({_count(failed, 'design')})", **_FAILED_STYLE
         )
     ax.set_facecolor("white")
-    ax.set_xlabel(x_key)
-    ax.set_ylabel(y_key)
     _ticks(ax, "x", x_categories)
     _ticks(ax, "y", y_categories)
     sweep.label_named(ax, x, y)
@@ -258,7 +381,6 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
     if failed:
         ax.text(0.01, 0.01, f"{failed} designs diverged, raised or are invalid", transform=ax.transAxes, fontsize=8)
     ax.set_facecolor("white")
-    ax.set_xlabel(x_key)
     ax.set_ylabel(colour_label)
     _ticks(ax, "x", categories)
     sweep.label_named(ax, x, np.where(sweep.good, sweep.values, np.nan))

@@ -1,4 +1,4 @@
-"""Figures against time or per step: ``trajectories``, ``torques``, ``surfaces``, ``phase``, ``steps``.
+"""Figures against time or per step: ``trajectories``, ``torques``, ``surfaces``, ``steps``.
 
 Every function takes a :class:`mlflc.plots.data.RunData` and returns a matplotlib Figure;
 the artists that carry the run's data have a ``gid`` (``actual-0``, ``desired-2``, ...)
@@ -8,10 +8,10 @@ so that tests can compare what is drawn against the file.
 from __future__ import annotations
 
 import numpy as np
-from matplotlib import patheffects
 
 from .style import (
     ACTUAL_WIDTH,
+    DARK_EDGE,
     DESIRED_STYLE,
     JOINT_COLORS,
     JOINT_NAMES,
@@ -24,8 +24,6 @@ from .style import (
     shade_schedule,
     time_legend_entries,
 )
-
-_DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
 
 
 def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: float = 7.5, touchdowns=True):
@@ -40,7 +38,7 @@ def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: flo
             if run.time.size:
                 ax.set_xlim(run.time[0], run.time[-1])
     for ax in axes[-1]:
-        ax.set_xlabel("time t (s)")
+        ax.set_xlabel("time $t$ (s)")
     return fig, axes
 
 
@@ -100,9 +98,7 @@ def _plot_band(ax, time, values, color, gid: str, mean: bool) -> bool:
         gid=f"{gid}-band",
     )
     if mean:
-        ax.plot(
-            time, running_mean(time, values), color=color, linewidth=1.2, gid=f"{gid}-mean", path_effects=_DARK_EDGE
-        )
+        ax.plot(time, running_mean(time, values), color=color, linewidth=1.2, gid=f"{gid}-mean", path_effects=DARK_EDGE)
     return True
 
 
@@ -123,7 +119,7 @@ def trajectories_figure(run):
         ax.plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linewidth=ACTUAL_WIDTH, gid=f"actual-{i}")
         color_ylabel(ax, f"{JOINT_NAMES[i]} (deg)", i)
     set_title(fig, "Joint trajectories", run)
-    _figure_legend(fig, time_legend_entries(run))
+    _figure_legend(fig, time_legend_entries(run, actual_label=r"actual $\theta_i$ (solid, joint colour)"))
     return fig
 
 
@@ -171,11 +167,11 @@ def torques_figure(run):
         for l in range(3):
             ax = axes[l, 1]
             _plot_band(ax, t, control[:, l], JOINT_COLORS[l], f"control-{l}", mean=True)
-            _bound_lines(ax, control_bound[l], "±G_u")
-            color_ylabel(ax, f"u{l + 1} = −G{l + 1},u·Γ{l + 1} (N·m)", l)
+            _bound_lines(ax, control_bound[l], r"$\pm G_u$")
+            color_ylabel(ax, rf"$u_{l + 1} = -G_{{{l + 1},u}}\Gamma_{l + 1}$ (N·m)", l)
             ax.set_ylim(-1.12 * control_bound[l], 1.12 * control_bound[l])
-        axes[0, 0].set_title("motor torques T = B⁻¹u  (saturation ±|B⁻¹|·G_u)", fontsize=9.5, pad=16)
-        axes[0, 1].set_title("controller outputs u = B·T  (saturation ±G_u)", fontsize=9.5, pad=16)
+        axes[0, 0].set_title(r"motor torques $T = B^{-1}u$  (saturation $\pm|B^{-1}|\,G_u$)", fontsize=9.5, pad=16)
+        axes[0, 1].set_title(r"controller outputs $u = BT$  (saturation $\pm G_u$)", fontsize=9.5, pad=16)
     set_title(fig, "Motor torques", run)
     if banded:
         entries = [
@@ -183,7 +179,7 @@ def torques_figure(run):
             (
                 f"{MEAN_WINDOW * 1000:g} ms running mean",
                 "line",
-                {"color": "0.4", "linewidth": 1.2, "path_effects": _DARK_EDGE},
+                {"color": "0.4", "linewidth": 1.2, "path_effects": DARK_EDGE},
             ),
         ]
     else:
@@ -203,66 +199,17 @@ def surfaces_figure(run):
         ax = axes[i, 0]
         ax.axhline(0.0, color="0.2", linewidth=0.8)
         _plot_band(ax, t, run.series["surface"][:, i], JOINT_COLORS[i], f"surface-{i}", mean=False)
-        color_ylabel(ax, f"S{i + 1} = Σj G{i + 1},j·xj (1)", i)
+        color_ylabel(ax, rf"$S_{i + 1} = \sum_j G_{{{i + 1},j}}\,x_j$ (1)", i)
         ax = axes[i, 1]
         ax.axhline(0.0, color="0.2", linewidth=0.8)
         ax.plot(t, error_deg[:, i], color=JOINT_COLORS[i], linewidth=1.0, gid=f"error-{i}")
-        color_ylabel(ax, f"x{i + 1} = θ{i + 1} − θ{i + 1}* (deg)", i)
-    axes[0, 0].set_title("switching surfaces S = Σ G·x (normalized units)", fontsize=9.5, pad=16)
+        color_ylabel(ax, rf"$x_{i + 1} = \theta_{i + 1} - \theta_{i + 1}^*$ (deg)", i)
+    axes[0, 0].set_title(r"switching surfaces $S_l = \sum_j G_{l,j}\,x_j$ (normalized, 1)", fontsize=9.5, pad=16)
     axes[0, 1].set_title("tracking errors", fontsize=9.5, pad=16)
     set_title(fig, "Switching surfaces and tracking errors", run)
     _figure_legend(
-        fig, time_legend_entries(run, actual_label="value (joint colour; a dense S as its min–max band)", desired=False)
-    )
-    return fig
-
-
-def _break_at_touchdowns(values: np.ndarray, time: np.ndarray, touchdowns: np.ndarray) -> np.ndarray:
-    """``values`` with a NaN row before each touchdown, so that the leg swap is not drawn as a line."""
-    cuts = np.searchsorted(time, touchdowns, side="right")
-    cuts = cuts[(cuts > 0) & (cuts < len(time))]
-    return np.insert(values.astype(float), cuts, np.nan, axis=0)
-
-
-def phase_figure(run):
-    """θ against θ̇ per joint, desired dotted and actual solid: the walking limit cycle."""
-    fig = new_figure(12.0, 4.8)
-    axes = fig.subplots(1, 3)
-    t, td = run.time, run.steps["time"]
-    q = _break_at_touchdowns(np.degrees(run.series["q"]), t, td)
-    qd = _break_at_touchdowns(np.degrees(run.series["qd"]), t, td)
-    q_ref = _break_at_touchdowns(np.degrees(run.series["q_ref"]), t, td)
-    qd_ref = _break_at_touchdowns(np.degrees(run.series["qd_ref"]), t, td)
-    for i, ax in enumerate(axes):
-        ax.plot(q[:, i], qd[:, i], color=JOINT_COLORS[i], linewidth=1.0, gid=f"actual-{i}")
-        # The desired cycle goes on top: the actual one chatters into a band that would hide it.
-        ax.plot(q_ref[:, i], qd_ref[:, i], gid=f"desired-{i}", zorder=4, **DESIRED_STYLE)
-        if t.size:
-            ax.plot(
-                np.degrees(run.series["q"][0, i]),
-                np.degrees(run.series["qd"][0, i]),
-                "o",
-                color="black",
-                markersize=4,
-                zorder=5,
-            )
-        ax.set_xlabel(f"{JOINT_NAMES[i]} (deg)", color=JOINT_COLORS[i])
-        ax.set_ylabel(f"θ̇{i + 1} (deg/s)", color=JOINT_COLORS[i])
-    set_title(fig, "Phase portraits", run)
-    entries = [
-        ("actual (solid, joint colour)", "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH}),
-        ("desired (dotted)", "line", DESIRED_STYLE),
-        ("start", "line", {"color": "black", "marker": "o", "linestyle": "none", "markersize": 4}),
-    ]
-    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False)
-    fig.text(
-        0.995,
-        0.01,
-        "angles in the current support frame; lines break at each leg swap",
-        ha="right",
-        va="bottom",
-        fontsize=7.5,
-        color="0.4",
+        fig,
+        time_legend_entries(run, actual_label="value (joint colour; a dense $S_l$ as its min–max band)", desired=False),
     )
     return fig
 
@@ -310,12 +257,12 @@ def steps_figure(run):
             both = np.concatenate([planned, steps[key]])
             span = max(float(np.ptp(both)), 0.05 * float(np.max(np.abs(both))), 1e-3)
             ax.set_ylim(float(np.min(both)) - 0.15 * span, float(np.max(both)) + 0.15 * span)
-    axes[-1, 0].set_xlabel("touchdown time t (s)")
+    axes[-1, 0].set_xlabel("touchdown time $t$ (s)")
     set_title(fig, "Steps", run)
     entries = [
         ("actual, per touchdown", "line", {"color": "black", "marker": "o", "markersize": 4.5}),
         (
-            "scheduled: (ℓ1 + ℓ3) sin θm, T_m, ℓ1 cos θm",
+            r"scheduled: $(\ell_1 + \ell_3)\sin\theta_m$, $T_m$, $\ell_1\cos\theta_m$",
             "line",
             {"linestyle": "none", "marker": "s", "markerfacecolor": "none", "markeredgecolor": "0.45"},
         ),
