@@ -4,6 +4,7 @@ The runs are simulated once per module (a 1.2 s walk with a speed change, the tw
 designs and a run that falls) and written with the real run-directory writer.
 """
 
+import hashlib
 import json
 import os
 import subprocess
@@ -228,8 +229,12 @@ def test_compare_overlays_runs_and_prints_table_2(runs, tmp_path):
         "--json",
     )
     assert result.exit_code == 0, result.output
-    names = [runs["pole_0.2"].name, runs["pole_1.0"].name]
-    assert json.loads(result.stdout) == [str(tmp_path / n / "trajectories.png") for n in names] + [
+    # Each run in OUT/<run directory name>-<first 8 hex digits of the SHA-256 of its full path>.
+    folders = [
+        f"{runs[k].name}-{hashlib.sha256(str(runs[k].resolve()).encode()).hexdigest()[:8]}"
+        for k in ("pole_0.2", "pole_1.0")
+    ]
+    assert json.loads(result.stdout) == [str(tmp_path / n / "trajectories.png") for n in folders] + [
         str(tmp_path / "compare.png")
     ]
     loaded = [plots.load_run(runs[k]) for k in ("pole_0.2", "pole_1.0")]

@@ -25,7 +25,7 @@ def plot_command(
     out: Path | None = typer.Option(
         None,
         "--out",
-        help="Output folder (default: RUN/plots; for several runs OUT/RUN-DIRECTORY-NAME, compare in OUT).",
+        help="Output folder (default: RUN/plots; for several runs OUT/RUN-DIRECTORY-NAME-HASH, compare in OUT).",
     ),
     fmt: str = typer.Option("png", "--format", help="png, pdf or svg."),
     dpi: int = typer.Option(150, "--dpi", help="Pixels per inch of raster output."),
@@ -36,9 +36,11 @@ def plot_command(
 ):
     """Draw figures of runs into RUN/plots/KIND.FORMAT (derived files: drawing again overwrites them).
 
-    Several runs each get their own figures; compare overlays them (into --out, or the first run's plots).
+    Several runs each get their own figures; compare overlays them, into --out or a folder
+    compare-HASH beside the runs (never into one run's folder).
 
-    A sweep file is drawn as its metric map. Exit 2 for a missing, partial or non-run file.
+    A sweep file is drawn as its metric map. Exit 2 for a missing, partial, damaged or
+    non-run file, checked for every file before anything is written.
     """
     import matplotlib
 
@@ -51,13 +53,16 @@ def plot_command(
     run_paths = [p for p in paths if p not in sweep_files]
     written: list[Path] = []
     try:
+        # Everything is read and checked first, so that bad input writes nothing.
+        plots.check_options(fmt, dpi, stick_interval)
         runs = [plots.load_run(p) for p in run_paths]
+        sweeps = [plots.read_sweep(p, metric) for p in sweep_files]
         if runs:
             written += plots.render(
                 runs, kinds or ["all"], out=out, fmt=fmt, dpi=dpi, stick_interval=stick_interval, video=video
             )
-        for sweep in sweep_files:
-            written += plots.plot_sweep(sweep, out, metric, fmt, dpi)
+        for sweep in sweeps:
+            written += plots.write_sweep_plot(sweep, plots.sweep_output_dir(sweep, out, len(sweeps)), fmt, dpi)
     except (ResultFileError, ConfigError, ValueError) as exc:
         fail(f"plot: {exc}", ExitCode.INVALID)
     except KeyboardInterrupt:

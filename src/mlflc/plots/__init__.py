@@ -17,15 +17,22 @@ state; :func:`render` saves them. Kinds:
 ``all``           every static kind (``compare`` too for several runs) and ``index.html``
 ================  =========================================================================
 
-Files go to ``<run>/plots/<kind>.<format>`` unless an output folder is given (then
-``OUT/<kind>.<format>`` for one run, ``OUT/<run directory name>/<kind>.<format>`` for
-several; ``compare`` goes to ``OUT/compare.<format>``, or without an output folder to the
-first run's ``plots/``). They are derived from the run file and are overwritten when drawn
-again; nothing outside the output folder is touched.
+Files go to ``<run>/plots/<kind>.<format>`` unless an output folder is given: then
+``OUT/<kind>.<format>`` for one run and ``OUT/<run directory name>-<hash>/<kind>.<format>``
+for several, the hash being the first 8 hex digits of the SHA-256 of the run directory's
+full path, so that runs whose folders share a name never write into the same place.
+What belongs to several runs (``compare``, the ``index.html`` that links their pages) goes
+to ``OUT/``, or without an output folder to ``<common parent>/compare-<hash>/``, the hash
+taken over the list of run directories: never into one run's folder. Several sweep files
+under one output folder get ``OUT/<sweep>-<hash>/`` each. Figures are derived from the run
+files and are overwritten when drawn again; with an output folder nothing outside it is
+written.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import sys
 from pathlib import Path
 
@@ -35,7 +42,7 @@ from .compare import compare_figure, table_text
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
 from .phase import default_phase_step, phase_figure, step_window
-from .report import write_index
+from .report import write_index, write_shared_index
 from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
 from .style import RC
 from .sweep import SweepPlot, plot_sweep, read_sweep, sweep_figure, write_sweep_plot
@@ -53,6 +60,7 @@ __all__ = [
     "RunData",
     "SweepPlot",
     "animate",
+    "check_options",
     "compare_figure",
     "default_phase_step",
     "figure",
@@ -63,10 +71,12 @@ __all__ = [
     "plot_sweep",
     "read_sweep",
     "render",
+    "short_hash",
     "steps_figure",
     "stick_figure",
     "surfaces_figure",
     "sweep_figure",
+    "sweep_output_dir",
     "table_text",
     "torques_figure",
     "trajectories_figure",
@@ -117,11 +127,59 @@ def resolve_kinds(kinds, n_runs: int) -> list[str]:
     return out
 
 
+def short_hash(*parts) -> str:
+    """First 8 hex digits of the SHA-256 of ``parts`` (paths or text), one per line."""
+    return hashlib.sha256("\n".join(str(p) for p in parts).encode()).hexdigest()[:8]
+
+
 def output_dir(run: RunData, out: Path | None, n_runs: int) -> Path:
-    """Where the figures of ``run`` go: ``<run>/plots``, ``OUT`` or ``OUT/<run directory name>``."""
+    """Where the figures of ``run`` go: ``<run>/plots``, ``OUT``, or ``OUT/<run directory name>-<hash>``."""
     if out is None:
         return run.run_dir / "plots"
-    return out if n_runs == 1 else out / run.label
+    return out if n_runs == 1 else out / f"{run.label}-{short_hash(run.run_dir.resolve())}"
+
+
+def shared_dir(runs, out: Path | None) -> Path:
+    """Where the figures of several runs go: ``OUT``, or ``<common parent>/compare-<hash of the run list>``.
+
+    The common parent of the runs' parent folders is a folder none of the runs is in, so a
+    run's folder never receives another run's files. The hash depends on the order of the
+    runs, as the overlay's line styles do.
+    """
+    if out is not None:
+        return out
+    run_dirs = [r.run_dir.resolve() for r in runs]
+    parent = Path(os.path.commonpath([d.parent for d in run_dirs]))
+    return parent / f"compare-{short_hash(*run_dirs)}"
+
+
+def sweep_output_dir(sweep: SweepPlot, out: Path | None, n_sweeps: int) -> Path | None:
+    """Where a sweep's plot goes: beside the file (None), ``OUT``, or ``OUT/<stem>-<hash>`` for several sweeps."""
+    if out is None or n_sweeps == 1:
+        return out
+    return out / f"{sweep.source.stem}-{short_hash(sweep.source.resolve())}"
+
+
+def check_options(fmt: str, dpi: int, stick_interval: float) -> None:
+    """Raise ValueError (a message for the user) for a bad ``--format``, ``--dpi`` or ``--stick-interval``."""
+    if fmt not in FORMATS:
+        raise ValueError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if dpi < 10 or dpi > 1200:
+        raise ValueError(f"--dpi must be between 10 and 1200, got {dpi}")
+    if not stick_interval > 0:
+        raise ValueError(f"--stick-interval must be > 0 s, got {stick_interval:g}")
+
+
+def check_runs(runs, phase_step: int | None = None) -> None:
+    """Raise ValueError for a run given twice or a ``phase_step`` that is not a step of every run."""
+    seen: dict[Path, RunData] = {}
+    for run in runs:
+        source = run.source.resolve()
+        if source in seen:
+            raise ValueError(f"{run.source}: the same run is given twice")
+        seen[source] = run
+        if phase_step is not None:
+            step_window(run, phase_step)
 
 
 #: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
@@ -189,7 +247,7 @@ def render(
     runs : list of RunData
     kinds : list of str
         From :data:`KINDS`; ``all`` expands to every per-run kind, ``compare`` for several
-        runs and an ``index.html`` per run.
+        runs and an ``index.html`` per run (and one for all of them).
     out : Path, optional
         Output folder (see the module docstring); default ``<run>/plots``.
     fmt : {"png", "pdf", "svg"}
@@ -213,22 +271,15 @@ def render(
     Raises
     ------
     ValueError
-        Bad kind, format, dpi, interval, video option or phase step (the message is for the
-        user); raised before anything is written.
+        Bad kind, format, dpi, interval, video option or phase step, or a run given twice
+        (the message is for the user); raised before anything is written.
     """
     import matplotlib
 
-    if fmt not in FORMATS:
-        raise ValueError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
-    if dpi < 10 or dpi > 1200:
-        raise ValueError(f"--dpi must be between 10 and 1200, got {dpi}")
-    if not stick_interval > 0:
-        raise ValueError(f"--stick-interval must be > 0 s, got {stick_interval:g}")
+    check_options(fmt, dpi, stick_interval)
     resolved = resolve_kinds(kinds, len(runs))
     suffix = movie_suffix(video) if "animate" in resolved else None
-    if phase_step is not None and "phase" in resolved:
-        for run in runs:
-            step_window(run, phase_step)
+    check_runs(runs, phase_step if "phase" in resolved else None)
     tasks, per_run = [], []
     for run in runs:
         directory = output_dir(run, out, len(runs))
@@ -236,20 +287,24 @@ def render(
         tasks += [(kind, run, path, dpi, stick_interval, phase_step) for kind, path in files.items()]
         per_run.append(files)
     written = _draw_all(tasks, default_jobs() if jobs is None else jobs)
+    shared_files: dict[str, Path] = {}
     # Saving reads rc settings too (font embedding), so the style covers it.
     with matplotlib.rc_context(RC):
         if "animate" in resolved:
-            for run in runs:
+            for run, files in zip(runs, per_run):
                 directory = output_dir(run, out, len(runs))
                 directory.mkdir(parents=True, exist_ok=True)
-                written.append(animate(run, directory / f"animate{suffix}", dpi=min(dpi, 100)))
+                files["animate"] = animate(run, directory / f"animate{suffix}", dpi=min(dpi, 100))
+                written.append(files["animate"])
         if "compare" in resolved:
-            directory = out if out is not None else runs[0].run_dir / "plots"
-            compare_file = save_figure(compare_figure(runs), directory / f"compare.{fmt}", dpi)
-            written.append(compare_file)
-            for files in per_run:
-                files["compare"] = compare_file
+            shared_files["compare"] = save_figure(compare_figure(runs), shared_dir(runs, out) / f"compare.{fmt}", dpi)
+            written.append(shared_files["compare"])
     if "all" in kinds:
-        for run, files in zip(runs, per_run):
-            written.append(write_index(run, files, output_dir(run, out, len(runs))))
+        shared_index = shared_dir(runs, out) / "index.html" if len(runs) > 1 else None
+        pages = [
+            write_index(run, files, output_dir(run, out, len(runs)), shared_index) for run, files in zip(runs, per_run)
+        ]
+        written += pages
+        if shared_index is not None:
+            written.append(write_shared_index(runs, pages, shared_files, shared_index.parent))
     return written

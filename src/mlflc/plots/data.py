@@ -12,8 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import SERIES, STEPS, ResultFileError, open_result, read_metrics, result_path
+from ..metrics import BY_NAME as METRICS_BY_NAME
+from ..results import COORDINATES, DESIGN, SERIES, STEPS, ResultFileError, open_result, read_metrics, result_path
+from ..status import RunStatus
 from ..sweep import KIND as SWEEP_KIND
+
+#: Statuses a finished run file can hold (a sweep row's pending, error and invalid cannot).
+RUN_STATUSES = tuple(s.label for s in (RunStatus.COMPLETED, RunStatus.FELL, RunStatus.DIVERGED))
+#: Steps columns every figure reads; ``state_after`` is optional (older files lack it).
+REQUIRED_STEPS = ("time", "duration", "length", "stance_angle", "hip_height")
+#: Metrics the figures and tables cannot do without.
+REQUIRED_METRICS = ("performance_index",)
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,61 @@ def is_sweep_file(path) -> bool:
     return kind == SWEEP_KIND
 
 
+def _read(f, name: str) -> np.ndarray:
+    """A dataset as a float array, or a KeyError naming it (so the message says which one)."""
+    if name not in f:
+        raise KeyError(f"no /{name}")
+    return np.asarray(f[name][()], dtype=float)
+
+
+def _shape_text(dims, sizes: dict) -> str:
+    return "(" + ", ".join(f"{d}={sizes[d]}" if d in sizes else d for d in dims) + ")"
+
+
+def layout_problems(status: str, series: dict, steps: dict, design: dict, metrics: dict) -> list[str]:
+    """Everything in a run file's contents that does not match the layout of :mod:`mlflc.results`.
+
+    Checked before any figure is drawn, so that a damaged file is refused as a whole
+    instead of failing half-way through the figures. Shapes come from the dimensions of
+    :data:`~mlflc.results.SERIES`, :data:`~mlflc.results.STEPS` and
+    :data:`~mlflc.results.DESIGN` with the sizes of :data:`~mlflc.results.COORDINATES`.
+
+    Returns
+    -------
+    list of str
+        One phrase per problem, naming the dataset; empty for a sound file.
+    """
+    problems = []
+    if status not in RUN_STATUSES:
+        problems.append(f"status {status!r} is none of {', '.join(RUN_STATUSES)}")
+    sizes = {name: len(values) for name, values in COORDINATES.items()}
+    sizes["time"] = series["time"].shape[0] if series["time"].ndim == 1 else -1
+    sizes["step"] = steps["time"].shape[0] if steps.get("time", np.zeros((0, 0))).ndim == 1 else -1
+    expected = {"time": ("time",)}
+    expected |= {name: dims for name, (dims, _units, _long) in SERIES.items()}
+    groups = [("", series, expected)]
+    groups.append(("steps/", steps, {name: ("step", *STEPS[name][0]) for name in STEPS}))
+    groups.append(("design/", design, {name: DESIGN[name][0] for name in DESIGN}))
+    for prefix, data, shapes in groups:
+        for name, dims in shapes.items():
+            if name not in data:
+                if not (prefix == "steps/" and name not in REQUIRED_STEPS):
+                    problems.append(f"no /{prefix}{name}")
+                continue
+            want = tuple(sizes.get(d, -1) for d in dims)
+            if data[name].shape != want:
+                problems.append(f"/{prefix}{name} has shape {data[name].shape}, expected {_shape_text(dims, sizes)}")
+    for name in REQUIRED_METRICS:
+        if name not in metrics:
+            problems.append(f"no /metrics/{name}")
+    for name, value in metrics.items():
+        metric = METRICS_BY_NAME[name]
+        want = (len(COORDINATES[metric.shape]),) if metric.is_vector else ()
+        if np.shape(value) != want:
+            problems.append(f"/metrics/{name} has shape {np.shape(value)}, expected {want or 'a scalar'}")
+    return problems
+
+
 def load_run(path) -> RunData:
     """Read a run directory or ``result.h5`` completely.
 
@@ -122,7 +186,9 @@ def load_run(path) -> RunData:
     Raises
     ------
     mlflc.results.ResultFileError
-        Missing, partial, damaged or not a run file; the message names the file.
+        Missing, partial, damaged or not a run file (every dataset the figures read is
+        checked against the layout first, :func:`layout_problems`); the message names the
+        file and the dataset.
     """
     import yaml
 
@@ -134,22 +200,19 @@ def load_run(path) -> RunData:
         with f:
             status = str(f.attrs["status"])
             config_yaml = str(f.attrs["config_yaml"])
-            series = {"time": np.asarray(f["time"][()], dtype=float)}
+            series = {"time": _read(f, "time")}
             for name in SERIES:
-                series[name] = np.asarray(f[name][()], dtype=float)
-            steps = {name: np.asarray(f["steps"][name][()], dtype=float) for name in STEPS if name in f["steps"]}
-            design = {
-                name: np.asarray(f["design"][name][()])
-                for name in ("poles_re", "poles_im", "char_poly", "scaling_factors", "gains")
-            }
+                series[name] = _read(f, name)
+            steps = {name: _read(f, f"steps/{name}") for name in STEPS if name in f["steps"]}
+            design = {name: _read(f, f"design/{name}") for name in DESIGN}
             metrics = read_metrics(f["metrics"])
-    except (KeyError, OSError, ValueError) as exc:
+    except (KeyError, OSError, ValueError, TypeError) as exc:
         # A file cut short can open yet fail on reading a dataset.
-        raise ResultFileError(f"{file}: damaged or incomplete run file ({exc})") from None
-    n = series["time"].shape[0]
-    bad = [name for name, a in series.items() if a.shape[0] != n or (a.ndim > 1 and a.shape[1] not in (2, 3))]
-    if bad:
-        raise ResultFileError(f"{file}: damaged run file (series of unequal length: {', '.join(bad)})")
+        detail = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        raise ResultFileError(f"{file}: damaged or incomplete run file ({detail})") from None
+    problems = layout_problems(status, series, steps, design, metrics)
+    if problems:
+        raise ResultFileError(f"{file}: damaged run file ({'; '.join(problems)})")
     try:
         experiment = experiment_from_data(yaml.safe_load(config_yaml), str(file), file.parent.name)
     except (ConfigError, yaml.YAMLError) as exc:

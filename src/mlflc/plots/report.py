@@ -1,4 +1,9 @@
-"""``index.html``: every figure of a run with its configuration and metrics, for a report."""
+"""``index.html``: every figure of a run with its configuration and metrics, for a report.
+
+A page per run (:func:`write_index`) and, for several runs, one page for all of them with
+the ``compare`` figure and links to the runs' pages (:func:`write_shared_index`). Links are
+relative, so a folder of pages can be moved or zipped with what it shows.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +14,16 @@ import os
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ..results import write_text
+from .compare import TABLE_COLUMNS, table_rows
 from .style import format_poles
+
+#: Significant digits of the floats in the configuration shown on a page: DBL_DIG, the most
+#: a double reproduces for every decimal, so values typed in a config show as typed and
+#: values derived from them (I1 = m1·l1²/12) without the last bit of their rounding.
+CONFIG_DIGITS = 15
 
 #: What each kind shows, as the caption under its figure in ``index.html``.
 CAPTIONS = {
@@ -26,13 +38,16 @@ CAPTIONS = {
     "controller outputs u = B·T saturate at ±G_u and the motor torques T = B⁻¹u at ±|B⁻¹|·G_u.",
     "surfaces": "Switching-surface values S1–S3 (Eqs. 13–15; the normalized inputs of the FSC cascade) and the "
     "tracking errors x_i = θi − θi*.",
-    "phase": "Phase portraits θ against θ̇ per joint, desired dotted and actual solid; the lines break at each "
-    "leg swap. A steady gait closes into a limit cycle, one per speed segment.",
+    "phase": "Phase portraits θ against θ̇ per joint, desired dotted and actual solid. Left, the whole run (the "
+    "lines break at each leg swap; a steady gait closes into a limit cycle, one per speed segment); right, one "
+    "step from touchdown to touchdown (circle: start, square: end), named in its title.",
     "steps": "Per touchdown: step length, step duration and hip height, against the values the speed schedule "
     "plans for that step (each step keeps the segment in force when it starts).",
     "fsc": "The Fuzzy Suction Controller surface (Fig. 3, Lemma 1): output over the normalized inputs with "
     "contours at the output levels, the switching line E_e + E_c = 0 and the rule centres; right, the "
     "section across the switching line (it is not clip(E_e + E_c), E10).",
+    "animate": "The walking stick figure, the view following the hip: stance leg, torso to its centre of mass, "
+    "swing leg (dashed), footholds and the hip path so far.",
     "compare": "Fig. 6-style overlay of the time responses of the compared runs (runs by line style) and the "
     "Table 2 comparison: performance index (Eq. 4, E6) and rise time per joint (E7).",
 }
@@ -45,6 +60,7 @@ TITLES = {
     "phase": "Phase portraits",
     "steps": "Steps",
     "fsc": "FSC control surface",
+    "animate": "Animation",
     "compare": "Comparison (Fig. 6, Table 2)",
 }
 
@@ -58,7 +74,7 @@ th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
 th { background: #f2f2f2; }
 figure { margin: 1em 0; }
-figure img, figure object { max-width: 100%; border: 1px solid #eee; }
+figure img, figure object, figure video { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.9em; color: #444; max-width: 60em; }
 pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.85em; }
 .status-completed { color: #1b7f3b; } .status-fell, .status-diverged { color: #b00020; }
@@ -109,13 +125,47 @@ def _steps_table(run) -> str:
     )
 
 
+class _ReadableDumper(yaml.SafeDumper):
+    """YAML with floats to :data:`CONFIG_DIGITS` significant digits (for reading, not for reproducing)."""
+
+
+def _represent_float(dumper, value: float):
+    if not math.isfinite(value):
+        return yaml.SafeDumper.represent_float(dumper, value)
+    text = f"{value:.{CONFIG_DIGITS}g}"
+    # YAML 1.1 reads a float only with a point: 1500 → 1500.0, 1e-05 → 1.0e-05.
+    if "." not in text:
+        mantissa, _, exponent = text.partition("e")
+        text = f"{mantissa}.0" + (f"e{exponent}" if exponent else "")
+    return dumper.represent_scalar("tag:yaml.org,2002:float", text)
+
+
+_ReadableDumper.add_representer(float, _represent_float)
+
+
+def readable_config(experiment) -> str:
+    """The resolved experiment as YAML for a page, floats to :data:`CONFIG_DIGITS` digits.
+
+    The stored YAML writes every float by its shortest round-trip ``repr``, which for a
+    derived value shows the rounding of the arithmetic (``I1: 0.8849971500000001`` for
+    12.2 · 0.933² / 12); the exact text stays in the run's ``config.yaml``.
+    """
+    return yaml.dump(experiment.to_dict(), Dumper=_ReadableDumper, sort_keys=False, allow_unicode=True)
+
+
+def _relative(path: Path, index_dir: Path) -> str:
+    return html.escape(Path(os.path.relpath(path, index_dir)).as_posix())
+
+
 def _figure_html(kind: str, path: Path, index_dir: Path) -> str:
-    rel = html.escape(Path(os.path.relpath(path, index_dir)).as_posix())
+    rel = _relative(path, index_dir)
     title = html.escape(TITLES.get(kind, kind))
     if path.suffix == ".pdf":
         body = (
             f"<object data='{rel}' type='application/pdf' width='100%' height='700'><a href='{rel}'>{rel}</a></object>"
         )
+    elif path.suffix == ".mp4":
+        body = f"<video src='{rel}' controls loop muted preload='metadata'></video>"
     else:
         body = f"<a href='{rel}'><img src='{rel}' alt='{title}' loading='lazy'></a>"
     caption = html.escape(CAPTIONS.get(kind, ""))
@@ -125,16 +175,40 @@ def _figure_html(kind: str, path: Path, index_dir: Path) -> str:
     )
 
 
-def write_index(run, figures: dict, out_dir: Path) -> Path:
+def _page(title: str, body: str) -> str:
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>{STYLE}</style></head><body>
+{body}
+</body></html>
+"""
+
+
+def _config_html(run, out_dir: Path) -> str:
+    stored = run.run_dir / "config.yaml"
+    exact = (
+        f" The exact text, to reproduce the run: <a href='{_relative(stored, out_dir)}'>config.yaml</a>."
+        if stored.is_file()
+        else ""
+    )
+    return (
+        f"<h2 id='config'>Configuration (resolved)</h2><p>Floats to {CONFIG_DIGITS} significant digits.{exact}</p>"
+        f"<pre>{html.escape(readable_config(run.experiment))}</pre>"
+    )
+
+
+def write_index(run, figures: dict, out_dir: Path, shared_index: Path | None = None) -> Path:
     """Write ``out_dir/index.html`` showing ``figures`` (kind → file) with the run's config and metrics.
 
     Parameters
     ----------
     run : RunData
     figures : dict of str to Path
-        The files to show, in order.
+        The files to show, in order (``animate`` as a GIF image or an MP4 video).
     out_dir : Path
         Where the page goes; links are relative to it, so the folder can be moved or zipped.
+    shared_index : Path, optional
+        The page of all runs drawn together, linked from the navigation.
 
     Returns
     -------
@@ -162,19 +236,48 @@ def write_index(run, figures: dict, out_dir: Path) -> Path:
     ]
     fact_rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in facts if v)
     nav = "".join(f"<a href='#{html.escape(k)}'>{html.escape(TITLES.get(k, k))}</a>" for k in figures)
+    if shared_index is not None:
+        nav += f"<a href='{_relative(shared_index, out_dir)}'>All runs drawn together</a>"
     sections = "".join(_figure_html(kind, path, out_dir) for kind, path in figures.items())
     status = html.escape(run.status)
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(run.name)} — mlflc run</title>
-<style>{STYLE}</style></head><body>
-<h1>{html.escape(run.name)} <span class="status-{status}">({status})</span></h1>
+    body = f"""<h1>{html.escape(run.name)} <span class="status-{status}">({status})</span></h1>
 <nav>{nav}<a href="#metrics">Metrics</a><a href="#steps-table">Touchdowns</a><a href="#config">Configuration</a></nav>
 <table>{fact_rows}</table>
 <h2>Speed schedule</h2>{_schedule_table(run)}
 {sections}
 <h2 id="metrics">Metrics</h2>{_metrics_table(run)}
 <h2 id="steps-table">Touchdowns</h2>{_steps_table(run)}
-<h2 id="config">Configuration (resolved)</h2><pre>{html.escape(run.config_yaml)}</pre>
-</body></html>
-"""
-    return write_text(out_dir / "index.html", page)
+{_config_html(run, out_dir)}"""
+    return write_text(out_dir / "index.html", _page(f"{run.name} — mlflc run", body))
+
+
+def write_shared_index(runs, pages, figures: dict, out_dir: Path) -> Path:
+    """Write ``out_dir/index.html`` for several runs: their Table 2 rows, links to their pages, ``figures``.
+
+    Parameters
+    ----------
+    runs : list of RunData
+    pages : list of Path
+        Each run's ``index.html``, in the order of ``runs``.
+    figures : dict of str to Path
+        What belongs to all of them (``compare``), in order.
+    out_dir : Path
+
+    Returns
+    -------
+    Path
+    """
+    header = "".join(f"<th>{html.escape(c)}</th>" for c in TABLE_COLUMNS)
+    rows = "".join(
+        f"<tr><td><a href='{_relative(page, out_dir)}'>{html.escape(row[0])}</a></td>"
+        + "".join(f"<td>{html.escape(cell)}</td>" for cell in row[1:])
+        + f"<td>{html.escape(str(run.run_dir.resolve()))}</td></tr>"
+        for run, page, row in zip(runs, pages, table_rows(runs))
+    )
+    sections = "".join(_figure_html(kind, path, out_dir) for kind, path in figures.items())
+    names = " vs ".join(run.name for run in runs)
+    body = (
+        f"<h1>{html.escape(names)}</h1><p>{len(runs)} runs drawn together; each name links to the run's page.</p>"
+        f"<table><tr>{header}<th>run directory</th></tr>{rows}</table>{sections}"
+    )
+    return write_text(out_dir / "index.html", _page(f"{names} — mlflc runs", body))
