@@ -24,6 +24,10 @@ from .style import (
 )
 from .time_series import MEAN_WINDOW, running_mean, scheduled_step
 
+#: Longest running mean of the one-step view, as a fraction of the step's duration: the mean
+#: averages out the chattering (the FSC output switches every control period) and must stay
+#: short beside the step, so that it keeps the shape of the cycle.
+MEAN_STEP_FRACTION = 0.1
 #: The stored samples of the one-step view, light, under their running mean.
 SAMPLES_STYLE = {"linewidth": 0.7, "alpha": 0.45}
 START_STYLE = {"marker": "o", "color": "black", "markersize": 4.5, "linestyle": "none"}
@@ -112,7 +116,8 @@ def phase_figure(run, step: int | None = None):
     -------
     matplotlib.figure.Figure
         Rows per joint; the left axes have gid ``phase-run-i``, the right ``phase-step-i``,
-        their lines ``actual-i`` / ``desired-i`` and ``step-actual-i`` / ``step-desired-i``.
+        their lines ``actual-i`` / ``desired-i`` and ``step-actual-i`` (the samples),
+        ``step-mean-i`` (their running mean) / ``step-desired-i``.
 
     Raises
     ------
@@ -127,6 +132,8 @@ def phase_figure(run, step: int | None = None):
     whole = {name: _break_at_touchdowns(np.degrees(run.series[name]), t, td) for name in ("q", "qd", "q_ref", "qd_ref")}
     index = step_indices(run, step)
     one_time = t[index]
+    # The torques' running mean, shortened for a short step (a run that fell early).
+    window = min(MEAN_WINDOW, MEAN_STEP_FRACTION * (end - start))
     one = {name: np.degrees(run.series[name][index]) for name in ("q", "qd", "q_ref", "qd_ref")}
     for i in range(3):
         ax = axes[i, 0]
@@ -143,8 +150,8 @@ def phase_figure(run, step: int | None = None):
         ax.plot(one["q"][:, i], one["qd"][:, i], color=JOINT_COLORS[i], gid=f"step-actual-{i}", **SAMPLES_STYLE)
         # The rate chatters at the control period; its running mean is the cycle the joint follows.
         ax.plot(
-            running_mean(one_time, one["q"][:, i]),
-            running_mean(one_time, one["qd"][:, i]),
+            running_mean(one_time, one["q"][:, i], window),
+            running_mean(one_time, one["qd"][:, i], window),
             color=JOINT_COLORS[i],
             linewidth=ACTUAL_WIDTH + 0.3,
             path_effects=DARK_EDGE,
@@ -183,7 +190,7 @@ def phase_figure(run, step: int | None = None):
         ("actual (solid, joint colour)", "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH}),
         ("one step: stored samples", "line", {"color": "0.35", **SAMPLES_STYLE}),
         (
-            f"one step: {MEAN_WINDOW * 1000:g} ms running mean",
+            f"one step: {window * 1000:.2g} ms running mean",
             "line",
             {"color": "0.35", "linewidth": ACTUAL_WIDTH + 0.3, "path_effects": DARK_EDGE},
         ),
