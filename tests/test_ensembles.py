@@ -62,7 +62,15 @@ def test_members_are_the_seeded_perturbations_and_runs_of_their_own(sixteen):
 def test_a_failing_expectation_exits_5_and_names_it(tmp_path):
     junit = tmp_path / "report.xml"
     result = invoke(
-        "run", FIG09, "simulation.duration=1", "--members", 4, "--out", tmp_path / "runs", "--junit", junit,
+        "run",
+        FIG09,
+        "simulation.duration=1",
+        "--members",
+        4,
+        "--out",
+        tmp_path / "runs",
+        "--junit",
+        junit,
         'expect=[{status: completed}, {metric: "rms_error_deg[0]", max: 0.01}, {metric: steps, min: 1}]',
     )
     assert result.exit_code == 5, result.output
@@ -73,18 +81,29 @@ def test_a_failing_expectation_exits_5_and_names_it(tmp_path):
 
 
 def test_a_fraction_of_members_may_suffice(tmp_path):
-    ok = invoke("run", FIG09, "simulation.duration=1", "--members", 4, "--out", tmp_path,
-                'expect=[{metric: rms_error_deg, max: 100, fraction: 0.5}]')
+    ok = invoke(
+        "run",
+        FIG09,
+        "simulation.duration=1",
+        "--members",
+        4,
+        "--out",
+        tmp_path,
+        "expect=[{metric: rms_error_deg, max: 100, fraction: 0.5}]",
+    )
     assert ok.exit_code == 0, ok.output
 
 
-@pytest.mark.parametrize("bad, message", [
-    ("expect=[{metric: nonsense, max: 1}]", "unknown metric"),
-    ("expect=[{metric: steps}]", "give min, max or both"),
-    ("expect=[{status: completed, metric: steps, min: 1}]", "either a status or a metric"),
-    ("expect=[{status: flying}]", "expect[0].status"),
-    ("ensemble.members=0", "ensemble.members: must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        ("expect=[{metric: nonsense, max: 1}]", "unknown metric"),
+        ("expect=[{metric: steps}]", "give min, max or both"),
+        ("expect=[{status: completed, metric: steps, min: 1}]", "either a status or a metric"),
+        ("expect=[{status: flying}]", "expect[0].status"),
+        ("ensemble.members=0", "ensemble.members: must be >= 1"),
+    ],
+)
 def test_bad_expectations_and_ensembles_exit_2(tmp_path, bad, message):
     result = invoke("run", FIG09, bad, "--out", tmp_path / "runs")
     assert result.exit_code == 2 and message in result.stderr, result.stderr

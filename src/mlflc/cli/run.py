@@ -183,7 +183,7 @@ def run_command(
             status = raw["status"]
             outcomes = evaluate(experiment.expect, ensemble)
             failed = [o for o in outcomes if not o.passed]
-            row = {
+            entry: dict = {
                 "name": experiment.name,
                 "status": status,
                 "reason": raw["reason"],
@@ -191,13 +191,13 @@ def run_command(
                 "metrics": metrics_json(metrics),
             }
             if ensemble.members > 1:
-                row["ensemble"] = ensemble.as_json()
+                entry["ensemble"] = ensemble.as_json()
             if outcomes:
-                row["expectations"] = [
+                entry["expectations"] = [
                     {"expectation": o.text, "satisfied": o.satisfied, "members": o.members, "passed": o.passed}
                     for o in outcomes
                 ]
-            rows.append(row)
+            rows.append(entry)
             walked = status == "completed" and ensemble.walked == ensemble.members
             codes.append(ExitCode.EXPECTATION if failed else ExitCode.OK if walked else ExitCode.FELL)
             elapsed = time.perf_counter() - clock
