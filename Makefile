@@ -2,11 +2,12 @@
 # make test  - install mlflc with its test extras and run the test suite
 # make lint  - ruff (lint and format check) and mypy
 # make bench - kernel, start-up, memory and sweep throughput
+# make reproduce - measure every claim of the paper; writes docs/reproduction.md and docs/reproduction/
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test lint bench install clean
+.PHONY: run test lint bench reproduce install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -39,6 +40,9 @@ lint: $(VENV)/.installed-lint
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench.py
+
+reproduce: $(VENV)/.installed
+	$(BIN)/mlflc reproduce configs/paper/claims.yaml --out docs/reproduction --markdown docs/reproduction.md --replace
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info

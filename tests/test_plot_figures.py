@@ -262,3 +262,35 @@ def test_sweep_axes_are_named_with_units(sweeps, tmp_path):
         f["simulation.control_period"].attrs.update({"units": "s", "long_name": "controller period"})
     ax = sweep_axes(edited)
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("real pole (rad/s)", "controller period (s)")
+
+
+# ----------------------------------------------------------------------------- speed changes
+
+
+@pytest.mark.parametrize("switching", ["nearest_touchdown", "step_start"])
+def test_the_figures_mark_where_each_speed_change_took_effect(tmp_path, switching):
+    run = plots.load_run(make_run(tmp_path, PAPER / "fig13_varying_speed.yaml", f"gait.switching={switching}"))
+    touchdowns = run.steps["time"]
+    asked = [segment.start for segment in run.experiment.gait.schedule[1:]]
+    # E17's two rules, from the touchdown times alone: the touchdown nearest the change, or the
+    # first touchdown at or after it.
+    if switching == "nearest_touchdown":
+        expected = [touchdowns[np.argmin(np.abs(touchdowns - t))] for t in asked]
+    else:
+        expected = [touchdowns[touchdowns >= t][0] for t in asked]
+    for kind in ("trajectories", "steps"):
+        fig = plots.figure(kind, run)
+        drawn = sorted({float(line.get_xdata()[0]) for line in fig.findobj(lambda a: a.get_gid() == "speed-change")})
+        assert drawn == pytest.approx(expected), kind
+    # The transition steps are the steps that begin at those touchdowns; each ends at the next one.
+    fig = plots.figure("steps", run)
+    (marked,) = [line for line in fig.findobj(lambda a: a.get_gid() == "transition-length")]
+    following = [touchdowns[np.flatnonzero(touchdowns == t)[0] + 1] for t in expected]
+    assert list(marked.get_xdata()) == pytest.approx(following)
+    # The scheduled squares follow the gait each step ran under: the short gait's length for the
+    # step that ends after the first change.
+    (scheduled,) = [line for line in fig.findobj(lambda a: a.get_gid() == "scheduled-length")]
+    robot = run.experiment.robot
+    short = (robot.l1 + robot.l3) * np.sin(np.radians(run.experiment.gait.schedule[1].theta_m_deg))
+    index = np.flatnonzero(touchdowns == following[0])[0]
+    assert scheduled.get_ydata()[index] == pytest.approx(short)

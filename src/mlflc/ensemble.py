@@ -6,8 +6,8 @@ seed: S}`` (or ``mlflc run --members N``) runs it N times: member 0 is the exper
 written (its series are the ones stored), members 1 … N−1 add to its initial offsets Gaussian
 perturbations of the given standard deviations, drawn from ``numpy.random.default_rng(S)``
 member after member (angles, then rates). A member's sensor noise, if any, uses seed
-``robot.sensors.seed + m``. Members 1 … N−1 run on the sweep executors (a local process pool or
-a Dask cluster), metrics only.
+``robot.sensors.seed + m``. Members 1 … N−1 run on the executor given (a sweep executor: a local
+process pool or a Dask cluster), or here after member 0; metrics and touchdown rows only.
 
 The summary of each metric is its median, interquartile range, minimum and maximum over the
 members (NaN values left out), and the fraction of members that walked the whole duration.
@@ -65,12 +65,15 @@ def run_members(work: dict, tasks: list) -> dict:
     columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
     status = np.full(n, RunStatus.ERROR, dtype=np.int8)
     reasons = [""] * n
+    steps: list[dict] = [{} for _ in range(n)]
     for i, (member, data) in enumerate(tasks):
         try:
             experiment = experiment_from_data(data, f"member {member}", data["name"])
+            sink = simulation.MemorySink(series=False)
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                raw, values = simulation.run_experiment(experiment)
+                raw, values = simulation.run_experiment(experiment, sink)
+            steps[i] = sink.steps()
         except Exception as exc:  # a member that raises is recorded, the others go on
             reasons[i] = f"{type(exc).__name__}: {exc}"
             continue
@@ -78,7 +81,7 @@ def run_members(work: dict, tasks: list) -> dict:
             columns[metric.name][i] = values[metric.name]
         status[i] = RunStatus.from_label(raw["status"])
         reasons[i] = raw["reason"]
-    return {"members": [t[0] for t in tasks], "status": status, "reason": reasons, "columns": columns}
+    return {"members": [t[0] for t in tasks], "status": status, "reason": reasons, "columns": columns, "steps": steps}
 
 
 @dataclass
@@ -95,6 +98,8 @@ class EnsembleResult:
         Why a member fell, diverged or raised ("" otherwise).
     metrics : dict of str to ndarray
         Every metric of :data:`mlflc.metrics.METRICS`, shape (N,) or (N, 3).
+    steps : list of dict
+        Every member's touchdown rows (as :meth:`mlflc.simulation.MemorySink.steps` gives them).
     """
 
     name: str
@@ -103,6 +108,7 @@ class EnsembleResult:
     status: np.ndarray
     reasons: list
     metrics: dict
+    steps: list
 
     @property
     def members(self) -> int:
@@ -129,6 +135,26 @@ class EnsembleResult:
         }
 
 
+def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default).
+
+    Unlike the normal approximation it stays inside [0, 1] and is honest at 0 or N of N:
+    16 of 16 gives 0.81–1.
+
+    Examples
+    --------
+    >>> [round(x, 3) for x in wilson_interval(16, 16)]
+    [0.806, 1.0]
+    """
+    if trials <= 0:
+        return (0.0, 1.0)
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
 def _statistic(values: np.ndarray, stat: str):
     finite = np.isfinite(values)
     if values.ndim == 1:
@@ -144,7 +170,7 @@ def _reduce(values: np.ndarray, stat: str) -> float:
     return float(np.quantile(values, quantile))
 
 
-def run_ensemble(experiment, sink=None, progress=None, executor=None, workers=None, scheduler=None):
+def run_ensemble(experiment, sink=None, progress=None, executor=None):
     """Run an experiment's ensemble: member 0 here (into ``sink``), the others on an executor.
 
     Parameters
@@ -153,8 +179,8 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None, workers=No
     sink, progress
         For member 0, as :func:`mlflc.simulation.run_kernel` takes them.
     executor : optional
-        From :func:`mlflc.sweep.make_executor`; made here (``workers``, ``scheduler``) and
-        closed again when not given and the ensemble has more than one member.
+        From :func:`mlflc.sweep.make_executor` (a process pool or a Dask cluster); without
+        one, the other members run here too, one after the other.
 
     Returns
     -------
@@ -171,41 +197,46 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None, workers=No
     columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
     status = np.full(n, RunStatus.ERROR, dtype=np.int8)
     reasons = [""] * n
-    own = None
+    steps: list[dict] = [{} for _ in range(n)]
     futures = []
-    if n > 1:
-        if executor is None:
-            from .sweep import make_executor
-
-            executor = own = make_executor(workers, scheduler)
+    tasks = [(m, member_data(experiment, m, angles, rates)) for m in range(1, n)]
+    if tasks and executor is not None:
         executor.prepare({})
-        tasks = [(m, member_data(experiment, m, angles, rates)) for m in range(1, n)]
         size = max(1, math.ceil(len(tasks) / (4 * executor.workers)))
         futures = [executor.submit(run_members, tasks[k : k + size]) for k in range(0, len(tasks), size)]
-    try:
-        raw, values = simulation.run_experiment(first, sink, progress)
-        for metric in METRICS:
-            columns[metric.name][0] = values[metric.name]
-        status[0] = RunStatus.from_label(raw["status"])
-        reasons[0] = raw["reason"]
-        for future in futures:
-            part = future.result()
-            rows = np.array(part["members"])
-            status[rows] = part["status"]
-            for k, row in enumerate(rows):
-                reasons[row] = part["reason"][k]
-            for name, values_of in part["columns"].items():
-                columns[name][rows] = values_of
-    finally:
-        if own is not None:
-            own.close(cancel=True)
-    return raw, values, EnsembleResult(experiment.name, angles, rates, status, reasons, columns)
+    tee = StepsTee(sink)
+    raw, values = simulation.run_experiment(first, tee, progress)
+    steps[0] = tee.kept.steps()
+    for metric in METRICS:
+        columns[metric.name][0] = values[metric.name]
+    status[0] = RunStatus.from_label(raw["status"])
+    reasons[0] = raw["reason"]
+    parts = (f.result() for f in futures) if executor is not None else ([run_members({}, tasks)] if tasks else [])
+    for part in parts:
+        rows = np.array(part["members"])
+        status[rows] = part["status"]
+        for k, row in enumerate(rows):
+            reasons[row] = part["reason"][k]
+            steps[row] = part["steps"][k]
+        for name, values_of in part["columns"].items():
+            columns[name][rows] = values_of
+    return raw, values, EnsembleResult(experiment.name, angles, rates, status, reasons, columns, steps)
 
 
-def single_member(experiment, raw: dict, values: dict) -> EnsembleResult:
-    """An :class:`EnsembleResult` of one run (for expectations on a single run)."""
-    angles = np.asarray([experiment.simulation.initial_offset_deg], dtype=float)
-    rates = np.asarray([experiment.simulation.initial_rate_offset_deg_s], dtype=float)
-    metrics = {k: np.asarray([v], dtype=float) for k, v in values.items()}
-    status = np.array([RunStatus.from_label(raw["status"])], dtype=np.int8)
-    return EnsembleResult(experiment.name, angles, rates, status, [raw["reason"]], metrics)
+class StepsTee:
+    """A sink that passes everything on to ``sink`` (if any) and keeps the touchdown rows."""
+
+    def __init__(self, sink=None):
+        from .simulation import MemorySink
+
+        self._sink = sink
+        self.kept = MemorySink(series=False)
+        self.records_series = sink is not None and sink.records_series
+
+    def append_series(self, chunk: dict) -> None:
+        self._sink.append_series(chunk)
+
+    def append_steps(self, rows: dict) -> None:
+        self.kept.append_steps(rows)
+        if self._sink is not None:
+            self._sink.append_steps(rows)

@@ -489,19 +489,15 @@ def run_simulation_into(
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
     ``meta.json`` last. On any failure or interrupt, the directory is removed again.
     """
-    from .ensemble import run_ensemble, single_member
-    from .simulation import design_record, run_experiment
+    from .ensemble import run_ensemble
+    from .simulation import design_record
 
     run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
     writer = None
     try:
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
-        if experiment.ensemble.members > 1:
-            raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
-        else:
-            raw, values = run_experiment(experiment, writer, progress)
-            ensemble = single_member(experiment, raw, values)
+        raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
         writer.finish(raw["status"], values, design_record(experiment), ensemble)
         write_seconds, writer = writer.write_seconds, None
         meta = {

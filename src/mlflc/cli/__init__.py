@@ -9,6 +9,7 @@
 ``plot``        ``mlflc plot``
 ``sweep``       ``mlflc sweep-poles``
 ``stability``   ``mlflc stability``
+``reproduce``   ``mlflc reproduce``
 ==============  ===================================================
 """
 
@@ -20,7 +21,7 @@ import sys
 
 import typer
 
-from . import check, design, export, plot, run, stability, sweep  # noqa: F401  (each registers its commands)
+from . import check, design, export, plot, reproduce, run, stability, sweep  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]

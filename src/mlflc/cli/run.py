@@ -12,14 +12,20 @@ import typer
 
 from .app import SEVERITY, ExitCode, UserError, app, fail
 
+#: A folder's claims of the paper (``mlflc reproduce``) are not an experiment.
+CLAIMS_FILE = "claims.yaml"
+
 
 def experiment_files(paths: list[str]) -> list[Path]:
-    """The experiment files named by ``paths``: files as given, folders as their ``*.yaml`` files."""
+    """The experiment files named by ``paths``: files as given, folders as their ``*.yaml`` files
+    (but a :data:`CLAIMS_FILE`)."""
     files: list[Path] = []
     for item in paths:
         path = Path(item)
         if path.is_dir():
-            found = sorted(p for p in path.iterdir() if p.suffix in (".yaml", ".yml") and p.is_file())
+            found = sorted(
+                p for p in path.iterdir() if p.suffix in (".yaml", ".yml") and p.is_file() and p.name != CLAIMS_FILE
+            )
             if not found:
                 raise UserError(f"{path}: folder has no .yaml experiment files")
             files.extend(found)

@@ -68,6 +68,7 @@ __all__ = [
     "check_options",
     "compare_figure",
     "default_phase_step",
+    "draw",
     "figure",
     "fsc_figure",
     "is_stability_file",
@@ -78,6 +79,7 @@ __all__ = [
     "plot_sweep",
     "read_sweep",
     "render",
+    "save_figure",
     "short_hash",
     "stability_figure",
     "steps_figure",
@@ -119,6 +121,17 @@ def figure(
             "fsc": fsc_figure,
         }
         return builders[kind](run)
+
+
+def draw(kind: str, runs) -> object:
+    """The Figure of ``kind`` for ``runs``: a per-run kind of its one run, or ``compare`` of them all."""
+    import matplotlib
+
+    if kind != "compare":
+        (run,) = runs
+        return figure(kind, run)
+    with matplotlib.rc_context(RC):
+        return compare_figure(runs)
 
 
 def resolve_kinds(kinds, n_runs: int) -> list[str]:

@@ -25,6 +25,8 @@ DESIRED_STYLE = {"color": "0.15", "linestyle": ":", "linewidth": 1.3}
 ACTUAL_WIDTH = 1.5
 TOUCHDOWN_STYLE = {"color": "0.45", "linestyle": "--", "linewidth": 0.7, "alpha": 0.8}
 SEGMENT_SHADE = {"color": "0.88", "zorder": 0, "linewidth": 0}
+#: The touchdown at which a new gait segment takes effect (E17), beside the shaded schedule.
+CHANGE_STYLE = {"color": "#CC79A7", "linestyle": "-", "linewidth": 1.6, "alpha": 0.9}
 #: Line styles that tell runs apart in overlays (the joint keeps its colour).
 RUN_LINESTYLES = ("-", "-.", "--", ":", (0, (5, 1, 1, 1, 1, 1)))
 FAILED_STATUS_COLOR = "#B00020"
@@ -117,6 +119,26 @@ def mark_touchdowns(ax, run) -> None:
         ax.axvline(t, **TOUCHDOWN_STYLE)
 
 
+def change_times(run):
+    """Touchdown times (s) at which a new gait segment took effect (E17): the rows whose
+    ``segment`` (that of the step starting there) differs from the one before (the first
+    step runs in segment 0). Empty for files without that column."""
+    import numpy as np
+
+    steps = run.steps
+    if "segment" not in steps or not steps["time"].size:
+        return np.zeros(0)
+    segment = np.asarray(steps["segment"])
+    changed = segment != np.concatenate([[0], segment[:-1]])
+    return np.asarray(steps["time"])[changed]
+
+
+def mark_changes(ax, run) -> None:
+    """A line at each touchdown where a speed change took effect (the shading shows when it was asked)."""
+    for t in change_times(run):
+        ax.axvline(t, gid="speed-change", **CHANGE_STYLE)
+
+
 def color_ylabel(ax, text: str, joint: int) -> None:
     ax.set_ylabel(text, color=JOINT_COLORS[joint])
 
@@ -139,6 +161,15 @@ def time_legend_entries(run, actual_label="actual (solid, joint colour)", desire
         entries.append((r"desired $\theta_i^*$ (dotted)", "line", DESIRED_STYLE))
     if run.steps["time"].size:
         entries.append(("touchdown", "line", TOUCHDOWN_STYLE))
+    entries += schedule_legend_entries(run)
+    return entries
+
+
+def schedule_legend_entries(run):
+    """Legend entries of the shaded schedule (when a change was asked) and of the change lines (when it took effect)."""
+    entries = []
     if len(run.schedule) > 1:
-        entries.append(("alternate speed segments", "patch", {"facecolor": SEGMENT_SHADE["color"]}))
+        entries.append(("alternate speed segments, as asked", "patch", {"facecolor": SEGMENT_SHADE["color"]}))
+    if change_times(run).size:
+        entries.append(("change takes effect (touchdown)", "line", CHANGE_STYLE))
     return entries

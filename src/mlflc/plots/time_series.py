@@ -7,6 +7,8 @@ so that tests can compare what is drawn against the file.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .style import (
@@ -18,8 +20,10 @@ from .style import (
     MOTOR_NAMES,
     color_ylabel,
     legend_handles,
+    mark_changes,
     mark_touchdowns,
     new_figure,
+    schedule_legend_entries,
     set_title,
     shade_schedule,
     time_legend_entries,
@@ -35,6 +39,7 @@ def _time_panels(run, rows: int, cols: int = 1, width: float = 11.0, height: flo
             shade_schedule(ax, run, annotate=r == 0)
             if touchdowns:
                 mark_touchdowns(ax, run)
+            mark_changes(ax, run)
             if run.time.size:
                 ax.set_xlim(run.time[0], run.time[-1])
     for ax in axes[-1]:
@@ -102,8 +107,13 @@ def _plot_band(ax, time, values, color, gid: str, mean: bool) -> bool:
     return True
 
 
+#: Legend entries per row under a figure (more wrap to a second row).
+LEGEND_COLUMNS = 4
+
+
 def _figure_legend(fig, entries) -> None:
-    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=len(entries), frameon=False)
+    columns = len(entries) if len(entries) <= LEGEND_COLUMNS + 1 else math.ceil(len(entries) / 2)
+    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=columns, frameon=False)
 
 
 def trajectories_figure(run):
@@ -215,12 +225,35 @@ def surfaces_figure(run):
 
 
 def scheduled_step(run, start_time: float) -> tuple[float, float]:
-    """θm (deg) and T_m (s) of the schedule segment in force at ``start_time`` (each step keeps it)."""
+    """θm (deg) and T_m (s) of the schedule segment in force at ``start_time`` (files without
+    the steps' ``segment`` column: each step keeps the segment it starts in)."""
     theta_m_deg, period = run.schedule[0][2], run.schedule[0][3]
     for start, _stop, theta, t_m in run.schedule:
         if start <= start_time + 1e-12:
             theta_m_deg, period = theta, t_m
     return theta_m_deg, period
+
+
+def scheduled_steps(run) -> tuple[np.ndarray, np.ndarray]:
+    """θm (deg) and T_m (s) each step ran under, shape (steps, 2), and which steps were transition steps.
+
+    A row's ``segment`` and ``transition`` describe the step that starts at its touchdown, so
+    step k ran under row k − 1's (segment 0 for the first); a transition step aims at its
+    segment's gait (E17). Files without those columns: :func:`scheduled_step` at each step's start.
+    """
+    steps = run.steps
+    n = steps["time"].size
+    if "segment" in steps:
+        segment = np.concatenate([[0], np.asarray(steps["segment"])[:-1]]).astype(int)[:n]
+        transition = np.concatenate([[0], np.asarray(steps["transition"])[:-1]]).astype(bool)[:n]
+        nominal = np.array([run.schedule[k][2:4] for k in segment], dtype=float).reshape(-1, 2)
+        return nominal, transition
+    starts = steps["time"] - steps["duration"]
+    return np.array([scheduled_step(run, s) for s in starts], dtype=float).reshape(-1, 2), np.zeros(n, dtype=bool)
+
+
+#: A transition step's point in the steps figure.
+TRANSITION_MARKER = {"marker": "D", "markersize": 8, "markerfacecolor": "none", "markeredgecolor": "#CC79A7"}
 
 
 def steps_figure(run):
@@ -230,7 +263,7 @@ def steps_figure(run):
     steps = run.steps
     robot = run.experiment.robot
     t = steps["time"]
-    nominal = np.array([scheduled_step(run, s) for s in t - steps["duration"]]).reshape(-1, 2)
+    nominal, transition = scheduled_steps(run)
     theta_m = np.radians(nominal[:, 0])
     panels = (
         ("length", "step length (m)", (robot.l1 + robot.l3) * np.sin(theta_m)),
@@ -249,6 +282,10 @@ def steps_figure(run):
             gid=f"scheduled-{key}",
         )
         ax.plot(t, steps[key], color="black", marker="o", markersize=4.5, linewidth=1.0, gid=f"step-{key}")
+        if transition.any():
+            ax.plot(
+                t[transition], steps[key][transition], linestyle="none", **TRANSITION_MARKER, gid=f"transition-{key}"
+            )
         ax.set_ylabel(label)
         if not t.size:
             ax.text(0.5, 0.5, "no touchdown in this run", transform=ax.transAxes, ha="center", va="center", color="0.4")
@@ -267,7 +304,8 @@ def steps_figure(run):
             {"linestyle": "none", "marker": "s", "markerfacecolor": "none", "markeredgecolor": "0.45"},
         ),
     ]
-    if len(run.schedule) > 1:
-        entries.append(("alternate speed segments", "patch", {"facecolor": "0.88"}))
+    if transition.any():
+        entries.append(("transition step (E17)", "line", {"linestyle": "none", **TRANSITION_MARKER}))
+    entries += schedule_legend_entries(run)
     _figure_legend(fig, entries)
     return fig

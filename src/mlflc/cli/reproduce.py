@@ -1,0 +1,160 @@
+"""``mlflc reproduce``: every claim of the paper measured over ensembles, in one report."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import typer
+
+from .app import ExitCode, UserError, app, fail
+
+DEFAULT_CLAIMS = Path("configs/paper/claims.yaml")
+REPORT_FILES = ("report.json", "report.md", "report.html")
+
+_EXAMPLE = """
+Example: the whole paper with 16 members per experiment, then two claims with 32:
+
+mlflc reproduce --out reproduction
+
+mlflc reproduce --only fig09-walks --only table2-pi-order --members 32 --out /tmp/repro --junit repro.xml
+
+Exit 0: every verdict is the one the claims file expects; 5: one differs (a regression or an
+improvement); 2: a bad claims file or option, or a report already in --out (nothing run).
+"""
+
+
+@app.command("reproduce", epilog=_EXAMPLE)
+def reproduce_command(
+    claims_file: Path = typer.Argument(DEFAULT_CLAIMS, metavar="[CLAIMS.yaml]", help="The claims file."),
+    members: int | None = typer.Option(
+        None, "--members", min=1, metavar="N", help="Members of every ensemble (default: the file's, 16)."
+    ),
+    only: list[str] | None = typer.Option(None, "--only", metavar="ID", help="Only this claim (repeatable)."),
+    out: Path = typer.Option(Path("reproduction"), "--out", metavar="DIR", help="Folder of the report."),
+    replace: bool = typer.Option(False, "--replace", help="Replace a report already in --out (and --markdown)."),
+    markdown_copy: Path | None = typer.Option(
+        None, "--markdown", metavar="FILE", help="Also write the markdown report here, figure links relative to it."
+    ),
+    junit: Path | None = typer.Option(None, "--junit", metavar="FILE", help="JUnit XML: one test case per claim."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report's JSON on stdout."),
+    workers: int | None = typer.Option(None, "--workers", min=1, help="Worker processes (default: one per core)."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
+    ),
+):
+    """Run the experiments the paper's claims need as ensembles and say which claims hold.
+
+    Writes DIR/report.json (every number), DIR/report.md and DIR/report.html (rendered from it) and
+    DIR/figures/. A claim's checks each hold or not per member; the report gives the share of members
+    with its 95 % Wilson interval, and the verdict: holds, partly, does not, or not checkable.
+    """
+    from ..reproduce import ClaimsError, UnknownClaim, load_claims
+    from ..reproduce.runner import select_claims
+
+    try:
+        if not claims_file.is_file():
+            raise UserError(f"reproduce: no claims file {claims_file}")
+        claims, _ = load_claims(claims_file, members)
+        select_claims(claims, only or [])
+        _check_outputs(out, markdown_copy, junit, replace)
+    except (UserError, ClaimsError, UnknownClaim) as exc:
+        fail(str(exc), ExitCode.INVALID)
+
+    from ..expectations import junit_xml
+    from ..reproduce import report_json, reproduce, write_report
+    from ..results import utc_now, write_text
+    from ..sweep import make_executor
+
+    started = utc_now().isoformat(timespec="seconds")
+    executor = None
+    try:
+        executor = make_executor(workers, scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
+        done = reproduce(
+            claims_file,
+            members,
+            only or [],
+            out,
+            executor,
+            progress=lambda text: typer.echo(f"reproduce: {text}", err=True),
+        )
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a run that raises, lost workers: one line, unless debugging
+        if os.environ.get("MLFLC_DEBUG"):
+            raise
+        fail(f"reproduce: {type(exc).__name__}: {exc}", ExitCode.ERROR)
+    finally:
+        if executor is not None:
+            executor.close(cancel=True)
+    report = report_json(done, started)
+    _remove_stale_figures(out, report)
+    write_report(report, out, markdown_copy)
+    if junit is not None:
+        cases = [
+            {
+                "classname": "mlflc reproduce",
+                "name": r.claim.id,
+                "failure": None
+                if r.as_expected
+                else f"verdict {r.verdict!r}, expected {r.claim.expected!r}: "
+                + "; ".join(f"{c.text}: {c.observed}, {c.held}/{c.members}" for c in r.checks),
+            }
+            for r in done.results
+        ]
+        write_text(junit, junit_xml("mlflc reproduce", cases))
+    if as_json:
+        typer.echo(json.dumps(report, ensure_ascii=False))
+    _print_summary(done, out)
+    raise typer.Exit(ExitCode.EXPECTATION if done.differing else ExitCode.OK)
+
+
+def _check_outputs(out: Path, markdown_copy: Path | None, junit: Path | None, replace: bool) -> None:
+    """Refuse, before anything runs, to write where a report is and --replace was not given."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"reproduce: --out {out} is a file, not a folder")
+    existing = [out / name for name in REPORT_FILES if (out / name).exists()]
+    if markdown_copy is not None and markdown_copy.exists():
+        existing.append(markdown_copy)
+    if existing and not replace:
+        raise UserError(f"reproduce: {existing[0]} exists; give --replace to replace the report, or another --out")
+    for path in [p for p in (markdown_copy, junit) if p is not None]:
+        if path.exists() and path.is_dir():
+            raise UserError(f"reproduce: {path} is a folder, not a file")
+
+
+def _remove_stale_figures(out: Path, report: dict) -> None:
+    """Figures of a replaced report that the new one does not draw (only files that report listed)."""
+    old = out / "report.json"
+    if not old.is_file():
+        return
+    try:
+        listed = [f["file"] for f in json.loads(old.read_text(encoding="utf-8")).get("figures", [])]
+    except (ValueError, TypeError, KeyError):
+        return
+    keep = {f["file"] for f in report["figures"]}
+    for name in listed:
+        path = out / name
+        if name not in keep and path.parent == out / "figures" and path.is_file():
+            path.unlink()
+
+
+def _print_summary(done, out: Path) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from ..reproduce.claims import VERDICT_MARKS
+
+    table = Table(title=f"{len(done.results)} claims, {done.seconds:.0f} s", title_justify="left")
+    for column in ("claim", "verdict", "expected"):
+        table.add_column(column)
+    for r in done.results:
+        style = None if r.as_expected else "bold red"
+        table.add_row(r.claim.id, f"{VERDICT_MARKS[r.verdict]} {r.verdict}", r.claim.expected, style=style)
+    console = Console(file=sys.stderr, highlight=False)
+    console.print(table)
+    differing = done.differing
+    summary = f"{len(done.results) - len(differing)} of {len(done.results)} verdicts as expected; report in {out}/"
+    console.print(summary + (f"; differing: {', '.join(r.claim.id for r in differing)}" if differing else ""))
