@@ -110,6 +110,10 @@ METRICS = (
     Metric("steps_per_second", "1/s", "scalar", "higher", "RK4 steps per second of kernel wall time"),
 )
 BY_NAME = {m.name: m for m in METRICS}
+#: The metric that ranks designs unless another is asked for (sweep summaries, ``--top``, sweep
+#: figures): the absolute index compares designs on a fixed scale, where the paper's PI, divided
+#: by each design's own initial errors, does not (E13).
+RANKING_METRIC = "absolute_index"
 
 
 def parse_metric_key(key: str) -> tuple[Metric, int | None]:

@@ -48,12 +48,12 @@ def sweep_poles_command(
     top: int | None = typer.Option(
         None, "--top", min=1, metavar="K", help="Print the best K completed designs of SWEEP.h5."
     ),
-    by: str = typer.Option(
-        "performance_index",
+    by: str | None = typer.Option(
+        None,
         "--by",
         metavar="METRIC",
-        help="Metric for --top: a scalar metric, NAME[i] for one joint of a vector metric, or "
-        "NAME for its worst joint.",
+        help="Metric for --top (default: the absolute index, E13): a scalar metric, NAME\\[i] for one joint "
+        "of a vector metric, or NAME for its worst joint. Designs that fell are never ranked.",
     ),
 ):
     """Run a sweep of controller designs (a grid or random samples of poles and settings) into <out>/<name>.h5.
@@ -83,7 +83,7 @@ def sweep_poles_command(
         if given:
             fail(f"sweep-poles --top reads a sweep file; {', '.join(given)} do not apply", ExitCode.INVALID)
         try:
-            rows = sweeps.top_designs(source, top, by)
+            rows = sweeps.top_designs(source, top, *([by] if by else []))
         except ConfigError as exc:
             fail(f"sweep-poles: {exc}", ExitCode.INVALID)
         typer.echo(json.dumps(rows) if as_json else sweeps.format_top(rows))
@@ -128,7 +128,8 @@ def sweep_poles_command(
     if summary.best:
         best = summary.best
         typer.echo(
-            f"  best performance_index {best['performance_index']:.6g}: row {best['row']}"
+            f"  best {best['metric']} {best['value']:.6g} (performance_index {best['performance_index']:.4g}): "
+            f"row {best['row']}"
             f"{' (' + best['name'] + ')' if best['name'] else ''}, poles {best['poles']}",
             err=True,
         )

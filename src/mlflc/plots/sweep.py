@@ -4,7 +4,10 @@ The first two axes that take more than one value (in the spec's order) are drawn
 for a grid, where a cell holds the best completed design over any further axes; a scatter for
 random samples; a line for a single varying axis; bars when only named designs were run.
 Cells and points with no completed design are marked: × fell, ◇ failed (diverged, raised or
-invalid). Named designs (the paper's four in the shipped sweep) are drawn as labelled circles
+invalid). A design that did not walk is never drawn at its metric's value, which would rank it
+among the walks (a walk that falls early has a small tracking index): on the line its × sits in
+a strip at the bad end of the axis, and bars list the walks first, best first, then the others
+without a bar. Named designs (the paper's four in the shipped sweep) are drawn as labelled circles
 at their own values of the two axes.
 """
 
@@ -18,13 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..metrics import RANKING_METRIC
 from ..results import atomic_write
 from ..status import FAILED_STATUSES, RunStatus
-from ..sweep import SweepError, metric_column, open_sweep, text
+from ..sweep import SweepError, metric_column, open_sweep, ranked_rows, text
 
 _FELL_STYLE = {"marker": "x", "color": "crimson", "s": 36, "linewidths": 1.4, "zorder": 4}
 _FAILED_STYLE = {"marker": "D", "facecolors": "none", "edgecolors": "black", "s": 30, "linewidths": 1.0, "zorder": 4}
 _NAMED_STYLE = {"marker": "o", "facecolors": "white", "edgecolors": "black", "s": 46, "linewidths": 1.3, "zorder": 5}
+#: Height (axes fraction) of the strip of designs that fell, at the bad end of a line plot.
+BAD_END_STRIP = 0.97
 
 
 #: Pole-axis keys of a sweep spec (see :mod:`mlflc.sweep.axes`): ``poles.real``,
@@ -107,7 +113,7 @@ def read_sweep(path: Path, metric: str | None = None) -> SweepPlot:
         Not a sweep file, an unknown metric, or a damaged file (the message names it).
     """
     path = Path(path)
-    metric = metric or "performance_index"
+    metric = metric or RANKING_METRIC
     with open_sweep(path) as f:
         try:
             values, label, lower, units = metric_column(f, metric, path)
@@ -224,7 +230,7 @@ def plot_sweep(
     out_dir : Path, optional
         Default ``<sweep>.plots/`` next to the file.
     metric : str, optional
-        Default ``performance_index``; see :func:`mlflc.sweep.metric_column`.
+        Default :data:`mlflc.metrics.RANKING_METRIC`; see :func:`mlflc.sweep.metric_column`.
     fmt : str
         Any format matplotlib writes (png, pdf, svg, ...).
     dpi : int
@@ -374,9 +380,18 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
     good = np.flatnonzero(swept & sweep.good)
     good = good[np.argsort(x[good], kind="stable")]
     ax.plot(x[good], sweep.values[good], marker="o", markersize=4, color="tab:blue", label="completed")
-    fell = swept & (sweep.status == RunStatus.FELL) & np.isfinite(sweep.values)
+    fell = swept & (sweep.status == RunStatus.FELL)
     if fell.any():
-        ax.scatter(x[fell], sweep.values[fell], label=f"fell ({_count(fell, 'design')})", **_FELL_STYLE)
+        # A strip at the bad end of the axis (top where lower is better), in axes coordinates.
+        strip = np.full(int(fell.sum()), BAD_END_STRIP if sweep.lower else 1.0 - BAD_END_STRIP)
+        ax.scatter(
+            x[fell],
+            strip,
+            transform=ax.get_xaxis_transform(),
+            label=f"fell ({_count(fell, 'design')}; not a value)",
+            clip_on=False,
+            **_FELL_STYLE,
+        )
     failed = int((swept & np.isin(sweep.status, FAILED_STATUSES)).sum())
     if failed:
         ax.text(0.01, 0.01, f"{failed} designs diverged, raised or are invalid", transform=ax.transAxes, fontsize=8)
@@ -387,11 +402,14 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
 
 
 def _bars(ax, sweep: _Sweep, colour_label) -> None:
-    rows = np.arange(sweep.values.size)
-    heights = np.where(np.isfinite(sweep.values), sweep.values, 0.0)
-    colours = ["tab:blue" if sweep.good[r] else "crimson" if sweep.status[r] == RunStatus.FELL else "0.5" for r in rows]
-    ax.barh(rows, heights, color=colours)
-    ax.set_yticks(rows, [sweep.names[r] or f"row {r}" for r in rows])
+    rows = ranked_rows(sweep.values, sweep.good, sweep.lower)
+    heights = np.where(sweep.good[rows], sweep.values[rows], 0.0)
+    ax.barh(np.arange(rows.size), heights, color="tab:blue")
+    for position, row in enumerate(rows):
+        if not sweep.good[row]:
+            fell = sweep.status[row] == RunStatus.FELL
+            ax.text(0, position, " fell" if fell else " failed", va="center", color="crimson" if fell else "0.4")
+    ax.set_yticks(np.arange(rows.size), [sweep.names[r] or f"row {r}" for r in rows])
     ax.invert_yaxis()
     ax.set_facecolor("white")
-    ax.set_xlabel(colour_label + " (red: fell, grey: failed)")
+    ax.set_xlabel(colour_label + " (walks only, best first)")

@@ -12,7 +12,7 @@
 """
 
 from .executors import WorkersLost, available_cores, make_executor
-from .query import experiment_from_row, format_top, metric_column, poles_text, text, top_designs
+from .query import experiment_from_row, format_top, metric_column, poles_text, ranked_rows, text, top_designs
 from .runner import SweepSummary, run_sweep
 from .spec import Axis, SweepError, SweepPlan, load_spec, plan_from_data
 from .store import KIND, open_sweep, output_paths
@@ -34,6 +34,7 @@ __all__ = [
     "output_paths",
     "plan_from_data",
     "poles_text",
+    "ranked_rows",
     "run_sweep",
     "text",
     "top_designs",

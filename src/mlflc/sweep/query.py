@@ -11,7 +11,7 @@ import yaml
 from .. import __version__
 from ..config import Experiment
 from ..design import format_poles
-from ..metrics import parse_metric_key, select
+from ..metrics import RANKING_METRIC, parse_metric_key, select
 from ..status import LINKS, MOTORS, RunStatus
 from .spec import SweepError, plan_from_data
 from .store import open_sweep
@@ -50,8 +50,20 @@ def poles_text(re_parts, im_parts) -> str:
     return format_poles([complex(r, i) for r, i in zip(re_parts, im_parts)], digits=4)
 
 
-def top_designs(path, k: int, by: str = "performance_index") -> list[dict]:
-    """The best ``k`` completed designs of a sweep file by a metric (see :func:`metric_column`).
+def ranked_rows(values: np.ndarray, walked: np.ndarray, lower: bool) -> np.ndarray:
+    """Row order of a ranking: the walks by value, best first, then every other row in file order.
+
+    ``walked`` marks the rows that walked with a finite value; nothing that fell or failed is
+    ranked among them, whatever its value.
+    """
+    good = np.flatnonzero(walked)
+    good = good[np.argsort(values[good] if lower else -values[good], kind="stable")]
+    return np.concatenate([good, np.flatnonzero(~walked)]).astype(int)
+
+
+def top_designs(path, k: int, by: str = RANKING_METRIC) -> list[dict]:
+    """The best ``k`` designs that walked, by a metric (see :func:`metric_column`); designs that
+    fell, diverged or failed are never ranked, whatever their value.
 
     Returns
     -------
@@ -62,8 +74,8 @@ def top_designs(path, k: int, by: str = "performance_index") -> list[dict]:
     with open_sweep(path) as f:
         values, label, lower, _ = metric_column(f, by, path)
         status = f["status"][:]
-        ok = np.flatnonzero((status == RunStatus.COMPLETED) & np.isfinite(values))
-        order = ok[np.argsort(values[ok] if lower else -values[ok], kind="stable")][:k]
+        walked = (status == RunStatus.COMPLETED) & np.isfinite(values)
+        order = ranked_rows(values, walked, lower)[: min(k, int(walked.sum()))]
         axes = json.loads(f.attrs["axes"])
         columns = {key: f[key][:] for key in axes}
         names = f["name"][:]

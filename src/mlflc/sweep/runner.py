@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..metrics import RANKING_METRIC
 from ..results import utc_now
 from ..status import FAILED_STATUSES, RunStatus
 from . import worker
@@ -61,8 +62,9 @@ class SweepSummary:
     stopped : str or None
         Why ``fail_fast`` stopped the sweep.
     best : dict or None
-        Row, name, performance index and poles of the completed design with the smallest
-        performance index.
+        Row, name, ``metric`` (:data:`mlflc.metrics.RANKING_METRIC`) and its ``value``, the
+        paper's performance index and the poles of the design that walked with the smallest
+        value of that metric (designs that fell are never best).
     """
 
     path: Path
@@ -105,7 +107,7 @@ def _summarize(
 ) -> SweepSummary:
     with open_sweep(path) as f:
         status = f["status"][:]
-        index = f["performance_index"][:]
+        index = f[RANKING_METRIC][:]
         ok = np.flatnonzero((status == RunStatus.COMPLETED) & np.isfinite(index))
         best = None
         if ok.size:
@@ -113,7 +115,9 @@ def _summarize(
             best = {
                 "row": row,
                 "name": text(f["name"][row]),
-                "performance_index": float(index[row]),
+                "metric": RANKING_METRIC,
+                "value": float(index[row]),
+                "performance_index": float(f["performance_index"][row]),
                 "poles": poles_text(f["poles_re"][row], f["poles_im"][row]),
             }
         counts = {s.label: int(np.count_nonzero(status == s)) for s in RunStatus if np.any(status == s)}
