@@ -294,3 +294,34 @@ def test_the_figures_mark_where_each_speed_change_took_effect(tmp_path, switchin
     short = (robot.l1 + robot.l3) * np.sin(np.radians(run.experiment.gait.schedule[1].theta_m_deg))
     index = np.flatnonzero(touchdowns == following[0])[0]
     assert scheduled.get_ydata()[index] == pytest.approx(short)
+
+
+# ----------------------------------------------------------------------------- Lemma 3
+
+
+def test_the_stability_kind_draws_the_stored_margin_and_occupancy(loaded):
+    import h5py
+
+    run = loaded["varying"]
+    fig = plots.figure("stability", run)
+    with h5py.File(run.source, "r") as f:
+        margin = f["stability/margin"][()]
+        inside = f["stability/in_boundary_layer"][()].astype(float)
+        time = f["time"][()]
+    drawn = {a.get_gid(): a for a in fig.findobj(lambda a: a.get_gid() is not None)}
+    # A 10 s walk at 1 ms samples is dense: each margin is its band, each band's edges the
+    # extremes of the stored samples.
+    for l in range(3):
+        band = drawn[f"margin-{l}-band"]
+        (path,) = band.get_paths()
+        ys = path.vertices[:, 1]
+        finite = margin[np.isfinite(margin[:, l]), l]
+        assert ys.min() == pytest.approx(finite.min()) and ys.max() == pytest.approx(finite.max())
+        # The occupancy is the 100 ms centred running fraction of the stored 0/1 samples.
+        half = round(0.05 / np.median(np.diff(time)))
+        k = time.size // 2
+        expected = inside[k - half : k + half + 1, l].mean()
+        assert drawn[f"inside-{l}"].get_ydata()[k] == pytest.approx(expected)
+    texts = [t.get_text() for t in fig.texts] + [t.get_text() for ax in fig.axes for t in ax.texts]
+    held = [t for t in texts if t.startswith("holds ")]
+    assert held == [f"holds {np.mean(margin[:, l] > 0):.0%} of the samples" for l in range(3)]

@@ -9,6 +9,7 @@ state; :func:`render` saves them. Kinds:
 ``stick``         stick diagram in the world frame, wrapped into rows
 ``torques``       motor torques with the saturation levels (and u = B·T against ±G_u)
 ``surfaces``      switching-surface values S1–S3 and the tracking errors
+``stability``     Lemma 3's margin per surface and the time inside the boundary layer (E18)
 ``phase``         θ against θ̇ per joint, over the whole run and over one step
 ``steps``         step length, duration and hip height per touchdown, against the schedule
 ``fsc``           the FSC control surface over its normalized inputs (Fig. 3)
@@ -51,10 +52,10 @@ from .report import write_index, write_shared_index
 from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
 from .style import RC
 from .sweep import SweepPlot, plot_sweep, read_sweep, sweep_figure, write_sweep_plot
-from .time_series import steps_figure, surfaces_figure, torques_figure, trajectories_figure
+from .time_series import lemma3_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
 
 #: Kinds drawn once per run, in the order of ``all`` and of ``index.html``.
-RUN_KINDS = ("trajectories", "stick", "torques", "surfaces", "phase", "steps", "fsc")
+RUN_KINDS = ("trajectories", "stick", "torques", "surfaces", "stability", "phase", "steps", "fsc")
 KINDS = (*RUN_KINDS, "compare", "animate", "all")
 FORMATS = ("png", "pdf", "svg")
 
@@ -73,6 +74,7 @@ __all__ = [
     "fsc_figure",
     "is_stability_file",
     "is_sweep_file",
+    "lemma3_figure",
     "load_run",
     "phase_figure",
     "plot_stability",
@@ -118,6 +120,7 @@ def figure(
             "torques": torques_figure,
             "surfaces": surfaces_figure,
             "steps": steps_figure,
+            "stability": lemma3_figure,
             "fsc": fsc_figure,
         }
         return builders[kind](run)

@@ -7,13 +7,23 @@ file fails once, here, with a :class:`mlflc.results.ResultFileError` the user ca
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..metrics import BY_NAME as METRICS_BY_NAME
-from ..results import COORDINATES, DESIGN, SERIES, STEPS, ResultFileError, open_result, read_metrics, result_path
+from ..results import (
+    COORDINATES,
+    DESIGN,
+    SERIES,
+    STABILITY,
+    STEPS,
+    ResultFileError,
+    open_result,
+    read_metrics,
+    result_path,
+)
 from ..status import RunStatus
 from ..sweep import KIND as SWEEP_KIND
 
@@ -52,6 +62,10 @@ class RunData:
         ``scaling_factors`` (3, 6), ``gains`` (3,) N·m.
     metrics : dict
         Metric name to value, as in :mod:`mlflc.metrics`.
+    stability : dict of str to ndarray
+        Lemma 3 at the stored samples (:data:`mlflc.results.STABILITY`: ``g_lower``, ``drift``,
+        ``needed_gain``, ``margin``, ``in_boundary_layer``); empty for files written before
+        the ``/stability`` group existed.
     """
 
     source: Path
@@ -62,6 +76,7 @@ class RunData:
     steps: dict
     design: dict
     metrics: dict
+    stability: dict = field(default_factory=dict)
 
     @property
     def run_dir(self) -> Path:
@@ -206,6 +221,8 @@ def load_run(path) -> RunData:
             steps = {name: _read(f, f"steps/{name}") for name in STEPS if name in f["steps"]}
             design = {name: _read(f, f"design/{name}") for name in DESIGN}
             metrics = read_metrics(f["metrics"])
+            group = f.get("stability")
+            stability = {name: _read(f, f"stability/{name}") for name in STABILITY if name in group} if group else {}
     except (KeyError, OSError, ValueError, TypeError) as exc:
         # A file cut short can open yet fail on reading a dataset.
         detail = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
@@ -226,4 +243,5 @@ def load_run(path) -> RunData:
         steps=steps,
         design=design,
         metrics=metrics,
+        stability=stability,
     )

@@ -30,7 +30,7 @@ CAPTIONS = {
     "trajectories": "Joint angles θ1 (stance leg), θ2 (torso), θ3 (swing leg) against time; dotted desired, "
     "solid actual (cf. Figs. 7, 9, 11, 13). Angles are in the current support frame, so θ1 and θ3 "
     "trade values at each touchdown (dashed verticals); shaded bands alternate with the gait-speed "
-    "segments.",
+    "segments, as the schedule asks them; a solid line marks the touchdown where a change took effect (E17).",
     "stick": "Stick diagram in the world frame (cf. Figs. 8, 10, 12, 14): stance leg, torso to its centre of mass, "
     "swing leg (dashed), drawn at a regular interval, wrapped into rows of equal scale; triangles mark "
     "the footholds, the grey line is the hip path.",
@@ -41,8 +41,12 @@ CAPTIONS = {
     "phase": "Phase portraits θ against θ̇ per joint, desired dotted and actual solid. Left, the whole run (the "
     "lines break at each leg swap; a steady gait closes into a limit cycle, one per speed segment); right, one "
     "step from touchdown to touchdown (circle: start, square: end), named in its title.",
-    "steps": "Per touchdown: step length, step duration and hip height, against the values the speed schedule "
-    "plans for that step (each step keeps the segment in force when it starts).",
+    "steps": "Per touchdown: step length, step duration and hip height, against the values of the gait each step "
+    "ran under (a speed change takes effect at a touchdown, marked by a line, E17; diamonds mark the transition "
+    "steps; shading shows the schedule as asked).",
+    "stability": "Lemma 3 along the run (E18): per surface the margin G_l,u − |F_l|/g_l, which is positive where "
+    "the de-normalized gain satisfies Eq. (20), and the fraction of time each MISO controller Γ_l spends "
+    "inside its boundary layer (|u_l| < G_l,u), where the FSC is not saturated.",
     "fsc": "The Fuzzy Suction Controller surface (Fig. 3, Lemma 1): output over the normalized inputs with "
     "contours at the output levels, the switching line E_e + E_c = 0 and the rule centres; right, the "
     "section across the switching line (it is not clip(E_e + E_c), E10).",
@@ -59,6 +63,7 @@ TITLES = {
     "surfaces": "Switching surfaces and tracking errors",
     "phase": "Phase portraits",
     "steps": "Steps",
+    "stability": "Lemma 3 and the boundary layer",
     "fsc": "FSC control surface",
     "animate": "Animation",
     "compare": "Comparison (Fig. 6, Table 2)",

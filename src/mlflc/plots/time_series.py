@@ -224,6 +224,48 @@ def surfaces_figure(run):
     return fig
 
 
+#: Window of the boundary-layer occupancy's running fraction, s.
+OCCUPANCY_WINDOW = 0.1
+
+
+def lemma3_figure(run):
+    """Lemma 3 along the run (E18): each surface's margin G_l,u − |F_l|/g_l, positive where the
+    condition holds, and the fraction of the time Γ_l spends inside its boundary layer."""
+    fig, axes = _time_panels(run, 3, 2, width=12.0)
+    data = run.stability
+    if not data:
+        for ax in axes.ravel():
+            ax.text(0.5, 0.5, "no Lemma 3 series in this file", transform=ax.transAxes, ha="center", va="center")
+        set_title(fig, "Lemma 3 and the boundary layer", run)
+        return fig
+    t = run.time
+    margin = data["margin"]
+    inside = data["in_boundary_layer"].astype(float)
+    for l in range(3):
+        ax = axes[l, 0]
+        ax.axhline(0.0, color="#B00020", linestyle="--", linewidth=0.9)
+        # Where g_l <= 0 no gain satisfies the lemma: the margin is -inf, drawn at the axis bottom.
+        finite = np.where(np.isfinite(margin[:, l]), margin[:, l], np.nan)
+        _plot_band(ax, t, finite, JOINT_COLORS[l], f"margin-{l}", mean=False)
+        holds = float(np.mean(margin[:, l] > 0)) if t.size else float("nan")
+        ax.text(0.01, 0.04, f"holds {holds:.0%} of the samples", transform=ax.transAxes, fontsize=8, color="0.25")
+        color_ylabel(ax, rf"$G_{{{l + 1},u}} - |F_{l + 1}|/g_l$ (N·m)", l)
+        ax = axes[l, 1]
+        ax.plot(t, running_mean(t, inside[:, l], OCCUPANCY_WINDOW), color=JOINT_COLORS[l], gid=f"inside-{l}")
+        ax.set_ylim(-0.05, 1.05)
+        color_ylabel(ax, rf"$\Gamma_{l + 1}$ inside (fraction)", l)
+    axes[0, 0].set_title(r"Lemma 3 margin: holds where positive (Eq. 20)", fontsize=9.5, pad=16)
+    axes[0, 1].set_title(
+        f"time inside the boundary layer ($|u_l| < G_{{l,u}}$), {OCCUPANCY_WINDOW * 1000:g} ms running mean",
+        fontsize=9.5,
+        pad=16,
+    )
+    set_title(fig, "Lemma 3 and the boundary layer", run)
+    entries = [("margin 0: the condition's edge", "line", {"color": "#B00020", "linestyle": "--", "linewidth": 0.9})]
+    _figure_legend(fig, entries + time_legend_entries(run, actual_label="value (joint colour)", desired=False))
+    return fig
+
+
 def scheduled_step(run, start_time: float) -> tuple[float, float]:
     """θm (deg) and T_m (s) of the schedule segment in force at ``start_time`` (files without
     the steps' ``segment`` column: each step keeps the segment it starts in)."""
