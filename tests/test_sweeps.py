@@ -365,8 +365,8 @@ def test_rows_written_out_of_order_land_in_their_rows(tmp_path):
 
 
 def failing_spec() -> dict:
-    # dt 2e-4 with a 0.3 ms control period is invalid only together; T_m = 1e-300 makes the
-    # run raise (its step buffers cannot be allocated); a huge gait constant diverges.
+    # dt 2e-4 with a 0.3 ms control period is invalid only together; a huge gait constant
+    # diverges. (No input makes a validated run raise: see the test after this one.)
     return {
         "name": "failing",
         "base": FIG09,
@@ -374,17 +374,14 @@ def failing_spec() -> dict:
         "grid": {
             "simulation.dt": [1.0e-4, 2.0e-4],
             "simulation.control_period": [1.0e-3, 3.0e-4],
-            "gait.schedule[0].T_m": [0.5, 1.0e-300],
             "gait.omega": [3.094, 1.0e300],
         },
     }
 
 
-def expected_status(dt, period, period_m, omega):
+def expected_status(dt, period, omega):
     if dt == 2e-4 and period == 3e-4:
         return RunStatus.INVALID
-    if period_m == 1e-300:
-        return RunStatus.ERROR
     return RunStatus.DIVERGED if omega == 1e300 else RunStatus.COMPLETED
 
 
@@ -393,7 +390,7 @@ def test_failing_designs_are_recorded_and_the_sweep_completes(tmp_path):
     result = invoke("sweep-poles", spec, "--workers", 2, "--out", tmp_path, "--json")
     assert result.exit_code == 4, result.output
     summary = json.loads(result.stdout)
-    assert summary["complete"] and summary["counts"] == {"completed": 3, "diverged": 3, "error": 6, "invalid": 4}
+    assert summary["complete"] and summary["counts"] == {"completed": 3, "diverged": 3, "invalid": 2}
     plan = sweeps.load_spec(spec)
     with h5py.File(tmp_path / "failing.h5", "r") as f:
         status, messages = f["status"][:], [m.decode() for m in f["message"][:]]
@@ -402,12 +399,26 @@ def test_failing_designs_are_recorded_and_the_sweep_completes(tmp_path):
         assert status[row] == expected_status(*[v for _, v in plan.assignment(row)]), row
         if status[row] == RunStatus.INVALID:
             assert "must be a whole multiple of dt" in messages[row]
-        elif status[row] == RunStatus.ERROR:
-            assert messages[row].startswith("ValueError: ") and np.isnan(index[row])
         elif status[row] == RunStatus.DIVERGED:
             assert messages[row].startswith("diverged (non-finite state) at t = ")
         else:
             assert messages[row] == "" and np.isfinite(index[row])
+
+
+def test_a_design_that_raises_is_recorded_as_an_error(tmp_path, monkeypatch):
+    """The worker records an exception as the row's result; validation leaves no input that raises, so one is made."""
+    from mlflc import simulation
+
+    plan = sweeps.load_spec(write_spec(tmp_path, small_spec()))
+
+    def explode(experiment, *args, **kwargs):
+        raise ValueError("cannot allocate the step buffers")
+
+    monkeypatch.setattr(simulation, "run_experiment", explode)
+    out = worker.run_designs({"base_data": plan.base_data}, [(3, "three", plan.assignment(3))])
+    assert out["status"].tolist() == [RunStatus.ERROR] and out["rows"].tolist() == [3]
+    assert out["message"] == ["ValueError: cannot allocate the step buffers"]
+    assert np.isnan(out["columns"]["performance_index"][0])
 
 
 def test_fail_fast_stops_at_the_first_failure_and_keeps_the_partial_file(tmp_path):
