@@ -4,6 +4,10 @@ An axis is a pole axis (``poles.real``, ``poles.real[k]``, ``poles.pairs[k].re|i
 conjugate pair moves as one) or any dotted key of an experiment file; its values are a list,
 ``linspace(a, b, n)`` or ``range(a, b, step)`` in a grid, ``uniform(a, b)``,
 ``loguniform(a, b)`` or a list to choose from in a random sweep (:mod:`mlflc.sweep.spec`).
+
+Every number is a finite float (``1e400`` and ``nan`` are refused); a form's size is known
+before anything is allocated, and a ``linspace`` or ``range`` has at most :data:`MAX_DESIGNS`
+values.
 """
 
 from __future__ import annotations
@@ -11,14 +15,15 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from decimal import Decimal, InvalidOperation
+from decimal import Decimal, DecimalException
 from typing import Any
 
 import numpy as np
-import yaml
 
-from ..config import ConfigError, Experiment, parse_key, set_path
+from .. import rawdata
+from ..config import ConfigError, Experiment
 from ..design import conjugate_layout, parse_pole
+from ..rawdata import clip, parse_key, set_path, short_repr
 
 #: Experiment sections an axis key may address.
 SECTIONS = ("robot", "gait", "controller", "simulation", "metrics", "disturbances")
@@ -141,13 +146,19 @@ def apply_assignment(data: dict, assignment, where: str) -> None:
 
 
 def _number(text: str, where: str) -> Decimal:
+    """A form's argument, exact; it must also be a finite float (1e400 is not)."""
     try:
         value = Decimal(text.strip())
-    except InvalidOperation:
-        raise SweepError(f"{where}: {text.strip()!r} is not a number") from None
-    if not value.is_finite():
-        raise SweepError(f"{where}: {text.strip()!r} is not a finite number")
+    except DecimalException:
+        raise SweepError(f"{where}: {short_repr(text.strip())} is not a number") from None
+    if not value.is_finite() or not math.isfinite(float(value)):
+        raise SweepError(f"{where}: {short_repr(text.strip())} is not a finite number (a float is at most 1.8e308)")
     return value
+
+
+def _count(n: Decimal) -> str:
+    """A number of values for a message: exact up to 1e15, then in exponent notation."""
+    return str(math.ceil(n)) if n < 10**15 else f"{n:.3e}"
 
 
 def _form(law: str, args_text: str, mode: str, where: str) -> dict:
@@ -163,7 +174,12 @@ def _form(law: str, args_text: str, mode: str, where: str) -> dict:
     if law == "linspace":
         if len(numbers) != 3 or numbers[2] != numbers[2].to_integral_value() or numbers[2] < 1:
             raise SweepError(f"{where}: write linspace(a, b, n) with a whole n >= 1")
-        values = np.linspace(float(numbers[0]), float(numbers[1]), int(numbers[2]))
+        if numbers[2] > MAX_DESIGNS:
+            raise SweepError(f"{where}: linspace(...) has {_count(numbers[2])} values, more than {MAX_DESIGNS}")
+        a, b = float(numbers[0]), float(numbers[1])
+        if not math.isfinite(b - a):
+            raise SweepError(f"{where}: linspace(a, b, n) needs b - a within the float range (1.8e308)")
+        values = np.linspace(a, b, int(numbers[2]))
         return {"values": tuple(float(v) for v in values)}
     if law == "range":
         if len(numbers) not in (2, 3):
@@ -172,37 +188,46 @@ def _form(law: str, args_text: str, mode: str, where: str) -> dict:
         step = numbers[2] if len(numbers) == 3 else Decimal(1)
         if step == 0:
             raise SweepError(f"{where}: range step must not be 0")
-        count = max(0, math.ceil((stop - start) / step))
+        try:
+            quotient = (stop - start) / step
+        except DecimalException:  # beyond Decimal's exponent range
+            raise SweepError(f"{where}: range(...) has more than {MAX_DESIGNS} values") from None
+        if quotient > MAX_DESIGNS:
+            raise SweepError(f"{where}: range(...) has {_count(quotient)} values, more than {MAX_DESIGNS}")
+        count = max(0, math.ceil(quotient))
         if count == 0:
-            raise SweepError(f"{where}: range({', '.join(t.strip() for t in texts)}) is empty (b is excluded)")
-        if count > MAX_DESIGNS:
-            raise SweepError(f"{where}: range(...) has {count} values, more than {MAX_DESIGNS}")
+            arguments = clip(", ".join(t.strip() for t in texts))
+            raise SweepError(f"{where}: range({arguments}) is empty (b is excluded)")
         # Decimal arithmetic: range(0.1, 0.4, 0.1) is 0.1, 0.2, 0.3, not 0.30000000000000004.
         integer = all(re.fullmatch(r"\s*[-+]?\d+\s*", t) for t in texts)
         exact = [start + k * step for k in range(count)]
         return {"values": tuple(int(v) if integer else float(v) for v in exact), "integer": integer}
-    if len(numbers) != 2 or not numbers[0] < numbers[1]:
-        raise SweepError(f"{where}: write {law}(low, high) with low < high")
-    if law == "loguniform" and numbers[0] <= 0:
-        raise SweepError(f"{where}: loguniform needs low > 0")
-    return {"law": law, "low": float(numbers[0]), "high": float(numbers[1])}
+    low, high = (float(x) for x in numbers) if len(numbers) == 2 else (math.nan, math.nan)
+    if not low < high:
+        raise SweepError(f"{where}: write {law}(low, high) with low < high (as floats)")
+    if law == "loguniform" and low <= 0:
+        raise SweepError(f"{where}: loguniform needs low > 0 (as a float: {numbers[0]} is {low:g})")
+    if law == "uniform" and not math.isfinite(high - low):
+        raise SweepError(f"{where}: uniform(low, high) needs high - low within the float range (1.8e308)")
+    return {"law": law, "low": low, "high": high}
 
 
 def _scalar(value, where: str):
     """An axis value: a number, or a string (numeric strings such as YAML's '1e-3' become numbers)."""
     if isinstance(value, bool) or value is None or not isinstance(value, (int, float, str)):
         raise SweepError(
-            f"{where}: axis values must be numbers or strings, got {value!r} "
+            f"{where}: axis values must be numbers or strings, got {short_repr(value)} "
             "(to sweep a list, sweep its items, e.g. controller.gains[0])"
         )
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return value
-    if isinstance(value, float) and not math.isfinite(value):
-        raise SweepError(f"{where}: {value!r} is not a finite number")
-    return value
+    try:
+        number = float(value)
+    except ValueError:
+        return value
+    except OverflowError:  # an int beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise SweepError(f"{where}: {short_repr(value)} is not a finite number")
+    return number if isinstance(value, str) else value
 
 
 def parse_axis(key, definition, mode: str, where: str) -> Axis:
@@ -211,17 +236,17 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
         parts = parse_key(key)
     except ValueError:
         raise SweepError(
-            f"{where}: malformed key {key!r}; write it like controller.gains[0] or poles.pairs[0].re"
+            f"{where}: malformed key {short_repr(key)}; write it like controller.gains[0] or poles.pairs[0].re"
         ) from None
     if parts[0] == "poles":
         if _pole_target(parts) is None:
             raise SweepError(
-                f"{where}: unknown pole axis {key!r}; pole axes are poles.real, poles.real[k], "
+                f"{where}: unknown pole axis {short_repr(key)}; pole axes are poles.real, poles.real[k], "
                 "poles.pairs[k].re and poles.pairs[k].im"
             )
     elif parts[0] not in SECTIONS:
         raise SweepError(
-            f"{where}: {key!r} is not an axis: use a pole axis (poles.real, poles.pairs[k].re|im) "
+            f"{where}: {short_repr(key)} is not an axis: use a pole axis (poles.real, poles.pairs[k].re|im) "
             f"or a dotted experiment key under {', '.join(SECTIONS)}"
         )
     elif len(parts) == 1:
@@ -243,9 +268,11 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
     values = tuple(_scalar(v, where) for v in raw_values)
     text = any(isinstance(v, str) for v in values)
     if text and not all(isinstance(v, str) for v in values):
-        raise SweepError(f"{where}: values mix numbers and text: {list(values)}")
+        raise SweepError(f"{where}: values mix numbers and text: {short_repr(list(values))}")
     if text and parts[0] == "poles":
-        raise SweepError(f"{where}: pole axes take numbers (real or imaginary parts, 1/s), got {list(values)}")
+        raise SweepError(
+            f"{where}: pole axes take numbers (real or imaginary parts, 1/s), got {short_repr(list(values))}"
+        )
     integer = not text and all(isinstance(v, int) for v in values)
     return Axis(key=key, definition=definition, values=values, text=text, integer=integer)
 
@@ -298,7 +325,7 @@ def value_at(experiment: Experiment, axis: Axis):
 
 def parse_set(item: str, spec_data: dict) -> None:
     """Apply one ``--set KEY=VALUES`` to the raw spec (a grid axis, or a random one in a random sweep)."""
-    where = f"--set {item!r}"
+    where = f"--set {short_repr(item)}"
     if "=" not in item:
         raise SweepError(f"{where}: expected KEY=VALUES, e.g. 'poles.real=linspace(-1,-0.1,10)'")
     key, text = (s.strip() for s in item.split("=", 1))
@@ -308,10 +335,10 @@ def parse_set(item: str, spec_data: dict) -> None:
         value = text
     else:
         try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError:
+            value = rawdata.parse(text)
+        except rawdata.YAMLInputError as exc:
             raise SweepError(
-                f"{where}: VALUES must be a form such as linspace(a, b, n) or YAML, e.g. [1000, 1500]"
+                f"{where}: VALUES must be a form such as linspace(a, b, n) or YAML, e.g. [1000, 1500] ({exc})"
             ) from None
     if isinstance(spec_data.get("random"), dict):
         axes = spec_data["random"].setdefault("axes", {})

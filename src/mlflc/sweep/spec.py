@@ -44,6 +44,11 @@ swept axes do not apply to them. They are always included, as the first rows.
 Each axis value is validated against the base before anything runs (a bad spec is refused,
 exit 2); a combination that is invalid only together is recorded with status ``invalid``.
 
+Limits: at most :data:`~mlflc.sweep.axes.MAX_DESIGNS` designs in all (the grid's size is the
+product of its axes' lengths, computed before any value is checked), ``random.n`` as many,
+``random.seed`` a whole number in [0, 2**63) (the sweep file stores it as int64), and the
+limits of experiment files (:mod:`mlflc.config`, :mod:`mlflc.rawdata`) for the spec itself.
+
 """
 
 from __future__ import annotations
@@ -55,14 +60,26 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 
-from ..config import Experiment, experiment_from_data, format_validation_error, parse_key, read_yaml, set_path
+from ..config import (
+    NAME_PATTERN,
+    Count,
+    Experiment,
+    Integer,
+    Name,
+    Section,
+    Text,
+    experiment_from_data,
+    format_validation_error,
+    read_yaml,
+)
 from ..design import pole_text
 from ..paper import DESIGNS as PAPER_DESIGNS
+from ..rawdata import key_text, parse_key, set_path, short_repr
 from .axes import (
     MAX_DESIGNS,
     Axis,
@@ -77,19 +94,19 @@ from .axes import (
 __all__ = ["Axis", "SweepError", "SweepPlan", "apply_assignment", "load_spec", "plan_from_data"]
 
 
-class _SpecModel(BaseModel):
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+#: Seeds are stored as int64 in the sweep file.
+SEED_LIMIT = 2**63
 
 
-class _Random(_SpecModel):
-    n: int = Field(gt=0, le=MAX_DESIGNS)
-    seed: int = Field(0, ge=0)
+class _Random(Section):
+    n: Annotated[Count, Field(le=MAX_DESIGNS)]
+    seed: Annotated[Integer, Field(ge=0, lt=SEED_LIMIT)] = 0
     axes: dict[str, Any] = Field(min_length=1)
 
 
-class _Spec(_SpecModel):
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", max_length=80)
-    description: str = ""
+class _Spec(Section):
+    name: Annotated[Name, Field(max_length=80)] | None = None
+    description: Text = ""
     base: Any
     overrides: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, Any] | None = None
@@ -97,8 +114,8 @@ class _Spec(_SpecModel):
     designs: list[Any] = Field(default_factory=list)
 
 
-class _NamedDesign(_SpecModel):
-    name: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$", max_length=100)
+class _NamedDesign(Section):
+    name: Name
     poles: list[Any] | None = Field(None, min_length=5, max_length=5)
     settings: dict[str, Any] = Field(default_factory=dict, alias="set")
 
@@ -170,7 +187,7 @@ def _named_designs(items, source: str) -> list:
         if isinstance(item, str):
             if item not in PAPER_DESIGNS:
                 raise SweepError(
-                    f"{where}: unknown design {item!r}; the paper's designs are "
+                    f"{where}: unknown design {short_repr(item)}; the paper's designs are "
                     f"{', '.join(PAPER_DESIGNS)} (or give a mapping with name and poles)"
                 )
             entry: dict[str, Any] = {"name": item, "poles": [pole_text(z) for z in PAPER_DESIGNS[item]], "set": {}}
@@ -181,7 +198,7 @@ def _named_designs(items, source: str) -> list:
                 raise SweepError(format_validation_error(where, exc)) from None
             settings = {}
             for key, value in model.settings.items():
-                axis = parse_axis(key, value, "grid", f"{where}.set.{key}")
+                axis = parse_axis(key, value, "grid", f"{where}.set.{key_text(key)}")
                 if axis.key.startswith("controller.poles"):
                     raise SweepError(f"{where}.set: give the design's poles as poles: [...], not {axis.key}")
                 settings[axis.key] = value
@@ -229,7 +246,10 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         raise SweepError(f"{source}: a sweep spec is a mapping with base and grid or random")
     data = copy.deepcopy(data)
     for item in sets:
-        parse_set(item, data)
+        try:
+            parse_set(item, data)
+        except SweepError as exc:
+            raise SweepError(f"{source}: {exc}") from None
     try:
         spec = _Spec.model_validate(data)
     except ValidationError as exc:
@@ -237,7 +257,7 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
     if spec.grid is not None and spec.random is not None:
         raise SweepError(f"{source}: give grid or random, not both")
     name = spec.name or default_name
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name or ""):
+    if not re.fullmatch(NAME_PATTERN, name or ""):
         raise SweepError(f"{source}: name: the sweep needs a name of letters, digits, '.', '_' and '-'")
     name = name[:80]
 
@@ -257,7 +277,7 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         try:
             set_path(base_data, parse_key(key), value, key)
         except ValueError as exc:
-            raise SweepError(f"{source}: overrides.{key}: {exc}") from None
+            raise SweepError(f"{source}: overrides: {exc}") from None
     base_data.setdefault("name", base_name)
     base = experiment_from_data(copy.deepcopy(base_data), base_source, base_name)
     if base.controller.poles is not None and base.controller.scaling_factors is None:
@@ -273,12 +293,19 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         mode, definitions = "random", random.axes
     else:
         mode, definitions = "designs", {}
-    axes = [parse_axis(k, v, mode, f"{source}: {mode}.{k}") for k, v in definitions.items()]
+    axes = [parse_axis(k, v, mode, f"{source}: {mode}.{key_text(k)}") for k, v in definitions.items()]
+    # The size first: checking every value of a grid too large to run would take minutes.
+    grid_shape = tuple(len(a.values) for a in axes) if mode == "grid" else ()
+    n_swept = math.prod(grid_shape) if mode == "grid" else random.n if random is not None else 0
+    if n_swept + len(spec.designs) > MAX_DESIGNS:
+        shape = f"a grid of {' x '.join(map(str, grid_shape))} = " if mode == "grid" else ""
+        named_count = f" + {len(spec.designs)} named" if spec.designs else ""
+        raise SweepError(f"{source}: {shape}{n_swept} designs{named_count} is more than {MAX_DESIGNS}")
     check_axes(axes, base, source)
     for axis in axes:
         for value in axis.probes():
             probe = copy.deepcopy(base_data)
-            where = f"{source}: {mode}.{axis.key} = {value!r}"
+            where = f"{source}: {mode}.{key_text(axis.key)} = {short_repr(value)}"
             apply_assignment(probe, [(axis.key, axis.python(value))], where)
             experiment_from_data(probe, where, base_name)
     named = _named_designs(spec.designs, source)
@@ -295,10 +322,6 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
             "axes": {a.key: a.definition for a in axes},
         }
     normalized["designs"] = named
-    grid_shape = tuple(len(a.values) for a in axes) if mode == "grid" else ()
-    n_swept = int(np.prod(grid_shape, dtype=object)) if mode == "grid" else random.n if random is not None else 0
-    if n_swept + len(named) > MAX_DESIGNS:
-        raise SweepError(f"{source}: {n_swept + len(named)} designs is more than {MAX_DESIGNS}")
     plan = SweepPlan(
         name=name,
         description=spec.description,
