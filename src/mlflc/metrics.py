@@ -220,18 +220,20 @@ def compute(raw: dict, experiment) -> dict:
 
 
 def json_value(value):
-    """A metric value as JSON-ready data: lists for vectors, None for NaN and infinities."""
+    """A metric value as JSON-ready data: lists for vectors, None for NaN and infinities (JSON has neither)."""
     if isinstance(value, np.ndarray):
-        return [json_value(x) for x in value.tolist()]
+        value = value.tolist()  # nested lists, or a Python scalar for a 0-d array
     if isinstance(value, (list, tuple)):
         return [json_value(x) for x in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
     if isinstance(value, (float, np.floating)):
         return float(value) if np.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
     return value
 
 
 def as_json(metrics: dict) -> dict:
-    """Metrics as JSON-ready values (NaN becomes null)."""
+    """Metrics as JSON-ready values (NaN and infinities become null): ``json.dumps(..., allow_nan=False)`` holds."""
     return {k: json_value(v) for k, v in metrics.items()}
