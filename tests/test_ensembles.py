@@ -113,8 +113,9 @@ def test_bad_expectations_and_ensembles_exit_2(tmp_path, bad, message):
 def test_the_shipped_paper_configs_meet_their_own_expectations(tmp_path):
     """Each shipped paper config states what it shows as expectations, and shows it."""
     from conftest import PAPER
+    from shipped import CONFIGS
 
-    for path in sorted(PAPER.glob("*.yaml")):
+    for path in [p for p in CONFIGS if p.parent == PAPER]:
         experiment = load_config(path)
         assert experiment.expect, f"{path.name} has no expectations"
     result = invoke("run", PAPER / "table2_pole_1.0.yaml", PAPER / "fig09_small_error.yaml", "--out", tmp_path)

@@ -1,0 +1,216 @@
+"""One experiment: its model, and reading it from a file with overrides and readable errors."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import Field, ValidationError, model_validator
+
+from .. import rawdata
+from ..rawdata import clip, key_text, parse_key, set_path, short_repr
+from .sections import (
+    DISTURBANCE_TYPES,
+    Controller,
+    Disturbance,
+    Ensemble,
+    Expectation,
+    Gait,
+    Metrics,
+    RobotParameters,
+    Simulation,
+)
+from .types import MAX_MESSAGE_LINES, ConfigError, FieldError, Name, Section, Text
+
+
+class Experiment(Section):
+    """One experiment file."""
+
+    name: Name
+    description: Text = ""
+    robot: RobotParameters = Field(default_factory=RobotParameters)
+    gait: Gait = Field(default_factory=Gait)
+    controller: Controller = Field(default_factory=Controller)
+    simulation: Simulation = Field(default_factory=Simulation)
+    metrics: Metrics = Field(default_factory=Metrics)
+    disturbances: list[Disturbance] = Field(default_factory=list)
+    ensemble: Ensemble = Field(default_factory=Ensemble)
+    expect: list[Expectation] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _steps_are_controlled(self):
+        # A step shorter than a control period is never controlled, and the kernel's touchdown
+        # buffer grows as 1 / T_m.
+        period = self.simulation.control_period
+        for i, segment in enumerate(self.gait.schedule):
+            if segment.T_m < period:
+                raise FieldError(
+                    f"gait.schedule[{i}].T_m",
+                    f"{segment.T_m:g} s is shorter than simulation.control_period ({period:g} s): "
+                    "the controller must act at least once per step",
+                )
+        return self
+
+    def to_dict(self) -> dict:
+        """The resolved experiment, every default filled in, as plain YAML-able data."""
+        return self.model_dump(mode="json", by_alias=True)
+
+    def to_yaml(self) -> str:
+        """The resolved experiment as YAML (what ``config.yaml`` in a run directory holds)."""
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def sha256(self) -> str:
+        """Hash of the resolved experiment: two files that mean the same run hash the same."""
+        return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------- errors
+
+_TAGS = set(DISTURBANCE_TYPES)
+
+
+def _location(loc, error=None) -> str:
+    out = ""
+    previous_index = False
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+            previous_index = True
+            continue
+        if previous_index and part in _TAGS:
+            previous_index = False
+            continue
+        previous_index = False
+        if part == "start" and "schedule" in out and out.endswith("]"):
+            part = "from"
+        part = key_text(part)
+        out += f".{part}" if out else part
+    if isinstance(error, FieldError):
+        out += f".{error.path}" if out else error.path
+    return out or "(top level)"
+
+
+def _expectation(err) -> str:
+    kind = err["type"]
+    ctx = err.get("ctx", {})
+    given = short_repr(err.get("input"))
+    bounds = {
+        "greater_than": (">", "gt"),
+        "greater_than_equal": (">=", "ge"),
+        "less_than": ("<", "lt"),
+        "less_than_equal": ("<=", "le"),
+    }
+    if kind in bounds:
+        sign, key = bounds[kind]
+        return f"must be {sign} {ctx[key]:g}" if isinstance(ctx[key], float) else f"must be {sign} {ctx[key]}"
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "required"
+    if kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
+        return f"must be a {'whole ' if kind.startswith('int') else ''}number, got {given}"
+    if kind == "finite_number":
+        return f"must be a finite number, got {given}"
+    if kind in ("too_short", "too_long"):
+        return f"must have {ctx.get('min_length', ctx.get('max_length'))} items, got {ctx.get('actual_length')}"
+    if kind == "string_too_long":
+        return f"must be at most {ctx['max_length']} characters, got {len(err['input'])}"
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected')}, got {given}"
+    if kind == "union_tag_invalid":
+        return f"type must be one of {', '.join(DISTURBANCE_TYPES)}, got {short_repr(ctx.get('tag'))}"
+    if kind == "union_tag_not_found":
+        return f"needs a 'type' ({', '.join(DISTURBANCE_TYPES)})"
+    if kind == "string_pattern_mismatch":
+        return "must start with a letter or digit and use only letters, digits, '.', '_' and '-'"
+    if kind in ("list_type", "dict_type", "model_type"):
+        return f"must be a {'list' if kind == 'list_type' else 'mapping'}, got {type(err.get('input')).__name__}"
+    if kind == "value_error":
+        return clip(str(ctx.get("error", err["msg"])))
+    return clip(err["msg"])
+
+
+def format_validation_error(source: str, exc: ValidationError, overrides=()) -> str:
+    """One message naming the file (and override, if one is to blame), field paths and expectations.
+
+    At most :data:`MAX_MESSAGE_LINES` lines: the first errors, then how many more there are.
+    """
+    keys = [(o, o.split("=", 1)[0].strip()) for o in overrides]
+    lines: dict[str, None] = {}
+    for err in exc.errors():
+        where = _location(err["loc"], err.get("ctx", {}).get("error"))
+        blame = next((o for o, key in keys if where == key or where.startswith((key + ".", key + "["))), None)
+        prefix = f"{source}: override {short_repr(blame)}: " if blame else f"{source}: "
+        lines[f"{prefix}{where}: {_expectation(err)}"] = None
+    shown = list(lines)
+    if len(shown) > MAX_MESSAGE_LINES:
+        shown[MAX_MESSAGE_LINES - 1 :] = [f"{source}: ... and {len(shown) - MAX_MESSAGE_LINES + 1} more errors"]
+    return "\n".join(shown)
+
+
+# ----------------------------------------------------------------------------- overrides
+
+
+def apply_overrides(data: dict, overrides, source: str) -> dict:
+    """Apply ``KEY=VALUE`` strings (values parsed as YAML, within :mod:`mlflc.rawdata`'s limits) to raw data."""
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"{source}: override {short_repr(item)}: expected KEY=VALUE, e.g. simulation.duration=2")
+        key, text = (s.strip() for s in item.split("=", 1))
+        try:
+            value = rawdata.parse(text) if text else None
+        except rawdata.YAMLInputError as exc:
+            raise ConfigError(f"{source}: override {short_repr(item)}: value is not valid YAML ({exc})") from None
+        try:
+            set_path(data, parse_key(key), value, key)
+        except ValueError as exc:
+            raise ConfigError(f"{source}: override {short_repr(item)}: {exc}") from None
+    return data
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file within :mod:`mlflc.rawdata`'s limits; every failure is a :class:`ConfigError` naming it."""
+    try:
+        return rawdata.parse(rawdata.read_text(path))
+    except rawdata.YAMLInputError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def experiment_from_data(data: Any, source: str, default_name: str, overrides=()) -> Experiment:
+    """Validate raw data (after overrides) into an :class:`Experiment`."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the file must be a mapping of sections (robot, gait, controller, ...)")
+    apply_overrides(data, overrides, source)
+    data.setdefault("name", default_name)
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc, overrides)) from None
+
+
+def load_config(path, overrides=()) -> Experiment:
+    """Load and validate an experiment file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file (see :mod:`mlflc.rawdata` for what is refused before validation).
+    overrides : sequence of str, optional
+        Dotted ``KEY=VALUE`` items, values parsed as YAML (``controller.gains=[0,0,0]``,
+        ``controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]``, ``disturbances[0].mass_kg=5``).
+
+    Returns
+    -------
+    Experiment
+
+    Raises
+    ------
+    ConfigError
+        With one readable message naming the file, the field path and what was expected.
+    """
+    path = Path(path)
+    return experiment_from_data(read_yaml(path), str(path), path.stem, list(overrides))

@@ -1,0 +1,429 @@
+"""The sections of an experiment file: robot (with its motors and sensors), gait, controller,
+simulation, metrics, disturbances, ensemble and expectations."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Annotated, Literal
+
+from pydantic import (
+    Field,
+    field_validator,
+    model_validator,
+)
+
+from .. import design, paper
+from ..rawdata import short_repr
+from ..status import MOTORS
+from .types import (
+    MAX_LABELS,
+    MAX_STEPS,
+    MAX_STORED_SAMPLES,
+    MIN_DT,
+    Count,
+    FieldError,
+    Finite,
+    Integer,
+    NonNegativeFinite,
+    Pole,
+    PositiveFinite,
+    Section,
+    Text,
+)
+
+# ----------------------------------------------------------------------------- sections
+
+
+class Motors(Section):
+    """The motors between the controller and the joints (all ideal by default, E21)."""
+
+    torque_limit: PositiveFinite | list[PositiveFinite] | None = Field(
+        None, description="|T| limit of each motor [ankle, hip_torso, hip_swing], N·m; one number for all"
+    )
+    time_constant: NonNegativeFinite = Field(0.0, description="first-order lag of the motors' torque, s (0: none)")
+    delay_periods: Integer = Field(
+        0, ge=0, le=1000, description="control periods between a controller update and the motors acting on it"
+    )
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _three_limits(cls, v):
+        if isinstance(v, list) and len(v) != 3:
+            raise ValueError("must be a number > 0 or three numbers > 0 (N·m per motor)")
+        return v
+
+    def limits(self) -> list[float]:
+        """The three torque limits, N·m (inf for none)."""
+        if self.torque_limit is None:
+            return [math.inf] * 3
+        if isinstance(self.torque_limit, list):
+            return [float(x) for x in self.torque_limit]
+        return [float(self.torque_limit)] * 3
+
+    @property
+    def ideal(self) -> bool:
+        return self.torque_limit is None and self.time_constant == 0 and self.delay_periods == 0
+
+
+class Sensors(Section):
+    """What the controller measures of the state (exact by default, E21)."""
+
+    angle_noise_deg: NonNegativeFinite = Field(0.0, description="std of Gaussian noise on the measured angles, deg")
+    rate_noise_deg_s: NonNegativeFinite = Field(0.0, description="std of Gaussian noise on the measured rates, deg/s")
+    angle_resolution_deg: NonNegativeFinite = Field(
+        0.0, description="encoder quantization of the angles, deg (0: none)"
+    )
+    rate_resolution_deg_s: NonNegativeFinite = Field(0.0, description="quantization of the rates, deg/s (0: none)")
+    seed: Integer = Field(0, ge=0, lt=2**63, description="seed of the noise")
+
+    @property
+    def ideal(self) -> bool:
+        return not (
+            self.angle_noise_deg or self.rate_noise_deg_s or self.angle_resolution_deg or self.rate_resolution_deg_s
+        )
+
+
+class RobotParameters(Section):
+    """Three-link biped (Table 1; E2 for what the paper leaves out). Lengths m, masses kg."""
+
+    l1: PositiveFinite = Field(paper.ROBOT["l1"], description="stance leg length, m")
+    l2: PositiveFinite = Field(paper.ROBOT["l2"], description="hip to torso centre of mass, m")
+    l3: PositiveFinite = Field(paper.ROBOT["l3"], description="swing leg length, m")
+    m1: PositiveFinite = paper.ROBOT["m1"]
+    m2: PositiveFinite = paper.ROBOT["m2"]
+    m3: PositiveFinite = paper.ROBOT["m3"]
+    la1: PositiveFinite | None = Field(None, description="hip to stance-leg CoM, m (default l1/2)")
+    la3: PositiveFinite | None = Field(None, description="hip to swing-leg CoM, m (default l3/2)")
+    I1: PositiveFinite | None = Field(None, description="stance-leg inertia about its CoM, kg m² (rod)")
+    I2: PositiveFinite | None = Field(None, description="torso inertia about its CoM, kg m² (rod of 2 l2)")
+    I3: PositiveFinite | None = Field(None, description="swing-leg inertia about its CoM, kg m² (rod)")
+    g: PositiveFinite = Field(9.81, description="gravity, m/s²")
+    motors: Motors = Field(default_factory=Motors)
+    sensors: Sensors = Field(default_factory=Sensors)
+
+    @model_validator(mode="after")
+    def _defaults(self):
+        # E2: uniform rods; the torso is a rod of length 2 l2 centred at l2.
+        if self.la1 is None:
+            self.la1 = self.l1 / 2
+        if self.la3 is None:
+            self.la3 = self.l3 / 2
+        # Products, not powers: a float power raises OverflowError where a product gives inf.
+        if self.I1 is None:
+            self.I1 = self.m1 * self.l1 * self.l1 / 12
+        if self.I2 is None:
+            self.I2 = self.m2 * (2 * self.l2) * (2 * self.l2) / 12
+        if self.I3 is None:
+            self.I3 = self.m3 * self.l3 * self.l3 / 12
+        if self.la1 > self.l1:
+            raise ValueError("la1 must not exceed l1")
+        if self.la3 > self.l3:
+            raise ValueError("la3 must not exceed l3")
+        for key in ("I1", "I2", "I3"):
+            if not math.isfinite(getattr(self, key)):
+                raise FieldError(key, "the default inertia of a rod (m·l²/12) overflows; give it explicitly")
+        return self
+
+    def to_array(self):
+        """The flat ``plant`` array of :mod:`mlflc.model`."""
+        import numpy as np
+
+        names = ("m1", "m2", "m3", "l1", "l2", "l3", "la1", "la3", "I1", "I2", "I3", "g")
+        return np.array([getattr(self, name) for name in names])
+
+
+class ScheduleSegment(Section):
+    """One gait-speed segment: from time ``from`` (s) on, steps use θm and T_m."""
+
+    start: NonNegativeFinite = Field(0.0, alias="from", description="s")
+    theta_m_deg: Annotated[Finite, Field(gt=0, lt=90)]
+    T_m: PositiveFinite = Field(description="single-support period, s; at least simulation.control_period")
+
+
+class Gait(Section):
+    """Reference gait, Eqs. (5)–(7) with E3."""
+
+    omega: float | Literal["model"] = Field(paper.OMEGA, description="gait constant, 1/s, or 'model' (E2)")
+    schedule: list[ScheduleSegment] = Field(
+        default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=paper.THETA_M_DEG, T_m=paper.STEP_PERIOD)],
+        min_length=1,
+    )
+    switching: Literal["nearest_touchdown", "step_start"] = Field(
+        "nearest_touchdown",
+        description="when a segment takes effect: at the touchdown nearest its 'from' (E17), or at the first "
+        "step that starts after it",
+    )
+    transition: Literal["blend", "jump"] = Field(
+        "blend", description="the first step of a new segment: a transition step (E17), or the new gait at once"
+    )
+
+    @field_validator("omega", mode="plain")
+    @classmethod
+    def _omega(cls, v):
+        if isinstance(v, str) and v == "model":
+            return v
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise ValueError(f"must be a finite number > 0 or 'model', got {short_repr(v)}")
+        return float(v)
+
+    @field_validator("schedule")
+    @classmethod
+    def _ordered(cls, v):
+        if v[0].start != 0:
+            raise ValueError("the first segment must start at from: 0")
+        for a, b in itertools.pairwise(v):
+            if not b.start > a.start:
+                raise ValueError("segments must be in increasing 'from' order")
+        return v
+
+
+class Controller(Section):
+    """The MLFLC: normalized scaling factors (from poles), gains G_u, FSC shape, actuation."""
+
+    poles: list[Pole] | None = Field(None, description="five poles of the switching surface")
+    normalization: Finite = paper.NORMALIZATION
+    scaling_factors: list[list[Finite]] | None = Field(None, description="explicit 3 x 6; overrides poles")
+    gains: list[Finite] = Field(list(paper.GAINS), min_length=3, max_length=3, description="G_u, N·m")
+    labels: Annotated[Integer, Field(ge=3)] = Field(
+        7, description=f"fuzzy sets per FSC input (odd, at most {MAX_LABELS}: the rule table is labels² floats)"
+    )
+    output_levels: list[Finite] | None = None
+    actuation: Literal["decoupled", "paper"] = "decoupled"
+
+    @field_validator("normalization")
+    @classmethod
+    def _nonzero(cls, v):
+        if v == 0:
+            raise ValueError("must be a non-zero number")
+        return v
+
+    @field_validator("poles")
+    @classmethod
+    def _pole_pairs(cls, v):
+        if v is None:
+            return v
+        if len(v) != 5:
+            raise ValueError(f"five poles are needed (one surface of degree 5), got {len(v)}")
+        design.check_conjugate_pairs(v)
+        return v
+
+    @field_validator("scaling_factors")
+    @classmethod
+    def _shape(cls, v):
+        if v is not None and (len(v) != 3 or any(len(row) != 6 for row in v)):
+            raise ValueError("must be a 3 x 6 matrix (one row per joint, over [x1, ẋ1, x2, ẋ2, x3, ẋ3])")
+        return v
+
+    @field_validator("labels")
+    @classmethod
+    def _odd(cls, v):
+        if v % 2 == 0:
+            raise ValueError("must be odd (the rule table needs a zero label)")
+        if v > MAX_LABELS:
+            raise ValueError(
+                f"{v} labels make a {v} x {v} rule table of {8 * v * v / 2**30:.3g} GiB; at most {MAX_LABELS} "
+                f"({8 * MAX_LABELS**2 / 2**20:.3g} MiB)"
+            )
+        return v
+
+    @model_validator(mode="after")
+    def _levels(self):
+        if self.poles is not None and self.scaling_factors is not None:
+            raise ValueError("give either poles or scaling_factors, not both")
+        if self.poles is None and self.scaling_factors is None:
+            self.poles = list(paper.DESIGNS["fig09_small_error"])
+        if self.output_levels is not None:
+            lv = self.output_levels
+            if len(lv) != self.labels:
+                raise ValueError(f"output_levels must have {self.labels} values (one per label)")
+            if any(b < a for a, b in itertools.pairwise(lv)):
+                raise ValueError("output_levels must be non-decreasing")
+        if not all(math.isfinite(x) for x in self.design_matrix().flat):
+            raise FieldError("poles", "the scaling factors (characteristic coefficients / normalization) overflow")
+        return self
+
+    def design_matrix(self):
+        """Normalized scaling factors, shape (3, 6)."""
+        import numpy as np
+
+        if self.scaling_factors is not None:
+            return np.array(self.scaling_factors, dtype=float)
+        return design.scaling_factors(self.poles, self.normalization)
+
+
+class Simulation(Section):
+    """Integration, control timing (E9), events (E8) and the end of a run."""
+
+    duration: PositiveFinite = Field(
+        10.0, description=f"s; at least dt, and at most {MAX_STEPS:.0e} RK4 steps (duration / dt)"
+    )
+    dt: Annotated[Finite, Field(ge=MIN_DT)] = Field(1e-4, description=f"RK4 step, s (at least {MIN_DT:g})")
+    control_period: PositiveFinite = Field(
+        1e-3, description=f"zero-order-hold controller period, s; a multiple of dt, at most {MAX_STEPS:.0e} of them"
+    )
+    record_every: Annotated[Count, Field(le=MAX_STEPS)] = Field(
+        10, description=f"integration steps per stored sample; at most {MAX_STORED_SAMPLES:.0e} samples per run"
+    )
+    initial_offset_deg: list[Finite] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
+    initial_rate_offset_deg_s: list[Finite] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
+    impact: Literal["none", "rigid"] = "none"
+    touchdown_fraction: Annotated[Finite, Field(ge=0, le=1)] = Field(
+        0.5, description="of θm the stance leg must pass (E8)"
+    )
+    fall_hip_height: Finite = Field(0.4, description="m; a hip lower than this is a fall")
+    fall_angle_deg: Annotated[Finite, Field(gt=0, le=180)] = 90.0
+
+    @model_validator(mode="after")
+    def _grid(self):
+        ratio = self.control_period / self.dt
+        if ratio > MAX_STEPS:
+            raise FieldError(
+                "control_period", f"{self.control_period:g} s is {ratio:.3g} steps of dt, more than {MAX_STEPS:.0e}"
+            )
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise FieldError(
+                "control_period", f"{self.control_period:g} s must be a whole multiple of dt ({self.dt:g} s)"
+            )
+        steps = self.duration / self.dt
+        if steps < 1:
+            raise FieldError(
+                "duration",
+                f"{self.duration:g} s is shorter than dt ({self.dt:g} s): the run would have no integration step",
+            )
+        if steps > MAX_STEPS:
+            raise FieldError(
+                "duration",
+                f"{self.duration:g} s / dt {self.dt:g} s is {steps:.3g} RK4 steps, more than the {MAX_STEPS:.0e} "
+                "a run may take",
+            )
+        samples = self.n_steps // self.record_every + 1
+        if samples > MAX_STORED_SAMPLES:
+            raise FieldError(
+                "record_every",
+                f"{self.n_steps} steps / record_every {self.record_every} store {samples:.3g} samples, more than "
+                f"{MAX_STORED_SAMPLES:.0e}; raise record_every",
+            )
+        return self
+
+    @property
+    def control_every(self) -> int:
+        return round(self.control_period / self.dt)
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.duration / self.dt)
+
+
+class Metrics(Section):
+    """Weights of the paper's index, Eq. (4) (Q and R diagonal, E6: Q = I6, R = I3), and the
+    tolerances of the absolute index (E13)."""
+
+    state_weights: list[NonNegativeFinite] = Field([1.0] * 6, min_length=6, max_length=6)
+    torque_weights: list[NonNegativeFinite] = Field([1.0] * 3, min_length=3, max_length=3)
+    angle_tolerance_deg: PositiveFinite = Field(1.0, description="angle error of one unit of the absolute index, deg")
+    rate_tolerance_deg_s: PositiveFinite = Field(
+        10.0, description="rate error of one unit of the absolute index, deg/s"
+    )
+    torque_tolerance: list[PositiveFinite] | None = Field(
+        None, min_length=3, max_length=3, description="motor torque of one unit of the absolute index, N·m; default G_u"
+    )
+
+
+class Ensemble(Section):
+    """Several runs of the experiment from perturbed starts (E14, :mod:`mlflc.ensemble`)."""
+
+    members: Integer = Field(1, ge=1, le=100_000, description="runs; 1 is a single run")
+    initial_offset_std_deg: list[NonNegativeFinite] = Field(
+        [1e-6, 1e-6, 1e-6], min_length=3, max_length=3, description="std of the start's angle perturbation, deg"
+    )
+    initial_rate_offset_std_deg_s: list[NonNegativeFinite] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="std of the start's rate perturbation, deg/s"
+    )
+    seed: Integer = Field(0, ge=0, lt=2**63)
+
+
+class Expectation(Section):
+    """What a run (or each member of an ensemble) must show: a status, or a metric within bounds.
+
+    ``fraction`` of the members must satisfy it (1 by default; for a single run, the run).
+    """
+
+    status: Literal["completed", "fell", "diverged"] | None = None
+    metric: Text | None = Field(None, description="a metric, NAME[i] for one component, or a vector NAME (worst)")
+    min: Finite | None = None
+    max: Finite | None = None
+    fraction: Finite = Field(1.0, gt=0, le=1)
+
+    @model_validator(mode="after")
+    def _one_thing(self):
+        from ..metrics import parse_metric_key
+
+        if (self.status is None) == (self.metric is None):
+            raise ValueError("an expectation names either a status or a metric")
+        if self.metric is not None:
+            parse_metric_key(self.metric)
+            if self.min is None and self.max is None:
+                raise ValueError(f"expectation on {self.metric}: give min, max or both")
+        elif self.min is not None or self.max is not None:
+            raise ValueError("min and max go with a metric, not a status")
+        return self
+
+    def text(self) -> str:
+        """The expectation as one line, e.g. ``rms_error_deg[0] <= 2`` or ``status = completed``."""
+        if self.status is not None:
+            what = f"status = {self.status}"
+        elif self.min is not None and self.max is not None:
+            what = f"{self.min:g} <= {self.metric} <= {self.max:g}"
+        elif self.min is not None:
+            what = f"{self.metric} >= {self.min:g}"
+        else:
+            what = f"{self.metric} <= {self.max:g}"
+        return what if self.fraction == 1 else f"{what} (in {self.fraction:.0%} of members)"
+
+
+class TouchdownForce(Section):
+    """Ground reaction mass_kg·g on the trailing foot for ``duration`` after each touchdown (Figs. 11–12)."""
+
+    type: Literal["touchdown_force"]
+    mass_kg: PositiveFinite
+    duration: PositiveFinite = Field(0.1, description="s")
+    direction: list[Finite] | None = Field(None, min_length=2, max_length=2, description="[x, y]; default up")
+
+    @field_validator("direction")
+    @classmethod
+    def _unit(cls, v):
+        if v is not None and not 0 < math.hypot(*v) < math.inf:
+            raise ValueError("must be a non-zero vector of finite length")
+        return v
+
+
+class TorquePulse(Section):
+    """Extra motor torque (N·m) on one joint from ``start`` for ``duration`` s."""
+
+    type: Literal["torque_pulse"]
+    joint: Literal[MOTORS]  # type: ignore[valid-type]
+    start: NonNegativeFinite
+    duration: PositiveFinite
+    torque: Finite
+
+
+class Push(Section):
+    """Horizontal force (N, + forward) at the hip from ``start`` for ``duration`` s."""
+
+    type: Literal["push"]
+    start: NonNegativeFinite
+    duration: PositiveFinite
+    force: Finite
+
+
+class Payload(Section):
+    """Extra torso mass the controller was not designed for, at ``position`` m from the hip."""
+
+    type: Literal["payload"]
+    mass_kg: PositiveFinite
+    position: NonNegativeFinite | None = Field(None, description="m from the hip along the torso; default its CoM")
+
+
+Disturbance = Annotated[TouchdownForce | TorquePulse | Push | Payload, Field(discriminator="type")]
+DISTURBANCE_TYPES = ("touchdown_force", "torque_pulse", "push", "payload")
