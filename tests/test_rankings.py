@@ -80,3 +80,12 @@ def test_ranked_rows_put_every_walk_before_anything_else():
     walked = np.array([False, True, False, False, True])
     assert sweeps.ranked_rows(values, walked, lower=True).tolist() == [4, 1, 0, 2, 3]
     assert sweeps.ranked_rows(values, walked, lower=False).tolist() == [1, 4, 0, 2, 3]
+
+
+def test_a_geometric_axis_is_drawn_on_a_log_scale(limits_sweep):
+    path, _, _, _ = limits_sweep
+    ax = plots.sweep_figure(plots.read_sweep(path)).axes[0]
+    assert ax.get_xscale() == "log"  # 50 … 1600 N·m, each about twice the one before
+    from mlflc.plots.sweep import is_geometric
+
+    assert not is_geometric(np.linspace(1, 100, 12)) and is_geometric(np.geomspace(1, 100, 12))

@@ -615,3 +615,33 @@ def test_local_dask_scheduler_starts_its_own_cluster(small_sweep, tmp_path):
     expected, got = columns(local_file), columns(tmp_path / "small.h5")
     for name in RESULT_COLUMNS:
         np.testing.assert_array_equal(got[name], expected[name], err_msg=name)
+
+
+def test_the_paper_design_axis_sets_each_rows_poles_before_pole_axes_move_them(tmp_path):
+    spec = small_spec(
+        grid={"paper_design": ["table2_pole_1.0", "fig07_large_error"], "poles.real": [-0.5]},
+        designs=[],
+    )
+    result = invoke("sweep-poles", write_spec(tmp_path, spec), "--workers", 1, "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    got = columns(tmp_path / "small.h5", ["poles_re", "poles_im"])
+    with h5py.File(tmp_path / "small.h5", "r") as f:
+        names = [v.decode() if isinstance(v, bytes) else v for v in f["paper_design"][:]]
+    assert names == ["table2_pole_1.0", "fig07_large_error"]
+    # The printed designs with their real pole moved to -0.5 (Table 2: -5±5i, 4.8±5i; Fig. 7: -3±5i, 3±5i).
+    printed = {"table2_pole_1.0": [-0.5, -5, -5, 4.8, 4.8], "fig07_large_error": [-0.5, -3, -3, 3, 3]}
+    for row, name in enumerate(names):
+        assert sorted(got["poles_re"][row]) == pytest.approx(sorted(printed[name]))
+        assert sorted(np.abs(got["poles_im"][row])) == pytest.approx([0, 5, 5, 5, 5])
+
+
+@pytest.mark.parametrize(
+    "grid, message",
+    [
+        ({"paper_design": ["fig99"]}, "names of the paper's designs"),
+        ({"paper_design": ["fig07_large_error"], "controller.poles[0]": [-1.0]}, "cannot be swept together"),
+    ],
+)
+def test_bad_paper_design_axes_exit_2(tmp_path, grid, message):
+    result = invoke("sweep-poles", write_spec(tmp_path, small_spec(grid=grid, designs=[])), "--out", tmp_path)
+    assert result.exit_code == 2 and message in result.output, result.output

@@ -304,6 +304,43 @@ def _edges(centres: np.ndarray) -> np.ndarray:
     return np.concatenate([[centres[0] - (mids[0] - centres[0])], mids, [centres[-1] + (centres[-1] - mids[-1])]])
 
 
+#: A positive axis spanning this ratio or more, more evenly spaced in its logarithm than in
+#: itself (100, 200, 500, 1000, ...), is drawn on a log scale; so is a colour scale.
+LOG_SPAN = 10.0
+LOG_COLOUR_SPAN = 100.0
+
+
+def is_geometric(values: np.ndarray) -> bool:
+    """Whether sorted positive values read better on a log axis (see :data:`LOG_SPAN`)."""
+    v = np.unique(values[np.isfinite(values)])
+    if v.size < 3 or v[0] <= 0 or v[-1] / v[0] < LOG_SPAN:
+        return False
+
+    def unevenness(x):
+        steps = np.diff(x)
+        return float(np.std(steps) / np.mean(steps))
+
+    return unevenness(np.log(v)) < unevenness(v)
+
+
+def _axis_edges(ax, which: str, centres: np.ndarray) -> np.ndarray:
+    """Cell edges of a heat-map axis, geometric (and the axis logarithmic) where :func:`is_geometric`."""
+    if centres.size > 1 and is_geometric(centres):
+        getattr(ax, f"set_{which}scale")("log")
+        return np.exp(_edges(np.log(centres)))
+    return _edges(centres) if centres.size > 1 else np.array([centres[0] - 0.5, centres[0] + 0.5])
+
+
+def colour_norm(values: np.ndarray):
+    """A logarithmic colour scale for positive values spanning :data:`LOG_COLOUR_SPAN` or more, else linear."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    finite = values[np.isfinite(values)]
+    if finite.size and finite.min() > 0 and finite.max() / finite.min() >= LOG_COLOUR_SPAN:
+        return LogNorm(finite.min(), finite.max())
+    return Normalize()
+
+
 def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_label) -> None:
     i, j = axes.index(x_key), axes.index(y_key)
     order = [i, j] + [k for k in range(len(grid_shape)) if k not in (i, j)]
@@ -328,7 +365,9 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     ox, oy = np.argsort(xs, kind="stable"), np.argsort(ys, kind="stable")
     xs, ys = xs[ox], ys[oy]
     best, fell, partly_fell, failed = (a[ox][:, oy] for a in (best, fell, partly_fell, failed))
-    mesh = ax.pcolormesh(_edges(xs), _edges(ys), best.T, cmap="viridis", shading="flat")
+    x_edges = _axis_edges(ax, "x", xs) if x_categories is None else _edges(xs)
+    y_edges = _axis_edges(ax, "y", ys) if y_categories is None else _edges(ys)
+    mesh = ax.pcolormesh(x_edges, y_edges, best.T, cmap="viridis", shading="flat", norm=colour_norm(best))
     fig.colorbar(mesh, ax=ax, label=colour_label)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     if fell.any():
@@ -380,6 +419,8 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
     good = np.flatnonzero(swept & sweep.good)
     good = good[np.argsort(x[good], kind="stable")]
     ax.plot(x[good], sweep.values[good], marker="o", markersize=4, color="tab:blue", label="completed")
+    if categories is None and is_geometric(x[swept]):
+        ax.set_xscale("log")
     fell = swept & (sweep.status == RunStatus.FELL)
     if fell.any():
         # A strip at the bad end of the axis (top where lower is better), in axes coordinates.

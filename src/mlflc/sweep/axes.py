@@ -1,7 +1,9 @@
 """Axes of a sweep: what a key may address, how values are written, and how a design is built.
 
 An axis is a pole axis (``poles.real``, ``poles.real[k]``, ``poles.pairs[k].re|im``: a
-conjugate pair moves as one) or any dotted key of an experiment file; its values are a list,
+conjugate pair moves as one), the ``paper_design`` axis (names of the paper's designs,
+:data:`mlflc.paper.DESIGNS`: each sets ``controller.poles``, before any pole axis moves them)
+or any dotted key of an experiment file; its values are a list,
 ``linspace(a, b, n)`` or ``range(a, b, step)`` in a grid, ``uniform(a, b)``,
 ``loguniform(a, b)`` or a list to choose from in a random sweep (:mod:`mlflc.sweep.spec`).
 
@@ -22,12 +24,15 @@ import numpy as np
 
 from .. import rawdata
 from ..config import ConfigError, Experiment
-from ..design import conjugate_layout, parse_pole
+from ..design import conjugate_layout, parse_pole, pole_text
+from ..paper import DESIGNS
 from ..rawdata import clip, parse_key, set_path, short_repr
 
 #: Experiment sections an axis key may address.
 SECTIONS = ("robot", "gait", "controller", "simulation", "metrics", "disturbances")
 MAX_DESIGNS = 2_000_000
+#: The axis over the paper's designs by name.
+DESIGN_AXIS = "paper_design"
 
 
 class SweepError(ConfigError, ValueError):
@@ -76,6 +81,10 @@ class Axis:
     def is_pole(self) -> bool:
         return self.key.startswith("poles.")
 
+    @property
+    def is_design(self) -> bool:
+        return self.key == DESIGN_AXIS
+
     def python(self, value):
         """A stored value as the Python value an experiment file would hold."""
         if self.text:
@@ -105,9 +114,19 @@ def _layout_text(poles, reals, pairs) -> str:
 
 
 def apply_assignment(data: dict, assignment, where: str) -> None:
-    """Apply ``[(key, value), ...]`` to raw experiment data; pole keys move real poles or whole pairs."""
+    """Apply ``[(key, value), ...]`` to raw experiment data; pole keys move real poles or whole pairs.
+
+    A ``paper_design`` value (a name of :data:`mlflc.paper.DESIGNS`) sets the poles first, whatever
+    the order of the keys.
+    """
     layout = None
+    assignment = sorted(assignment, key=lambda item: item[0] != DESIGN_AXIS)
     for key, value in assignment:
+        if key == DESIGN_AXIS:
+            controller = data.setdefault("controller", {})
+            controller.pop("scaling_factors", None)
+            controller["poles"] = [pole_text(p) for p in DESIGNS[value]]
+            continue
         parts = parse_key(key)
         target = _pole_target(parts) if parts[0] == "poles" else None
         if target is None:
@@ -238,6 +257,15 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
         raise SweepError(
             f"{where}: malformed key {short_repr(key)}; write it like controller.gains[0] or poles.pairs[0].re"
         ) from None
+    if parts == [DESIGN_AXIS]:
+        names = definition if isinstance(definition, list) else [definition]
+        unknown = [n for n in names if not isinstance(n, str) or n not in DESIGNS]
+        if not names or unknown:
+            raise SweepError(
+                f"{where}: {DESIGN_AXIS} values are names of the paper's designs ({', '.join(DESIGNS)}), "
+                f"got {short_repr(unknown or names)}"
+            )
+        return Axis(key=key, definition=definition, values=tuple(names), text=True)
     if parts[0] == "poles":
         if _pole_target(parts) is None:
             raise SweepError(
@@ -246,8 +274,8 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
             )
     elif parts[0] not in SECTIONS:
         raise SweepError(
-            f"{where}: {short_repr(key)} is not an axis: use a pole axis (poles.real, poles.pairs[k].re|im) "
-            f"or a dotted experiment key under {', '.join(SECTIONS)}"
+            f"{where}: {short_repr(key)} is not an axis: use a pole axis (poles.real, poles.pairs[k].re|im), "
+            f"{DESIGN_AXIS} (the paper's designs by name) or a dotted experiment key under {', '.join(SECTIONS)}"
         )
     elif len(parts) == 1:
         raise SweepError(f"{where}: {key!r} is a whole section; sweep one of its values, e.g. {key}.<field>")
@@ -279,9 +307,9 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
 
 def check_axes(axes, base: Experiment, where: str) -> None:
     pole_axes = [a for a in axes if a.is_pole]
-    if not pole_axes:
+    if not pole_axes and not any(a.is_design for a in axes):
         return
-    if base.controller.poles is None:
+    if base.controller.poles is None and not any(a.is_design for a in axes):
         raise SweepError(f"{where}: pole axes need a base designed by controller.poles (it gives scaling_factors)")
     seen: dict = {}
     for axis in pole_axes:
@@ -289,7 +317,12 @@ def check_axes(axes, base: Experiment, where: str) -> None:
         if target in seen:
             raise SweepError(f"{where}: {axis.key} and {seen[target]} are the same axis")
         seen[target] = axis.key
+    designs = [a for a in axes if a.is_design]
     clash = [a.key for a in axes if a.key.startswith(("controller.poles", "controller.scaling_factors"))]
+    if designs and clash:
+        raise SweepError(f"{where}: {clash[0]} cannot be swept together with {DESIGN_AXIS}, which sets the poles")
+    if not pole_axes:
+        return
     if clash:
         raise SweepError(
             f"{where}: {clash[0]} cannot be swept together with pole axes; use poles.real[k] and poles.pairs[k].re|im"
@@ -299,6 +332,10 @@ def check_axes(axes, base: Experiment, where: str) -> None:
 def value_at(experiment: Experiment, axis: Axis):
     """The value a resolved experiment has for an axis (NaN or '' when it has none)."""
     missing = "" if axis.text else math.nan
+    if axis.is_design:
+        poles = experiment.controller.poles
+        found = [name for name, design in DESIGNS.items() if poles is not None and list(design) == list(poles)]
+        return found[0] if found else missing
     parts = parse_key(axis.key)
     if axis.is_pole:
         poles = experiment.controller.poles
