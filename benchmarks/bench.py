@@ -1,44 +1,177 @@
-"""`make bench`: throughput of the compiled kernel against the plain-NumPy reference, CLI start-up,
-and the sweep benchmark (benchmarks/bench_sweep.py) when present.
+"""`make bench`: the kernel, a run's fixed and marginal cost, memory and writing on long walks,
+and sweep throughput, measured against a checkout of the first version in the same run.
 
-Figures are measured in one run on this machine (shared and noisy): ratios matter more than
-absolute values. Nothing here is asserted.
+Every comparison with the baseline is interleaved (baseline, current, baseline, current, ...)
+in fresh processes, and reported as medians with the range: the machine is shared and noisy,
+so ratios measured side by side mean more than absolute values. Nothing here is asserted.
+
+    python benchmarks/bench.py                 # everything but the 10^5 s walk (a few minutes)
+    python benchmarks/bench.py --long          # also the 10^5 s walk (several minutes more)
+    python benchmarks/bench.py --baseline REF  # compare with another commit
+    python benchmarks/bench.py --json out.json # the figures as JSON too
+
+The baseline is extracted with ``git archive`` into a temporary folder and run with this
+environment's Python and packages, with a numba cache of its own (its first use compiles it,
+about a minute). Each version sees only the optional packages its own ``pyproject.toml``
+declares, as a user's installation would: this environment has scipy for the tests, the
+first version depended on it, the current one does not, and numba imports it at start-up
+when it is there (about 0.2–0.4 s).
 """
 
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mlflc import reference, simulation
-from mlflc.config import load_config
-
 ROOT = Path(__file__).resolve().parents[1]
+FIG09 = ROOT / "configs" / "paper" / "fig09_small_error.yaml"
+#: The first version (main before the redesign, the kernel work and the new features).
+BASELINE = "68b6336"
+#: The CLI entry of either version, run as ``python -c`` so that PYTHONPATH picks the version.
+CLI = "import sys; from mlflc.cli import main; sys.argv[0] = 'mlflc'; main()"
+
+#: Run in a fresh process of either version: RK4 steps/s of ``repeats`` kernel calls, no series kept.
+KERNEL_PROBE = r"""
+import json, sys
+from mlflc import simulation
+from mlflc.config import load_config
+inputs = simulation.kernel_inputs(load_config(sys.argv[1], sys.argv[3:]))
+if hasattr(simulation, "run_arrays"):  # the first version
+    run = lambda: simulation.run_arrays(inputs, record=False)
+else:
+    run = lambda: simulation.run_kernel(inputs)
+run()
+rates = []
+for _ in range(int(sys.argv[2])):
+    raw = run()
+    rates.append(raw["n_integrated"] / raw["wall_time"])
+print(json.dumps(rates))
+"""
 
 
-def kernel_steps_per_second(repeats=5):
-    """Best of ``repeats`` 10 s walks of the Fig. 9 design (dt 1e-4, 1 ms ZOH), one core."""
-    inputs = simulation.kernel_inputs(load_config(ROOT / "configs/paper/fig09_small_error.yaml"))
-    simulation.run_arrays(inputs)  # load the compiled code from the cache (or compile) first
-    best = 0.0
-    for _ in range(repeats):
-        raw = simulation.run_arrays(inputs)
-        best = max(best, raw["n_integrated"] / raw["wall_time"])
-    return best, raw["status"]
+#: Packages of this environment that a version may not declare; hidden from it if it does not.
+OPTIONAL_PACKAGES = ("scipy",)
 
 
-def reference_steps_per_second(n_steps=2000):
-    """The same closed loop with the NumPy reference: RK4 of the matrix dynamics, full fuzzy inference."""
-    exp = load_config(ROOT / "configs/paper/fig09_small_error.yaml")
-    inputs = simulation.kernel_inputs(exp)
+def declared(pyproject_text: str) -> set:
+    """The package names of the main ``dependencies`` of a pyproject.toml."""
+    import re
+    import tomllib
+
+    names = tomllib.loads(pyproject_text)["project"]["dependencies"]
+    return {re.split(r"[<>=!~\[ ;]", name, maxsplit=1)[0].lower() for name in names}
+
+
+def hiding(packages, folder: Path) -> Path:
+    """A folder that, first on PYTHONPATH, makes ``import <package>`` fail as if it were not installed."""
+    for package in packages:
+        (folder / package).mkdir(parents=True, exist_ok=True)
+        (folder / package / "__init__.py").write_text(f"raise ImportError('{package} is not installed')\n")
+    return folder
+
+
+class Version:
+    """A version of mlflc to run in subprocesses: its ``src`` on PYTHONPATH, its own numba cache,
+    and only the optional packages it declares."""
+
+    def __init__(self, name: str, src: Path, cache: Path | None, pyproject: str, scratch: Path):
+        self.name, self.src, self.cache = name, src, cache
+        hidden = [p for p in OPTIONAL_PACKAGES if p not in declared(pyproject)]
+        self.path = [str(hiding(hidden, scratch / f"hidden-{name.replace(' ', '-')}"))] if hidden else []
+        self.path.append(str(src))
+        self.hidden = hidden
+
+    def env(self) -> dict:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(self.path))
+        if self.cache is not None:
+            env["NUMBA_CACHE_DIR"] = str(self.cache)
+        return env
+
+    def python(self, *args) -> subprocess.CompletedProcess:
+        done = subprocess.run([sys.executable, *args], env=self.env(), capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"{self.name}: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}")
+        return done
+
+    def timed(self, *args) -> tuple[float, float]:
+        """Wall time (s) and peak RSS (MiB) of one process, whatever its exit code."""
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            [sys.executable, *args], env=self.env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        _, _, usage = os.wait4(proc.pid, 0)
+        return time.perf_counter() - start, usage.ru_maxrss / 1024
+
+
+def write_walk(folder: Path) -> Path:
+    """Fig. 9's experiment without what the first version cannot read (its CI expectations)."""
+    import yaml
+
+    data = yaml.safe_load(FIG09.read_text())
+    data.pop("expect", None)
+    path = folder / "fig09_small_error.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def extract_baseline(ref: str, folder: Path, walk: Path) -> Version:
+    """``git archive`` of ``ref``'s ``src`` into ``folder``; compile its kernel once."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", ref, "src"], capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    pyproject = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{ref}:pyproject.toml"], capture_output=True, text=True, check=True
+    ).stdout
+    version = Version(f"baseline {ref}", folder / "src", folder / "numba-cache", pyproject, folder)
+    version.python("-c", KERNEL_PROBE, str(walk), "1")
+    return version
+
+
+def interleaved(versions, measure, rounds: int) -> dict:
+    """``measure(version)`` for each version in turn, ``rounds`` times: name → list of values."""
+    values: dict = {v.name: [] for v in versions}
+    for _ in range(rounds):
+        for version in versions:
+            values[version.name].append(measure(version))
+    return values
+
+
+def summary(values) -> str:
+    return f"median {statistics.median(values):,.4g} (range {min(values):,.4g}–{max(values):,.4g}, n = {len(values)})"
+
+
+def kernel_rates(versions, rounds: int, walk: Path) -> dict:
+    """RK4 steps/s of the Fig. 9 walk (10 s, dt 1e-4, 1 ms ZOH), the median of 3 calls per process."""
+
+    def measure(version):
+        rates = json.loads(version.python("-c", KERNEL_PROBE, str(walk), "3").stdout)
+        return statistics.median(rates)
+
+    return interleaved(versions, measure, rounds)
+
+
+def reference_rate(n_steps: int = 2000) -> float:
+    """The same closed loop with the plain-NumPy reference (this process, the current version)."""
+    from mlflc import reference, simulation
+    from mlflc.config import load_config
+
+    inputs = simulation.kernel_inputs(load_config(FIG09))
     levels = np.linspace(-1, 1, 7)
     theta_m, period = inputs.schedule[0, 1], inputs.schedule[0, 2]
-    y, dt = inputs.y0.copy(), inputs.dt
+    y, dt = inputs.y0.copy(), inputs.options.dt
+    control_every = inputs.options.control_every
+    force = np.zeros(3)
     start = time.perf_counter()
     for k in range(n_steps):
-        if k % inputs.control_every == 0:
+        if k % control_every == 0:
             _, force, _ = reference.controller_update(
                 k * dt, y, theta_m, period, inputs.omega, inputs.scaling, inputs.gains, levels
             )
@@ -50,28 +183,216 @@ def reference_steps_per_second(n_steps=2000):
     return n_steps / (time.perf_counter() - start)
 
 
-def help_seconds(repeats=5):
-    exe = Path(sys.executable).with_name("mlflc")
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        subprocess.run([str(exe), "--help"], capture_output=True, check=True)
-        best = min(best, time.perf_counter() - start)
-    return best
+def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]:
+    """Whole-process wall time of ``mlflc run`` on a 0.01 s and a 10 s Fig. 9 walk."""
+
+    def measure(duration):
+        def one(version):
+            seconds, _ = version.timed(
+                "-c", CLI, "run", str(walk), f"simulation.duration={duration}", "--out", str(out)
+            )
+            return seconds
+
+        return one
+
+    short = interleaved(versions, measure(0.01), rounds)
+    long = interleaved(versions, measure(10.0), rounds)
+    return short, long
 
 
-def main():
-    kernel, status = kernel_steps_per_second()
-    ref = reference_steps_per_second()
-    print(f"kernel (compiled):     {kernel:12,.0f} RK4 steps/s   (10 s Fig. 9 walk, {status}; target >= 1,000,000)")
-    print(f"reference (NumPy):     {ref:12,.0f} RK4 steps/s")
-    print(f"ratio kernel/reference {kernel / ref:12,.0f} x")
-    print(f"mlflc --help:          {help_seconds():12.3f} s   (target < 0.3 s)")
-    sweep = ROOT / "benchmarks" / "bench_sweep.py"
-    if sweep.exists():
-        sys.stdout.flush()
-        subprocess.run([sys.executable, str(sweep), "--kernel-steps-per-second", f"{kernel:.0f}"], check=True)
+def long_walk(version: Version, walk: Path, duration: float, record_every: int, out: Path) -> dict:
+    """Wall time, peak RSS and (current version) the kernel and write times of one long walk."""
+    before = set(out.iterdir()) if out.exists() else set()
+    seconds, rss = version.timed(
+        "-c",
+        CLI,
+        "run",
+        str(walk),
+        f"simulation.duration={duration:g}",
+        f"simulation.record_every={record_every}",
+        "--out",
+        str(out),
+    )
+    result = {"wall_s": seconds, "peak_rss_mib": rss}
+    for run_dir in set(out.iterdir()) - before:
+        meta = json.loads((run_dir / "meta.json").read_text())
+        timings = meta.get("timings_s", {})
+        if "kernel" in timings and "write" in timings:
+            result.update(kernel_s=timings["kernel"], write_s=timings["write"])
+    return result
+
+
+def sweep_throughput(durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7) -> list[dict]:
+    """Sweeps of random designs around Fig. 9 on every core: RK4 steps/s per core against the
+    single-core kernel on the same walk, no series kept (designs that fall count the steps they took)."""
+    import yaml
+
+    from mlflc import simulation
+    from mlflc import sweep as sweeps
+    from mlflc.config import load_config
+
+    workers = sweeps.available_cores()
+    rows = []
+    for duration in durations:
+        overrides = {"simulation.duration": duration}
+        inputs = simulation.kernel_inputs(load_config(FIG09, [f"simulation.duration={duration}"]))
+        simulation.run_kernel(inputs)
+        kernel = statistics.median(
+            raw["n_integrated"] / raw["wall_time"] for raw in (simulation.run_kernel(inputs) for _ in range(5))
+        )
+        n = max(workers * 4, round(steps_per_sweep / (duration / 1e-4)))
+        spec = {
+            "name": f"bench_{duration:g}s".replace(".", "_"),
+            "base": str(FIG09),
+            "overrides": overrides,
+            "random": {
+                "n": n,
+                "seed": 0,
+                "axes": {
+                    "poles.real": "uniform(-1.2, -0.05)",
+                    "poles.pairs[0].re": "uniform(-9, -2)",
+                    "poles.pairs[1].re": "uniform(2, 9)",
+                },
+            },
+        }
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "bench.yaml"
+            path.write_text(yaml.safe_dump(spec))
+            start = time.perf_counter()
+            result = sweeps.run_sweep(sweeps.load_spec(path), Path(folder) / "out", workers=workers)
+            wall = time.perf_counter() - start
+        per_core = result.rk4_steps / wall / workers
+        rows.append(
+            {
+                "walk_s": duration,
+                "designs": n,
+                "workers": workers,
+                "wall_s": wall,
+                "per_core_steps_per_second": per_core,
+                "kernel_steps_per_second": kernel,
+                "share_of_kernel_times_cores": per_core / kernel,
+                "counts": result.counts,
+            }
+        )
+    return rows
+
+
+def help_seconds(versions, rounds: int) -> dict:
+    return interleaved(versions, lambda v: v.timed("-c", CLI, "--help")[0], rounds)
+
+
+PARTS = ("kernel", "run", "walk", "help", "sweeps")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", default=BASELINE, help="git ref to compare with (default: the first version)")
+    parser.add_argument("--no-baseline", action="store_true", help="measure the current version only")
+    parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds of each comparison")
+    parser.add_argument("--long", action="store_true", help="also the 10^5 s walk with record_every = 1000")
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures to this file")
+    parser.add_argument(
+        "--only", nargs="+", choices=PARTS, default=list(PARTS), help="measure only these parts (default: all)"
+    )
+    args = parser.parse_args(argv)
+    parts = set(args.only)
+
+    figures: dict = {"machine": {"cores": os.cpu_count(), "python": sys.version.split()[0]}}
+    with tempfile.TemporaryDirectory(prefix="mlflc-bench-") as scratch:
+        scratch_dir = Path(scratch)
+        walk = write_walk(scratch_dir)
+        current = Version("current", ROOT / "src", None, (ROOT / "pyproject.toml").read_text(), scratch_dir)
+        versions = [current]
+        if not args.no_baseline and parts & {"kernel", "run", "walk", "help"}:
+            print(f"extracting and compiling the baseline {args.baseline} …", flush=True)
+            base_dir = scratch_dir / "baseline"
+            base_dir.mkdir()
+            versions = [extract_baseline(args.baseline, base_dir, walk), current]
+        for version in versions:
+            if version.hidden:
+                print(f"{version.name}: {', '.join(version.hidden)} hidden (not among its dependencies)")
+        baseline = versions[0] if len(versions) > 1 else None
+
+        def ratio(values: dict) -> str:
+            if baseline is None:
+                return ""
+            r = statistics.median(values["current"]) / statistics.median(values[baseline.name])
+            return f"  current / baseline = {r:.2f}"
+
+        if "kernel" in parts:
+            kernel = kernel_rates(versions, args.rounds, walk)
+            figures["kernel_steps_per_second"] = kernel
+            print("\nkernel, RK4 steps/s (Fig. 9, 10 s, one core):")
+            for name, values in kernel.items():
+                print(f"  {name:<20} {summary(values)}")
+            print(ratio(kernel))
+            numpy_rate = reference_rate()
+            figures["reference_steps_per_second"] = numpy_rate
+            print(
+                f"plain-NumPy reference: {numpy_rate:,.0f} RK4 steps/s; "
+                f"kernel / reference = {statistics.median(kernel['current']) / numpy_rate:,.0f}"
+            )
+
+        out = scratch_dir / "runs"
+        if "run" in parts:
+            short, long = run_costs(versions, args.rounds, out, walk)
+            figures["run_0_01_s"], figures["run_10_s"] = short, long
+            print("\nmlflc run, whole process, s:")
+            for label, values in (("0.01 s walk (fixed cost)", short), ("10 s walk", long)):
+                print(f"  {label}:")
+                for name, v in values.items():
+                    print(f"    {name:<20} {summary(v)}")
+                print(f"  {ratio(values)}")
+            print("  marginal cost per simulated second, (10 s walk − 0.01 s walk) / 9.99:")
+            for name in short:
+                marginal = (statistics.median(long[name]) - statistics.median(short[name])) / 9.99
+                figures.setdefault("marginal_s_per_simulated_s", {})[name] = marginal
+                print(f"    {name:<20} {marginal * 1000:.1f} ms")
+
+        if "walk" in parts:
+            print("\n1000 s walk (record_every 10: 10^5 stored samples):")
+            figures["walk_1000_s"] = {}
+            for version in versions:
+                walk = long_walk(version, walk, 1000.0, 10, out)
+                figures["walk_1000_s"][version.name] = walk
+                write = (
+                    f", kernel {walk['kernel_s']:.2f} s, write {walk['write_s']:.2f} s "
+                    f"({walk['write_s'] / walk['kernel_s']:.0%} of kernel time)"
+                    if "write_s" in walk
+                    else ""
+                )
+                print(f"  {version.name:<20} {walk['wall_s']:.1f} s, peak RSS {walk['peak_rss_mib']:.0f} MiB{write}")
+            if args.long:
+                walk = long_walk(current, walk, 1e5, 1000, out)
+                figures["walk_1e5_s"] = walk
+                print(
+                    f"10^5 s walk (record_every 1000): {walk['wall_s']:.0f} s, peak RSS "
+                    f"{walk['peak_rss_mib']:.0f} MiB, kernel {walk.get('kernel_s', float('nan')):.0f} s, "
+                    f"write {walk.get('write_s', float('nan')):.1f} s"
+                )
+
+        if "help" in parts:
+            helps = help_seconds(versions, args.rounds)
+            figures["help_s"] = helps
+            print("\nmlflc --help, s:")
+            for name, values in helps.items():
+                print(f"  {name:<20} {summary(values)}")
+            print(ratio(helps))
+
+    if "sweeps" in parts:
+        print("\nsweeps on every core (random designs around Fig. 9), per core against the single-core kernel:")
+        figures["sweeps"] = sweep_throughput()
+        for row in figures["sweeps"]:
+            counts = ", ".join(f"{n} {k}" for k, n in row["counts"].items())
+            print(
+                f"  {row['walk_s']:>4g} s walks: {row['designs']:>5} designs in {row['wall_s']:6.1f} s on "
+                f"{row['workers']} processes; {row['per_core_steps_per_second']:,.0f} steps/s per core = "
+                f"{row['share_of_kernel_times_cores']:.0%} of the kernel ({counts})"
+            )
+    if args.json is not None:
+        args.json.write_text(json.dumps(figures, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

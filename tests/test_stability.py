@@ -304,3 +304,19 @@ def test_a_new_file_never_replaces_an_existing_one(tmp_path):
     second = stability.output_path(tmp_path, experiment, options, moment)
     assert second != first and not second.exists()
     assert first.read_bytes() == b"somebody's file"
+
+
+def test_the_multiplier_pairing_is_scipys_optimal_assignment():
+    from types import SimpleNamespace
+
+    from scipy.optimize import linear_sum_assignment
+
+    from mlflc.stability.estimators import eigenvalue_spread
+
+    rng = np.random.default_rng(7)
+    for count in (1, 3, 6):
+        a = SimpleNamespace(values=rng.normal(size=6) + 1j * rng.normal(size=6))
+        b = SimpleNamespace(values=rng.normal(size=6) + 1j * rng.normal(size=6))
+        distance = np.abs(a.values[:count, None] - b.values[None, :count])
+        rows, cols = linear_sum_assignment(distance)
+        assert eigenvalue_spread(a, b, count) == pytest.approx(distance[rows, cols].max())

@@ -87,3 +87,61 @@ class LineProgress:
 def progress_for(name: str, stream):
     """A :class:`BarProgress` when ``stream`` is a terminal, else :class:`LineProgress`."""
     return BarProgress(name, stream) if stream.isatty() else LineProgress(name, stream)
+
+
+#: A run's progress bar appears only once the run has taken this long (s): short runs stay quiet.
+RUN_BAR_AFTER = 2.0
+#: The first kernel call (loading its machine code, or compiling it) may take this long (s)
+#: before a notice says that it is compiling.
+COMPILE_NOTICE_AFTER = 1.5
+
+
+class RunProgress:
+    """Progress of one run for :func:`mlflc.simulation.run_kernel`: called with the simulated
+    time reached after each segment; ``compiling()`` is called (from a timer thread) when the
+    kernel's first call is still compiling after :data:`COMPILE_NOTICE_AFTER` s.
+
+    A rich bar on ``stream`` when it is a terminal and the run has taken more than
+    :data:`RUN_BAR_AFTER` s; nothing otherwise. The compile notice is one line, on a terminal
+    or not.
+    """
+
+    def __init__(self, name: str, duration: float, stream, notices: bool = True):
+        self._name, self._duration, self._stream, self._notices = name, duration, stream, notices
+        self._started = time.monotonic()
+        self._bar = None
+        self._task = None
+
+    def compiling(self) -> None:
+        if self._notices:
+            print(
+                f"{self._name}: compiling the kernel for this machine (once; about a minute) …",
+                file=self._stream,
+                flush=True,
+            )
+
+    def __call__(self, simulated: float) -> None:
+        if self._bar is None:
+            if not self._stream.isatty() or time.monotonic() - self._started < RUN_BAR_AFTER:
+                return
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self._bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                TextColumn("{task.completed:.0f} / {task.total:.0f} s simulated"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+                console=Console(file=self._stream),
+                transient=True,
+            )
+            self._bar.start()
+            self._task = self._bar.add_task(self._name, total=self._duration)
+        self._bar.update(self._task, completed=min(simulated, self._duration))
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None

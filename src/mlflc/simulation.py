@@ -27,6 +27,7 @@ or Ctrl-C acts between segments.
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -53,6 +54,7 @@ from .kernel import (
     KernelOptions,
     run_segment,
 )
+from .progress import COMPILE_NOTICE_AFTER
 from .status import MOTORS, RunStatus
 
 #: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
@@ -296,7 +298,9 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         ``records_series`` flag (a :class:`MemorySink`, :class:`mlflc.results.RunWriter`);
         None keeps nothing (sweeps: metrics only).
     progress : callable, optional
-        Called after each segment with the simulated time reached, s.
+        Called after each segment with the simulated time reached, s. If it also has a
+        ``compiling()`` method, that is called (from a timer thread) when the kernel's first
+        call takes longer than :data:`mlflc.progress.COMPILE_NOTICE_AFTER` s: it is compiling.
 
     Returns
     -------
@@ -329,8 +333,18 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         options,
         inputs.disturbances,
     )
-    # Load (or compile) the machine code on copies, before the clock starts.
-    run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
+    # Load (or compile) the machine code on copies, before the clock starts; a progress that
+    # can tell the user is told when that takes long (a compile, once per machine).
+    notice = getattr(progress, "compiling", None)
+    timer = threading.Timer(COMPILE_NOTICE_AFTER, notice) if notice is not None else None
+    if timer is not None:
+        timer.daemon = True
+        timer.start()
+    try:
+        run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
+    finally:
+        if timer is not None:
+            timer.cancel()
     hip_start = _hip_x(state, inputs.plant)
     wall = 0.0
     k = 0

@@ -158,6 +158,7 @@ def run_command(
 
     from ..expectations import evaluate, junit_xml
     from ..metrics import as_json as metrics_json
+    from ..progress import RunProgress
     from ..results import run_simulation_into, utc_now, write_text
 
     executor = None
@@ -170,9 +171,10 @@ def run_command(
         for experiment in experiments:
             started = utc_now()
             clock = time.perf_counter()
+            progress = RunProgress(experiment.name, experiment.simulation.duration, sys.stderr)
             try:
                 run_dir, raw, metrics, ensemble = run_simulation_into(
-                    out, experiment, sys.argv, started, compression=compress, executor=executor
+                    out, experiment, sys.argv, started, compression=compress, executor=executor, progress=progress
                 )
             except KeyboardInterrupt:
                 raise
@@ -186,6 +188,8 @@ def run_command(
                 codes.append(ExitCode.ERROR)
                 cases.append({"classname": experiment.name, "name": "run", "failure": message})
                 continue
+            finally:
+                progress.close()
             status = raw["status"]
             outcomes = evaluate(experiment.expect, ensemble)
             failed = [o for o in outcomes if not o.passed]

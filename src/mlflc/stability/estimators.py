@@ -17,6 +17,7 @@ scatter they must average out; a smooth map gets small steps and plain Newton in
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -481,12 +482,12 @@ def multipliers(estimate: JacobianEstimate, unit, normal=None) -> Multipliers:
 
 
 def eigenvalue_spread(a: Multipliers, b: Multipliers, count: int) -> float:
-    """Largest distance between the first ``count`` multipliers of two estimates, optimally paired."""
-    from scipy.optimize import linear_sum_assignment
-
+    """Largest distance between the first ``count`` multipliers of two estimates, paired so that
+    the distances sum to the least (every pairing is tried: at most 6! = 720 of them)."""
     distance = np.abs(a.values[:count, None] - b.values[None, :count])
-    rows, cols = linear_sum_assignment(distance)
-    return float(distance[rows, cols].max())
+    rows = np.arange(count)
+    best = min(itertools.permutations(range(count)), key=lambda cols: float(distance[rows, list(cols)].sum()))
+    return float(distance[rows, list(best)].max())
 
 
 def rms_gain(matrix: np.ndarray, noise_trace: float = 0.0) -> float:
