@@ -99,7 +99,8 @@ class Version:
     def python(self, *args) -> subprocess.CompletedProcess:
         done = subprocess.run([sys.executable, *args], env=self.env(), capture_output=True, text=True)
         if done.returncode != 0:
-            raise RuntimeError(f"{self.name}: {done.stderr.strip().splitlines()[-1] if done.stderr else done.returncode}")
+            last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"
+            raise RuntimeError(f"{self.name}: {last}")
         return done
 
     def timed(self, *args) -> tuple[float, float]:
