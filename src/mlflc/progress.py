@@ -7,6 +7,7 @@ Sweeps, ensembles and long runs report through the same three calls: ``start``,
 from __future__ import annotations
 
 import time
+from typing import Any
 
 
 class BarProgress:
@@ -109,8 +110,8 @@ class RunProgress:
     def __init__(self, name: str, duration: float, stream, notices: bool = True):
         self._name, self._duration, self._stream, self._notices = name, duration, stream, notices
         self._started = time.monotonic()
-        self._bar = None
-        self._task = None
+        self._bar: Any = None
+        self._task: Any = None
 
     def compiling(self) -> None:
         if self._notices:
