@@ -18,6 +18,8 @@ Heavy modules are imported inside the commands so that ``mlflc --help`` answers 
 
 from __future__ import annotations
 
+import os
+from contextlib import contextmanager
 from enum import IntEnum
 
 import typer
@@ -60,3 +62,29 @@ def fail(message: str, code: int) -> None:
     """Print ``message`` on stderr and exit with ``code``."""
     typer.echo(message, err=True)
     raise typer.Exit(code)
+
+
+@contextmanager
+def executor_for(command: str, workers: int | None = None, scheduler: str | None = None):
+    """The executor a command's runs go to (a process pool, or the Dask cluster of ``scheduler``
+    or ``DASK_SCHEDULER_ADDRESS``), closed with its workers when the block ends. A bad scheduler
+    address is exit 2; an unexpected error in the block (a bug, lost workers) becomes one line
+    and exit 1 (``MLFLC_DEBUG=1`` shows the traceback instead).
+    """
+    from ..config import ConfigError
+    from ..sweep import make_executor
+
+    try:
+        executor = make_executor(workers, scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
+    except ConfigError as exc:  # a bad --scheduler
+        fail(f"{command}: {exc}", ExitCode.INVALID)
+    try:
+        yield executor
+    except (KeyboardInterrupt, typer.Exit):
+        raise
+    except Exception as exc:
+        if os.environ.get("MLFLC_DEBUG"):
+            raise
+        fail(f"{command}: {type(exc).__name__}: {exc}", ExitCode.ERROR)
+    finally:
+        executor.close(cancel=True)

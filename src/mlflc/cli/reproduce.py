@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, app, executor_for, fail
 
 DEFAULT_CLAIMS = Path("configs/paper/claims.yaml")
 REPORT_FILES = ("report.json", "report.md", "report.html")
@@ -66,12 +65,9 @@ def reproduce_command(
     from ..expectations import junit_xml
     from ..reproduce import report_json, reproduce, write_report
     from ..results import utc_now, write_text
-    from ..sweep import make_executor
 
     started = utc_now().isoformat(timespec="seconds")
-    executor = None
-    try:
-        executor = make_executor(workers, scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
+    with executor_for("reproduce", workers, scheduler) as executor:
         done = reproduce(
             claims_file,
             members,
@@ -80,15 +76,6 @@ def reproduce_command(
             executor,
             progress=lambda text: typer.echo(f"reproduce: {text}", err=True),
         )
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:  # a run that raises, lost workers: one line, unless debugging
-        if os.environ.get("MLFLC_DEBUG"):
-            raise
-        fail(f"reproduce: {type(exc).__name__}: {exc}", ExitCode.ERROR)
-    finally:
-        if executor is not None:
-            executor.close(cancel=True)
     report = report_json(done, started)
     _remove_stale_figures(out, report)
     write_report(report, out, markdown_copy)

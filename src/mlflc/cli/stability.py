@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, app, executor_for, fail
 
 _EXAMPLE = """
 Example: Fig. 9's gait, with push recovery at mid-step and a basin slice over θ1 and θ̇1 offsets:
@@ -120,28 +119,15 @@ def stability_command(
     except (UserError, ConfigError) as exc:
         fail(str(exc), ExitCode.INVALID)
 
-    from ..sweep import make_executor
-
-    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    executor = None
-    try:
-        executor = make_executor(workers, scheduler)
-        result = stability.analyze(
-            experiment, options, executor, progress=lambda text: typer.echo(f"{experiment.name}: {text}", err=True)
-        )
-    except ConfigError as exc:
-        fail(f"stability: {exc}", ExitCode.INVALID)
-    except stability.MapFailure as exc:
-        fail(f"stability: {source}: {exc}", ExitCode.FELL)
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:  # a bug, lost workers: one line, unless debugging
-        if os.environ.get("MLFLC_DEBUG"):
-            raise
-        fail(f"stability: {type(exc).__name__}: {exc}", ExitCode.ERROR)
-    finally:
-        if executor is not None:
-            executor.close(cancel=True)
+    with executor_for("stability", workers, scheduler) as executor:
+        try:
+            result = stability.analyze(
+                experiment, options, executor, progress=lambda text: typer.echo(f"{experiment.name}: {text}", err=True)
+            )
+        except ConfigError as exc:
+            fail(f"stability: {exc}", ExitCode.INVALID)
+        except stability.MapFailure as exc:
+            fail(f"stability: {source}: {exc}", ExitCode.FELL)
     try:
         path = stability.write_stability(result, stability.output_path(out, experiment, options, started), started)
     except ConfigError as exc:

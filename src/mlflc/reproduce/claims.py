@@ -197,23 +197,16 @@ class ClaimsFile(_Model):
 
     @model_validator(mode="after")
     def _references(self):
+        entries = [("claim", c.id, [n for k in c.checks for n in k.experiments()]) for c in self.claims]
+        entries += [("figure", f.id, f.experiments) for f in self.figures]
         seen = set()
-        for claim in self.claims:
-            if claim.id in seen:
-                raise ValueError(f"claim {claim.id!r} is listed twice")
-            seen.add(claim.id)
-            for check in claim.checks:
-                for name in check.experiments():
-                    if name not in self.experiments:
-                        raise ValueError(f"claim {claim.id!r}: unknown experiment {name!r}")
-        figure_ids = set()
-        for figure in self.figures:
-            if figure.id in figure_ids:
-                raise ValueError(f"figure {figure.id!r} is listed twice")
-            figure_ids.add(figure.id)
-            for name in figure.experiments:
-                if name not in self.experiments:
-                    raise ValueError(f"figure {figure.id!r}: unknown experiment {name!r}")
+        for kind, ident, names in entries:
+            if (kind, ident) in seen:
+                raise ValueError(f"{kind} {ident!r} is listed twice")
+            seen.add((kind, ident))
+            unknown = [n for n in names if n not in self.experiments]
+            if unknown:
+                raise ValueError(f"{kind} {ident!r}: unknown experiment {unknown[0]!r}")
         return self
 
 
