@@ -13,14 +13,22 @@ Exit codes (all commands):
 130   interrupted (Ctrl-C); nothing half-written is left looking finished
 ====  ==========================================================================
 
+Streams, the same for every command: stdout carries data only (``--json`` output, the tables
+and analyses a command is asked for, the paths of the files it wrote, one a line); every message
+for a human (progress, summaries, warnings, errors) goes to stderr through :func:`say` or
+:func:`fail`, so ``--quiet`` leaves only the errors there and ``--verbose`` adds detail.
+
 Heavy modules are imported inside the commands so that ``mlflc --help`` answers at once.
 """
 
 from __future__ import annotations
 
+import sys
 from enum import IntEnum
 
 import typer
+
+from .. import __version__
 
 
 class ExitCode(IntEnum):
@@ -44,8 +52,7 @@ EXIT_CODES_HELP = (
 )
 
 app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
     "validate, plot and sweep experiments, and export the controller.",
     epilog=EXIT_CODES_HELP,
@@ -60,3 +67,92 @@ def fail(message: str, code: int) -> None:
     """Print ``message`` on stderr and exit with ``code``."""
     typer.echo(message, err=True)
     raise typer.Exit(code)
+
+
+class Verbosity(IntEnum):
+    """How much the commands say on stderr (errors are always printed)."""
+
+    QUIET = 0
+    NORMAL = 1
+    VERBOSE = 2
+
+
+#: Set by the global ``--quiet`` / ``--verbose`` options for the command that runs.
+verbosity = Verbosity.NORMAL
+
+
+def says(level: Verbosity = Verbosity.NORMAL) -> bool:
+    """Whether messages of ``level`` are printed (progress, for one, is not drawn under ``--quiet``)."""
+    return verbosity >= level
+
+
+def say(message, level: Verbosity = Verbosity.NORMAL) -> None:
+    """Print a message for a human (text, or a rich table) on stderr when the verbosity is at least ``level``."""
+    if not says(level):
+        return
+    if isinstance(message, str):
+        typer.echo(message, err=True)
+    else:
+        show(message, err=True)
+
+
+def show(renderable, err: bool = False) -> None:
+    """Print a rich renderable (a table) on stdout (``err``: stderr), its text as given (no markup).
+
+    On a terminal with rich's colours and the terminal's width; in a pipe or a file as plain lines
+    that are never wrapped and carry no trailing blanks.
+    """
+    from rich.console import Console
+
+    stream = sys.stderr if err else sys.stdout
+    if stream.isatty():
+        Console(file=stream, markup=False, emoji=False, highlight=False).print(renderable)
+        return
+    plain = Console(file=stream, markup=False, emoji=False, highlight=False, width=PLAIN_WIDTH, color_system=None)
+    with plain.capture() as captured:
+        plain.print(renderable)
+    stream.write("".join(line.rstrip() + "\n" for line in captured.get().splitlines()))
+
+
+#: Line width of the plain text of :func:`show`: wide enough never to wrap a table row.
+PLAIN_WIDTH = 10_000
+
+
+def text_table(*columns: str | tuple[str, str]):
+    """A rich table in the style of every command: a header, a rule under it, no frame.
+
+    ``columns`` are headers, or (header, justify) pairs.
+    """
+    from rich import box
+    from rich.table import Table
+
+    table = Table(box=box.SIMPLE_HEAD, show_edge=False, pad_edge=False)
+    for column in columns:
+        header, justify = (column, "left") if isinstance(column, str) else column
+        table.add_column(header, justify=justify)  # type: ignore[arg-type]
+    return table
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"mlflc {__version__}")
+        raise typer.Exit(ExitCode.OK)
+
+
+@app.callback(invoke_without_command=True)
+def global_options(
+    ctx: typer.Context,
+    version: bool = typer.Option(
+        False, "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+    ),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Only errors on stderr: no progress, summaries, warnings."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="More on stderr: resolved paths, workers, timings."),
+) -> None:
+    """Set the verbosity of the command that follows; without a command, print the help."""
+    global verbosity
+    if quiet and verbose:
+        fail("mlflc: give --quiet or --verbose, not both", ExitCode.INVALID)
+    verbosity = Verbosity.QUIET if quiet else Verbosity.VERBOSE if verbose else Verbosity.NORMAL
+    if ctx.invoked_subcommand is None:
+        typer.echo(ctx.get_help())
+        raise typer.Exit(ExitCode.OK)

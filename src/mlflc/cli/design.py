@@ -8,12 +8,20 @@ from pathlib import Path
 import typer
 
 from ..paper import NORMALIZATION
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, Verbosity, app, fail, say, show, text_table
 
 JOINTS = ("θ1 stance", "θ2 torso", "θ3 swing")
 
+_EXAMPLE = """
+Example: the Fig. 9 design, with the gains Lemma 3 needs at the start of its walk; the same poles as JSON:
 
-@app.command("design")
+mlflc design --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --config configs/paper/fig09_small_error.yaml
+
+mlflc design --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --json
+"""
+
+
+@app.command("design", epilog=_EXAMPLE)
 def design_command(
     poles: str | None = typer.Option(
         None, "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
@@ -27,10 +35,7 @@ def design_command(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the whole analysis as JSON on stdout."),
 ):
-    """Characteristic polynomial, scaling factors and the sliding motion of a design (Sections V–VI, E4, E19).
-
-    Example: mlflc design --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --config configs/paper/fig09_small_error.yaml
-    """
+    """Characteristic polynomial, scaling factors and the sliding motion of a design (Sections V–VI, E4, E19)."""
     from .. import design
     from ..config import ConfigError, load_config
 
@@ -41,6 +46,7 @@ def design_command(
                 experiment = load_config(config, [f"controller.poles=[{poles}]"] if poles else [])
             except ConfigError as exc:
                 raise UserError(str(exc)) from None
+            say(f"design: {config.resolve()} ({experiment.name})", Verbosity.VERBOSE)
             parsed = experiment.controller.poles
             matrix = experiment.controller.design_matrix()
             normalization = experiment.controller.normalization
@@ -68,8 +74,26 @@ def design_command(
         lemma = lemma3_at(experiment)
     if as_json:
         typer.echo(json.dumps(_as_json(parsed, coeff, matrix, rhp, sliding, lemma, experiment)))
-        return
-    _print_text(parsed, coeff, matrix, normalization, rhp, sliding, lemma, experiment)
+    else:
+        _print_text(parsed, coeff, matrix, normalization, rhp, sliding, lemma, experiment)
+    _warn(rhp, sliding)
+
+
+def _warn(rhp, sliding) -> None:
+    """What a design's user should know: a shared rate per joint (E19), right-half-plane poles (E4)."""
+    from .. import design
+
+    if sliding["shared_rate"] is not None:
+        say(
+            f"warning: the design reduces to one shared rate per joint: on the switching manifold every "
+            f"joint's error decays as ė = −{sliding['shared_rate']:.4g}·e, whatever the complex poles; they only "
+            "weight the joints within each surface (E19)"
+        )
+    if rhp:
+        say(
+            f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
+            "(as in the paper; they are not closed-loop poles, E4)"
+        )
 
 
 def _as_json(parsed, coeff, matrix, rhp, sliding, lemma, experiment) -> dict:
@@ -104,34 +128,25 @@ def _print_text(parsed, coeff, matrix, normalization, rhp, sliding, lemma, exper
         terms = " ".join(f"{c:+.6g}·ϑ^{5 - k}" if k < 5 else f"{c:+.6g}" for k, c in enumerate(coeff))
         typer.echo(f"poles:             {', '.join(design.format_pole(p) for p in parsed)}")
         typer.echo(f"characteristic:    {terms}")
-    typer.echo(f"scaling factors (÷ {normalization:g}), columns x1 ẋ1 x2 ẋ2 x3 ẋ3:")
+    typer.echo(f"scaling factors (÷ {normalization:g}):")
+    factors = text_table("", *((column, "right") for column in ("x1", "ẋ1", "x2", "ẋ2", "x3", "ẋ3")))
     for l, row in enumerate(matrix, start=1):
-        typer.echo(f"  S{l}  " + "  ".join(f"{v:10.5g}" for v in row))
+        factors.add_row(f"S{l}", *(f"{v:.5g}" for v in row))
+    show(factors)
     typer.echo("coefficients per joint (angle, rate) in each surface:")
+    coefficients = text_table("", *((joint, "right") for joint in JOINTS))
     for l in range(3):
-        cells = "   ".join(
-            f"{sliding['angle_coefficients'][l, j]:9.4g}, {sliding['rate_coefficients'][l, j]:9.4g}" for j in range(3)
+        coefficients.add_row(
+            f"S{l + 1}",
+            *(f"{sliding['angle_coefficients'][l, j]:.4g}, {sliding['rate_coefficients'][l, j]:.4g}" for j in range(3)),
         )
-        typer.echo(f"  S{l + 1}  {cells}")
+    show(coefficients)
     rates = ", ".join(f"{name} {r:.4g}" for name, r in zip(JOINTS, sliding["joint_rates"]))
     eigen = ", ".join(
         design.format_pole(complex(round(z.real, 6), round(z.imag, 6))) for z in sliding["sliding_eigenvalues"]
     )
     typer.echo(f"on the switching manifold (ė = Λe): decay rate of each joint's own error {rates} 1/s;")
     typer.echo(f"  eigenvalues of Λ {eigen} 1/s; coupling between joints {sliding['coupling']:.3g}")
-    if sliding["shared_rate"] is not None:
-        typer.echo(
-            f"warning: the design reduces to one shared rate per joint: on the switching manifold every "
-            f"joint's error decays as ė = −{sliding['shared_rate']:.4g}·e, whatever the complex poles; they only "
-            "weight the joints within each surface (E19)",
-            err=True,
-        )
-    if rhp:
-        typer.echo(
-            f"warning: right-half-plane poles {', '.join(design.format_pole(p) for p in rhp)} "
-            "(as in the paper; they are not closed-loop poles, E4)",
-            err=True,
-        )
     if lemma is not None:
         gains = experiment.controller.gains
         typer.echo(

@@ -7,10 +7,20 @@ from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, Verbosity, app, fail, say
 
 #: ``--format`` values and the node formats each writes.
 FORMAT_CHOICES = {"fll": ("fll",), "fis": ("fis",), "both": ("fll", "fis")}
+
+_EXAMPLE = """
+Example: the Fig. 9 design's controller, from its experiment file or from its poles:
+
+mlflc export configs/paper/fig09_small_error.yaml --out fsc_export
+
+mlflc export --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --gains 1500,1000,1500 --out fsc_export --force
+
+stdout: the files written, one a line (--json: as a JSON list).
+"""
 
 
 def number_list(text: str, option: str) -> list[float]:
@@ -59,7 +69,7 @@ def controller_from_items(items: list[str]):
         raise UserError(str(exc)) from None
 
 
-@app.command("export")
+@app.command("export", epilog=_EXAMPLE)
 def export_command(
     items: list[str] | None = typer.Argument(
         None,
@@ -93,8 +103,6 @@ def export_command(
     cascade.json wires them (Fig. 4): the 3 x 6 scaling factors, the gains G_u, the sign u_l = -G_l,u Γ_l.
 
     Nothing is overwritten without --force.
-
-    Example: mlflc export --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --out fsc_export
     """
     items = items or []
     pole_options = {"--normalization": normalization, "--gains": gains, "--labels": labels, "--levels": levels}
@@ -116,6 +124,8 @@ def export_command(
             controller = controller_from_items(items)
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
+    source = f"poles {poles}" if poles is not None else Path(next(i for i in items if "=" not in i)).resolve()
+    say(f"export: the controller of {source} into {out.resolve()}", Verbosity.VERBOSE)
 
     from ..export import export_controller
 
@@ -137,4 +147,4 @@ def export_command(
         typer.echo(json.dumps([str(p) for p in written]))
     else:
         for path in written:
-            typer.echo(f"wrote {path}", err=True)
+            typer.echo(str(path))

@@ -4,19 +4,34 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, app, fail
+from .app import ExitCode, Verbosity, app, fail, say, text_table
 
 _PLOT_KINDS_HELP = (
     "trajectories, stick, torques, surfaces, phase, steps, fsc, compare (2+ runs), animate, "
     "all (every static kind + index.html; the default). Repeat for several."
 )
 
+_EXAMPLE = """
+Example: a 2 s Fig. 9 walk (run prints its run directory on stdout), then its trajectories and stick diagram:
 
-@app.command("plot")
+mlflc plot "$(mlflc --quiet run configs/paper/fig09_small_error.yaml simulation.duration=2)" \\
+    --kind trajectories --kind stick
+
+Table 2's two designs side by side (Fig. 6), as PDF into one folder:
+
+mlflc plot "$(mlflc -q run configs/paper/table2_pole_0.2.yaml)" "$(mlflc -q run configs/paper/table2_pole_1.0.yaml)" \\
+    --kind compare --format pdf --out table2
+
+stdout: the files written, one a line (--json: as a JSON list); the Table 2 comparison goes to stderr.
+"""
+
+
+@app.command("plot", epilog=_EXAMPLE)
 def plot_command(
     paths: list[Path] = typer.Argument(
         ..., metavar="PATH", help="Run directories or result.h5 files (several: compare), sweep or stability files."
@@ -54,6 +69,7 @@ def plot_command(
     stability_files = [p for p in paths if plots.is_stability_file(p)]
     run_paths = [p for p in paths if p not in sweep_files and p not in stability_files]
     written: list[Path] = []
+    clock = time.perf_counter()
     try:
         # Everything is read and checked first, so that bad input writes nothing.
         plots.check_options(fmt, dpi, stick_interval)
@@ -79,6 +95,10 @@ def plot_command(
         typer.echo(json.dumps([str(p) for p in written]))
     else:
         for path in written:
-            typer.echo(str(path), err=True)
+            typer.echo(str(path))
+    say(f"plot: {len(written)} files in {time.perf_counter() - clock:.1f} s", Verbosity.VERBOSE)
     if runs and "compare" in plots.resolve_kinds(kinds or ["all"], len(runs)):
-        typer.echo(plots.table_text(runs), err=True)
+        table = text_table(*(c if k < 3 else (c, "right") for k, c in enumerate(plots.TABLE_COLUMNS)))
+        for row in plots.table_rows(runs):
+            table.add_row(*row)
+        say(table)

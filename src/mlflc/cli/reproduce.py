@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, Verbosity, app, fail, say, text_table
 
 DEFAULT_CLAIMS = Path("configs/paper/claims.yaml")
 REPORT_FILES = ("report.json", "report.md", "report.html")
@@ -23,6 +22,8 @@ mlflc reproduce --only fig09-walks --only table2-pi-order --members 32 --out /tm
 
 Exit 0: every verdict is the one the claims file expects; 5: one differs (a regression or an
 improvement); 2: a bad claims file or option, or a report already in --out (nothing run).
+
+stdout: the files written, one a line (--json: the report as JSON); progress and verdicts: stderr.
 """
 
 
@@ -72,13 +73,9 @@ def reproduce_command(
     executor = None
     try:
         executor = make_executor(workers, scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None)
+        say(f"reproduce: {claims_file.resolve()} on {executor.label}, report into {out.resolve()}", Verbosity.VERBOSE)
         done = reproduce(
-            claims_file,
-            members,
-            only or [],
-            out,
-            executor,
-            progress=lambda text: typer.echo(f"reproduce: {text}", err=True),
+            claims_file, members, only or [], out, executor, progress=lambda text: say(f"reproduce: {text}")
         )
     except KeyboardInterrupt:
         raise
@@ -91,7 +88,7 @@ def reproduce_command(
             executor.close(cancel=True)
     report = report_json(done, started)
     _remove_stale_figures(out, report)
-    write_report(report, out, markdown_copy)
+    written = write_report(report, out, markdown_copy) + [out / figure["file"] for figure in report["figures"]]
     if junit is not None:
         cases = [
             {
@@ -104,9 +101,12 @@ def reproduce_command(
             }
             for r in done.results
         ]
-        write_text(junit, junit_xml("mlflc reproduce", cases))
+        written.append(write_text(junit, junit_xml("mlflc reproduce", cases)))
     if as_json:
         typer.echo(json.dumps(report, ensure_ascii=False))
+    else:
+        for path in written:
+            typer.echo(str(path))
     _print_summary(done, out)
     raise typer.Exit(ExitCode.EXPECTATION if done.differing else ExitCode.OK)
 
@@ -142,19 +142,20 @@ def _remove_stale_figures(out: Path, report: dict) -> None:
 
 
 def _print_summary(done, out: Path) -> None:
-    from rich.console import Console
-    from rich.table import Table
+    from rich.console import Group
 
     from ..reproduce.claims import VERDICT_MARKS
 
-    table = Table(title=f"{len(done.results)} claims, {done.seconds:.0f} s", title_justify="left")
-    for column in ("claim", "verdict", "expected"):
-        table.add_column(column)
+    table = text_table("claim", "verdict", "expected")
     for r in done.results:
         style = None if r.as_expected else "bold red"
         table.add_row(r.claim.id, f"{VERDICT_MARKS[r.verdict]} {r.verdict}", r.claim.expected, style=style)
-    console = Console(file=sys.stderr, highlight=False)
-    console.print(table)
     differing = done.differing
     summary = f"{len(done.results) - len(differing)} of {len(done.results)} verdicts as expected; report in {out}/"
-    console.print(summary + (f"; differing: {', '.join(r.claim.id for r in differing)}" if differing else ""))
+    say(
+        Group(
+            f"{len(done.results)} claims, {done.seconds:.0f} s",
+            table,
+            summary + (f"; differing: {', '.join(r.claim.id for r in differing)}" if differing else ""),
+        )
+    )

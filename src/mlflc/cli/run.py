@@ -10,10 +10,28 @@ from pathlib import Path
 
 import typer
 
-from .app import SEVERITY, ExitCode, UserError, app, fail
+from .app import SEVERITY, ExitCode, UserError, Verbosity, app, fail, say, text_table
 
 #: A folder's claims of the paper (``mlflc reproduce``) are not an experiment.
 CLAIMS_FILE = "claims.yaml"
+
+_RUN_EXAMPLE = """
+Example: the Fig. 9 walk, its metrics as JSON; a shorter walk with other poles; every experiment of the paper:
+
+mlflc run configs/paper/fig09_small_error.yaml --json
+
+mlflc run configs/paper/fig09_small_error.yaml simulation.duration=2 'controller.poles=[-1,-6+5j,-6-5j,6+5j,6-5j]'
+
+mlflc run configs/paper/
+
+stdout: the run directories written, one a line (--json: the JSON); the summary goes to stderr.
+"""
+
+_VALIDATE_EXAMPLE = """
+Example: every shipped experiment, as JSON (one object per file):
+
+mlflc validate configs/paper/ configs/varying_speed.yaml --json
+"""
 
 
 def experiment_files(paths: list[str]) -> list[Path]:
@@ -38,31 +56,45 @@ def format_vector(v) -> str:
     return "[" + ", ".join("—" if x != x else f"{x:.4g}" for x in v) + "]"
 
 
-def summary_single(run_dir: Path, name: str, status: str, reason: str, metrics: dict) -> str:
+def summary_single(run_dir: Path, name: str, status: str, reason: str, metrics: dict):
+    """The metrics of one run as a table (metric, value, unit) under a line of its outcome."""
+    from rich.console import Group
+
     from ..metrics import BY_NAME
 
-    lines = [f"{name}: {status}{' - ' + reason if reason else ''}   ({run_dir})"]
+    table = text_table("metric", "value", "unit")
     for key, value in metrics.items():
         text = format_vector(value) if hasattr(value, "__len__") else f"{value:.6g}"
-        lines.append(f"  {key:<20} {text:<40} {BY_NAME[key].unit}")
-    return "\n".join(lines)
+        table.add_row(key, text, BY_NAME[key].unit)
+    return Group(f"{name}: {status}{' - ' + reason if reason else ''}   ({run_dir})", table)
 
 
-def summary_table(rows) -> str:
-    header = (
-        f"{'experiment':<24} {'status':<10} {'PI':>9} {'rms error θ1,θ2,θ3 (deg)':<28} {'steps':>5} {'dist m':>7}  run"
+def summary_table(rows):
+    """One row per experiment of a batch; an experiment that raised has its message as its run."""
+    table = text_table(
+        "experiment",
+        "status",
+        ("PI", "right"),
+        "rms error θ1,θ2,θ3 (deg)",
+        ("steps", "right"),
+        ("dist m", "right"),
+        "run",
     )
-    lines = [header, "-" * len(header)]
     for row in rows:
         if row["status"] == "error":
-            lines.append(f"{row['name']:<24} {'error':<10} {row['message']}")
+            table.add_row(row["name"], "error", "", "", "", "", row["message"])
             continue
         m = row["metrics"]
-        lines.append(
-            f"{row['name']:<24} {row['status']:<10} {m['performance_index']:>9.4g} "
-            f"{format_vector(m['rms_error_deg']):<28} {m['steps']:>5} {m['distance']:>7.3f}  {row['run_dir']}"
+        table.add_row(
+            row["name"],
+            row["status"],
+            f"{m['performance_index']:.4g}",
+            format_vector(m["rms_error_deg"]),
+            str(m["steps"]),
+            f"{m['distance']:.3f}",
+            row["run_dir"],
         )
-    return "\n".join(lines)
+    return table
 
 
 def experiments_from_items(command: str, items: list[str]):
@@ -100,13 +132,13 @@ def experiment_from_sweep(path: Path, row: int | None, overrides: list[str]):
     return experiment_from_data(experiment.to_dict(), f"{path}[row {row}]", experiment.name, overrides)
 
 
-@app.command("run")
+@app.command("run", epilog=_RUN_EXAMPLE)
 def run_command(
     items: list[str] | None = typer.Argument(
         None, metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
     ),
     out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of a table on stderr."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of the run directories."),
     from_sweep: Path | None = typer.Option(
         None, "--from-sweep", metavar="SWEEP.h5", help="Re-run one design of a sweep file, with its full time series."
     ),
@@ -144,6 +176,7 @@ def run_command(
                 experiments = [experiment_from_sweep(from_sweep, row, items)]
             except ConfigError as exc:
                 raise UserError(str(exc)) from None
+            sources = [f"{from_sweep} row {row}"]
             single_file = True
         else:
             if row is not None:
@@ -153,6 +186,7 @@ def run_command(
             if errors:
                 raise UserError("\n".join(message for _, message in errors))
             experiments = [experiment for _, experiment in loaded]
+            sources = [str(file) for file, _ in loaded]
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
 
@@ -166,9 +200,11 @@ def run_command(
         from ..sweep import make_executor
 
         executor = make_executor(workers)
+        say(f"run: ensemble members on {executor.label}", Verbosity.VERBOSE)
     rows, codes, cases = [], [], []
     try:
-        for experiment in experiments:
+        for source, experiment in zip(sources, experiments):
+            say(f"run: {source} -> {experiment.name} (config_sha256 {experiment.sha256()[:8]})", Verbosity.VERBOSE)
             started = utc_now()
             clock = time.perf_counter()
             progress = RunProgress(experiment.name, experiment.simulation.duration, sys.stderr)
@@ -211,6 +247,10 @@ def run_command(
             walked = status == "completed" and ensemble.walked == ensemble.members
             codes.append(ExitCode.EXPECTATION if failed else ExitCode.OK if walked else ExitCode.FELL)
             elapsed = time.perf_counter() - clock
+            say(
+                f"run: {experiment.name}: {elapsed:.2f} s, of which kernel {raw['wall_time']:.2f} s -> {run_dir}",
+                Verbosity.VERBOSE,
+            )
             cases.append(
                 {
                     "classname": experiment.name,
@@ -223,10 +263,12 @@ def run_command(
                 {"classname": experiment.name, "name": o.text, "failure": None if o.passed else o.message()}
                 for o in outcomes
             ]
-            if not as_json and len(experiments) == 1:
-                typer.echo(summary_single(run_dir, experiment.name, status, raw["reason"], metrics), err=True)
+            if not as_json:
+                typer.echo(str(run_dir))
+            if len(experiments) == 1:
+                say(summary_single(run_dir, experiment.name, status, raw["reason"], metrics))
                 if ensemble.members > 1:
-                    typer.echo(summary_ensemble(ensemble), err=True)
+                    say(summary_ensemble(ensemble))
             for outcome in failed:
                 typer.echo(f"{experiment.name}: expectation failed: {outcome.message()}", err=True)
     finally:
@@ -236,41 +278,53 @@ def run_command(
         write_text(junit, junit_xml("mlflc run", cases))
     if as_json:
         typer.echo(json.dumps(rows[0] if single_file else rows))
-    elif len(experiments) > 1:
-        typer.echo(summary_table(rows), err=True)
+    if len(experiments) > 1:
+        say(summary_table(rows))
     elif rows[0]["status"] == "error":
         typer.echo(f"{rows[0]['name']}: error: {rows[0]['message']}", err=True)
     raise typer.Exit(max(codes, key=lambda c: SEVERITY[c]))
 
 
-def summary_ensemble(ensemble) -> str:
-    """Median [interquartile range], min–max of the main metrics over an ensemble's members."""
+def summary_ensemble(ensemble):
+    """Median, interquartile range and min–max of the main metrics over an ensemble's members, as a table."""
     import numpy as np
+    from rich.console import Group
 
-    lines = [f"  ensemble of {ensemble.members}: {ensemble.walked} walked ({ensemble.walked / ensemble.members:.0%})"]
+    table = text_table("metric", "median", "IQR", "range")
     for name in ("absolute_index", "performance_index", "rms_error_deg", "max_error_deg", "steps"):
-        stats = ensemble.summary(name)
-        lines.append(
-            f"    {name:<20} median {format_vector(np.atleast_1d(stats['median']))} "
-            f"IQR {format_vector(np.atleast_1d(stats['q25']))}–{format_vector(np.atleast_1d(stats['q75']))} "
-            f"range {format_vector(np.atleast_1d(stats['min']))}–{format_vector(np.atleast_1d(stats['max']))}"
-        )
-    return "\n".join(lines)
+        stats = {key: format_vector(np.atleast_1d(value)) for key, value in ensemble.summary(name).items()}
+        table.add_row(name, stats["median"], f"{stats['q25']}–{stats['q75']}", f"{stats['min']}–{stats['max']}")
+    return Group(
+        f"ensemble of {ensemble.members}: {ensemble.walked} walked ({ensemble.walked / ensemble.members:.0%})", table
+    )
 
 
-@app.command("validate")
+@app.command("validate", epilog=_VALIDATE_EXAMPLE)
 def validate_command(
     items: list[str] = typer.Argument(
         ..., metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
     ),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print {file, name, valid, error} on stdout: one object, a list for several files."
+    ),
 ):
     """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
     try:
-        loaded, errors, _ = experiments_from_items("validate", items)
+        loaded, errors, single_file = experiments_from_items("validate", items)
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
-    for file, _ in loaded:
-        typer.echo(f"ok: {file}", err=True)
+    if as_json:
+        order = experiment_files([i for i in items if "=" not in i])
+        entries = sorted(
+            [(file, {"file": str(file), "name": e.name, "valid": True, "error": None}) for file, e in loaded]
+            + [(file, {"file": str(file), "name": None, "valid": False, "error": message}) for file, message in errors],
+            key=lambda entry: order.index(entry[0]),
+        )
+        reports = [report for _, report in entries]
+        typer.echo(json.dumps(reports[0] if single_file else reports))
+    for file, experiment in loaded:
+        say(f"ok: {file}")
+        say(f"  {experiment.name}, config_sha256 {experiment.sha256()}", Verbosity.VERBOSE)
     for _, message in errors:
         typer.echo(message, err=True)
     raise typer.Exit(ExitCode.INVALID if errors else ExitCode.OK)

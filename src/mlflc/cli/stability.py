@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, app, fail
+from .app import ExitCode, UserError, Verbosity, app, fail, say
 
 _EXAMPLE = """
 Example: Fig. 9's gait, with push recovery at mid-step and a basin slice over θ1 and θ̇1 offsets:
@@ -17,6 +17,8 @@ mlflc stability configs/paper/fig09_small_error.yaml --push --basin theta1,theta
 
 Exit 0: measured (an unstable verdict is a result too); 2: invalid input, nothing written;
 3: the walk falls from its own start (no gait to analyse), nothing written.
+
+stdout: the stability file written (--json: the numbers as JSON); progress and the summary go to stderr.
 """
 
 
@@ -126,8 +128,9 @@ def stability_command(
     executor = None
     try:
         executor = make_executor(workers, scheduler)
+        say(f"stability: {Path(source).resolve()} -> {experiment.name}, on {executor.label}", Verbosity.VERBOSE)
         result = stability.analyze(
-            experiment, options, executor, progress=lambda text: typer.echo(f"{experiment.name}: {text}", err=True)
+            experiment, options, executor, progress=lambda text: say(f"{experiment.name}: {text}")
         )
     except ConfigError as exc:
         fail(f"stability: {exc}", ExitCode.INVALID)
@@ -148,10 +151,8 @@ def stability_command(
         fail(f"stability: {exc}", ExitCode.INVALID)
     except OSError as exc:
         fail(f"stability: cannot write into {out}: {exc}", ExitCode.ERROR)
-    if as_json:
-        typer.echo(json.dumps({"file": str(path), **result.as_json()}))
-    else:
-        typer.echo(result.summary_text(path), err=True)
+    typer.echo(json.dumps({"file": str(path), **result.as_json()}) if as_json else str(path))
+    say(result.summary_text(path))
 
 
 def _push_options(push: bool, step, phase, duration, tolerance):

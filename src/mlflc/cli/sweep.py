@@ -9,10 +9,47 @@ from pathlib import Path
 
 import typer
 
-from .app import ExitCode, app, fail
+from .app import ExitCode, Verbosity, app, fail, say, says, show, text_table
+
+_EXAMPLE = """
+Example: the pole grid around the Fig. 9 design (1,448 designs, about a minute on two cores);
+
+then its ten best designs, and the five that track the stance leg best:
+
+mlflc sweep-poles configs/sweeps/poles_grid.yaml
+
+mlflc sweep-poles --top 10 sweeps/poles_grid.h5
+
+mlflc sweep-poles --top 5 --by 'rms_error_deg[0]' sweeps/poles_grid.h5
+
+stdout: the sweep file written (--json: the summary as JSON) or the --top table; progress, summary: stderr.
+"""
 
 
-@app.command("sweep-poles")
+def top_table(rows: list[dict]):
+    """The rows of :func:`mlflc.sweep.top_designs` as a table: rank, row, name, the axes, poles, the metric."""
+    axes = list(rows[0]["axes"])
+    table = text_table(
+        ("rank", "right"),
+        ("row", "right"),
+        "name",
+        *((a, "right") for a in axes),
+        "poles",
+        (rows[0]["metric"], "right"),
+    )
+    for r in rows:
+        table.add_row(
+            str(r["rank"]),
+            str(r["row"]),
+            r["name"] or "-",
+            *(f"{v:.5g}" if isinstance(v, float) else str(v) for v in (r["axes"][a] for a in axes)),
+            r["poles"],
+            f"{r['value']:.6g}",
+        )
+    return table
+
+
+@app.command("sweep-poles", epilog=_EXAMPLE)
 def sweep_poles_command(
     source: Path = typer.Argument(
         ..., metavar="SWEEP.yaml|SWEEP.h5", help="A sweep spec to run, or (with --top) a sweep file to read."
@@ -86,7 +123,12 @@ def sweep_poles_command(
             rows = sweeps.top_designs(source, top, *([by] if by else []))
         except ConfigError as exc:
             fail(f"sweep-poles: {exc}", ExitCode.INVALID)
-        typer.echo(json.dumps(rows) if as_json else sweeps.format_top(rows))
+        if as_json:
+            typer.echo(json.dumps(rows))
+        elif rows:
+            show(top_table(rows))
+        if not rows:
+            say(f"sweep-poles: {source} has no completed designs")
         return
     if source.suffix in (".h5", ".partial"):
         fail(
@@ -97,7 +139,8 @@ def sweep_poles_command(
     plan = None
     try:
         plan = sweeps.load_spec(source, sets)
-        progress = progress_for(plan.name, sys.stderr)
+        say(f"sweep-poles: {source.resolve()} -> {plan.name}, writing into {out.resolve()}", Verbosity.VERBOSE)
+        progress = progress_for(plan.name, sys.stderr) if says() else None
         summary = sweeps.run_sweep(
             plan, out, workers=workers, scheduler=scheduler, resume=resume, fail_fast=fail_fast, progress=progress
         )
@@ -116,22 +159,20 @@ def sweep_poles_command(
         raise
     except (OSError, sweeps.WorkersLost) as exc:  # a full disk, a folder without write access, dying workers
         fail(f"sweep-poles: {exc}", ExitCode.ERROR)
-    if as_json:
-        typer.echo(json.dumps(summary.as_json()))
+    typer.echo(json.dumps(summary.as_json()) if as_json else str(summary.path))
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
     where = (
         "already complete"
         if summary.complete and not summary.ran
         else f"in {summary.elapsed:.1f} s on {summary.executor}"
     )
-    typer.echo(f"{summary.name}: {summary.n_designs} designs ({counts}) {where} -> {summary.path}", err=True)
+    say(f"{summary.name}: {summary.n_designs} designs ({counts}) {where} -> {summary.path}")
     if summary.best:
         best = summary.best
-        typer.echo(
+        say(
             f"  best {best['metric']} {best['value']:.6g} (performance_index {best['performance_index']:.4g}): "
             f"row {best['row']}"
-            f"{' (' + best['name'] + ')' if best['name'] else ''}, poles {best['poles']}",
-            err=True,
+            f"{' (' + best['name'] + ')' if best['name'] else ''}, poles {best['poles']}"
         )
     if summary.stopped:
         typer.echo(f"  --fail-fast stopped at {summary.stopped}; continue with --resume", err=True)

@@ -44,7 +44,7 @@ from ..results import atomic_write
 from ..stability import is_stability_file
 from ..sweep import available_cores
 from .basin import plot_stability, stability_figure
-from .compare import compare_figure, table_text
+from .compare import TABLE_COLUMNS, compare_figure, table_rows
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
 from .phase import default_phase_step, phase_figure, step_window
@@ -63,6 +63,7 @@ __all__ = [
     "FORMATS",
     "KINDS",
     "RUN_KINDS",
+    "TABLE_COLUMNS",
     "RunData",
     "SweepPlot",
     "animate",
@@ -89,7 +90,7 @@ __all__ = [
     "surfaces_figure",
     "sweep_figure",
     "sweep_output_dir",
-    "table_text",
+    "table_rows",
     "torques_figure",
     "trajectories_figure",
     "write_sweep_plot",

@@ -46,18 +46,6 @@ def table_rows(runs) -> list[list[str]]:
     return rows
 
 
-def table_text(runs) -> str:
-    """The Table 2 comparison as aligned plain text (what ``mlflc plot --kind compare`` prints)."""
-    rows = [list(TABLE_COLUMNS), *table_rows(runs)]
-    widths = [max(len(row[c]) for row in rows) for c in range(len(TABLE_COLUMNS))]
-    lines = [
-        "  ".join(cell.ljust(w) if c < 3 else cell.rjust(w) for c, (cell, w) in enumerate(zip(row, widths)))
-        for row in rows
-    ]
-    lines.insert(1, "-" * len(lines[0]))
-    return "\n".join(lines)
-
-
 def compare_figure(runs):
     """Joint angles and tracking errors of two or more runs overlaid, and their Table 2 row.
 

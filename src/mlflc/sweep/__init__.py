@@ -12,7 +12,7 @@
 """
 
 from .executors import WorkersLost, available_cores, make_executor
-from .query import experiment_from_row, format_top, metric_column, poles_text, ranked_rows, text, top_designs
+from .query import experiment_from_row, metric_column, poles_text, ranked_rows, text, top_designs
 from .runner import SweepSummary, run_sweep
 from .spec import Axis, SweepError, SweepPlan, load_spec, plan_from_data
 from .store import KIND, open_sweep, output_paths
@@ -26,7 +26,6 @@ __all__ = [
     "WorkersLost",
     "available_cores",
     "experiment_from_row",
-    "format_top",
     "load_spec",
     "make_executor",
     "metric_column",

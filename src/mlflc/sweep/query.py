@@ -98,34 +98,6 @@ def top_designs(path, k: int, by: str = RANKING_METRIC) -> list[dict]:
         ]
 
 
-def format_top(rows: list[dict]) -> str:
-    """The rows of :func:`top_designs` as a text table."""
-    if not rows:
-        return "no completed designs"
-    axes = list(rows[0]["axes"])
-    metric = rows[0]["metric"]
-
-    def cell(v):
-        return f"{v:.5g}" if isinstance(v, float) else str(v)
-
-    header = ["rank", "row", "name", *axes, "poles", metric]
-    table = [
-        [str(r["rank"]), str(r["row"]), r["name"] or "-"]
-        + [cell(r["axes"][a]) for a in axes]
-        + [r["poles"], f"{r['value']:.6g}"]
-        for r in rows
-    ]
-    widths = [max(len(h), *(len(line[i]) for line in table)) for i, h in enumerate(header)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
-    lines += [
-        "  ".join(
-            c.rjust(w) if i != 2 and i != len(header) - 2 else c.ljust(w) for i, (c, w) in enumerate(zip(line, widths))
-        )
-        for line in table
-    ]
-    return "\n".join(lines)
-
-
 def experiment_from_row(path, row: int) -> Experiment:
     """The full experiment of one design of a sweep file, to re-run it with its time series.
 

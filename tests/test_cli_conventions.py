@@ -1,0 +1,366 @@
+"""The command line as its ecosystem expects it (clig.dev, click/typer): version, help, completion,
+examples that run, and one stream policy for every command (data on stdout, messages on stderr)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import typer
+import yaml
+from typer.testing import CliRunner
+
+import mlflc
+from conftest import FIG09, PAPER, ROOT, VARYING, invoke
+from mlflc.cli import app
+from mlflc.config import load_config
+from plot_helpers import make_run, make_sweep
+
+EXE = Path(sys.executable).with_name("mlflc")
+COMMANDS = sorted(typer.main.get_command(app).commands)
+FIG09_POLES = "-0.1794,-6+5j,-6-5j,6+5j,6-5j"
+#: A terminal wide enough that help text is not wrapped (typer's rich help reads TERMINAL_WIDTH at import).
+WIDE = {"TERMINAL_WIDTH": "400"}
+#: Examples left out of test_examples_run_from_the_repository_root: a minute or more each
+#: (the 1,448-design grid, 1,200-member ensembles, the whole paper); their paths are checked.
+SLOW_EXAMPLES = {"sweep-poles", "stability", "reproduce"}
+
+
+def mlflc_process(*args, env=None, **options):
+    """The installed console script (its real ``main()``), output captured as text."""
+    return subprocess.run([str(EXE), *map(str, args)], capture_output=True, text=True, env=env, **options)
+
+
+def help_output(*args) -> str:
+    """``mlflc ARGS`` in this process, its help on stdout."""
+    result = CliRunner().invoke(app, [str(a) for a in args], prog_name="mlflc")
+    assert result.exit_code == 0, result.output
+    return result.stdout
+
+
+def flat(text: str) -> str:
+    """Help output as one line of words: panel borders and line breaks (rich wraps at spaces) removed."""
+    return re.sub(r"\s+", " ", re.sub(r"[│╭╮╰╯─]", " ", text))
+
+
+def documented_texts(name: str) -> list[str]:
+    """The help texts of a command as written: its docstring, epilog, and each parameter's help."""
+    command = typer.main.get_command(app).commands[name]
+    return [command.help or "", command.epilog or ""] + [getattr(p, "help", None) or "" for p in command.params]
+
+
+def examples(name: str) -> list[str]:
+    """The example command lines of a command's epilog: paragraphs that start with ``mlflc``."""
+    epilog = typer.main.get_command(app).commands[name].epilog or ""
+    return [p.strip() for p in re.split(r"\n\s*\n", epilog) if p.strip().startswith("mlflc ")]
+
+
+# ----------------------------------------------------------------------------- version, help, completion
+
+
+def test_version_prints_mlflc_and_the_version_on_stdout():
+    result = invoke("--version")
+    assert result.exit_code == 0 and result.stdout == f"mlflc {mlflc.__version__}\n" and result.stderr == ""
+    proc = mlflc_process("--version")
+    assert proc.returncode == 0 and proc.stdout == f"mlflc {mlflc.__version__}\n"
+
+
+def test_bare_mlflc_prints_the_help_and_exits_0():
+    proc = mlflc_process(env={**os.environ, **WIDE})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "Usage: mlflc [OPTIONS] COMMAND" in proc.stdout
+    assert all(name in proc.stdout for name in COMMANDS)
+    assert proc.stdout == mlflc_process("--help", env={**os.environ, **WIDE}).stdout
+
+
+@pytest.mark.parametrize("command", ["", *COMMANDS])
+def test_dash_h_is_help_for_the_app_and_every_command(command):
+    args = [command] if command else []
+    short = help_output(*args, "-h")
+    assert short == help_output(*args, "--help")
+    assert f"Usage: mlflc {command}".rstrip() in short and "-h" in short
+
+
+def test_shell_completion_is_installed_and_shown():
+    listed = help_output("--help")
+    assert "--install-completion" in listed and "--show-completion" in listed
+    # Typer detects the shell it runs in; from bash it prints bash's script.
+    proc = subprocess.run(
+        ["bash", "-c", f"{shlex.quote(str(EXE))} --show-completion bash"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "_MLFLC_COMPLETE" in proc.stdout and "complete -o default -F _mlflc_completion mlflc" in proc.stdout
+    # Named explicitly (typer's switch for shells it cannot detect), zsh gets its own script.
+    zsh = mlflc_process(
+        "--show-completion", "zsh", env={**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"}
+    )
+    assert zsh.returncode == 0 and zsh.stdout.startswith("#compdef mlflc")
+
+
+# ----------------------------------------------------------------------------- help texts
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_an_example_whose_files_exist(command):
+    lines = examples(command)
+    assert lines, f"mlflc {command} --help has no example"
+    assert all(line.startswith(f"mlflc {command} ") for line in lines)
+    shown = flat(help_output(command, "--help"))
+    for line in lines:
+        assert flat(line) in shown
+        for path in re.findall(r"configs/[\w./-]+", line):
+            assert (ROOT / path).exists(), path
+
+
+@pytest.mark.parametrize("command", sorted(set(COMMANDS) - SLOW_EXAMPLES))
+def test_examples_run_from_the_repository_root(command, tmp_path):
+    """Each example, run by bash as printed, in a folder that has the repository's configs/."""
+    (tmp_path / "configs").symlink_to(ROOT / "configs")
+    env = {**os.environ, "PATH": f"{EXE.parent}{os.pathsep}{os.environ['PATH']}", "MPLBACKEND": "Agg"}
+    for line in examples(command):
+        proc = subprocess.run(["bash", "-c", line], capture_output=True, text=True, cwd=tmp_path, env=env)
+        assert proc.returncode == 0, f"{line}\n{proc.stderr}"
+        assert proc.stdout.strip(), line
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_shows_its_bracketed_text_literally(command):
+    """Typer renders help as rich markup, where [i] would be a style: it must show as written."""
+    shown = flat(help_output(command, "--help"))
+    written = "\n".join(documented_texts(command))
+    for bracketed in re.findall(r"\\?\[[^\]\n]*\]", written):
+        assert bracketed.replace("\\[", "[") in shown, bracketed
+    if command == "sweep-poles":
+        assert "NAME[i] for one joint" in shown
+
+
+@pytest.mark.parametrize("command", ["", *COMMANDS])
+def test_help_has_no_ticket_references(command):
+    shown = help_output(*([command] if command else []), "--help")
+    assert not re.search(r"#\d+|\b(issue|ticket|todo|fixme|jira)\b|\bgh-\d+", shown, re.IGNORECASE), shown
+
+
+# ----------------------------------------------------------------------------- streams
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    return make_run(tmp_path_factory.mktemp("runs"), FIG09, "simulation.duration=1.2", "expect=[]")
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    grid = {"grid": {"poles.real": [-1.0, -0.5], "poles.pairs[0].re": [-6.0, -5.0]}}
+    return make_sweep(tmp_path_factory.mktemp("sweep"), "streams", grid)
+
+
+@pytest.fixture(scope="module")
+def sweep_spec(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "tiny.yaml"
+    spec = {"name": "tiny", "base": str(FIG09), "overrides": {"simulation.duration": 0.2}}
+    path.write_text(yaml.safe_dump(spec | {"grid": {"poles.real": [-1.0, -0.5]}}))
+    return path
+
+
+#: Per command: its arguments (a function of a fresh output folder and the fixtures), what
+#: stdout holds without --json ("paths" written, a "table" with this header, or nothing), and
+#: what --verbose adds on stderr.
+CASES = {
+    "run": (
+        lambda out, fx: ["run", FIG09, "simulation.duration=0.3", "expect=[]", "--out", out],
+        "paths",
+        "config_sha256",
+    ),
+    "validate": (lambda out, fx: ["validate", FIG09, VARYING], None, "config_sha256"),
+    "check": (lambda out, fx: ["check", fx["run_dir"]], "condition holds", "check: "),
+    "design": (lambda out, fx: ["design", "--poles", FIG09_POLES, "--config", FIG09], "characteristic", "design: "),
+    "export": (lambda out, fx: ["export", "--poles", FIG09_POLES, "--out", out], "paths", "export: the controller"),
+    "plot": (lambda out, fx: ["plot", fx["run_dir"], "--kind", "steps", "--dpi", 40, "--out", out], "paths", "plot: "),
+    "sweep-poles": (
+        lambda out, fx: ["sweep-poles", fx["sweep_spec"], "--workers", 1, "--out", out],
+        "paths",
+        "sweep-poles: ",
+    ),
+    "sweep-poles --top": (lambda out, fx: ["sweep-poles", "--top", 3, fx["sweep_file"]], "rank", None),
+    "stability": (
+        lambda out, fx: ["stability", FIG09, "--members", 24, "--decay-steps", 2, "--workers", 1, "--out", out],
+        "paths",
+        f"stability: {FIG09} -> fig09_small_error",
+    ),
+    "reproduce": (
+        lambda out, fx: [
+            "reproduce",
+            PAPER / "claims.yaml",
+            "--only",
+            "eq29-coefficients",
+            "--workers",
+            1,
+            "--out",
+            out,
+        ],
+        "paths",
+        "reproduce: ",
+    ),
+}
+
+
+def json_lines(text: str) -> list[str]:
+    """Lines of ``text`` that parse as a JSON object or list."""
+    found = []
+    for line in text.splitlines():
+        try:
+            if isinstance(json.loads(line), dict | list):
+                found.append(line)
+        except ValueError:
+            continue
+    return found
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_data_on_stdout_messages_on_stderr(case, tmp_path, run_dir, sweep_file, sweep_spec):
+    arguments, stdout_holds, verbose_marker = CASES[case]
+    fixtures = {"run_dir": run_dir, "sweep_file": sweep_file, "sweep_spec": sweep_spec}
+    folders = iter(tmp_path / name for name in ("json", "normal", "quiet", "verbose"))
+
+    as_json = invoke(*arguments(next(folders), fixtures), "--json")
+    assert as_json.exit_code == 0, as_json.output
+    json.loads(as_json.stdout)  # one JSON document, nothing else
+    assert json_lines(as_json.stderr) == [] and as_json.stderr.strip() != as_json.stdout.strip()
+
+    normal = invoke(*arguments(next(folders), fixtures))
+    assert normal.exit_code == 0, normal.output
+    assert json_lines(normal.stdout) == []
+    if stdout_holds == "paths":
+        lines = normal.stdout.splitlines()
+        assert lines and all(Path(line).exists() for line in lines), normal.stdout
+    elif stdout_holds is None:
+        assert normal.stdout == ""
+    else:
+        assert stdout_holds in normal.stdout
+    assert "warning" not in normal.stdout
+
+    quiet = invoke("--quiet", *arguments(next(folders), fixtures))
+    assert quiet.exit_code == 0 and quiet.stderr == "", quiet.stderr
+    assert len(quiet.stdout.splitlines()) == len(normal.stdout.splitlines())
+
+    if verbose_marker is not None:
+        verbose = invoke("--verbose", *arguments(next(folders), fixtures))
+        assert verbose.exit_code == 0, verbose.output
+        assert verbose_marker in verbose.stderr and verbose_marker not in normal.stderr
+        assert verbose.stdout.count("\n") == normal.stdout.count("\n")
+
+
+def test_human_messages_go_to_stderr_and_quiet_keeps_the_errors(tmp_path):
+    design = invoke("design", "--poles", FIG09_POLES)
+    assert "warning: right-half-plane poles" in design.stderr and "warning" not in design.stdout
+    assert "S3" in design.stdout
+    assert "warning" not in invoke("-q", "design", "--poles", FIG09_POLES).stderr
+    ok = invoke("validate", FIG09)
+    assert ok.stdout == "" and ok.stderr == f"ok: {FIG09}\n"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("simulation: {duration: 0}\n")
+    for command in ("run", "validate"):
+        result = invoke("-q", command, bad, *(["--out", tmp_path / "runs"] if command == "run" else []))
+        assert result.exit_code == 2 and result.stderr == f"{bad}: simulation.duration: must be > 0\n"
+        assert result.stdout == ""
+    both = invoke("--quiet", "--verbose", "validate", FIG09)
+    assert both.exit_code == 2 and "not both" in both.stderr
+
+
+def test_validate_json_reports_each_file(tmp_path):
+    folder = tmp_path / "batch"
+    folder.mkdir()
+    (folder / "a_good.yaml").write_text("name: walk\nsimulation: {duration: 0.5}\n")
+    (folder / "b_bad.yaml").write_text("controller: {gains: [1, 2]}\n")
+    result = invoke("validate", folder, "--json")
+    assert result.exit_code == 2
+    reports = json.loads(result.stdout)
+    plain_error = invoke("validate", folder / "b_bad.yaml").stderr.strip()
+    assert reports == [
+        {"file": str(folder / "a_good.yaml"), "name": "walk", "valid": True, "error": None},
+        {"file": str(folder / "b_bad.yaml"), "name": None, "valid": False, "error": plain_error},
+    ]
+    assert "controller.gains: must have 3 items" in plain_error
+    single = invoke("validate", FIG09, "--json")
+    assert single.exit_code == 0
+    assert json.loads(single.stdout) == {
+        "file": str(FIG09),
+        "name": load_config(FIG09).name,
+        "valid": True,
+        "error": None,
+    }
+    several = json.loads(invoke("validate", PAPER, "--json").stdout)
+    assert [r["file"] for r in several] == [str(p) for p in sorted(PAPER.glob("*.yaml")) if p.name != "claims.yaml"]
+    assert all(r["valid"] for r in several)
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def test_tables_are_plain_text_in_a_pipe_with_the_numbers_of_the_json(sweep_file):
+    """Through a pipe: no colour codes, one line per row, the values --json gives."""
+    env = {key: value for key, value in os.environ.items() if key not in ("FORCE_COLOR", "COLUMNS")}
+    rows = json.loads(mlflc_process("sweep-poles", "--top", 4, "--by", "rms_error_deg[0]", sweep_file, "--json").stdout)
+    proc = mlflc_process("sweep-poles", "--top", 4, "--by", "rms_error_deg[0]", sweep_file, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "\x1b[" not in proc.stdout
+    header, rule, *body = proc.stdout.splitlines()
+    assert header.split()[:3] == ["rank", "row", "name"] and header.endswith("rms_error_deg[0] (stance)")
+    assert set(rule) == {"─"} and len(body) == len(rows) == 4
+    for line, row in zip(body, rows):
+        cells = line.split()
+        assert [cells[0], cells[1], cells[-1]] == [str(row["rank"]), str(row["row"]), f"{row['value']:.6g}"]
+        assert row["poles"] in line
+
+
+def test_tables_have_colour_on_a_terminal(sweep_file):
+    pty = pytest.importorskip("pty")
+    leader, follower = pty.openpty()
+    env = {key: value for key, value in os.environ.items() if key not in ("NO_COLOR", "COLUMNS")}
+    try:
+        proc = subprocess.run(
+            [str(EXE), "sweep-poles", "--top", "2", str(sweep_file)],
+            stdout=follower,
+            stderr=subprocess.PIPE,
+            env={**env, "TERM": "xterm-256color"},
+        )
+        os.close(follower)
+        follower = -1
+        chunks = []
+        while True:
+            try:
+                chunk = os.read(leader, 65536)
+            except OSError:  # the terminal's other end is closed: all is read
+                break
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(leader)
+        if follower != -1:
+            os.close(follower)
+    assert proc.returncode == 0, proc.stderr
+    assert b"\x1b[" in b"".join(chunks) and b"rank" in b"".join(chunks)
+
+
+def test_batch_summary_is_one_line_per_experiment_on_stderr(tmp_path):
+    batch = tmp_path / "batch"
+    batch.mkdir()
+    names = ["a_long_experiment_name_for_the_table", "b"]
+    for name in names:
+        (batch / f"{name}.yaml").write_text("simulation: {duration: 0.05}\n")
+    proc = mlflc_process("run", batch, "--out", tmp_path / "runs")
+    assert proc.returncode == 0, proc.stderr
+    run_dirs = proc.stdout.splitlines()
+    assert [Path(d).name.split("-")[0] for d in run_dirs] == names and all(Path(d).is_dir() for d in run_dirs)
+    header, _, *rows = proc.stderr.splitlines()
+    assert header.split()[:3] == ["experiment", "status", "PI"]
+    assert [row.split()[0] for row in rows] == names
+    assert [row.split()[-1] for row in rows] == run_dirs
