@@ -10,7 +10,7 @@ from pathlib import Path
 
 import typer
 
-from .app import SEVERITY, ExitCode, UserError, Verbosity, app, fail, say, text_table
+from .app import SEVERITY, ExitCode, UserError, Verbosity, app, fail, say, says, text_table
 
 #: A folder's claims of the paper (``mlflc reproduce``) are not an experiment.
 CLAIMS_FILE = "claims.yaml"
@@ -207,7 +207,7 @@ def run_command(
             say(f"run: {source} -> {experiment.name} (config_sha256 {experiment.sha256()[:8]})", Verbosity.VERBOSE)
             started = utc_now()
             clock = time.perf_counter()
-            progress = RunProgress(experiment.name, experiment.simulation.duration, sys.stderr)
+            progress = RunProgress(experiment.name, experiment.simulation.duration, sys.stderr) if says() else None
             try:
                 run_dir, raw, metrics, ensemble = run_simulation_into(
                     out, experiment, sys.argv, started, compression=compress, executor=executor, progress=progress
@@ -225,7 +225,8 @@ def run_command(
                 cases.append({"classname": experiment.name, "name": "run", "failure": message})
                 continue
             finally:
-                progress.close()
+                if progress is not None:
+                    progress.close()
             status = raw["status"]
             outcomes = evaluate(experiment.expect, ensemble)
             failed = [o for o in outcomes if not o.passed]
