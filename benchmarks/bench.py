@@ -58,6 +58,18 @@ print(json.dumps(rates))
 """
 
 
+#: The floor of any process that runs numba code from its cache: import numba, call a 4-line function.
+NUMBA_FLOOR_PROBE = """
+import numba
+
+@numba.njit(cache=True)
+def one_more(x):
+    return x + 1.0
+
+one_more(1.0)
+"""
+
+
 #: Packages of this environment that a version may not declare; hidden from it if it does not.
 OPTIONAL_PACKAGES = ("scipy",)
 
@@ -104,13 +116,18 @@ class Version:
         return done
 
     def timed(self, *args) -> tuple[float, float]:
-        """Wall time (s) and peak RSS (MiB) of one process, whatever its exit code."""
-        start = time.perf_counter()
-        proc = subprocess.Popen(
-            [sys.executable, *args], env=self.env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
-        _, _, usage = os.wait4(proc.pid, 0)
-        return time.perf_counter() - start, usage.ru_maxrss / 1024
+        """Wall time (s) and peak RSS (MiB) of one process, which must succeed: a failed run is not a measurement."""
+        with tempfile.TemporaryFile() as stderr:
+            start = time.perf_counter()
+            proc = subprocess.Popen([sys.executable, *args], env=self.env(), stdout=subprocess.DEVNULL, stderr=stderr)
+            _, status, usage = os.wait4(proc.pid, 0)
+            seconds = time.perf_counter() - start
+            if status != 0:
+                stderr.seek(0)
+                lines = stderr.read().decode(errors="replace").strip().splitlines() or ["(no message)"]
+                command = " ".join(str(arg) for arg in args if arg not in ("-c", CLI))
+                raise RuntimeError(f"{self.name}: {command} exited {os.waitstatus_to_exitcode(status)}: {lines[-1]}")
+        return seconds, usage.ru_maxrss / 1024
 
 
 def write_walk(folder: Path) -> Path:
@@ -196,7 +213,17 @@ def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]
 
         return one
 
-    short = interleaved(versions, measure(0.01), rounds)
+    folder = out.parent / "numba-floor"
+    folder.mkdir(exist_ok=True)
+    probe = folder / "probe.py"
+    probe.write_text(NUMBA_FLOOR_PROBE)
+    floor = Version("numba floor", folder, folder / "cache", "[project]\ndependencies = []", folder)
+    floor.timed(str(probe))  # compile once: then each round loads it from the cache, as a run does
+
+    def measure_short(version):
+        return floor.timed(str(probe))[0] if version is floor else measure(0.01)(version)
+
+    short = interleaved([*versions, floor], measure_short, rounds)
     long = interleaved(versions, measure(10.0), rounds)
     return short, long
 
@@ -221,6 +248,15 @@ def long_walk(version: Version, walk: Path, duration: float, record_every: int, 
         if "kernel" in timings and "write" in timings:
             result.update(kernel_s=timings["kernel"], write_s=timings["write"])
     return result
+
+
+def walk_summary(walk: dict) -> str:
+    """One line of a long walk: wall time, peak RSS and, when the run file says, kernel and write times."""
+    line = f"{walk['wall_s']:.1f} s, peak RSS {walk['peak_rss_mib']:.0f} MiB"
+    if "write_s" in walk:
+        share = walk["write_s"] / walk["kernel_s"]
+        line += f", kernel {walk['kernel_s']:.2f} s, write {walk['write_s']:.2f} s ({share:.0%} of kernel time)"
+    return line
 
 
 def sweep_throughput(durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7) -> list[dict]:
@@ -344,8 +380,13 @@ def main(argv=None) -> int:
                 for name, v in values.items():
                     print(f"    {name:<20} {summary(v)}")
                 print(f"  {ratio(values)}")
+            above = {name: statistics.median(short[name]) - statistics.median(short["numba floor"]) for name in long}
+            figures["run_above_numba_floor_s"] = above
+            print("  fixed cost above the numba floor (what mlflc itself adds), s:")
+            for name, value in above.items():
+                print(f"    {name:<20} {value:.3f}")
             print("  marginal cost per simulated second, (10 s walk − 0.01 s walk) / 9.99:")
-            for name in short:
+            for name in long:
                 marginal = (statistics.median(long[name]) - statistics.median(short[name])) / 9.99
                 figures.setdefault("marginal_s_per_simulated_s", {})[name] = marginal
                 print(f"    {name:<20} {marginal * 1000:.1f} ms")
@@ -354,23 +395,13 @@ def main(argv=None) -> int:
             print("\n1000 s walk (record_every 10: 10^5 stored samples):")
             figures["walk_1000_s"] = {}
             for version in versions:
-                walk = long_walk(version, walk, 1000.0, 10, out)
-                figures["walk_1000_s"][version.name] = walk
-                write = (
-                    f", kernel {walk['kernel_s']:.2f} s, write {walk['write_s']:.2f} s "
-                    f"({walk['write_s'] / walk['kernel_s']:.0%} of kernel time)"
-                    if "write_s" in walk
-                    else ""
-                )
-                print(f"  {version.name:<20} {walk['wall_s']:.1f} s, peak RSS {walk['peak_rss_mib']:.0f} MiB{write}")
+                measured = long_walk(version, walk, 1000.0, 10, out)
+                figures["walk_1000_s"][version.name] = measured
+                print(f"  {version.name:<20} {walk_summary(measured)}")
             if args.long:
-                walk = long_walk(current, walk, 1e5, 1000, out)
-                figures["walk_1e5_s"] = walk
-                print(
-                    f"10^5 s walk (record_every 1000): {walk['wall_s']:.0f} s, peak RSS "
-                    f"{walk['peak_rss_mib']:.0f} MiB, kernel {walk.get('kernel_s', float('nan')):.0f} s, "
-                    f"write {walk.get('write_s', float('nan')):.1f} s"
-                )
+                measured = long_walk(current, walk, 1e5, 1000, out)
+                figures["walk_1e5_s"] = measured
+                print(f"10^5 s walk (record_every 1000): {walk_summary(measured)}")
 
         if "help" in parts:
             helps = help_seconds(versions, args.rounds)
