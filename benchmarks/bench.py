@@ -166,14 +166,23 @@ def summary(values) -> str:
     return f"median {statistics.median(values):,.4g} (range {min(values):,.4g}–{max(values):,.4g}, n = {len(values)})"
 
 
-def kernel_rates(versions, rounds: int, walk: Path) -> dict:
-    """RK4 steps/s of the Fig. 9 walk (10 s, dt 1e-4, 1 ms ZOH), the median of 3 calls per process."""
+def kernel_rates(versions, rounds: int, walk: Path, calls: int = 10) -> dict:
+    """RK4 steps/s of the Fig. 9 walk (10 s, dt 1e-4, 1 ms ZOH): ``calls`` kernel calls in each
+    fresh process, interleaved over ``rounds`` processes per version.
+
+    Returns ``{"median": {version: [per-process median]}, "best": {version: [per-process best]}}``.
+    Another tenant of the host can only slow a call down, so the best call of a process is the
+    steadier estimate of what the code achieves; both are reported.
+    """
 
     def measure(version):
-        rates = json.loads(version.python("-c", KERNEL_PROBE, str(walk), "3").stdout)
-        return statistics.median(rates)
+        return json.loads(version.python("-c", KERNEL_PROBE, str(walk), str(calls)).stdout)
 
-    return interleaved(versions, measure, rounds)
+    per_process = interleaved(versions, measure, rounds)
+    return {
+        "median": {name: [statistics.median(r) for r in runs] for name, runs in per_process.items()},
+        "best": {name: [max(r) for r in runs] for name, runs in per_process.items()},
+    }
 
 
 def reference_rate(n_steps: int = 2000) -> float:
@@ -354,20 +363,27 @@ def main(argv=None) -> int:
             if baseline is None:
                 return ""
             r = statistics.median(values["current"]) / statistics.median(values[baseline.name])
-            return f"  current / baseline = {r:.2f}"
+            # each round measured the two versions one after the other: their ratio cancels slow drifts
+            paired = [c / b for b, c in zip(values[baseline.name], values["current"], strict=True)]
+            return (
+                f"  current / baseline = {r:.2f} (of the medians); per round "
+                f"{statistics.median(paired):.2f} (range {min(paired):.2f}–{max(paired):.2f})"
+            )
 
         if "kernel" in parts:
             kernel = kernel_rates(versions, args.rounds, walk)
             figures["kernel_steps_per_second"] = kernel
-            print("\nkernel, RK4 steps/s (Fig. 9, 10 s, one core):")
-            for name, values in kernel.items():
-                print(f"  {name:<20} {summary(values)}")
-            print(ratio(kernel))
+            print("\nkernel, RK4 steps/s (Fig. 9, 10 s, one core; 10 calls in each process):")
+            for estimate, values in kernel.items():
+                print(f"  {estimate} call of each process:")
+                for name, v in values.items():
+                    print(f"    {name:<20} {summary(v)}")
+                print(f"  {ratio(values)}")
             numpy_rate = reference_rate()
             figures["reference_steps_per_second"] = numpy_rate
             print(
                 f"plain-NumPy reference: {numpy_rate:,.0f} RK4 steps/s; "
-                f"kernel / reference = {statistics.median(kernel['current']) / numpy_rate:,.0f}"
+                f"kernel / reference = {statistics.median(kernel['median']['current']) / numpy_rate:,.0f}"
             )
 
         out = scratch_dir / "runs"
