@@ -242,6 +242,39 @@ def step_buffers(rows: int) -> tuple:
     return tuple(np.zeros(rows) if width == 0 else np.zeros((rows, width)) for _, width in STEP_FIELDS)
 
 
+class GrowingRows:
+    """Rows appended a chunk at a time into arrays that double their capacity.
+
+    Memory stays proportional to the rows, whatever the number of chunks: a list of one small
+    chunk per segment costs about 2 KiB a segment (a 10^5 s walk kept 190 MiB of touchdowns).
+    """
+
+    def __init__(self, widths: dict):
+        self._widths = widths
+        self._arrays: dict = {}
+        self.rows = 0
+
+    def append(self, chunk: dict) -> None:
+        n = len(next(iter(chunk.values())))
+        if not self._arrays or self.rows + n > len(next(iter(self._arrays.values()))):
+            capacity = max(64, 2 * (self.rows + n))
+            for name in self._widths:
+                column = np.asarray(chunk[name])
+                grown = np.empty((capacity, *column.shape[1:]), dtype=column.dtype)
+                if name in self._arrays:
+                    grown[: self.rows] = self._arrays[name][: self.rows]
+                self._arrays[name] = grown
+        for name, array in self._arrays.items():
+            array[self.rows : self.rows + n] = chunk[name]
+        self.rows += n
+
+    def arrays(self) -> dict:
+        """The rows so far, one array per name (zero rows of the declared width when there are none)."""
+        if not self._arrays:
+            return {name: np.zeros((0,) if width == 0 else (0, width)) for name, width in self._widths.items()}
+        return {name: array[: self.rows].copy() for name, array in self._arrays.items()}
+
+
 class MemorySink:
     """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`).
 
@@ -250,33 +283,26 @@ class MemorySink:
 
     def __init__(self, series: bool = True):
         self.records_series = series
-        self._series: list[dict] = []
-        self._steps: list[dict] = []
+        self._series = GrowingRows(dict(SERIES) | dict.fromkeys(WORLD_POINTS, 2))
+        self._steps = GrowingRows(dict(STEP_FIELDS))
 
     def append_series(self, chunk: dict) -> None:
-        self._series.append({k: v.copy() for k, v in chunk.items()})
+        self._series.append(chunk)
 
     def append_steps(self, rows: dict) -> None:
-        self._steps.append({k: v.copy() for k, v in rows.items()})
+        self._steps.append(rows)
 
     def series(self) -> dict:
-        widths = dict(SERIES) | dict.fromkeys(WORLD_POINTS, 2)
-        return {name: _concatenate([c[name] for c in self._series], width) for name, width in widths.items()}
+        return self._series.arrays()
 
     def steps(self) -> dict:
-        return {name: _concatenate([c[name] for c in self._steps], width) for name, width in STEP_FIELDS}
+        return self._steps.arrays()
 
 
 #: World positions computed from each stored chunk (m).
 WORLD_POINTS = ("hip", "torso_com", "swing_foot")
 #: The stored series of Lemma 3 (the rest of :data:`SERIES` describe the walk).
 STABILITY_SERIES = ("g_lower", "drift", "needed_gain", "margin", "in_boundary_layer")
-
-
-def _concatenate(chunks: list, width: int) -> np.ndarray:
-    if chunks:
-        return np.concatenate(chunks)
-    return np.zeros((0,) if width == 0 else (0, width))
 
 
 def _segment_steps(options: KernelOptions, recording: bool) -> int:
