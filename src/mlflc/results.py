@@ -33,8 +33,10 @@ finished.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -48,6 +50,7 @@ import numpy as np
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .status import LINKS, MOTORS
+from .storage import StorageError, close_hdf5, discard_hdf5, storage_reason
 
 #: Suffix of a file being written; readers recognise it as "not finished".
 PARTIAL_SUFFIX = ".partial"
@@ -111,6 +114,9 @@ STEP_CHUNK_ROWS = 1024
 SERIES_COMPRESSION = 0
 #: Deflate level of the small groups (steps, design, metrics).
 SMALL_COMPRESSION = 4
+#: Room a run file's writer leaves free on its disk, bytes: for HDF5's own metadata and the last groups,
+#: since a metadata write that fails breaks HDF5 beyond a clean close.
+WRITE_HEADROOM = 1 << 20
 
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "h5py", "pydantic", "typer", "pyyaml", "matplotlib")
 
@@ -194,10 +200,13 @@ class BlockAppender:
         Extendable along their first axis.
     block_rows : int
         Rows held before they are written (the datasets' chunk length).
+    before_write : callable, optional
+        Called with the bytes a block allocates (whole chunks) before it is written.
     """
 
-    def __init__(self, datasets: dict, block_rows: int):
+    def __init__(self, datasets: dict, block_rows: int, before_write=None):
         self._datasets = datasets
+        self._before_write = before_write
         self._block = {name: np.empty((block_rows, *ds.shape[1:]), dtype=ds.dtype) for name, ds in datasets.items()}
         self._capacity = block_rows
         self._filled = 0
@@ -220,6 +229,8 @@ class BlockAppender:
     def flush(self) -> None:
         if not self._filled:
             return
+        if self._before_write is not None:
+            self._before_write(sum(block.nbytes for block in self._block.values()))
         stop = self.rows
         start = stop - self._filled
         for name, ds in self._datasets.items():
@@ -253,6 +264,7 @@ class RunWriter:
         self.path = Path(path)
         self.partial = partial_path(self.path)
         self._experiment = experiment
+        self._compressed = compression > 0
         # The series are written a whole chunk at a time, so no chunk cache is needed (HDF5's
         # default one keeps about 100 MB of written chunks of a long run).
         self._file = h5py.File(self.partial, "w", rdcc_nbytes=0)
@@ -310,10 +322,21 @@ class RunWriter:
                 ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
-        self._series_rows = BlockAppender(self._series, CHUNK_ROWS)
-        self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS)
+        self._series_rows = BlockAppender(self._series, CHUNK_ROWS, self._check_space)
+        self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS, self._check_space)
         #: Wall time spent writing so far, s.
         self.write_seconds = 0.0
+
+    def _check_space(self, nbytes: int) -> None:
+        """Refuse a write that would leave less than :data:`WRITE_HEADROOM` free on the disk.
+
+        ``nbytes`` is the block's uncompressed size; deflated chunks are smaller by an unknown
+        factor, so only the headroom is checked for them.
+        """
+        needed = WRITE_HEADROOM + (0 if self._compressed else nbytes)
+        free = shutil.disk_usage(self.partial.parent).free
+        if free < needed:
+            raise OSError(errno.ENOSPC, f"{free} bytes free, {needed} needed", str(self.partial))
 
     @staticmethod
     def _filters(level: int) -> dict:
@@ -350,17 +373,15 @@ class RunWriter:
         if ensemble is not None and ensemble.members > 1:
             write_ensemble(f.create_group("ensemble"), ensemble, self._scales)
         f.attrs["status"] = status
-        f.close()
+        close_hdf5(f, self)
         os.replace(self.partial, self.path)
         self.write_seconds += time.perf_counter() - start
         return self.path
 
     def abort(self) -> None:
         """Close and remove the partial file (an error or an interrupt)."""
-        try:
-            self._file.close()
-        finally:
-            self.partial.unlink(missing_ok=True)
+        discard_hdf5(self._file, self)
+        self.partial.unlink(missing_ok=True)
 
 
 def write_metrics(group, metrics: dict, scales: dict) -> None:
@@ -465,9 +486,7 @@ def package_versions() -> dict:
 
 def remove_run_dir(run_dir: Path) -> None:
     """Remove a run directory this process created, with whatever it holds."""
-    for child in run_dir.iterdir():
-        child.unlink()
-    run_dir.rmdir()
+    shutil.rmtree(run_dir, ignore_errors=True)
 
 
 def run_simulation_into(
@@ -487,14 +506,16 @@ def run_simulation_into(
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
-    ``meta.json`` last. On any failure or interrupt, the directory is removed again.
+    ``meta.json`` last. On any failure or interrupt, the directory is removed again; a failed
+    write (a full disk) raises :class:`StorageError`.
     """
     from .ensemble import run_ensemble
     from .simulation import design_record
 
-    run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
-    writer = None
+    run_dir: Path | None = None
+    writer: RunWriter | None = None
     try:
+        run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
         raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
@@ -512,10 +533,14 @@ def run_simulation_into(
             "timings_s": {"kernel": raw["wall_time"], "write": write_seconds},
         }
         write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
-    except BaseException:
+    except BaseException as exc:
         if writer is not None:
             writer.abort()
-        remove_run_dir(run_dir)
+        if run_dir is not None:
+            remove_run_dir(run_dir)
+        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):  # not a closed stderr
+            reason = storage_reason(exc)
+            raise StorageError(f"{run_dir or out_root}: cannot write the run ({reason}); nothing was kept") from None
         raise
     return run_dir, raw, values, ensemble
 

@@ -128,8 +128,10 @@ def export_command(
     say(f"export: the controller of {source} into {out.resolve()}", Verbosity.VERBOSE)
 
     from ..export import export_controller
+    from ..storage import OutputError, check_output_folder, storage_reason
 
     try:
+        check_output_folder(out)
         written = export_controller(
             out,
             controller.design_matrix(),
@@ -141,8 +143,10 @@ def export_command(
             normalization=None if controller.poles is None else controller.normalization,
             force=force,
         )
-    except (FileExistsError, ValueError) as exc:
+    except (OutputError, FileExistsError, ValueError) as exc:
         fail(f"export: {exc}", ExitCode.INVALID)
+    except OSError as exc:  # a full disk
+        fail(f"export: cannot write into {out} ({storage_reason(exc)}); nothing was written", ExitCode.ERROR)
     if as_json:
         typer.echo(json.dumps([str(p) for p in written]))
     else:

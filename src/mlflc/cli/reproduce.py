@@ -99,9 +99,17 @@ def reproduce_command(
 
 
 def _check_outputs(out: Path, markdown_copy: Path | None, junit: Path | None, replace: bool) -> None:
-    """Refuse, before anything runs, to write where a report is and --replace was not given."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"reproduce: --out {out} is a file, not a folder")
+    """Refuse, before anything runs, to write where a report is and --replace was not given, or
+    into a folder that cannot be written (each is created if missing)."""
+    from ..storage import OutputError, check_output_folder
+
+    try:
+        check_output_folder(out)
+        for option, path in (("--markdown", markdown_copy), ("--junit", junit)):
+            if path is not None and not path.is_dir():
+                check_output_folder(path.parent, f"the folder of {option}")
+    except OutputError as exc:
+        raise UserError(f"reproduce: {exc}") from None
     existing = [out / name for name in REPORT_FILES if (out / name).exists()]
     if markdown_copy is not None and markdown_copy.exists():
         existing.append(markdown_copy)

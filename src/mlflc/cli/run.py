@@ -194,7 +194,14 @@ def run_command(
     from ..metrics import as_json as metrics_json
     from ..progress import RunProgress
     from ..results import run_simulation_into, utc_now, write_text
+    from ..storage import OutputError, StorageError, check_output_folder
 
+    try:  # before any simulation: a run that cannot be stored is refused now
+        check_output_folder(out)
+        if junit is not None:
+            check_output_folder(junit.parent, "the folder of --junit")
+    except OutputError as exc:
+        fail(f"run: {exc}", ExitCode.INVALID)
     executor = None
     if any(e.ensemble.members > 1 for e in experiments):
         from ..sweep import make_executor
@@ -215,9 +222,9 @@ def run_command(
             except KeyboardInterrupt:
                 raise
             except Exception as exc:  # one broken run must not hide the others in a batch
-                if os.environ.get("MLFLC_DEBUG"):
+                if os.environ.get("MLFLC_DEBUG") and not isinstance(exc, StorageError):
                     raise
-                message = f"{type(exc).__name__}: {exc}"
+                message = str(exc) if isinstance(exc, StorageError) else f"{type(exc).__name__}: {exc}"
                 rows.append(
                     {"name": experiment.name, "status": "error", "message": message, "run_dir": None, "metrics": None}
                 )

@@ -91,6 +91,7 @@ def stability_command(
     from .. import stability
     from ..config import ConfigError
     from ..results import utc_now
+    from ..storage import OutputError, check_output_folder, storage_reason
     from .run import experiments_from_items
 
     started = utc_now()
@@ -116,10 +117,11 @@ def stability_command(
             seed=seed,
         ).check()
         stability.check_experiment(experiment, str(source))
-        if out.exists() and not out.is_dir():
-            raise UserError(f"stability: --out {out} is a file, not a folder")
+        check_output_folder(out)  # before the analysis: a result that cannot be stored is refused now
     except (UserError, ConfigError) as exc:
         fail(str(exc), ExitCode.INVALID)
+    except OutputError as exc:
+        fail(f"stability: {exc}", ExitCode.INVALID)
 
     with executor_for("stability", workers, scheduler) as executor:
         say(f"stability: {Path(source).resolve()} -> {experiment.name}, on {executor.label}", Verbosity.VERBOSE)
@@ -135,8 +137,8 @@ def stability_command(
         path = stability.write_stability(result, stability.output_path(out, experiment, options, started), started)
     except ConfigError as exc:
         fail(f"stability: {exc}", ExitCode.INVALID)
-    except OSError as exc:
-        fail(f"stability: cannot write into {out}: {exc}", ExitCode.ERROR)
+    except OSError as exc:  # a full disk
+        fail(f"stability: cannot write into {out} ({storage_reason(exc)}); nothing was kept", ExitCode.ERROR)
     typer.echo(json.dumps({"file": str(path), **result.as_json()}) if as_json else str(path))
     say(result.summary_text(path))
 
