@@ -28,7 +28,8 @@ Every variable has ``units`` and ``long_name``. The series are written as the ru
 A run directory ``runs/<name>-<UTC time>-<hash>/`` holds ``result.h5``, the resolved
 ``config.yaml`` and ``meta.json``. Every file is written under a temporary name and renamed
 when complete (:func:`atomic_write`), so an interrupted run never leaves a file that looks
-finished.
+finished; once a signal asked to stop, nothing is renamed into place, and an exit that cannot
+wait removes what is being written (:mod:`mlflc.storage`).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ import numpy as np
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .status import LINKS, MOTORS
-from .storage import StorageError, close_hdf5, discard_hdf5, storage_reason
+from .storage import StorageError, close_hdf5, discard_hdf5, raise_if_stopped, storage_reason, unfinished
 
 #: Suffix of a file being written; readers recognise it as "not finished".
 PARTIAL_SUFFIX = ".partial"
@@ -137,17 +138,21 @@ def partial_path(path: Path) -> Path:
 def atomic_write(path):
     """Write a file under :func:`partial_path` and rename it to ``path`` when the block succeeds.
 
-    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), the
-    temporary file is removed and ``path`` is untouched.
+    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
+    was requested meanwhile, the temporary file is removed and ``path`` is untouched.
     """
     path = Path(path)
     tmp = partial_path(path)
+    unfinished.add(tmp)
     try:
         yield tmp
+        raise_if_stopped()
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    finally:
+        unfinished.discard(tmp)
 
 
 def write_text(path, text: str) -> Path:
@@ -343,6 +348,7 @@ class RunWriter:
         return {"compression": "gzip", "compression_opts": level, "shuffle": True} if level else {}
 
     def append_series(self, chunk: dict) -> None:
+        raise_if_stopped()  # once per kernel segment: a lost Ctrl-C acts here
         start = time.perf_counter()
         self._series_rows.append(chunk)
         self.write_seconds += time.perf_counter() - start
@@ -374,6 +380,7 @@ class RunWriter:
             write_ensemble(f.create_group("ensemble"), ensemble, self._scales)
         f.attrs["status"] = status
         close_hdf5(f, self)
+        raise_if_stopped()
         os.replace(self.partial, self.path)
         self.write_seconds += time.perf_counter() - start
         return self.path
@@ -451,16 +458,20 @@ def read_metrics(group) -> dict:
 
 
 def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime) -> Path:
-    """Create a fresh run directory; never reuses an existing one."""
+    """Create a fresh run directory, registered as unfinished; never reuses an existing one.
+
+    ``mkdir`` either creates the directory or fails, so two processes never share one.
+    """
     out_root.mkdir(parents=True, exist_ok=True)
     base = f"{name}-{utc_stamp(moment)}-{config_sha256[:8]}"
     for k in range(1, 10_000):
         path = out_root / (base if k == 1 else f"{base}-{k}")
         try:
             path.mkdir()
-            return path
         except FileExistsError:
             continue
+        unfinished.add(path)
+        return path
     raise RuntimeError(f"cannot create a run directory under {out_root}")
 
 
@@ -487,6 +498,7 @@ def package_versions() -> dict:
 def remove_run_dir(run_dir: Path) -> None:
     """Remove a run directory this process created, with whatever it holds."""
     shutil.rmtree(run_dir, ignore_errors=True)
+    unfinished.discard(run_dir)
 
 
 def run_simulation_into(
@@ -542,6 +554,7 @@ def run_simulation_into(
             reason = storage_reason(exc)
             raise StorageError(f"{run_dir or out_root}: cannot write the run ({reason}); nothing was kept") from None
         raise
+    unfinished.discard(run_dir)
     return run_dir, raw, values, ensemble
 
 

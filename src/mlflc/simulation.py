@@ -60,6 +60,10 @@ from .status import MOTORS, RunStatus
 #: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
 #: (a few milliseconds of wall time), long enough that calling costs nothing.
 SEGMENT_SECONDS = 1.0
+#: Integration steps per kernel call at most, whatever ``dt`` and ``record_every``: about 10 ms
+#: of wall time (the kernel takes about 5 million steps a second), so that a stop signal, which
+#: acts between calls, ends even a walk at the smallest ``dt`` at once.
+SEGMENT_STEPS = 50_000
 
 
 @dataclass
@@ -280,10 +284,12 @@ def _concatenate(chunks: list, width: int) -> np.ndarray:
 
 
 def _segment_steps(options: KernelOptions, recording: bool) -> int:
-    """Integration steps per kernel call: about :data:`SEGMENT_SECONDS`, a whole number of stored samples."""
-    per_segment = max(1, min(options.n_total, round(SEGMENT_SECONDS / options.dt)))
-    if recording:
-        per_segment = max(options.record_every, per_segment // options.record_every * options.record_every)
+    """Integration steps per kernel call: about :data:`SEGMENT_SECONDS`, at most :data:`SEGMENT_STEPS`,
+    a whole number of stored samples where a segment holds one (the kernel stores by the step count,
+    so any length gives the same run)."""
+    per_segment = max(1, min(options.n_total, round(SEGMENT_SECONDS / options.dt), SEGMENT_STEPS))
+    if recording and options.record_every <= per_segment:
+        per_segment = per_segment // options.record_every * options.record_every
     return per_segment
 
 

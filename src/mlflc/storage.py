@@ -1,6 +1,11 @@
-"""Outputs that survive a full disk: what every writer shares.
+"""Outputs that survive a full disk, a signal and a second process: what every writer shares.
 
 * :func:`check_output_folder` proves that an ``--out`` folder can be written before any work.
+* A stop request: the command line's signal handler calls :func:`request_stop`; from then on
+  the writers refuse to make an output look complete (:func:`raise_if_stopped`, which also
+  catches a KeyboardInterrupt that Python lost), and an exit that cannot wait removes what is
+  :data:`unfinished` (:func:`remove_unfinished`); what a stopped command says about how to
+  continue is registered in advance (:func:`note_when_stopped`), so that such an exit says it too.
 * HDF5 after a failed write: :func:`close_hdf5` and :func:`discard_hdf5` close a file without
   the error flood or the crash that h5py gives when a full disk broke HDF5's cache.
 
@@ -12,6 +17,7 @@ from __future__ import annotations
 import errno
 import os
 import re
+import shutil
 from contextlib import suppress
 from pathlib import Path
 
@@ -24,8 +30,53 @@ class StorageError(Exception):
     """A result could not be written (a full disk, an I/O error); the message is for the user."""
 
 
+#: Files and run directories this process is writing and has not completed.
+unfinished: set[Path] = set()
+#: The signal that asked this process to stop, 0 while none did.
+_stop_signal = 0
 #: h5py files (and their holders) that HDF5 could not close after failed writes: freeing them would crash.
 _unclosable: list = []
+#: Gives the line a stopped command prints before it exits (or None for none); see :func:`note_when_stopped`.
+_stop_note: list = []
+
+
+def request_stop(signum: int) -> None:
+    """Record that a signal asked this process to stop: from now on nothing is renamed into place."""
+    global _stop_signal
+    _stop_signal = _stop_signal or signum
+
+
+def raise_if_stopped() -> None:
+    """Raise KeyboardInterrupt if a stop was requested: the writers' check before each step that completes an output.
+
+    Python loses a signal handler's KeyboardInterrupt raised inside a destructor or a weak-reference callback.
+    """
+    if _stop_signal:
+        raise KeyboardInterrupt
+
+
+def note_when_stopped(note) -> None:
+    """Register ``note()``, the line to print if a stop signal ends this command (None: nothing to say).
+
+    It is called when the command is stopped, possibly from another thread, so it must be quick
+    and must not take locks (a sweep's: whether its partial file exists, and the command that
+    continues it).
+    """
+    _stop_note[:] = [note]
+
+
+def stop_note() -> str | None:
+    """The registered line for a stopped command, if any (:func:`note_when_stopped`)."""
+    return _stop_note[0]() if _stop_note else None
+
+
+def remove_unfinished() -> None:
+    """Remove every unfinished file and run directory (for an exit that cannot wait for the writers)."""
+    for path in list(unfinished):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def storage_reason(exc: OSError) -> str:

@@ -10,7 +10,8 @@ Exit codes (all commands):
 4     ``sweep-poles``: the sweep finished, but some designs failed (or ``--fail-fast`` stopped it)
 5     ``run``: an expectation of an experiment failed; ``reproduce``: a verdict differs from
       the one expected
-130   interrupted (Ctrl-C); nothing half-written is left looking finished
+130   interrupted (Ctrl-C, SIGINT); nothing half-written is left looking finished
+143   terminated (SIGTERM); as for 130
 ====  ==========================================================================
 
 Streams, the same for every command: stdout carries data only (``--json`` output, the tables
@@ -43,6 +44,7 @@ class ExitCode(IntEnum):
     FAILED_DESIGNS = 4
     EXPECTATION = 5
     INTERRUPTED = 130
+    TERMINATED = 143
 
 
 #: For a batch of runs, the worst code by this order wins.
@@ -50,7 +52,8 @@ SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.EXPECTATION: 2, ExitCode.
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 success, 1 other error, 2 invalid input, 3 run fell or diverged, "
-    "4 sweep finished with failed designs, 5 an expectation or a reproduced verdict differs, 130 interrupted."
+    "4 sweep finished with failed designs, 5 an expectation or a reproduced verdict differs, "
+    "130 interrupted (Ctrl-C), 143 terminated (SIGTERM)."
 )
 
 app = typer.Typer(

@@ -104,6 +104,7 @@ def sweep_poles_command(
     from .. import sweep as sweeps
     from ..config import ConfigError
     from ..progress import progress_for
+    from ..storage import note_when_stopped
 
     if top is not None:
         given = [
@@ -137,6 +138,26 @@ def sweep_poles_command(
         )
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     plan = None
+
+    def again() -> str:
+        """The command that continues this sweep."""
+        import shlex
+
+        return shlex.join(
+            ["mlflc", "sweep-poles", str(source), *[f"--set={s}" for s in sets], "--out", str(out), "--resume"]
+        )
+
+    def when_stopped() -> str | None:
+        if plan is None:
+            return None
+        _, partial = sweeps.output_paths(plan, out)
+        return (
+            f"sweep-poles: stopped; the finished designs are in {partial}: continue with {again()}"
+            if partial.exists()
+            else None
+        )
+
+    note_when_stopped(when_stopped)
     try:
         plan = sweeps.load_spec(source, sets)
         say(f"sweep-poles: {source.resolve()} -> {plan.name}, writing into {out.resolve()}", Verbosity.VERBOSE)
@@ -146,17 +167,6 @@ def sweep_poles_command(
         )
     except ConfigError as exc:
         fail(f"sweep-poles: {exc}", ExitCode.INVALID)
-    except KeyboardInterrupt:
-        if plan is None:
-            raise
-        import shlex
-
-        _, partial = sweeps.output_paths(plan, out)
-        again = ["mlflc", "sweep-poles", str(source)] + [f"--set={s}" for s in sets] + ["--out", str(out), "--resume"]
-        typer.echo(
-            f"sweep-poles: stopped; the finished designs are in {partial}: continue with {shlex.join(again)}", err=True
-        )
-        raise
     except (OSError, sweeps.WorkersLost) as exc:  # a full disk, a folder without write access, dying workers
         fail(f"sweep-poles: {exc}", ExitCode.ERROR)
     typer.echo(json.dumps(summary.as_json()) if as_json else str(summary.path))

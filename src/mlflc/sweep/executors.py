@@ -9,7 +9,9 @@ the same mlflc installed.
 
 A local worker that dies takes its pool with it: the caller asks :meth:`lost` what to do and
 :meth:`recover` restarts the pool (five times at most); Dask reschedules the batches of a lost
-worker itself.
+worker itself. Local workers end with their client, however it ends
+(:func:`mlflc.sweep.worker.init_local_worker`), and closing the executor with ``cancel``
+ends them at once, without waiting for the batches they run.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import re
 from contextlib import contextmanager, suppress
 
 from .. import __version__
+from ..storage import raise_if_stopped
 from . import worker
 from .spec import SweepError
 
@@ -82,13 +85,21 @@ class _LocalExecutor:
         self._pool = self._start()
 
     def _start(self):
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         with _single_threaded_environment():
-            pool = ProcessPoolExecutor(self.workers, mp_context=_start_method(), initializer=worker.init_local_worker)
+            before = {p.pid for p in multiprocessing.active_children()}
+            pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=_start_method(),
+                initializer=worker.init_local_worker,
+                initargs=(os.getpid(),),
+            )
             # One task per worker starts them all now: spawned ones warm up while the client writes the file.
             for _ in range(self.workers):
                 pool.submit(worker.version)
+        self._processes = [p for p in multiprocessing.active_children() if p.pid not in before]
         return pool
 
     def prepare(self, work: dict) -> None:
@@ -116,6 +127,7 @@ class _LocalExecutor:
         return "retry" if isinstance(exc, BrokenProcessPool) else None
 
     def recover(self) -> None:
+        raise_if_stopped()  # the workers were ended because this process is stopping
         if self.generation >= MAX_RESTARTS:
             raise WorkersLost(
                 f"the worker processes died {self.generation + 1} times; giving up "
@@ -126,6 +138,13 @@ class _LocalExecutor:
         self.generation += 1
 
     def close(self, cancel: bool) -> None:
+        """Shut the pool down; with ``cancel``, end its workers now (their batches are given up)."""
+        if cancel:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for process in self._processes:
+                process.kill()
+            for process in self._processes:
+                process.join(timeout=1.0)
         self._pool.shutdown(wait=True, cancel_futures=cancel)
 
 

@@ -31,6 +31,7 @@ from .. import __version__
 from ..metrics import RANKING_METRIC
 from ..results import utc_now
 from ..status import FAILED_STATUSES, RunStatus
+from ..storage import raise_if_stopped
 from . import worker
 from .executors import make_executor
 from .query import poles_text, text
@@ -259,11 +260,12 @@ def _run_batches(
     in_flight: dict = {}
     losses: dict = {}
     while batches or in_flight:
+        raise_if_stopped()  # a Ctrl-C that Python lost acts here
         while batches and len(in_flight) < executor.slots:
             rows = batches.popleft()
             tasks = [(int(r), plan.design_name(int(r)), plan.assignment(int(r))) for r in rows]
             in_flight[executor.submit(worker.run_designs, tasks)] = (tasks, executor.generation)
-        for future in executor.wait(list(in_flight), timeout=1.0):
+        for future in executor.wait(list(in_flight), timeout=0.2):
             tasks, generation = in_flight.pop(future)
             try:
                 result = future.result()

@@ -6,7 +6,10 @@ Workers return plain arrays (one per column of the sweep file); only the client 
 from __future__ import annotations
 
 import copy
+import os
 import signal
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -26,11 +29,29 @@ def warm() -> str:
     return __version__
 
 
-def init_local_worker() -> None:
-    """Initializer of a local worker process."""
-    # Ctrl-C belongs to the client: it stops the sweep cleanly and the file stays resumable.
+#: How often a local worker checks that its client is alive, s.
+PARENT_CHECK_SECONDS = 0.1
+
+
+def init_local_worker(client_pid: int) -> None:
+    """Initializer of a local worker process of the client ``client_pid``."""
+    # Ctrl-C belongs to the client: it stops the sweep cleanly and the file stays resumable. A
+    # forked worker inherits the client's SIGTERM handler; a worker just ends.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_exit_with_client, args=(client_pid,), daemon=True, name="mlflc-client-watch").start()
     warm()
+
+
+def _exit_with_client(client_pid: int) -> None:
+    """End this worker once its client is gone, however the client ended (SIGKILL included).
+
+    A worker outliving its client would hold its memory and the client's stdout for good
+    (``mlflc sweep-poles ... | cat`` would never end). The parent of an orphan changes.
+    """
+    while os.getppid() == client_pid:
+        time.sleep(PARENT_CHECK_SECONDS)
+    os._exit(1)
 
 
 def version() -> str:
