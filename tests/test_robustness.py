@@ -1,4 +1,4 @@
-"""Nothing a user made is lost, whatever the disk or the signals do.
+"""Nothing a user made is lost, whatever the disk, the signals or a second process do.
 
 The commands run as the installed console script (``.venv/bin/mlflc``) where a test is about
 the process itself: its exit code, its stderr, what it leaves on disk, its worker processes.
@@ -9,6 +9,7 @@ acts); the waits are only there so that a process that never ends fails the test
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -16,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
@@ -24,9 +26,10 @@ from conftest import FIG09, invoke
 from mlflc import simulation
 from mlflc import sweep as sweeps
 from mlflc.cli.app import ExitCode
-from mlflc.config import load_config
+from mlflc.config import ConfigError, load_config
+from mlflc.results import utc_now
 from mlflc.status import RunStatus
-from mlflc.sweep import store
+from mlflc.sweep import lock, store
 
 MLFLC = str(Path(sys.executable).with_name("mlflc"))
 #: Long enough for any of these commands to end after a signal; a process still running then never ends.
@@ -63,6 +66,11 @@ def finish(process: subprocess.Popen) -> tuple[int, str]:
                 stream.close()
         raise AssertionError(f"{process.args} (or a process it started) still ran after {PATIENCE} s") from None
     return process.returncode, err
+
+
+def all_done(path: Path) -> bool:
+    with h5py.File(path, "r") as f:
+        return bool(np.all(f["status"][:] != RunStatus.PENDING))
 
 
 def alive(pid: int) -> bool:
@@ -125,7 +133,7 @@ def unusable_out(kind: str, tmp_path: Path, small_disk) -> Path:
 
 KINDS = ["a file", "under a file", "read-only", "no permission"]
 #: stability, reproduce and export refused an --out that is a file before this check was added.
-UNUSABLE = [("run", kind) for kind in KINDS] + [
+UNUSABLE = [(command, kind) for command in ("run", "sweep-poles") for kind in KINDS] + [
     (command, kind) for command in ("stability", "reproduce", "export") for kind in KINDS if kind != "a file"
 ]
 
@@ -135,6 +143,7 @@ def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkey
     import mlflc.reproduce
     import mlflc.stability
     import mlflc.sweep
+    from mlflc.sweep import runner
 
     out = unusable_out(kind, tmp_path, small_disk)
 
@@ -143,6 +152,7 @@ def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkey
 
     for module, name in (
         (simulation, "run_experiment"),
+        (runner, "make_executor"),
         (mlflc.sweep, "make_executor"),
         (mlflc.stability, "analyze"),
         (mlflc.reproduce, "reproduce"),
@@ -150,6 +160,8 @@ def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkey
         monkeypatch.setattr(module, name, no_work)
     if command == "run":
         result = invoke("run", FIG09, "simulation.duration=600", "--out", out)
+    elif command == "sweep-poles":
+        result = invoke("sweep-poles", write_spec(tmp_path, duration=600), "--out", out)
     elif command == "stability":
         result = invoke("stability", FIG09, "--out", out)
     elif command == "export":
@@ -312,3 +324,183 @@ def test_sweep_workers_end_with_their_client_and_a_pipe_after_it_ends(tmp_path, 
     assert np.any(status == RunStatus.PENDING)
     again = invoke("sweep-poles", spec, "--workers", 2, "--out", tmp_path, "--resume", "--json")
     assert again.exit_code == 0 and json.loads(again.stdout)["ran"] == int(np.sum(status == RunStatus.PENDING))
+
+
+# ----------------------------------------------------------------------------- 3. sweeps: exclusive, in place, checked
+
+
+def test_identical_sweeps_started_together_one_runs_and_the_other_is_refused(tmp_path):
+    spec = write_spec(tmp_path)
+    for trial in range(2):
+        out = tmp_path / f"out{trial}"
+        pair = [mlflc("sweep-poles", spec, "--workers", 1, "--out", out, stderr=subprocess.PIPE) for _ in range(2)]
+        results = [finish(p) for p in pair]
+        codes = sorted(code for code, _ in results)
+        assert codes == [0, 2], results
+        refused = next(err for code, err in results if code == 2)
+        assert "another sweep is writing it" in refused or "already exists" in refused, refused
+        assert "Traceback" not in refused
+        assert sorted(p.name for p in out.iterdir()) == ["small.h5"]  # no partial file, no lock left
+        assert all_done(out / "small.h5")
+
+
+def test_a_sweep_held_by_another_process_is_refused_with_its_owner(tmp_path):
+    spec = write_spec(tmp_path)
+    plan = sweeps.load_spec(spec)
+    final, partial = sweeps.output_paths(plan, tmp_path / "out")
+    final.parent.mkdir()
+    with lock.OutputLock(final):
+        result = invoke("sweep-poles", spec, "--out", final.parent)
+    assert result.exit_code == 2, result.output
+    assert f"pid {os.getpid()}" in result.stderr and "another sweep is writing it" in result.stderr
+    assert not partial.exists() and not final.exists()
+
+
+def test_a_stale_lock_is_taken_over_and_reported(tmp_path):
+    spec = write_spec(tmp_path)
+    plan = sweeps.load_spec(spec)
+    final, _ = sweeps.output_paths(plan, tmp_path / "out")
+    final.parent.mkdir()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    owner = {"pid": int(dead.stdout), "host": os.uname().nodename, "started_utc": "2020-01-01T00:00:00+00:00"}
+    Path(f"{final}.lock").write_text(json.dumps(owner))  # a sweep that was killed: nobody holds the lock
+    result = invoke("sweep-poles", spec, "--workers", 1, "--out", final.parent)
+    assert result.exit_code == 0, result.output
+    assert all_done(final)
+    note = next(line for line in result.stderr.splitlines() if "took over the lock" in line)
+    assert "no longer running" in note and f"pid {owner['pid']}" in note and "since 2020-01-01" in note, note
+    assert not Path(f"{final}.lock").exists()
+
+
+def test_a_sweep_whose_disk_fills_keeps_a_partial_file_that_resumes(tmp_path, small_disk):
+    spec = write_spec(tmp_path)
+    plan = sweeps.load_spec(spec)
+    store.create_file(tmp_path / "sample.h5", plan, utc_now())
+    size = (tmp_path / "sample.h5").stat().st_size
+    disk = small_disk(4 * size // 1024 + 256)
+    # Room for the partial file and a little, not for the finished file written beside it.
+    filler = fill(disk, size + 16 * 1024)
+    out = disk / "sweeps"
+    done = subprocess.run([MLFLC, "sweep-poles", spec, "--workers", "2", "--out", out], capture_output=True, text=True)
+    assert done.returncode == ExitCode.ERROR, done.stderr
+    message = done.stderr.strip().splitlines()[-1]
+    assert "No space left on device" in message and "the finished designs are kept in" in message, message
+    assert "--resume" in message and "Traceback" not in done.stderr
+    partial = out / "small.h5.partial"
+    assert sorted(p.name for p in out.iterdir()) == ["small.h5.partial"]
+    assert np.all(store.check_resumable(partial, plan) != RunStatus.PENDING)  # every design was kept
+
+    filler.unlink()
+    resumed = invoke("sweep-poles", spec, "--workers", 2, "--out", out, "--resume", "--json")
+    assert resumed.exit_code == 0, resumed.output
+    assert json.loads(resumed.stdout)["ran"] == 0  # nothing was computed twice
+    reference = sweeps.run_sweep(plan, tmp_path / "reference", workers=1)
+    with h5py.File(out / "small.h5") as got, h5py.File(reference.path) as expected:
+        for name in ("status", "performance_index", "rms_error_deg", "rk4_steps", "t_end", "poles_re"):
+            np.testing.assert_array_equal(got[name][:], expected[name][:], err_msg=name)
+        assert [s["designs_run"] for s in json.loads(got.attrs["sessions"])] == [10, 0]
+
+
+@pytest.mark.parametrize(
+    "free, code", [(0, ExitCode.INVALID), (12 * 1024, ExitCode.ERROR)], ids=["full", "nearly-full"]
+)
+def test_a_sweep_on_a_disk_too_full_to_start_leaves_nothing_in_the_way(tmp_path, small_disk, free, code):
+    spec = write_spec(tmp_path)
+    disk = small_disk(512)
+    filler = fill(disk, free)
+    out = disk / "sweeps"
+    result = invoke("sweep-poles", spec, "--workers", 1, "--out", out)
+    assert result.exit_code == code, result.output
+    assert "No space left on device" in result.stderr and "Traceback" not in result.output
+    assert list(out.iterdir()) == []  # no partial file that would block the next sweep, no lock
+    filler.unlink()
+    again = invoke("sweep-poles", spec, "--workers", 1, "--out", out)
+    assert again.exit_code == 0, again.output
+
+
+def test_rows_are_written_in_place_so_a_session_never_grows_the_file(tmp_path):
+    spec = write_spec(tmp_path, grid={"simulation.dt": [1e-4, 2e-4], "simulation.control_period": [1e-3, 3e-4]})
+    plan = sweeps.load_spec(spec)
+    partial = tmp_path / "out" / "small.h5.partial"
+    sizes = []
+
+    class Watch:
+        def start(self, total, done, failed, label):
+            sizes.append(partial.stat().st_size)
+
+        def advance(self, done, failed):
+            sizes.append(partial.stat().st_size)
+
+        def close(self):
+            sizes.append(partial.stat().st_size)
+
+    summary = sweeps.run_sweep(plan, tmp_path / "out", workers=1, batch_size=1, progress=Watch())
+    assert summary.counts["invalid"] == 1 and summary.counts["completed"] == 5  # messages were written too
+    assert len(sizes) == plan.n_rows + 2 and len(set(sizes)) == 1, sizes
+
+
+def damage(partial: Path, how: str, n_rows: int) -> str:
+    """Damage a partial sweep file whose rows from 2 on are pending; the problem the refusal must name."""
+    if how == "truncated":
+        data = partial.read_bytes()
+        partial.write_bytes(data[: len(data) // 2])
+        return "cannot be"
+    with h5py.File(partial, "r+") as f:
+        if how == "done without results":
+            f["status"][3] = RunStatus.COMPLETED
+            return "1 row(s) marked done have no t_end (first: row 3)"
+        if how == "unknown status":
+            f["status"][5] = 7
+            return "row 5 has status 7"
+        if how == "short column":
+            del f["performance_index"]
+            f["performance_index"] = np.zeros(n_rows - 1)
+            return f"/performance_index is float64({n_rows - 1},), expected float64({n_rows},)"
+        if how == "missing column":
+            del f["t_end"]
+            return "dataset /t_end is missing"
+        if how == "other axis values":
+            f["poles.real"][4] = -0.5
+            return "/poles.real does not hold the axis values of the spec"
+        if how == "failed without a message":
+            f["status"][2] = RunStatus.ERROR
+            return "1 failed row(s) have no message (first: row 2)"
+        if how == "older format":
+            f.attrs["format_version"] = 1
+            return "in format 1, this mlflc writes format 2"
+    raise ValueError(how)
+
+
+DAMAGES = [
+    "truncated",
+    "done without results",
+    "unknown status",
+    "short column",
+    "missing column",
+    "other axis values",
+    "failed without a message",
+    "older format",
+]
+
+
+@pytest.mark.parametrize("how", DAMAGES)
+def test_resume_refuses_a_damaged_partial_file_and_says_how_to_start_over(tmp_path, how):
+    # Rows 0 and 1 are invalid (a control period of 1.5 integration steps): --fail-fast stops the
+    # sweep at the first of them to report (two batches of one design are in flight), rows 2 on pending.
+    grid = {"simulation.dt": [2e-4, 1e-4], "simulation.control_period": [3e-4, 1e-3], "poles.real": [-1.0, -0.1794]}
+    spec = write_spec(tmp_path, grid=grid, designs=[])
+    plan = sweeps.load_spec(spec)
+    _, partial = sweeps.output_paths(plan, tmp_path / "out")
+    stopped = sweeps.run_sweep(plan, partial.parent, workers=1, batch_size=1, fail_fast=True)
+    assert stopped.stopped and not stopped.complete
+    intact = store.check_resumable(partial, plan)  # the file as the sweep left it passes the check
+    assert RunStatus.INVALID in intact[:2] and np.all(intact[2:] == RunStatus.PENDING)
+    problem = damage(partial, how, plan.n_rows)
+    before = partial.read_bytes()
+    result = invoke("sweep-poles", spec, "--workers", 1, "--out", partial.parent, "--resume")
+    assert result.exit_code == ExitCode.INVALID, result.output
+    assert str(partial) in result.stderr and problem in result.stderr, result.stderr
+    assert f"delete {partial}" in result.stderr and "to start over" in result.stderr
+    assert partial.read_bytes() == before and sorted(p.name for p in partial.parent.iterdir()) == [partial.name]
+    with pytest.raises(ConfigError, match=re.escape(problem)):
+        store.check_resumable(partial, plan)

@@ -135,14 +135,14 @@ def partial_path(path: Path) -> Path:
 
 
 @contextmanager
-def atomic_write(path):
-    """Write a file under :func:`partial_path` and rename it to ``path`` when the block succeeds.
+def atomic_write(path, tmp=None):
+    """Write a file under ``tmp`` (default :func:`partial_path`) and rename it to ``path`` when the block succeeds.
 
     Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
     was requested meanwhile, the temporary file is removed and ``path`` is untouched.
     """
     path = Path(path)
-    tmp = partial_path(path)
+    tmp = partial_path(path) if tmp is None else Path(tmp)
     unfinished.add(tmp)
     try:
         yield tmp

@@ -104,7 +104,7 @@ def sweep_poles_command(
     from .. import sweep as sweeps
     from ..config import ConfigError
     from ..progress import progress_for
-    from ..storage import note_when_stopped
+    from ..storage import OutputError, StorageError, note_when_stopped
 
     if top is not None:
         given = [
@@ -165,10 +165,10 @@ def sweep_poles_command(
         summary = sweeps.run_sweep(
             plan, out, workers=workers, scheduler=scheduler, resume=resume, fail_fast=fail_fast, progress=progress
         )
-    except ConfigError as exc:
+    except (ConfigError, OutputError) as exc:
         fail(f"sweep-poles: {exc}", ExitCode.INVALID)
-    except (OSError, sweeps.WorkersLost) as exc:  # a full disk, a folder without write access, dying workers
-        fail(f"sweep-poles: {exc}", ExitCode.ERROR)
+    except (StorageError, sweeps.WorkersLost) as exc:  # a full disk, dying workers
+        fail(f"sweep-poles: {exc}; once that is fixed, continue with {again()}", ExitCode.ERROR)
     typer.echo(json.dumps(summary.as_json()) if as_json else str(summary.path))
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
     where = (
@@ -176,6 +176,8 @@ def sweep_poles_command(
         if summary.complete and not summary.ran
         else f"in {summary.elapsed:.1f} s on {summary.executor}"
     )
+    if summary.note:
+        say(f"sweep-poles: {summary.note}")
     say(f"{summary.name}: {summary.n_designs} designs ({counts}) {where} -> {summary.path}")
     if summary.best:
         best = summary.best

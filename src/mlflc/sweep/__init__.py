@@ -5,7 +5,8 @@
 ``spec``       the sweep spec: base experiment, axes, named designs (SweepPlan)
 ``worker``     what runs in a worker process: a batch of designs, metrics only
 ``executors``  a local process pool or a Dask cluster
-``store``      the sweep file: create, write rows, check before resuming
+``store``      the sweep file: create, write rows in place, check before resuming
+``lock``       exclusive ownership of a sweep's outputs (a lock file held with flock)
 ``runner``     batches to the executor, rows into the file as they arrive
 ``query``      reading the file: a metric's column, the best designs, one design
 =============  ================================================================

@@ -5,9 +5,11 @@ started once with the kernel loaded, single-threaded numerics; see :mod:`mlflc.s
 to a Dask cluster (``scheduler`` = ``tcp://HOST:PORT``, or ``local-dask`` for a LocalCluster on
 127.0.0.1). Workers return arrays; only the client writes the file, and at most two batches
 per worker are in flight.
-Finished rows are flushed to the ``.partial`` file batch by batch, the status last, so a
-sweep stopped in any way (Ctrl-C, a killed client, a lost worker) continues with
-``resume=True`` without redoing them; resuming is refused when the spec or the base changed.
+The outputs are claimed first (:class:`mlflc.sweep.lock.OutputLock`: a second sweep into
+them is refused). Finished rows are written into the ``.partial`` file in place, batch by
+batch, the status last, so a sweep stopped in any way (Ctrl-C, SIGTERM, a killed client, a
+lost worker, a full disk) continues with ``resume=True`` without redoing them; resuming is
+refused when the spec or the base changed, or the file is inconsistent.
 A local worker that dies takes its pool with it: the pool is restarted (five times at most)
 and the unfinished batches are retried (twice at most, then recorded as ``error``); Dask
 reschedules the batches of a lost worker itself. A design that raises, diverges or is invalid is recorded and the
@@ -16,27 +18,37 @@ sweep goes on, unless ``fail_fast``. ``fell`` is a result of a design, not a fai
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 from collections import deque
+from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .. import __version__
 from ..metrics import RANKING_METRIC
 from ..results import utc_now
 from ..status import FAILED_STATUSES, RunStatus
-from ..storage import raise_if_stopped
+from ..storage import StorageError, check_output_folder, close_hdf5, raise_if_stopped, storage_reason
 from . import worker
 from .executors import make_executor
+from .lock import OutputLock
 from .query import poles_text, text
 from .spec import SweepError, SweepPlan
-from .store import SweepWriter, check_resumable, create_file, lost_result, open_sweep, output_paths
+from .store import (
+    SweepWriter,
+    check_resumable,
+    create_file,
+    end_session,
+    finish_file,
+    lost_result,
+    new_session,
+    open_sweep,
+    output_paths,
+    start_session,
+)
 
 #: How often a batch is retried after its local worker process died (and the pool restarted).
 MAX_RETRIES = 2
@@ -66,6 +78,8 @@ class SweepSummary:
         Row, name, ``metric`` (:data:`mlflc.metrics.RANKING_METRIC`) and its ``value``, the
         paper's performance index and the poles of the design that walked with the smallest
         value of that metric (designs that fell are never best).
+    note : str or None
+        Whose stale lock this sweep took over, if it did.
     """
 
     path: Path
@@ -80,6 +94,7 @@ class SweepSummary:
     workers: int
     stopped: str | None = None
     best: dict | None = None
+    note: str | None = None
 
     @property
     def failed(self) -> int:
@@ -183,8 +198,12 @@ def run_sweep(
     ------
     ConfigError
         The output exists (a sweep never overwrites a file: use ``resume``, another
-        ``out_dir`` or delete it), the partial file belongs to another spec, or the executor
-        cannot start.
+        ``out_dir`` or delete it), another process is writing it, the partial file belongs to
+        another spec or is inconsistent, or the executor cannot start.
+    OutputError
+        ``out_dir`` cannot be used (a file, not writable).
+    StorageError
+        A write failed (a full disk); the partial file keeps every finished row.
     WorkersLost
         The local pool had to be restarted more than five times.
     KeyboardInterrupt
@@ -193,28 +212,50 @@ def run_sweep(
     started_clock = time.perf_counter()
     started = utc_now()
     final, partial = output_paths(plan, out_dir)
-    if final.exists():
-        if not resume:
+    check_output_folder(final.parent)
+    with OutputLock(final) as lock:
+        if final.exists():
+            if not resume:
+                raise SweepError(
+                    f"{final} already exists; a sweep never overwrites one: use another --out, rename or delete it"
+                )
+            check_resumable(final, plan)
+            partial.unlink(missing_ok=True)  # left if the last session ended between writing the file and this
+            return _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
+        if partial.exists() and not resume:
             raise SweepError(
-                f"{final} already exists; a sweep never overwrites one: use another --out, rename or delete it"
+                f"{partial}: an interrupted sweep is there; continue it with --resume, or delete it to start over"
             )
-        check_resumable(final, plan)
-        return _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
-    if partial.exists() and not resume:
-        raise SweepError(
-            f"{partial}: an interrupted sweep is there; continue it with --resume, or delete it to start over"
-        )
-    status = check_resumable(partial, plan) if partial.exists() else None
+        status = check_resumable(partial, plan) if partial.exists() else None
+        try:
+            summary = _run_session(
+                plan, final, partial, status, started, workers, scheduler, fail_fast, progress, batch_size, executor
+            )
+        except BrokenPipeError:  # stderr's reader is gone (progress): the command ends, the file stays resumable
+            raise
+        except OSError as exc:
+            kept = f"the finished designs are kept in {partial}" if partial.exists() else "nothing was kept"
+            raise StorageError(f"{exc.filename or partial}: {storage_reason(exc)}; {kept}") from None
+        summary.elapsed = time.perf_counter() - started_clock
+        summary.note = lock.took_over()
+        return summary
 
+
+def _run_session(
+    plan, final, partial, status, started, workers, scheduler, fail_fast, progress, batch_size, executor
+) -> SweepSummary:
+    """Run the pending rows of the claimed outputs (``status`` None: a new sweep) and finish the file."""
     own_executor = executor is None
     executor = executor or make_executor(workers, scheduler)
     counters: dict[str, Any] = {"ran": 0, "rk4_steps": 0, "stopped": None}
     showing = False
     try:
+        session = new_session(started, executor.label)
         if status is None:
-            partial.parent.mkdir(parents=True, exist_ok=True)
-            create_file(partial, plan, started)
+            create_file(partial, plan, started, session)
             status = np.full(plan.n_rows, RunStatus.PENDING, dtype=np.int8)
+        else:
+            start_session(partial, session)
         pending = np.flatnonzero(status == RunStatus.PENDING)
         size = batch_size or int(min(32, max(1, math.ceil(len(pending) / (32 * executor.workers)))))
         executor.prepare({"base_data": plan.base_data})
@@ -225,27 +266,32 @@ def run_sweep(
             showing = True
         import h5py
 
-        with h5py.File(partial, "r+") as f:
-            try:
-                _run_batches(f, plan, executor, batches(pending, size), status, fail_fast, progress, counters)
-            finally:
-                _record_session(f, started, executor.label, counters["ran"])
-            complete = not np.any(status == RunStatus.PENDING)
-            if complete:
-                f.attrs["finished_utc"] = utc_now().isoformat()
+        f = h5py.File(partial, "r+")
+        try:
+            _run_batches(f, plan, executor, batches(pending, size), status, fail_fast, progress, counters)
+            end_session(f, counters["ran"])
+        except BaseException:
+            # Record what can be recorded, but let nothing hide why the session ended.
+            with suppress(Exception):
+                end_session(f, counters["ran"])
+            with suppress(OSError, RuntimeError):
+                close_hdf5(f)
+            raise
+        close_hdf5(f)
+        complete = not np.any(status == RunStatus.PENDING)
     finally:
         if showing:
             progress.close()
         if own_executor:
             executor.close(cancel=True)
     if complete:
-        os.replace(partial, final)
+        finish_file(partial, final)
     return _summarize(
         final if complete else partial,
         complete,
         counters["ran"],
         counters["rk4_steps"],
-        time.perf_counter() - started_clock,
+        0.0,
         executor.label,
         executor.workers,
         counters["stopped"],
@@ -299,20 +345,6 @@ def _run_batches(
                     f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: {result['message'][k]}"
                 )
                 return
-
-
-def _record_session(f, started, label: str, ran: int) -> None:
-    sessions = json.loads(f.attrs["sessions"])
-    sessions.append(
-        {
-            "started_utc": started.isoformat(),
-            "ended_utc": utc_now().isoformat(),
-            "executor": label,
-            "designs_run": ran,
-            "mlflc_version": __version__,
-        }
-    )
-    f.attrs["sessions"] = json.dumps(sessions)
 
 
 def batches(rows: np.ndarray, size: int) -> deque:
