@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import FIG09, invoke
+from conftest import FIG09, ROOT, invoke
 from mlflc import simulation
 from mlflc import sweep as sweeps
-from mlflc.cli.app import ExitCode
+from mlflc.cli.app import EXIT_CODES_HELP, ExitCode
 from mlflc.config import ConfigError, load_config
 from mlflc.results import utc_now
 from mlflc.status import RunStatus
@@ -504,3 +504,15 @@ def test_resume_refuses_a_damaged_partial_file_and_says_how_to_start_over(tmp_pa
     assert partial.read_bytes() == before and sorted(p.name for p in partial.parent.iterdir()) == [partial.name]
     with pytest.raises(ConfigError, match=re.escape(problem)):
         store.check_resumable(partial, plan)
+
+
+# ----------------------------------------------------------------------------- the documented codes
+
+
+def test_every_exit_code_is_documented_in_help_and_readme():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    table = readme[readme.index("### Exit codes") :]
+    documented = {int(code) for code in re.findall(r"^\| (\d+) \|", table, flags=re.MULTILINE)}
+    assert documented == {int(code) for code in ExitCode}
+    for code in ExitCode:
+        assert re.search(rf"\b{int(code)} ", EXIT_CODES_HELP), code
