@@ -29,7 +29,7 @@ from mlflc.cli.app import EXIT_CODES_HELP, ExitCode
 from mlflc.config import ConfigError, load_config
 from mlflc.results import utc_now
 from mlflc.status import RunStatus
-from mlflc.sweep import lock, store
+from mlflc.sweep import store
 
 MLFLC = str(Path(sys.executable).with_name("mlflc"))
 #: Long enough for any of these commands to end after a signal; a process still running then never ends.
@@ -345,11 +345,13 @@ def test_identical_sweeps_started_together_one_runs_and_the_other_is_refused(tmp
 
 
 def test_a_sweep_held_by_another_process_is_refused_with_its_owner(tmp_path):
+    from mlflc.sweep.lock import OutputLock
+
     spec = write_spec(tmp_path)
     plan = sweeps.load_spec(spec)
     final, partial = sweeps.output_paths(plan, tmp_path / "out")
     final.parent.mkdir()
-    with lock.OutputLock(final):
+    with OutputLock(final):
         result = invoke("sweep-poles", spec, "--out", final.parent)
     assert result.exit_code == 2, result.output
     assert f"pid {os.getpid()}" in result.stderr and "another sweep is writing it" in result.stderr
@@ -363,13 +365,15 @@ def test_a_stale_lock_is_taken_over_and_reported(tmp_path):
     final.parent.mkdir()
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     owner = {"pid": int(dead.stdout), "host": os.uname().nodename, "started_utc": "2020-01-01T00:00:00+00:00"}
-    Path(f"{final}.lock").write_text(json.dumps(owner))  # a sweep that was killed: nobody holds the lock
-    result = invoke("sweep-poles", spec, "--workers", 1, "--out", final.parent)
-    assert result.exit_code == 0, result.output
-    assert all_done(final)
-    note = next(line for line in result.stderr.splitlines() if "took over the lock" in line)
-    assert "no longer running" in note and f"pid {owner['pid']}" in note and "since 2020-01-01" in note, note
-    assert not Path(f"{final}.lock").exists()
+    # A sweep that was killed (nobody holds the lock); then one killed after it had finished the file.
+    for resume in ([], ["--resume"]):
+        Path(f"{final}.lock").write_text(json.dumps(owner))
+        result = invoke("sweep-poles", spec, "--workers", 1, "--out", final.parent, *resume)
+        assert result.exit_code == 0, result.output
+        assert all_done(final)
+        note = next(line for line in result.stderr.splitlines() if "took over the lock" in line)
+        assert "no longer running" in note and f"pid {owner['pid']}" in note and "since 2020-01-01" in note, note
+        assert not Path(f"{final}.lock").exists()
 
 
 def test_a_sweep_whose_disk_fills_keeps_a_partial_file_that_resumes(tmp_path, small_disk):

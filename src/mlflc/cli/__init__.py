@@ -50,7 +50,8 @@ def main() -> None:
     Ctrl-C (SIGINT) and SIGTERM raise KeyboardInterrupt where the command is, so that it
     removes what it was writing (a sweep keeps its resumable ``.partial``), and the command
     exits with 130 or 143 within :data:`STOP_DEADLINE` whatever it was doing, ending the
-    worker processes it forked first.
+    worker processes it forked first. Python acts on a signal between bytecodes, which is why
+    the kernel runs in short calls (:data:`mlflc.simulation.SEGMENT_STEPS`).
     """
     for signum in STOP_SIGNALS:
         signal.signal(signum, _on_stop_signal)

@@ -221,7 +221,9 @@ def run_sweep(
                 )
             check_resumable(final, plan)
             partial.unlink(missing_ok=True)  # left if the last session ended between writing the file and this
-            return _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
+            summary = _summarize(final, True, 0, 0, time.perf_counter() - started_clock, "none (already complete)", 0)
+            summary.note = lock.took_over()
+            return summary
         if partial.exists() and not resume:
             raise SweepError(
                 f"{partial}: an interrupted sweep is there; continue it with --resume, or delete it to start over"
