@@ -28,13 +28,16 @@ Every variable has ``units`` and ``long_name``. The series are written as the ru
 A run directory ``runs/<name>-<UTC time>-<hash>/`` holds ``result.h5``, the resolved
 ``config.yaml`` and ``meta.json``. Every file is written under a temporary name and renamed
 when complete (:func:`atomic_write`), so an interrupted run never leaves a file that looks
-finished.
+finished; once a signal asked to stop, nothing is renamed into place, and an exit that cannot
+wait removes what is being written (:mod:`mlflc.storage`).
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -48,6 +51,7 @@ import numpy as np
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .status import LINKS, MOTORS
+from .storage import StorageError, close_hdf5, discard_hdf5, raise_if_stopped, storage_reason, unfinished
 
 #: Suffix of a file being written; readers recognise it as "not finished".
 PARTIAL_SUFFIX = ".partial"
@@ -111,6 +115,9 @@ STEP_CHUNK_ROWS = 1024
 SERIES_COMPRESSION = 0
 #: Deflate level of the small groups (steps, design, metrics).
 SMALL_COMPRESSION = 4
+#: Room a run file's writer leaves free on its disk, bytes: for HDF5's own metadata and the last groups,
+#: since a metadata write that fails breaks HDF5 beyond a clean close.
+WRITE_HEADROOM = 1 << 20
 
 PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "h5py", "pydantic", "typer", "pyyaml", "matplotlib")
 
@@ -128,20 +135,24 @@ def partial_path(path: Path) -> Path:
 
 
 @contextmanager
-def atomic_write(path):
-    """Write a file under :func:`partial_path` and rename it to ``path`` when the block succeeds.
+def atomic_write(path, tmp=None):
+    """Write a file under ``tmp`` (default :func:`partial_path`) and rename it to ``path`` when the block succeeds.
 
-    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), the
-    temporary file is removed and ``path`` is untouched.
+    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
+    was requested meanwhile, the temporary file is removed and ``path`` is untouched.
     """
     path = Path(path)
-    tmp = partial_path(path)
+    tmp = partial_path(path) if tmp is None else Path(tmp)
+    unfinished.add(tmp)
     try:
         yield tmp
+        raise_if_stopped()
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    finally:
+        unfinished.discard(tmp)
 
 
 def write_text(path, text: str) -> Path:
@@ -194,10 +205,13 @@ class BlockAppender:
         Extendable along their first axis.
     block_rows : int
         Rows held before they are written (the datasets' chunk length).
+    before_write : callable, optional
+        Called with the bytes a block allocates (whole chunks) before it is written.
     """
 
-    def __init__(self, datasets: dict, block_rows: int):
+    def __init__(self, datasets: dict, block_rows: int, before_write=None):
         self._datasets = datasets
+        self._before_write = before_write
         self._block = {name: np.empty((block_rows, *ds.shape[1:]), dtype=ds.dtype) for name, ds in datasets.items()}
         self._capacity = block_rows
         self._filled = 0
@@ -220,6 +234,8 @@ class BlockAppender:
     def flush(self) -> None:
         if not self._filled:
             return
+        if self._before_write is not None:
+            self._before_write(sum(block.nbytes for block in self._block.values()))
         stop = self.rows
         start = stop - self._filled
         for name, ds in self._datasets.items():
@@ -253,6 +269,7 @@ class RunWriter:
         self.path = Path(path)
         self.partial = partial_path(self.path)
         self._experiment = experiment
+        self._compressed = compression > 0
         # The series are written a whole chunk at a time, so no chunk cache is needed (HDF5's
         # default one keeps about 100 MB of written chunks of a long run).
         self._file = h5py.File(self.partial, "w", rdcc_nbytes=0)
@@ -310,16 +327,28 @@ class RunWriter:
                 ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
-        self._series_rows = BlockAppender(self._series, CHUNK_ROWS)
-        self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS)
+        self._series_rows = BlockAppender(self._series, CHUNK_ROWS, self._check_space)
+        self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS, self._check_space)
         #: Wall time spent writing so far, s.
         self.write_seconds = 0.0
+
+    def _check_space(self, nbytes: int) -> None:
+        """Refuse a write that would leave less than :data:`WRITE_HEADROOM` free on the disk.
+
+        ``nbytes`` is the block's uncompressed size; deflated chunks are smaller by an unknown
+        factor, so only the headroom is checked for them.
+        """
+        needed = WRITE_HEADROOM + (0 if self._compressed else nbytes)
+        free = shutil.disk_usage(self.partial.parent).free
+        if free < needed:
+            raise OSError(errno.ENOSPC, f"{free} bytes free, {needed} needed", str(self.partial))
 
     @staticmethod
     def _filters(level: int) -> dict:
         return {"compression": "gzip", "compression_opts": level, "shuffle": True} if level else {}
 
     def append_series(self, chunk: dict) -> None:
+        raise_if_stopped()  # once per kernel segment: a lost Ctrl-C acts here
         start = time.perf_counter()
         self._series_rows.append(chunk)
         self.write_seconds += time.perf_counter() - start
@@ -350,17 +379,16 @@ class RunWriter:
         if ensemble is not None and ensemble.members > 1:
             write_ensemble(f.create_group("ensemble"), ensemble, self._scales)
         f.attrs["status"] = status
-        f.close()
+        close_hdf5(f, self)
+        raise_if_stopped()
         os.replace(self.partial, self.path)
         self.write_seconds += time.perf_counter() - start
         return self.path
 
     def abort(self) -> None:
         """Close and remove the partial file (an error or an interrupt)."""
-        try:
-            self._file.close()
-        finally:
-            self.partial.unlink(missing_ok=True)
+        discard_hdf5(self._file, self)
+        self.partial.unlink(missing_ok=True)
 
 
 def write_metrics(group, metrics: dict, scales: dict) -> None:
@@ -430,16 +458,20 @@ def read_metrics(group) -> dict:
 
 
 def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime) -> Path:
-    """Create a fresh run directory; never reuses an existing one."""
+    """Create a fresh run directory, registered as unfinished; never reuses an existing one.
+
+    ``mkdir`` either creates the directory or fails, so two processes never share one.
+    """
     out_root.mkdir(parents=True, exist_ok=True)
     base = f"{name}-{utc_stamp(moment)}-{config_sha256[:8]}"
     for k in range(1, 10_000):
         path = out_root / (base if k == 1 else f"{base}-{k}")
         try:
             path.mkdir()
-            return path
         except FileExistsError:
             continue
+        unfinished.add(path)
+        return path
     raise RuntimeError(f"cannot create a run directory under {out_root}")
 
 
@@ -465,9 +497,8 @@ def package_versions() -> dict:
 
 def remove_run_dir(run_dir: Path) -> None:
     """Remove a run directory this process created, with whatever it holds."""
-    for child in run_dir.iterdir():
-        child.unlink()
-    run_dir.rmdir()
+    shutil.rmtree(run_dir, ignore_errors=True)
+    unfinished.discard(run_dir)
 
 
 def run_simulation_into(
@@ -487,14 +518,16 @@ def run_simulation_into(
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
-    ``meta.json`` last. On any failure or interrupt, the directory is removed again.
+    ``meta.json`` last. On any failure or interrupt, the directory is removed again; a failed
+    write (a full disk) raises :class:`StorageError`.
     """
     from .ensemble import run_ensemble
     from .simulation import design_record
 
-    run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
-    writer = None
+    run_dir: Path | None = None
+    writer: RunWriter | None = None
     try:
+        run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
         raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
@@ -512,11 +545,16 @@ def run_simulation_into(
             "timings_s": {"kernel": raw["wall_time"], "write": write_seconds},
         }
         write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
-    except BaseException:
+    except BaseException as exc:
         if writer is not None:
             writer.abort()
-        remove_run_dir(run_dir)
+        if run_dir is not None:
+            remove_run_dir(run_dir)
+        if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError):  # not a closed stderr
+            reason = storage_reason(exc)
+            raise StorageError(f"{run_dir or out_root}: cannot write the run ({reason}); nothing was kept") from None
         raise
+    unfinished.discard(run_dir)
     return run_dir, raw, values, ensemble
 
 

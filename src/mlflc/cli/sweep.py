@@ -104,6 +104,7 @@ def sweep_poles_command(
     from .. import sweep as sweeps
     from ..config import ConfigError
     from ..progress import progress_for
+    from ..storage import OutputError, StorageError, note_when_stopped
 
     if top is not None:
         given = [
@@ -137,6 +138,26 @@ def sweep_poles_command(
         )
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     plan = None
+
+    def again() -> str:
+        """The command that continues this sweep."""
+        import shlex
+
+        return shlex.join(
+            ["mlflc", "sweep-poles", str(source), *[f"--set={s}" for s in sets], "--out", str(out), "--resume"]
+        )
+
+    def when_stopped() -> str | None:
+        if plan is None:
+            return None
+        _, partial = sweeps.output_paths(plan, out)
+        return (
+            f"sweep-poles: stopped; the finished designs are in {partial}: continue with {again()}"
+            if partial.exists()
+            else None
+        )
+
+    note_when_stopped(when_stopped)
     try:
         plan = sweeps.load_spec(source, sets)
         say(f"sweep-poles: {source.resolve()} -> {plan.name}, writing into {out.resolve()}", Verbosity.VERBOSE)
@@ -144,21 +165,10 @@ def sweep_poles_command(
         summary = sweeps.run_sweep(
             plan, out, workers=workers, scheduler=scheduler, resume=resume, fail_fast=fail_fast, progress=progress
         )
-    except ConfigError as exc:
+    except (ConfigError, OutputError) as exc:
         fail(f"sweep-poles: {exc}", ExitCode.INVALID)
-    except KeyboardInterrupt:
-        if plan is None:
-            raise
-        import shlex
-
-        _, partial = sweeps.output_paths(plan, out)
-        again = ["mlflc", "sweep-poles", str(source)] + [f"--set={s}" for s in sets] + ["--out", str(out), "--resume"]
-        typer.echo(
-            f"sweep-poles: stopped; the finished designs are in {partial}: continue with {shlex.join(again)}", err=True
-        )
-        raise
-    except (OSError, sweeps.WorkersLost) as exc:  # a full disk, a folder without write access, dying workers
-        fail(f"sweep-poles: {exc}", ExitCode.ERROR)
+    except (StorageError, sweeps.WorkersLost) as exc:  # a full disk, dying workers
+        fail(f"sweep-poles: {exc}; once that is fixed, continue with {again()}", ExitCode.ERROR)
     typer.echo(json.dumps(summary.as_json()) if as_json else str(summary.path))
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
     where = (
@@ -166,6 +176,8 @@ def sweep_poles_command(
         if summary.complete and not summary.ran
         else f"in {summary.elapsed:.1f} s on {summary.executor}"
     )
+    if summary.note:
+        say(f"sweep-poles: {summary.note}")
     say(f"{summary.name}: {summary.n_designs} designs ({counts}) {where} -> {summary.path}")
     if summary.best:
         best = summary.best
