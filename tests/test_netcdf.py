@@ -192,16 +192,16 @@ def netcdf_variables(group, prefix=""):
     return found
 
 
-def assert_every_variable_described(nc, h5: h5py.File, long_names: bool = True) -> None:
-    """netCDF4 sees the variables h5py sees, with their units: every number that is neither a
-    coordinate nor a flag (CF: flags and text have none); with ``long_names``, a long name on each."""
+def assert_every_variable_described(nc, h5: h5py.File) -> None:
+    """netCDF4 sees the variables h5py sees, each with a long name, and with their units every
+    number that is neither a coordinate nor a flag (CF: flags and text have none)."""
     stored = []
     h5.visititems(lambda name, obj: stored.append(name) if isinstance(obj, h5py.Dataset) else None)
     variables = netcdf_variables(nc)
     assert set(variables) == set(stored)
     for path, variable in variables.items():
         attributes = variable.ncattrs()
-        assert not long_names or "long_name" in attributes, path
+        assert "long_name" in attributes, path
         is_number = np.dtype(variable.dtype).kind in "fiu"
         if is_number and variable.name not in variable.dimensions and "flag_values" not in attributes:
             assert variable.getncattr("units") == h5[path].attrs["units"], path
@@ -239,7 +239,7 @@ def test_netcdf4_reads_the_ensemble_and_sweep_files(ensemble_file, sweep_file):
         assert nc["rms_error_deg"].dimensions == ("design", "link") and nc["rms_error_deg"].units == "deg"
         np.testing.assert_array_equal(nc["performance_index"][:], f["performance_index"][()])
         np.testing.assert_array_equal(nc["poles.pairs[0].re"][:], f["poles.pairs[0].re"][()])
-        assert_every_variable_described(nc, f, long_names=False)
+        assert_every_variable_described(nc, f)
 
 
 # ----------------------------------------------------------------------------- ncdump

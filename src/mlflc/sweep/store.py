@@ -105,15 +105,15 @@ def _columns(plan: SweepPlan) -> list:
     """Every dataset of a new sweep file: ``(name, initial data, dimensions, attributes)``."""
     n = plan.n_rows
     columns: list[tuple] = [
-        ("design", np.arange(n, dtype=np.int64), ("design",), {}),
-        ("pole", np.arange(5, dtype=np.int64), ("pole",), {}),
-        ("link", np.array(LINKS, dtype=object), ("link",), {}),
-        ("motor", np.array(MOTORS, dtype=object), ("motor",), {}),
+        ("design", np.arange(n, dtype=np.int64), ("design",), {"long_name": "design (row) number"}),
+        ("pole", np.arange(5, dtype=np.int64), ("pole",), {"long_name": "pole number"}),
+        ("link", np.array(LINKS, dtype=object), ("link",), {"long_name": "link"}),
+        ("motor", np.array(MOTORS, dtype=object), ("motor",), {"long_name": "motor"}),
         (
             "name",
             np.array([d["name"] for d in plan.named] + [""] * (n - len(plan.named)), dtype=object),
             ("design",),
-            {},
+            {"long_name": "design name (named designs; empty for grid and random rows)"},
         ),
     ]
     for axis in plan.axes:
@@ -121,25 +121,33 @@ def _columns(plan: SweepPlan) -> list:
         values = np.asarray(plan.axis_values[axis.key])
         columns.append((axis.key, values.astype(object) if values.dtype.kind == "U" else values, ("design",), attrs))
     for name in ("poles_re", "poles_im"):
-        columns.append((name, np.full((n, 5), np.nan), ("design", "pole"), {"units": "1/s"}))
+        part = "real" if name == "poles_re" else "imaginary"
+        attrs = {"units": "1/s", "long_name": f"{part} part of the closed-loop poles"}
+        columns.append((name, np.full((n, 5), np.nan), ("design", "pole"), attrs))
     for metric in METRICS:
         data = np.full((n, 3) if metric.is_vector else n, np.nan)
         dims = ("design", metric.shape) if metric.is_vector else ("design",)
         columns.append((metric.name, data, dims, {"units": metric.unit, "long_name": metric.description}))
     columns += [
-        ("rk4_steps", np.zeros(n, dtype=np.int64), ("design",), {"units": "1"}),
-        ("t_end", np.full(n, np.nan), ("design",), {"units": "s"}),
+        ("rk4_steps", np.zeros(n, dtype=np.int64), ("design",), {"units": "1", "long_name": "RK4 steps integrated"}),
+        ("t_end", np.full(n, np.nan), ("design",), {"units": "s", "long_name": "time the run ended"}),
         (
             "status",
             np.full(n, RunStatus.PENDING, dtype=np.int8),
             ("design",),
             {
+                "long_name": "run status",
                 "legend": STATUS_LEGEND,
                 "flag_values": np.array([int(s) for s in RunStatus], dtype=np.int8),
                 "flag_meanings": " ".join(s.label for s in RunStatus),
             },
         ),
-        ("message", np.zeros(n, dtype=f"S{MESSAGE_BYTES}"), ("design",), {}),
+        (
+            "message",
+            np.zeros(n, dtype=f"S{MESSAGE_BYTES}"),
+            ("design",),
+            {"long_name": "why the run fell, diverged or failed"},
+        ),
     ]
     return columns
 
