@@ -250,7 +250,7 @@ class GrowingRows:
     """Rows appended a chunk at a time into arrays that double their capacity.
 
     Memory stays proportional to the rows, whatever the number of chunks: a list of one small
-    chunk per segment costs about 2 KiB a segment (a 10^5 s walk kept 190 MiB of touchdowns).
+    chunk per segment costs over 1 KiB a segment (a 10^5 s walk's peak went from 362 to 225 MiB).
     """
 
     def __init__(self, widths: dict):
