@@ -240,3 +240,21 @@ def test_a_run_can_stop_just_after_a_touchdown(fig09):
     # The state after an exchange is the swapped pre-exchange posture: the new stance leg is the old swing leg.
     after = steps["state_after"][0]
     assert after[0] == pytest.approx(-fig09.steps["stance_angle"][0] * 1.0, abs=0.05)
+
+
+def test_growing_rows_equal_the_concatenated_chunks():
+    """Chunks of every size, across several doublings, come back as np.concatenate gives them."""
+    rng = np.random.default_rng(3)
+    sizes = [1, 5, 63, 1, 200, 7, 0, 1000, 3]
+    chunks = [{"t": rng.normal(size=n), "q": rng.normal(size=(n, 3)), "k": rng.integers(0, 9, n)} for n in sizes]
+    rows = simulation.GrowingRows({"t": 0, "q": 3, "k": 0})
+    assert rows.arrays()["q"].shape == (0, 3)
+    for chunk in chunks:
+        rows.append(chunk)
+    got = rows.arrays()
+    for name in ("t", "q", "k"):
+        expected = np.concatenate([c[name] for c in chunks])
+        np.testing.assert_array_equal(got[name], expected)
+        assert got[name].dtype == expected.dtype
+    chunks[0]["t"][0] = 99.0  # the rows are copies, not views of the chunks
+    assert got["t"][0] != 99.0 and rows.arrays()["t"][0] != 99.0
