@@ -211,7 +211,8 @@ def reference_rate(n_steps: int = 2000) -> float:
 
 
 def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]:
-    """Whole-process wall time of ``mlflc run`` on a 0.01 s and a 10 s Fig. 9 walk."""
+    """Whole-process wall time of ``mlflc run`` on a 0.01 s and a 10 s Fig. 9 walk; the 0.01 s rounds
+    also time the numba floor (:data:`NUMBA_FLOOR_PROBE`), the part of the fixed cost that is numba's."""
 
     def measure(duration):
         def one(version):
