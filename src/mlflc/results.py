@@ -134,6 +134,22 @@ def partial_path(path: Path) -> Path:
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
+def file_kind(path) -> str | None:
+    """The root attribute ``kind`` of an HDF5 file (``mlflc-sweep``, ``mlflc-stability``), or None
+    when ``path`` is not a readable HDF5 file or has none."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind")
+    except OSError:
+        return None
+    return kind.decode() if isinstance(kind, bytes) else kind
+
+
 @contextmanager
 def atomic_write(path, tmp=None):
     """Write a file under ``tmp`` (default :func:`partial_path`) and rename it to ``path`` when the block succeeds.

@@ -24,6 +24,7 @@ Heavy modules are imported inside the commands so that ``mlflc --help`` answers 
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from contextlib import contextmanager
@@ -125,6 +126,15 @@ def say(message, level: Verbosity = Verbosity.NORMAL) -> None:
         typer.echo(message, err=True)
     else:
         show(message, err=True)
+
+
+def print_written(paths, as_json: bool) -> None:
+    """The paths a command wrote, on stdout: one a line, or with ``--json`` one JSON list."""
+    if as_json:
+        typer.echo(json.dumps([str(path) for path in paths]))
+    else:
+        for path in paths:
+            typer.echo(str(path))
 
 
 def show(renderable, err: bool = False) -> None:

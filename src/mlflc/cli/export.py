@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, Verbosity, app, fail, say
+from .app import ExitCode, UserError, Verbosity, app, fail, print_written, say
 
 #: ``--format`` values and the node formats each writes.
 FORMAT_CHOICES = {"fll": ("fll",), "fis": ("fis",), "both": ("fll", "fis")}
@@ -147,8 +146,4 @@ def export_command(
         fail(f"export: {exc}", ExitCode.INVALID)
     except OSError as exc:  # a full disk
         fail(f"export: cannot write into {out} ({storage_reason(exc)}); nothing was written", ExitCode.ERROR)
-    if as_json:
-        typer.echo(json.dumps([str(p) for p in written]))
-    else:
-        for path in written:
-            typer.echo(str(path))
+    print_written(written, as_json)

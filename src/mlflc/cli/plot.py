@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, Verbosity, app, fail, say, text_table
+from .app import ExitCode, Verbosity, app, fail, print_written, say, text_table
 
 _PLOT_KINDS_HELP = (
     "trajectories, stick, torques, surfaces, phase, steps, fsc, compare (2+ runs), animate, "
@@ -91,11 +90,7 @@ def plot_command(
         if os.environ.get("MLFLC_DEBUG"):
             raise
         fail(f"plot: {type(exc).__name__}: {exc}", ExitCode.ERROR)
-    if as_json:
-        typer.echo(json.dumps([str(p) for p in written]))
-    else:
-        for path in written:
-            typer.echo(str(path))
+    print_written(written, as_json)
     say(f"plot: {len(written)} files in {time.perf_counter() - clock:.1f} s", Verbosity.VERBOSE)
     if runs and "compare" in plots.resolve_kinds(kinds or ["all"], len(runs)):
         table = text_table(*(c if k < 3 else (c, "right") for k, c in enumerate(plots.TABLE_COLUMNS)))

@@ -20,6 +20,7 @@ from ..results import (
     STABILITY,
     STEPS,
     ResultFileError,
+    file_kind,
     open_result,
     read_metrics,
     result_path,
@@ -116,19 +117,7 @@ class RunData:
 
 def is_sweep_file(path) -> bool:
     """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-sweep``."""
-    import h5py
-
-    path = Path(path)
-    if not path.is_file():
-        return False
-    try:
-        with h5py.File(path, "r") as f:
-            kind = f.attrs.get("kind")
-    except OSError:
-        return False
-    if isinstance(kind, bytes):
-        kind = kind.decode()
-    return kind == SWEEP_KIND
+    return file_kind(path) == SWEEP_KIND
 
 
 def _read(f, name: str) -> np.ndarray:

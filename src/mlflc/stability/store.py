@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..results import atomic_write, git_commit, package_versions, partial_path, utc_stamp
+from ..results import atomic_write, file_kind, git_commit, package_versions, partial_path, utc_stamp
 from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
 from .options import COMPONENTS, StabilityError, component_offset_key
 
@@ -229,17 +229,7 @@ def _write_basin(w: _Writer, b: BasinResult) -> None:
 
 def is_stability_file(path) -> bool:
     """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-stability``."""
-    import h5py
-
-    path = Path(path)
-    if not path.is_file():
-        return False
-    try:
-        with h5py.File(path, "r") as f:
-            kind = f.attrs.get("kind")
-    except OSError:
-        return False
-    return (kind.decode() if isinstance(kind, bytes) else kind) == KIND
+    return file_kind(path) == KIND
 
 
 def read_stability(path) -> dict:
