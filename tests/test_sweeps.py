@@ -431,6 +431,43 @@ def test_fail_fast_stops_at_the_first_failure_and_keeps_the_partial_file(tmp_pat
     assert Path(summary["file"]) == tmp_path / "failing.h5.partial"
 
 
+class AllAtOnce:
+    """An in-process executor whose batches all finish together: one wait returns every one in flight."""
+
+    workers, slots, label, generation = 1, 4, "in process, all at once", 0
+
+    def prepare(self, work):
+        self.work = work
+
+    def submit(self, fn, tasks):
+        from concurrent.futures import Future
+
+        future = Future()
+        future.set_result(fn(self.work, tasks))
+        return future
+
+    def wait(self, futures, timeout):
+        return list(futures)
+
+    def lost(self, exc):
+        return None
+
+    def close(self, cancel):
+        pass
+
+
+def test_fail_fast_writes_every_batch_that_arrived_with_the_failing_one(tmp_path):
+    # Rows 0-3 are in flight together (batches of one); row 1 diverges. The others arrived in the
+    # same wait: they are in the file, not left pending to be run again on --resume.
+    plan = sweeps.load_spec(write_spec(tmp_path, failing_spec()))
+    summary = sweeps.run_sweep(plan, tmp_path, batch_size=1, fail_fast=True, executor=AllAtOnce())
+    assert not summary.complete and summary.stopped.startswith("row 1: diverged")
+    status = store.check_resumable(summary.path, plan)
+    expected = [expected_status(*(value for _, value in plan.assignment(row))) for row in range(4)]
+    assert list(status[:4]) == expected and np.all(status[4:] == RunStatus.PENDING)
+    assert summary.ran == 4
+
+
 # ----------------------------------------------------------------------------- reliability
 
 KILL_HALFWAY = textwrap.dedent("""

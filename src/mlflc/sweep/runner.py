@@ -341,12 +341,13 @@ def _run_batches(
             if progress is not None:
                 progress.advance(len(tasks), int(np.isin(status, FAILED_STATUSES).sum()))
             bad = np.flatnonzero(np.isin(result["status"], FAILED_STATUSES))
-            if fail_fast and bad.size:
+            if fail_fast and bad.size and counters["stopped"] is None:
                 k = int(bad[0])
                 counters["stopped"] = (
                     f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: {result['message'][k]}"
                 )
-                return
+        if counters["stopped"] is not None:
+            return  # after writing every batch that arrived with the failing one: none is run twice
 
 
 def batches(rows: np.ndarray, size: int) -> deque:
