@@ -251,6 +251,20 @@ def motor_targets(command, options, delay_line, head, periodic, target):
     return target, head
 
 
+@jit(inline=True)
+def command_motors(u, options, delay_line, head, periodic, target, applied, control_force):
+    """An update's control law ``u`` as motor commands: (target, applied, control_force, head).
+
+    Ideal motors apply ``u``'s forces at once; real ones keep applying what they did, and are
+    driven towards the new target (:func:`motor_targets`) from the next integration step on.
+    """
+    command = control.motor_command(u, options.decoupled, options.torque_limit)
+    if options.ideal_motors:
+        return command, command, control.ideal_forces(u, options.decoupled), head
+    target, head = motor_targets(command, options, delay_line, head, periodic, target)
+    return target, applied, control_force, head
+
+
 @jit(nogil=True)
 def run_segment(
     dynamics,
@@ -383,12 +397,9 @@ def run_segment(
             inside = control.inside_boundary_layer(u, gains)
             lemma = lemma_record(g_lower, drift, needed, margin, inside)
             accumulate_control(acc, g_lower, needed, margin, inside)
-            command = control.motor_command(u, options.decoupled, options.torque_limit)
-            if options.ideal_motors:
-                control_force = control.ideal_forces(u, options.decoupled)
-                target = applied = command
-            else:
-                target, head = motor_targets(command, options, delay_line, head, True, target)
+            target, applied, control_force, head = command_motors(
+                u, options, delay_line, head, True, target, applied, control_force
+            )
             if state[ST_STARTED] == 0.0:
                 # The initial error (E7) and the first sample.
                 if not options.ideal_motors:
@@ -452,12 +463,10 @@ def run_segment(
             # new support frame.
             sincos = model.angle_sincos(y[0], y[1], y[2])
             u, surface, _ = control.control_update(0.0, measured, plan, scaling, gains, table)
-            command = control.motor_command(u, options.decoupled, options.torque_limit)
-            if options.ideal_motors:
-                control_force = control.ideal_forces(u, options.decoupled)
-                target = applied = command
-            else:
-                target, head = motor_targets(command, options, delay_line, head, False, target)
+            target, applied, control_force, head = command_motors(
+                u, options, delay_line, head, False, target, applied, control_force
+            )
+            if not options.ideal_motors:
                 if options.lag_factor >= 1.0:
                     applied = target
                 control_force = control.motor_forces(applied)
