@@ -58,8 +58,11 @@ print(json.dumps(rates))
 """
 
 
-#: The floor of any process that runs numba code from its cache: import numba, call a 4-line function.
+#: The floor of any process that runs numba code from its cache: import numba, call a 4-line function,
+#: and end as ``mlflc`` commands do, without tearing the interpreter down (:func:`mlflc.cli.leave`;
+#: the teardown after numba has run takes about a quarter of a second, which no command pays).
 NUMBA_FLOOR_PROBE = """
+import os
 import numba
 
 @numba.njit(cache=True)
@@ -67,6 +70,7 @@ def one_more(x):
     return x + 1.0
 
 one_more(1.0)
+os._exit(0)
 """
 
 
