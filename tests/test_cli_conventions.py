@@ -91,9 +91,11 @@ def test_dash_h_is_help_for_the_app_and_every_command(command):
 def test_shell_completion_is_installed_and_shown():
     listed = help_output("--help")
     assert "--install-completion" in listed and "--show-completion" in listed
-    # Typer detects the shell it runs in; from bash it prints bash's script.
+    # Typer detects the shell it runs in (its parent process); from bash it prints bash's script.
+    # The second command (passing the exit code on) keeps bash from exec'ing mlflc in its place,
+    # which would leave the detection to whatever started the tests (no shell under a detached job).
     proc = subprocess.run(
-        ["bash", "-c", f"{shlex.quote(str(EXE))} --show-completion bash"], capture_output=True, text=True
+        ["bash", "-c", f"{shlex.quote(str(EXE))} --show-completion; exit $?"], capture_output=True, text=True
     )
     assert proc.returncode == 0, proc.stderr
     assert "_MLFLC_COMPLETE" in proc.stdout and "complete -o default -F _mlflc_completion mlflc" in proc.stdout
