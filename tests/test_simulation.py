@@ -1,5 +1,7 @@
 """Closed-loop runs: the paper's claims (E9), events (E8), actuation (E5), metrics, disturbances."""
 
+import json
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -258,3 +260,62 @@ def test_growing_rows_equal_the_concatenated_chunks():
         assert got[name].dtype == expected.dtype
     chunks[0]["t"][0] = 99.0  # the rows are copies, not views of the chunks
     assert got["t"][0] != 99.0 and rows.arrays()["t"][0] != 99.0
+
+
+#: Everything that calls compiled code from Python, run in a fresh process: prints the functions
+#: numba had to compile there (a listener on its compile event, which a cache hit does not fire).
+CALLS_FROM_PYTHON = r"""
+import json, sys
+from numba.core import event
+
+compiled = []
+
+
+class Compiles(event.Listener):
+    def on_start(self, ev):
+        compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+
+    def on_end(self, ev):
+        pass
+
+
+event.register("numba:compile", Compiles())
+
+import numpy as np
+import mlflc
+from mlflc import fuzzy, gait, simulation
+
+for path in sys.argv[1:]:
+    experiment = mlflc.load_config(path, ["simulation.duration=0.05"])
+    mlflc.simulate(experiment)  # the kernel, its inputs, the bodies' world points
+    simulation.run_kernel(simulation.kernel_inputs(experiment))  # as sweeps and ensembles run it
+    simulation.lemma3_at(experiment)
+e = np.linspace(-1.5, 1.5, 5)
+fuzzy.fsc(e, e[::-1])
+fuzzy.cascade(np.zeros((2, 6)))
+fuzzy.mlflc(np.zeros((2, 6)), np.ones((3, 6)), [1.0, 1.0, 1.0])
+gait.reference([0.0, 0.1], 0.5, 1.0)
+print(json.dumps(compiled))
+"""
+
+
+def test_a_second_process_compiles_nothing_that_python_calls(tmp_path):
+    """Every compiled function that Python calls is an entry point, cached on disk (``jit(entry=True)``).
+
+    Otherwise each process would compile it anew, a second or more before it can start. The
+    first process fills the cache (in a fresh clone it compiles); the second must only load it.
+    """
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    script = tmp_path / "calls.py"
+    script.write_text(CALLS_FROM_PYTHON)
+    # Ideal and real motors, a speed change, a touchdown force: every argument type the kernel gets.
+    configs = [*sorted((ROOT / "configs").glob("*.yaml")), ROOT / "configs" / "paper" / "fig11_impact_3kg.yaml"]
+    env = {key: value for key, value in os.environ.items() if key != "MLFLC_FASTMATH"}
+    for _ in range(2):
+        done = subprocess.run([sys.executable, script, *configs], env=env, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.splitlines()[-1]) == []

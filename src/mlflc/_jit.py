@@ -22,13 +22,18 @@ FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz", "reassoc"})
 FASTMATH = os.environ.get("MLFLC_FASTMATH", "1") != "0"
 
 
-def jit(function=None, *, inline: bool = False, nogil: bool = False):
-    """``numba.njit`` with mlflc's options: on-disk cache, NumPy error model, fast-math.
+def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool = False):
+    """``numba.njit`` with mlflc's options: NumPy error model, fast-math, on-disk cache of the entry points.
 
     Parameters
     ----------
     function : callable, optional
         The function to compile (the decorator may be used with or without arguments).
+    entry : bool, optional
+        Called from Python, not only from compiled code: its machine code is cached on disk, so
+        that a process loads it instead of compiling it. A helper needs no cache of its own (its
+        callers' cached code holds it), and each cached function costs every process that imports
+        it a temporary file (numba's check that the cache folder is writable), about 0.8 ms.
     inline : bool, optional
         Inline at numba's IR level into every caller (for small helpers of the hot loop,
         whose array arguments would otherwise cost reference counting at each call).
@@ -36,7 +41,7 @@ def jit(function=None, *, inline: bool = False, nogil: bool = False):
         Release the GIL while the compiled code runs.
     """
     options = {
-        "cache": FASTMATH,
+        "cache": FASTMATH and entry,
         "error_model": "numpy",
         "fastmath": set(FASTMATH_FLAGS) if FASTMATH else False,
         "nogil": nogil,

@@ -166,20 +166,20 @@ def _miso_output(l, error, scaling_factors, gains, table):
     return -gains[l] * gamma_six(x1, x2, x3, x4, x5, x6, table), x1 + x2 + x3 + x4 + x5 + x6
 
 
-@jit
+@jit(entry=True)
 def _fsc_array(e, ec, table, out):
     for k in range(e.size):
         out[k] = fsc_scalar(e[k], ec[k], table)
 
 
-@jit
+@jit(entry=True)
 def _cascade_array(scaled, table, out):
     work = np.empty(scaled.shape[1])
     for k in range(scaled.shape[0]):
         out[k] = cascade_scalar(scaled[k], table, work)
 
 
-@jit
+@jit(entry=True)
 def _mlflc_array(errors, scaling_factors, gains, table, control, surface):
     for k in range(errors.shape[0]):
         e = errors[k]

@@ -35,7 +35,7 @@ NOMINAL = 0.0
 BLEND = 1.0
 
 
-@jit(inline=True)
+@jit(entry=True, inline=True)
 def step_plan(theta_m, step_period, omega):
     """Coefficients of one step's reference, Eqs. (5)–(7) with E3.
 
@@ -119,7 +119,7 @@ def _cubic(plan, at, tau):
     return c0 + tau * (c1 + tau * (c2 + tau * c3)), c1 + tau * (2.0 * c2 + 3.0 * tau * c3), 2.0 * c2 + 6.0 * c3 * tau
 
 
-@jit(inline=True)
+@jit(entry=True, inline=True)
 def reference_state(tau, plan):
     """Desired state Y_d = (θ1*, θ̇1*, θ2*, θ̇2*, θ3*, θ̇3*) at time τ into the step.
 
@@ -190,7 +190,7 @@ def segment_of_step(schedule, t_touchdown, ending_period, nearest):
     return segment_at(schedule, t_touchdown + 0.5 * ending_period if nearest else t_touchdown)
 
 
-@jit
+@jit(entry=True)
 def _reference_series(times, plan, q_ref, qd_ref):
     for k in range(times.size):
         y = reference_state(times[k], plan)

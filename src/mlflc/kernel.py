@@ -265,7 +265,7 @@ def command_motors(u, options, delay_line, head, periodic, target, applied, cont
     return target, applied, control_force, head
 
 
-@jit(nogil=True)
+@jit(entry=True, nogil=True)
 def run_segment(
     dynamics,
     plant,

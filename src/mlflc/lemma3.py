@@ -59,7 +59,7 @@ def smallest_symmetric_eigenvalue(a00, a01, a02, a11, a12, a22):
     return q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
 
 
-@jit(inline=True)
+@jit(entry=True, inline=True)
 def lemma3_terms(y, sincos, tau, plan, scaling, gains, dynamics, decoupled):
     """Lemma 3's quantities at one state (see the module docstring).
 

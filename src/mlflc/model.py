@@ -55,7 +55,7 @@ INPUT_MATRIX = np.array([[1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
 INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
 
 
-@jit(inline=True)
+@jit(entry=True, inline=True)
 def dynamics_constants(plant):
     """State-independent terms of E1 as a tuple (computed once per run, not per step).
 
@@ -78,7 +78,7 @@ def dynamics_constants(plant):
     )
 
 
-@jit(inline=True)
+@jit(entry=True, inline=True)
 def angle_sincos(q1, q2, q3):
     """(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3): computed once per state and shared."""
     return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3)
@@ -207,7 +207,7 @@ def swing_foot_position(q1, q3, plant):
     return l1 * np.sin(q1) - l3 * np.sin(q3), l1 * np.cos(q1) - l3 * np.cos(q3)
 
 
-@jit
+@jit(entry=True)
 def world_points(q, stance_foot, plant):
     """World-frame positions of the stance foot, hip, torso CoM and swing foot.
 
