@@ -273,6 +273,21 @@ def walk_summary(walk: dict) -> str:
     return line
 
 
+#: Kernel time the single-core reference of a sweep's walk is measured over, s: a 0.5 s walk takes
+#: about a millisecond, so a few calls would be at the mercy of one preemption on a shared machine.
+KERNEL_REFERENCE_SECONDS = 2.0
+
+
+def single_call_rates(simulation, inputs, seconds: float) -> list[float]:
+    """RK4 steps/s of single kernel calls on ``inputs``, repeated for ``seconds`` of kernel time (5 calls at least)."""
+    rates, spent = [], 0.0
+    while spent < seconds or len(rates) < 5:
+        raw = simulation.run_kernel(inputs)
+        rates.append(raw["n_integrated"] / raw["wall_time"])
+        spent += raw["wall_time"]
+    return rates
+
+
 def sweep_throughput(durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7) -> list[dict]:
     """Sweeps of random designs around Fig. 9 on every core: RK4 steps/s per core against the
     single-core kernel on the same walk, no series kept (designs that fall count the steps they took)."""
@@ -288,9 +303,7 @@ def sweep_throughput(durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7) -
         overrides = {"simulation.duration": duration}
         inputs = simulation.kernel_inputs(load_config(FIG09, [f"simulation.duration={duration}"]))
         simulation.run_kernel(inputs)
-        kernel = statistics.median(
-            raw["n_integrated"] / raw["wall_time"] for raw in (simulation.run_kernel(inputs) for _ in range(5))
-        )
+        kernel = statistics.median(single_call_rates(simulation, inputs, KERNEL_REFERENCE_SECONDS))
         n = max(workers * 4, round(steps_per_sweep / (duration / 1e-4)))
         spec = {
             "name": f"bench_{duration:g}s".replace(".", "_"),
