@@ -145,3 +145,53 @@ def test_every_cited_paper_note_exists():
             missing.setdefault(f"E{number}", []).append(str(path.relative_to(ROOT)))
     assert not missing, missing
     assert len(defined) >= 11
+
+
+def jitted_functions(name: str) -> list[str]:
+    """The functions of a module decorated with ``jit`` (bare or called)."""
+    tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
+    return [
+        node.name
+        for node in tree.body
+        if isinstance(node, ast.FunctionDef) and any(_is_jit(d) for d in node.decorator_list)
+    ]
+
+
+def _is_jit(decorator) -> bool:
+    target = decorator.func if isinstance(decorator, ast.Call) else decorator
+    return isinstance(target, ast.Name) and target.id == "jit"
+
+
+def test_the_compiled_modules_are_all_in_the_cache_key():
+    """numba re-keys a cached function only on its own file; mlflc keys its cache folder on the sources of
+    ``_jit.COMPILED_MODULES``, which must hold every module with compiled code and all they import from mlflc."""
+    from mlflc._jit import COMPILED_MODULES
+
+    listed = {f"mlflc.{name}" for name in COMPILED_MODULES}
+    with_compiled_code = {name for name in MODULES if jitted_functions(name)}
+    assert with_compiled_code, "no compiled function found: the check reads the decorators wrongly"
+    assert with_compiled_code <= listed, sorted(with_compiled_code - listed)
+    needed, todo = set(), list(with_compiled_code)
+    while todo:
+        name = todo.pop()
+        if name in needed:
+            continue
+        needed.add(name)
+        todo.extend(m for m, _ in imports(name) if m in MODULES and m != "mlflc")
+    assert needed == listed, f"missing {sorted(needed - listed)}, not needed {sorted(listed - needed)}"
+
+
+def test_a_change_to_any_compiled_module_moves_the_cache(tmp_path):
+    from mlflc._jit import COMPILED_MODULES, source_digest
+
+    for name in COMPILED_MODULES:
+        (tmp_path / f"{name}.py").write_bytes((PACKAGE / f"{name}.py").read_bytes())
+    before = source_digest(tmp_path)
+    assert before == source_digest(PACKAGE)
+    for name in COMPILED_MODULES:
+        path = tmp_path / f"{name}.py"
+        original = path.read_bytes()
+        path.write_bytes(original + b"\n")
+        assert source_digest(tmp_path) != before, name
+        path.write_bytes(original)
+    assert source_digest(tmp_path) == before

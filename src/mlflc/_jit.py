@@ -6,12 +6,21 @@ also means that two builds may round differently, and the closed loop amplifies 
 difference with an e-folding time of a few milliseconds (README, "Reproducibility"). For
 exact comparisons set ``MLFLC_FASTMATH=0`` before importing mlflc: the code is then compiled
 with IEEE semantics and not cached (numba's on-disk cache does not key on the fast-math flags).
+
+numba invalidates a cached function when its own source file changes, not when a helper it
+calls (in another file) or a constant it froze does: after a ``git pull`` that changed only
+``model.py``, the kernel would run its old machine code. So the cache lives in a folder of its
+own for each version of the compiled modules' sources (:func:`cache_folder`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+from contextlib import contextmanager
+from pathlib import Path
 
+from numba import config as numba_config
 from numba import njit
 
 #: LLVM fast-math flags: fused multiply-add, reciprocal approximation, no signed zeros,
@@ -20,6 +29,56 @@ FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz", "reassoc"})
 
 #: Whether this process compiles with :data:`FASTMATH_FLAGS` (``MLFLC_FASTMATH=0`` turns it off).
 FASTMATH = os.environ.get("MLFLC_FASTMATH", "1") != "0"
+
+#: The modules the compiled code is made of: its functions, and the constants it freezes when it
+#: compiles (tests/test_structure.py checks that every module they import from mlflc is here).
+COMPILED_MODULES = (
+    "_jit",
+    "control",
+    "fuzzy",
+    "gait",
+    "integration",
+    "kernel",
+    "lemma3",
+    "metrics",
+    "model",
+    "paper",
+    "status",
+)
+
+
+def source_digest(package: Path = Path(__file__).parent) -> str:
+    """SHA-256 of the sources of :data:`COMPILED_MODULES` in ``package`` (16 hex digits)."""
+    digest = hashlib.sha256()
+    for name in COMPILED_MODULES:
+        digest.update((package / f"{name}.py").read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def cache_folder() -> str:
+    """numba's cache folder for this version of the compiled code's sources.
+
+    ``mlflc-<source digest>`` under ``NUMBA_CACHE_DIR`` if it is set, else under the package's
+    ``__pycache__``. A change to any compiled module gives a new folder, and a first run that
+    compiles again (about a minute); the folders of older sources can be deleted.
+    """
+    base = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).parent / "__pycache__")
+    return os.path.join(base, f"mlflc-{source_digest()}")
+
+
+#: Where this process's entry points are cached.
+CACHE_FOLDER = cache_folder()
+
+
+@contextmanager
+def _caching_into(folder: str):
+    # numba's locator reads config.CACHE_DIR when a function is decorated, and keeps the path.
+    previous = numba_config.CACHE_DIR
+    numba_config.CACHE_DIR = folder
+    try:
+        yield
+    finally:
+        numba_config.CACHE_DIR = previous
 
 
 def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool = False):
@@ -48,5 +107,9 @@ def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool
     }
     if inline:
         options["inline"] = "always"
-    decorator = njit(**options)
-    return decorator if function is None else decorator(function)
+
+    def compiled(function):
+        with _caching_into(CACHE_FOLDER):
+            return njit(**options)(function)
+
+    return compiled if function is None else compiled(function)
