@@ -91,8 +91,9 @@ def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool
     entry : bool, optional
         Called from Python, not only from compiled code: its machine code is cached on disk, so
         that a process loads it instead of compiling it. A helper needs no cache of its own (its
-        callers' cached code holds it), and each cached function costs every process that imports
-        it a temporary file (numba's check that the cache folder is writable), about 0.8 ms.
+        callers' cached code holds it); caching every helper made the cache 12 MB instead of
+        1.4 MB, and cost each import a temporary file per function (numba's check that the cache
+        folder is writable).
     inline : bool, optional
         Inline at numba's IR level into every caller (for small helpers of the hot loop,
         whose array arguments would otherwise cost reference counting at each call).
@@ -108,8 +109,8 @@ def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool
     if inline:
         options["inline"] = "always"
 
-    def compiled(function):
+    def compiled(python_function):
         with _caching_into(CACHE_FOLDER):
-            return njit(**options)(function)
+            return njit(**options)(python_function)
 
     return compiled if function is None else compiled(function)
