@@ -366,6 +366,7 @@ def main(argv=None) -> int:
         scratch_dir = Path(scratch)
         walk = write_walk(scratch_dir)
         current = Version("current", ROOT / "src", None, (ROOT / "pyproject.toml").read_text(), scratch_dir)
+        current.python("-c", KERNEL_PROBE, str(walk), "1")  # compile now if the sources changed: no round pays it
         versions = [current]
         if not args.no_baseline and parts & {"kernel", "run", "walk", "help"}:
             print(f"extracting and compiling the baseline {args.baseline} …", flush=True)
