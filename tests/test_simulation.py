@@ -2,12 +2,14 @@
 
 import json
 import os
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from conftest import VARYING, paper_config, perturbed_offsets
+from conftest import ROOT, VARYING, paper_config, perturbed_offsets
 from conftest import run_paper as run
 from mlflc import model, reference, simulate, simulation
 from mlflc.config import load_config
@@ -305,11 +307,6 @@ def test_a_second_process_compiles_nothing_that_python_calls(tmp_path):
     Otherwise each process would compile it anew, a second or more before it can start. The
     first process fills the cache (in a fresh clone it compiles); the second must only load it.
     """
-    import subprocess
-    import sys
-
-    from conftest import ROOT
-
     script = tmp_path / "calls.py"
     script.write_text(CALLS_FROM_PYTHON)
     # Ideal and real motors, a speed change, a touchdown force: every argument type the kernel gets.
