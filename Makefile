@@ -45,4 +45,4 @@ reproduce: $(VENV)/.installed
 	$(BIN)/mlflc reproduce configs/paper/claims.yaml --out docs/reproduction --markdown docs/reproduction.md --replace
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info
+	rm -rf $(VENV) build src/*.egg-info src/mlflc/__pycache__/mlflc-*
