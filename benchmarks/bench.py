@@ -58,13 +58,13 @@ print(json.dumps(rates))
 """
 
 
-#: The floor of any process that runs numba code from its cache: import numba, call a 4-line function,
-#: and end as ``mlflc`` commands do, without tearing the interpreter down (:func:`mlflc.cli.leave`;
-#: the teardown after numba has run takes about a quarter of a second, which no command pays).
-NUMBA_FLOOR_PROBE = """
-import os
-import numba
-
+def floor_probe(*packages: str) -> str:
+    """A process that imports numba and ``packages``, calls a cached 4-line function, and ends as
+    ``mlflc`` commands do, without tearing the interpreter down (:func:`mlflc.cli.leave`; the teardown
+    after numba has run takes about a quarter of a second, which no command pays)."""
+    imports = "".join(f"import {name}\n" for name in ("numba", *packages))
+    return f"""import os
+{imports}
 @numba.njit(cache=True)
 def one_more(x):
     return x + 1.0
@@ -72,6 +72,15 @@ def one_more(x):
 one_more(1.0)
 os._exit(0)
 """
+
+
+#: The floor of any process that runs numba code from its cache.
+NUMBA_FLOOR_PROBE = floor_probe()
+
+#: The numba floor and the other packages a run imports (the config's pydantic and PyYAML, the
+#: command line's typer and rich, h5py for ``result.h5``): the least fixed cost that a run on
+#: numba's JIT with these dependencies can have, whatever mlflc's own code does.
+DEPENDENCIES_FLOOR_PROBE = floor_probe("h5py", "pydantic", "rich.console", "rich.table", "typer", "yaml")
 
 
 #: Packages of this environment that a version may not declare; hidden from it if it does not.
@@ -216,7 +225,8 @@ def reference_rate(n_steps: int = 2000) -> float:
 
 def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]:
     """Whole-process wall time of ``mlflc run`` on a 0.01 s and a 10 s Fig. 9 walk; the 0.01 s rounds
-    also time the numba floor (:data:`NUMBA_FLOOR_PROBE`), the part of the fixed cost that is numba's."""
+    also time the numba floor (:data:`NUMBA_FLOOR_PROBE`), the part of the fixed cost that is numba's,
+    and that floor with the other dependencies' imports (:data:`DEPENDENCIES_FLOOR_PROBE`)."""
 
     def measure(duration):
         def one(version):
@@ -227,17 +237,19 @@ def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]
 
         return one
 
-    folder = out.parent / "numba-floor"
-    folder.mkdir(exist_ok=True)
-    probe = folder / "probe.py"
-    probe.write_text(NUMBA_FLOOR_PROBE)
-    floor = Version("numba floor", folder, folder / "cache", "[project]\ndependencies = []", folder)
-    floor.timed(str(probe))  # compile once: then each round loads it from the cache, as a run does
+    floors = []
+    for name, source in (("numba floor", NUMBA_FLOOR_PROBE), ("dependencies floor", DEPENDENCIES_FLOOR_PROBE)):
+        folder = out.parent / name.replace(" ", "-")
+        folder.mkdir(exist_ok=True)
+        (folder / "probe.py").write_text(source)
+        floor = Version(name, folder, folder / "cache", "[project]\ndependencies = []", folder)
+        floor.timed(str(folder / "probe.py"))  # compile once: then each round loads it from the cache, as a run does
+        floors.append(floor)
 
     def measure_short(version):
-        return floor.timed(str(probe))[0] if version is floor else measure(0.01)(version)
+        return version.timed(str(version.src / "probe.py"))[0] if version in floors else measure(0.01)(version)
 
-    short = interleaved([*versions, floor], measure_short, rounds)
+    short = interleaved([*versions, *floors], measure_short, rounds)
     long = interleaved(versions, measure(10.0), rounds)
     return short, long
 
@@ -415,11 +427,16 @@ def main(argv=None) -> int:
                 for name, v in values.items():
                     print(f"    {name:<20} {summary(v)}")
                 print(f"  {ratio(values)}")
-            above = {name: statistics.median(short[name]) - statistics.median(short["numba floor"]) for name in long}
-            figures["run_above_numba_floor_s"] = above
-            print("  fixed cost above the numba floor (what mlflc itself adds), s:")
-            for name, value in above.items():
-                print(f"    {name:<20} {value:.3f}")
+            for floor in ("numba floor", "dependencies floor"):
+                above = {name: statistics.median(short[name]) - statistics.median(short[floor]) for name in long}
+                figures[f"run_above_{floor.replace(' ', '_')}_s"] = above
+                print(f"  fixed cost above the {floor}, s:")
+                for name, value in above.items():
+                    print(f"    {name:<20} {value:.3f}")
+            if baseline is not None:
+                least = statistics.median(short["dependencies floor"]) / statistics.median(short[baseline.name])
+                figures["dependencies_floor_over_baseline"] = least
+                print(f"  the dependencies floor alone is {least:.2f} of the baseline's fixed cost")
             print("  marginal cost per simulated second, (10 s walk − 0.01 s walk) / 9.99:")
             for name in long:
                 marginal = (statistics.median(long[name]) - statistics.median(short[name])) / 9.99
