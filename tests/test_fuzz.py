@@ -125,6 +125,8 @@ def check_accepted(experiment: Experiment, folder) -> None:
     resolved = folder / "resolved.yaml"
     resolved.write_text(experiment.to_yaml())
     assert load_config(resolved).sha256() == experiment.sha256()
+    # The hash must not depend on the emitter: libyaml's (when installed) writes what PyYAML's own does.
+    assert experiment.to_yaml() == yaml.dump(experiment.to_dict(), Dumper=yaml.SafeDumper, sort_keys=False)
     # The kernel takes it: its first few dozen steps run, and their metrics are valid JSON.
     data = experiment.to_dict()
     data["simulation"]["duration"] = min(data["simulation"]["duration"], 40 * data["simulation"]["dt"])
