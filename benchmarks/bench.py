@@ -106,17 +106,23 @@ def hiding(packages, folder: Path) -> Path:
 
 class Version:
     """A version of mlflc to run in subprocesses: its ``src`` on PYTHONPATH, its own numba cache,
-    and only the optional packages it declares."""
+    its own bytecode cache, and only the optional packages it declares."""
 
     def __init__(self, name: str, src: Path, cache: Path | None, pyproject: str, scratch: Path):
         self.name, self.src, self.cache = name, src, cache
+        slug = name.replace(" ", "-")
         hidden = [p for p in OPTIONAL_PACKAGES if p not in declared(pyproject)]
-        self.path = [str(hiding(hidden, scratch / f"hidden-{name.replace(' ', '-')}"))] if hidden else []
+        self.path = [str(hiding(hidden, scratch / f"hidden-{slug}"))] if hidden else []
         self.path.append(str(src))
         self.hidden = hidden
+        self.bytecode = scratch / f"bytecode-{slug}"
 
     def env(self) -> dict:
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(self.path))
+        # Bytecode is cached (in the scratch folder, not the source tree) even where the caller
+        # sets PYTHONDONTWRITEBYTECODE: a user's runs import mlflc from its .pyc files, and
+        # compiling its sources again in every process would add about 50 ms to each.
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(self.path), PYTHONPYCACHEPREFIX=str(self.bytecode))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         if self.cache is not None:
             env["NUMBA_CACHE_DIR"] = str(self.cache)
         return env
@@ -389,6 +395,11 @@ def main(argv=None) -> int:
             if version.hidden:
                 print(f"{version.name}: {', '.join(version.hidden)} hidden (not among its dependencies)")
         baseline = versions[0] if len(versions) > 1 else None
+        if parts & {"run", "walk", "help"}:
+            for version in versions:  # the command line's modules into the bytecode cache: no round pays it
+                version.timed(
+                    "-c", CLI, "run", str(walk), "simulation.duration=0.01", "--out", str(scratch_dir / "runs")
+                )
 
         def ratio(values: dict) -> str:
             if baseline is None:
