@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import atexit
+import gc
 import os
 import signal
 import sys
@@ -36,6 +37,11 @@ STOP_DEADLINE = 0.25
 #: Time the worker processes of a stopping command have to remove their unfinished files, s
 #: (they get SIGTERM with the first stop signal, SIGKILL after this).
 CHILD_GRACE = 0.1
+#: Net allocations between two collections of the youngest generation of objects. At Python's
+#: 700, the collector runs about 260 times while ``mlflc run`` starts up (numba, pydantic and
+#: typer make some 100,000 objects that live as long as the process), 0.09 s of a 0.8 s run; at
+#: 100,000 it runs once, 0.025 s. Reference cycles are still collected, a little later.
+YOUNG_COLLECTION_THRESHOLD = 100_000
 #: The stop signals received so far.
 _received: list[int] = []
 #: The exit code the command has announced on stderr, once it did.
@@ -53,6 +59,7 @@ def main() -> None:
     worker processes it forked first. Python acts on a signal between bytecodes, which is why
     the kernel runs in short calls (:data:`mlflc.simulation.SEGMENT_STEPS`).
     """
+    gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, *gc.get_threshold()[1:])
     for signum in STOP_SIGNALS:
         signal.signal(signum, _on_stop_signal)
     sys.unraisablehook = _unraisable
