@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+from importlib import metadata
 from pathlib import Path
 
 import h5py
@@ -18,7 +19,7 @@ from mlflc import design
 from mlflc.cli import app
 from mlflc.config import load_config
 from mlflc.metrics import METRICS
-from mlflc.results import COORDINATES, DESIGN, SERIES, STEPS
+from mlflc.results import COORDINATES, DESIGN, PACKAGES, SERIES, STEPS, package_versions
 
 FIG09 = str(FIG09_PATH)
 runner = CliRunner()
@@ -79,6 +80,20 @@ def test_run_writes_the_documented_layout(short_run):
     meta = json.loads((run_dir / "meta.json").read_text())
     assert meta["status"] == "completed" and "numpy" in meta["packages"] and meta["argv"]
     assert set(summary) == {"name", "status", "reason", "run_dir", "metrics"} and summary["reason"] == ""
+
+
+def test_recorded_versions_are_those_of_the_installed_distributions(monkeypatch):
+    # h5py (imported here) gives its __version__, matplotlib (taken out) is looked up; the
+    # distributions' metadata is the reference for both.
+    monkeypatch.delitem(sys.modules, "matplotlib", raising=False)
+    versions = package_versions()
+    for name in PACKAGES:
+        try:
+            installed = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            installed = None
+        assert versions[name] == installed, name
+    assert versions["h5py"] is not None and versions["matplotlib"] is not None
 
 
 def test_resolved_config_reruns_identically(short_run, tmp_path):

@@ -41,7 +41,7 @@ import shutil
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
@@ -119,7 +119,18 @@ SMALL_COMPRESSION = 4
 #: since a metadata write that fails breaks HDF5 beyond a clean close.
 WRITE_HEADROOM = 1 << 20
 
-PACKAGES = ("numpy", "scipy", "numba", "llvmlite", "h5py", "pydantic", "typer", "pyyaml", "matplotlib")
+#: The packages whose versions a run records: distribution name → the module it installs.
+PACKAGES = {
+    "numpy": "numpy",
+    "scipy": "scipy",
+    "numba": "numba",
+    "llvmlite": "llvmlite",
+    "h5py": "h5py",
+    "pydantic": "pydantic",
+    "typer": "typer",
+    "pyyaml": "yaml",
+    "matplotlib": "matplotlib",
+}
 
 
 class ResultFileError(Exception):
@@ -502,12 +513,18 @@ def git_commit() -> str | None:
 
 
 def package_versions() -> dict:
+    """Python's version and each of :data:`PACKAGES`' (None: not installed).
+
+    A package this process has imported gives its ``__version__``, the version its distribution
+    was built as; the others are looked up in the installed distributions' metadata (about a
+    millisecond each).
+    """
     versions: dict[str, str | None] = {"python": sys.version.split()[0]}
-    for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
+    for name, module in PACKAGES.items():
+        versions[name] = getattr(sys.modules.get(module), "__version__", None)
+        if versions[name] is None:
+            with suppress(metadata.PackageNotFoundError):
+                versions[name] = metadata.version(name)
     return versions
 
 
