@@ -58,29 +58,39 @@ print(json.dumps(rates))
 """
 
 
-def floor_probe(*packages: str) -> str:
-    """A process that imports numba and ``packages``, calls a cached 4-line function, and ends as
-    ``mlflc`` commands do, without tearing the interpreter down (:func:`mlflc.cli.leave`; the teardown
-    after numba has run takes about a quarter of a second, which no command pays)."""
-    imports = "".join(f"import {name}\n" for name in ("numba", *packages))
+def floor_probe(*imports: str) -> str:
+    """A process that imports numba (and runs ``imports``), calls a cached 4-line function on a
+    NumPy array, and ends as ``mlflc`` commands do, without tearing the interpreter down
+    (:func:`mlflc.cli.leave`; the teardown after numba has run takes about a quarter of a second,
+    which no command pays)."""
+    lines = "\n".join(("import numba", "import numpy", *imports))
     return f"""import os
-{imports}
-@numba.njit(cache=True)
-def one_more(x):
-    return x + 1.0
+{lines}
 
-one_more(1.0)
+@numba.njit(cache=True)
+def first_plus_one(x):
+    return x[0] + 1.0
+
+first_plus_one(numpy.zeros(1))
 os._exit(0)
 """
 
 
-#: The floor of any process that runs numba code from its cache.
+#: The floor of any process that runs numba code from its cache on arrays (numba's first call on
+#: an array also imports ``numpy.ma``).
 NUMBA_FLOOR_PROBE = floor_probe()
 
-#: The numba floor and the other packages a run imports (the config's pydantic and PyYAML, the
-#: command line's typer and rich, h5py for ``result.h5``): the least fixed cost that a run on
+#: The numba floor and the other packages a run imports (the config's pydantic models and PyYAML,
+#: the command line's typer and rich, h5py for ``result.h5``): the least fixed cost that a run on
 #: numba's JIT with these dependencies can have, whatever mlflc's own code does.
-DEPENDENCIES_FLOOR_PROBE = floor_probe("h5py", "pydantic", "rich.console", "rich.table", "typer", "yaml")
+DEPENDENCIES_FLOOR_PROBE = floor_probe(
+    "import h5py",
+    "import rich.console",
+    "import rich.table",
+    "import typer",
+    "import yaml",
+    "from pydantic import BaseModel",
+)
 
 
 #: Packages of this environment that a version may not declare; hidden from it if it does not.
