@@ -60,11 +60,16 @@ print(json.dumps(rates))
 
 def floor_probe(*imports: str) -> str:
     """A process that imports numba (and runs ``imports``), calls a cached 4-line function on a
-    NumPy array, and ends as ``mlflc`` commands do, without tearing the interpreter down
+    NumPy array, and ends as ``mlflc`` commands do: with the garbage collector set as they set it
+    (:data:`mlflc.cli.YOUNG_COLLECTION_THRESHOLD`), and without tearing the interpreter down
     (:func:`mlflc.cli.leave`; the teardown after numba has run takes about a quarter of a second,
     which no command pays)."""
+    from mlflc.cli import YOUNG_COLLECTION_THRESHOLD
+
     lines = "\n".join(("import numba", "import numpy", *imports))
-    return f"""import os
+    return f"""import gc
+import os
+gc.set_threshold({YOUNG_COLLECTION_THRESHOLD}, *gc.get_threshold()[1:])
 {lines}
 
 @numba.njit(cache=True)

@@ -37,11 +37,12 @@ STOP_DEADLINE = 0.25
 #: Time the worker processes of a stopping command have to remove their unfinished files, s
 #: (they get SIGTERM with the first stop signal, SIGKILL after this).
 CHILD_GRACE = 0.1
-#: Net allocations between two collections of the youngest generation of objects. At Python's
-#: 700, the collector runs about 260 times while ``mlflc run`` starts up (numba, pydantic and
-#: typer make some 100,000 objects that live as long as the process), 0.09 s of a 0.8 s run; at
-#: 100,000 it runs once, 0.025 s. Reference cycles are still collected, a little later.
-YOUNG_COLLECTION_THRESHOLD = 100_000
+#: Net allocations between two collections of the youngest generation of objects. A command's
+#: start-up (imports, numba's registries, the config's models) makes up to about 180,000 objects
+#: (``mlflc run``) that live as long as the process; at Python's 700 the collector ran about 260
+#: times over them, 0.09 s of a 0.8 s run. Above that count a short command never collects; a long
+#: one still collects its reference cycles, each 200,000 allocations.
+YOUNG_COLLECTION_THRESHOLD = 200_000
 #: The stop signals received so far.
 _received: list[int] = []
 #: The exit code the command has announced on stderr, once it did.
