@@ -19,7 +19,8 @@ from mlflc import design
 from mlflc.cli import app
 from mlflc.config import load_config
 from mlflc.metrics import METRICS
-from mlflc.results import COORDINATES, DESIGN, PACKAGES, SERIES, STEPS, package_versions
+from mlflc.provenance import PACKAGES, package_versions
+from mlflc.results import COORDINATES, DESIGN, SERIES, STEPS
 
 FIG09 = str(FIG09_PATH)
 runner = CliRunner()

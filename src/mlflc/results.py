@@ -38,18 +38,16 @@ import errno
 import json
 import os
 import shutil
-import subprocess
-import sys
 import time
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
+from .provenance import git_commit, package_versions
 from .status import LINKS, MOTORS
 from .storage import StorageError, close_hdf5, discard_hdf5, raise_if_stopped, storage_reason, unfinished
 
@@ -118,19 +116,6 @@ SMALL_COMPRESSION = 4
 #: Room a run file's writer leaves free on its disk, bytes: for HDF5's own metadata and the last groups,
 #: since a metadata write that fails breaks HDF5 beyond a clean close.
 WRITE_HEADROOM = 1 << 20
-
-#: The packages whose versions a run records: distribution name → the module it installs.
-PACKAGES = {
-    "numpy": "numpy",
-    "scipy": "scipy",
-    "numba": "numba",
-    "llvmlite": "llvmlite",
-    "h5py": "h5py",
-    "pydantic": "pydantic",
-    "typer": "typer",
-    "pyyaml": "yaml",
-    "matplotlib": "matplotlib",
-}
 
 
 class ResultFileError(Exception):
@@ -500,32 +485,6 @@ def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime)
         unfinished.add(path)
         return path
     raise RuntimeError(f"cannot create a run directory under {out_root}")
-
-
-def git_commit() -> str | None:
-    """The commit of the mlflc source tree, if it is a git checkout."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
-
-
-def package_versions() -> dict:
-    """Python's version and each of :data:`PACKAGES`' (None: not installed).
-
-    A package this process has imported gives its ``__version__``, the version its distribution
-    was built as; the others are looked up in the installed distributions' metadata (about a
-    millisecond each).
-    """
-    versions: dict[str, str | None] = {"python": sys.version.split()[0]}
-    for name, module in PACKAGES.items():
-        versions[name] = getattr(sys.modules.get(module), "__version__", None)
-        if versions[name] is None:
-            with suppress(metadata.PackageNotFoundError):
-                versions[name] = metadata.version(name)
-    return versions
 
 
 def remove_run_dir(run_dir: Path) -> None:

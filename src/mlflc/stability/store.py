@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..results import atomic_write, file_kind, git_commit, package_versions, partial_path, utc_stamp
+from ..provenance import git_commit, package_versions
+from ..results import atomic_write, file_kind, partial_path, utc_stamp
 from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
 from .options import COMPONENTS, StabilityError, component_offset_key
 

@@ -52,7 +52,8 @@ import yaml
 from .. import __version__
 from ..config import ConfigError
 from ..metrics import METRICS
-from ..results import atomic_write, git_commit, package_versions, partial_path, utc_now
+from ..provenance import git_commit, package_versions
+from ..results import atomic_write, partial_path, utc_now
 from ..status import LINKS, MOTORS, STATUS_MEANINGS, RunStatus
 from ..storage import storage_reason
 from .spec import SweepError, SweepPlan
