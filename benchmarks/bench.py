@@ -15,7 +15,8 @@ environment's Python and packages, with a numba cache of its own (its first use 
 about a minute). Each version sees only the optional packages its own ``pyproject.toml``
 declares, as a user's installation would: this environment has scipy for the tests, the
 first version depended on it, the current one does not, and numba imports it at start-up
-when it is there (about 0.2–0.4 s).
+when it is there (about 0.2–0.4 s). Each version also keeps its bytecode cache in the scratch
+folder, as a user's runs do, whatever ``PYTHONDONTWRITEBYTECODE`` says.
 """
 
 from __future__ import annotations

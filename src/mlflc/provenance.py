@@ -39,8 +39,8 @@ def package_versions() -> dict:
     """Python's version and each of :data:`PACKAGES`' (None: not installed).
 
     A package this process has imported gives its ``__version__``, the version its distribution
-    was built as; the others are looked up in the installed distributions' metadata (about a
-    millisecond each).
+    was built as; the others are looked up in the installed distributions' metadata (the first
+    lookup costs a few milliseconds, mostly importing the metadata parser).
     """
     versions: dict[str, str | None] = {"python": sys.version.split()[0]}
     for name, module in PACKAGES.items():
