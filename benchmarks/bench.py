@@ -98,6 +98,9 @@ DEPENDENCIES_FLOOR_PROBE = floor_probe(
     "from pydantic import BaseModel",
 )
 
+#: The floors a run's fixed cost is compared with, by name.
+FLOORS = {"numba floor": NUMBA_FLOOR_PROBE, "dependencies floor": DEPENDENCIES_FLOOR_PROBE}
+
 
 #: Packages of this environment that a version may not declare; hidden from it if it does not.
 OPTIONAL_PACKAGES = ("scipy",)
@@ -260,7 +263,7 @@ def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]
         return one
 
     floors = []
-    for name, source in (("numba floor", NUMBA_FLOOR_PROBE), ("dependencies floor", DEPENDENCIES_FLOOR_PROBE)):
+    for name, source in FLOORS.items():
         folder = out.parent / name.replace(" ", "-")
         folder.mkdir(exist_ok=True)
         (folder / "probe.py").write_text(source)
@@ -411,11 +414,10 @@ def main(argv=None) -> int:
             if version.hidden:
                 print(f"{version.name}: {', '.join(version.hidden)} hidden (not among its dependencies)")
         baseline = versions[0] if len(versions) > 1 else None
+        out = scratch_dir / "runs"
         if parts & {"run", "walk", "help"}:
             for version in versions:  # the command line's modules into the bytecode cache: no round pays it
-                version.timed(
-                    "-c", CLI, "run", str(walk), "simulation.duration=0.01", "--out", str(scratch_dir / "runs")
-                )
+                version.timed("-c", CLI, "run", str(walk), "simulation.duration=0.01", "--out", str(out))
 
         def ratio(values: dict) -> str:
             if baseline is None:
@@ -444,7 +446,6 @@ def main(argv=None) -> int:
                 f"kernel / reference = {statistics.median(kernel['median']['current']) / numpy_rate:,.0f}"
             )
 
-        out = scratch_dir / "runs"
         if "run" in parts:
             short, long = run_costs(versions, args.rounds, out, walk)
             figures["run_0_01_s"], figures["run_10_s"] = short, long
@@ -454,7 +455,7 @@ def main(argv=None) -> int:
                 for name, v in values.items():
                     print(f"    {name:<20} {summary(v)}")
                 print(f"  {ratio(values)}")
-            for floor in ("numba floor", "dependencies floor"):
+            for floor in FLOORS:
                 above = {name: statistics.median(short[name]) - statistics.median(short[floor]) for name in long}
                 figures[f"run_above_{floor.replace(' ', '_')}_s"] = above
                 print(f"  fixed cost above the {floor}, s:")
