@@ -1,8 +1,8 @@
 """The one place where mlflc's compiled code gets its numba options.
 
 Every compiled function is decorated with :func:`jit`. Fast-math lets LLVM contract
-multiply-adds and reassociate sums, which is worth about a third of the kernel's time; it
-also means that two builds may round differently, and the closed loop amplifies a rounding
+multiply-adds (fused, rounded once) and replace divisions by multiplications with a reciprocal;
+it also means that two builds may round differently, and the closed loop amplifies a rounding
 difference with an e-folding time of a few milliseconds (README, "Reproducibility"). For
 exact comparisons set ``MLFLC_FASTMATH=0`` before importing mlflc: the code is then compiled
 with IEEE semantics and not cached (numba's on-disk cache does not key on the fast-math flags).
@@ -23,9 +23,12 @@ from pathlib import Path
 from numba import config as numba_config
 from numba import njit
 
-#: LLVM fast-math flags: fused multiply-add, reciprocal approximation, no signed zeros,
-#: reassociation. Not ``nnan``/``ninf``: a diverging run must see its NaN and infinities.
-FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz", "reassoc"})
+#: LLVM fast-math flags: fused multiply-add, reciprocal approximation, no signed zeros. Not
+#: ``nnan``/``ninf``: a diverging run must see its NaN and infinities. Not ``reassoc``: sums keep
+#: their written order, and LLVM no longer vectorizes the loops over the disturbance tables in
+#: each of the twelve RK4 stages the kernel holds (36 vector loops that almost never run, a quarter
+#: of its machine code and of the time a run takes to load it), at no measured cost in speed.
+FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz"})
 
 #: Whether this process compiles with :data:`FASTMATH_FLAGS` (``MLFLC_FASTMATH=0`` turns it off).
 FASTMATH = os.environ.get("MLFLC_FASTMATH", "1") != "0"
