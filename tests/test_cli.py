@@ -84,9 +84,9 @@ def test_run_writes_the_documented_layout(short_run):
 
 
 def test_recorded_versions_are_those_of_the_installed_distributions(monkeypatch):
-    # h5py (imported here) gives its __version__, matplotlib (taken out) is looked up; the
+    # h5py (imported here) gives its __version__, typer (taken out) is looked up; the
     # distributions' metadata is the reference for both.
-    monkeypatch.delitem(sys.modules, "matplotlib", raising=False)
+    monkeypatch.delitem(sys.modules, "typer", raising=False)
     versions = package_versions()
     for name in PACKAGES:
         try:
@@ -94,7 +94,7 @@ def test_recorded_versions_are_those_of_the_installed_distributions(monkeypatch)
         except metadata.PackageNotFoundError:
             installed = None
         assert versions[name] == installed, name
-    assert versions["h5py"] is not None and versions["matplotlib"] is not None
+    assert versions["h5py"] is not None and versions["typer"] is not None
 
 
 def test_resolved_config_reruns_identically(short_run, tmp_path):

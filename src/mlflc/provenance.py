@@ -11,17 +11,16 @@ from contextlib import suppress
 from importlib import metadata
 from pathlib import Path
 
-#: The packages whose versions a run records: distribution name → the module it installs.
+#: The packages whose versions a result records, distribution name → the module it installs: those
+#: that compute, read or write it (matplotlib only draws plots, which record nothing).
 PACKAGES = {
     "numpy": "numpy",
-    "scipy": "scipy",
     "numba": "numba",
     "llvmlite": "llvmlite",
     "h5py": "h5py",
     "pydantic": "pydantic",
     "typer": "typer",
     "pyyaml": "yaml",
-    "matplotlib": "matplotlib",
 }
 
 
@@ -39,8 +38,8 @@ def package_versions() -> dict:
     """Python's version and each of :data:`PACKAGES`' (None: not installed).
 
     A package this process has imported gives its ``__version__``, the version its distribution
-    was built as; the others are looked up in the installed distributions' metadata (the first
-    lookup costs a few milliseconds, mostly importing the metadata parser).
+    was built as; the others are looked up in the installed distributions' metadata (a few
+    milliseconds each: a command imports them all, a script that calls mlflc may not).
     """
     versions: dict[str, str | None] = {"python": sys.version.split()[0]}
     for name, module in PACKAGES.items():
