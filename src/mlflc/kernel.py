@@ -267,7 +267,6 @@ def command_motors(u, options, delay_line, head, periodic, target, applied, cont
 
 @jit(entry=True, nogil=True)
 def run_segment(
-    dynamics,
     plant,
     controller,
     schedule,
@@ -286,8 +285,6 @@ def run_segment(
 
     Parameters
     ----------
-    dynamics : tuple of 8 float
-        :func:`mlflc.model.dynamics_constants` of the plant.
     plant : ndarray, shape (12,)
     controller : tuple
         (scaling factors (3, 6), gains G_u (3,), FSC rule table (N, N)).
@@ -319,6 +316,7 @@ def run_segment(
         Rows written to ``steps``.
     """
     scaling, gains, table = controller
+    dynamics = model.dynamics_constants(plant)
     lengths = (plant[P_L1], plant[P_L3])
     dt = options.dt
     record_capacity = record[0].shape[0]

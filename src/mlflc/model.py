@@ -57,7 +57,7 @@ INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1
 
 @jit(entry=True, inline=True)
 def dynamics_constants(plant):
-    """State-independent terms of E1 as a tuple (computed once per run, not per step).
+    """State-independent terms of E1 as a tuple (the kernel computes them once per call, not per step).
 
     Returns
     -------
@@ -120,7 +120,7 @@ def accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, constants):
     """:func:`accelerations` from the angles' :func:`angle_sincos` and the :func:`dynamics_constants`.
 
     The hot path of the kernel: the trigonometry of a state is computed once and shared with
-    the touchdown test, and the plant's constants once per run.
+    the touchdown test, and the plant's constants once per kernel call.
     """
     d1, inv_d2, inv_d3, a12, a13, k1, k2, k3 = constants
     s1, c1, s2, c2, s3, c3 = sincos
@@ -207,9 +207,11 @@ def swing_foot_position(q1, q3, plant):
     return l1 * np.sin(q1) - l3 * np.sin(q3), l1 * np.cos(q1) - l3 * np.cos(q3)
 
 
-@jit(entry=True)
 def world_points(q, stance_foot, plant):
-    """World-frame positions of the stance foot, hip, torso CoM and swing foot.
+    """World-frame positions of the hip, torso CoM and swing foot.
+
+    Plain NumPy over the samples: it runs on the stored series, not in the kernel, and a
+    compiled version would cost each run the load of its machine code (a few milliseconds).
 
     Parameters
     ----------
@@ -223,21 +225,16 @@ def world_points(q, stance_foot, plant):
     -------
     hip, torso_com, swing_foot : ndarray, shape (n, 2) each, m
     """
-    n = q.shape[0]
-    hip = np.empty((n, 2))
-    torso = np.empty((n, 2))
-    swing = np.empty((n, 2))
-    l1, l2, l3 = plant[P_L1], plant[P_L2], plant[P_L3]
-    for k in range(n):
-        hx = stance_foot[k, 0] + l1 * np.sin(q[k, 0])
-        hy = stance_foot[k, 1] + l1 * np.cos(q[k, 0])
-        hip[k, 0] = hx
-        hip[k, 1] = hy
-        torso[k, 0] = hx + l2 * np.sin(q[k, 1])
-        torso[k, 1] = hy + l2 * np.cos(q[k, 1])
-        swing[k, 0] = hx - l3 * np.sin(q[k, 2])
-        swing[k, 1] = hy - l3 * np.cos(q[k, 2])
+    q = np.asarray(q, dtype=float)
+    hip = stance_foot + plant[P_L1] * _unit_vectors(q[:, 0])
+    torso = hip + plant[P_L2] * _unit_vectors(q[:, 1])
+    swing = hip - plant[P_L3] * _unit_vectors(q[:, 2])
     return hip, torso, swing
+
+
+def _unit_vectors(angle):
+    """(sin, cos) of each angle from the vertical, shape (n, 2): a link's direction."""
+    return np.column_stack((np.sin(angle), np.cos(angle)))
 
 
 @jit

@@ -122,7 +122,6 @@ class KernelInputs:
     """The plain arrays the kernel takes, built from an experiment (config never reaches compiled code)."""
 
     plant: np.ndarray
-    dynamics: tuple
     scaling: np.ndarray
     gains: np.ndarray
     table: np.ndarray
@@ -182,7 +181,6 @@ def kernel_inputs(experiment) -> KernelInputs:
             pushes.append([d.start, d.duration, d.force])
     return KernelInputs(
         plant=plant,
-        dynamics=model.dynamics_constants(plant),
         scaling=np.ascontiguousarray(ctrl.design_matrix()),
         gains=np.array(ctrl.gains, dtype=float),
         table=fuzzy.rule_table(fuzzy.output_levels(ctrl.labels, ctrl.output_levels)),
@@ -357,7 +355,6 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     delay_line = np.zeros((max(1, options.delay_periods), 3))
     rng = np.array([inputs.seed], dtype=np.uint64)
     arguments = (
-        inputs.dynamics,
         inputs.plant,
         inputs.controller,
         inputs.schedule,
@@ -535,7 +532,7 @@ def lemma3_at(experiment, y=None, tau: float = 0.0) -> dict:
         plan,
         inputs.scaling,
         inputs.gains,
-        inputs.dynamics,
+        model.dynamics_constants(inputs.plant),
         inputs.options.decoupled,
     )
     return {
