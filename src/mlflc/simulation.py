@@ -415,7 +415,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
 
 def _hip_x(state, plant) -> float:
     """World x of the hip in ``state`` (as :func:`mlflc.model.world_points` computes it)."""
-    hip, _, _ = model.world_points(state[None, ST_Y : ST_Y + 3].copy(), np.array([[state[ST_FOOT_X], 0.0]]), plant)
+    hip, _, _ = model.world_points(state[None, ST_Y : ST_Y + 3], np.array([[state[ST_FOOT_X], 0.0]]), plant)
     return float(hip[0, 0])
 
 
