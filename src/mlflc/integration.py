@@ -1,10 +1,11 @@
 """The plant side of the closed loop: RK4 on the six state scalars, disturbances, walking events.
 
 Compiled helpers of :mod:`mlflc.kernel`, each inlined into it (numba ``inline="always"``, so
-that the arrays they read cost no reference counting per call):
+that the arrays they read cost no reference counting per call), but one:
 
 * :func:`rk4_step` — classical RK4 under a held control force, the angles' sines and
   cosines of the start given (computed once per state and shared with the touchdown test);
+* :func:`rk4_substep` — the same step as a call, for the few steps a touchdown needs;
 * :func:`add_disturbance_forces` — touchdown reactions, torque pulses and pushes by virtual work;
 * :func:`touchdown_function` and :func:`locate_touchdown` — the walking event of E8 and E12,
   located inside an integration step by Illinois iteration;
@@ -108,6 +109,19 @@ def rk4_step(t, y, sincos, h, loop):
     )
 
 
+@jit
+def rk4_substep(t, y, sincos, h, loop):
+    """:func:`rk4_step` as a call, not inlined: the steps a touchdown needs (those that locate it,
+    and the rest of its step after the exchange of support).
+
+    They are few (those of one touchdown, against the thousands of whole steps of a walking step),
+    so the kernel holds one copy of RK4 for them beside the inlined one of every step, not one at
+    each of their two call sites: a fifth smaller, it compiles about 30 % faster and loads faster,
+    at no cost in steps/s (README, "Speed").
+    """
+    return rk4_step(t, y, sincos, h, loop)
+
+
 @jit(inline=True)
 def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
     """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below (E12).
@@ -144,7 +158,7 @@ def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m,
     y_event = y
     for _ in range(TOUCHDOWN_MAX_ITERATIONS):
         h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        y_event = rk4_step(t, y, sincos, h, loop)
+        y_event = rk4_substep(t, y, sincos, h, loop)
         sincos_event = model.angle_sincos(y_event[0], y_event[1], y_event[2])
         f = touchdown_function(y_event[0], sincos_event, loop[2], theta_m, fraction)
         if abs(f) < TOUCHDOWN_EVENT_TOLERANCE or hi - lo < TOUCHDOWN_TIME_TOLERANCE:

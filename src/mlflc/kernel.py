@@ -468,7 +468,7 @@ def run_segment(
                 if options.lag_factor >= 1.0:
                     applied = target
                 control_force = control.motor_forces(applied)
-            y_new = integration.rk4_step(
+            y_new = integration.rk4_substep(
                 t_event, y, sincos, dt - h, (control_force, dynamics, lengths, last_touchdown, disturbances)
             )
             sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
