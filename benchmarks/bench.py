@@ -59,15 +59,15 @@ print(json.dumps(rates))
 """
 
 
-def floor_probe(*imports: str) -> str:
-    """A process that imports numba (and runs ``imports``), calls a cached 4-line function on a
+def floor_probe(*statements: str) -> str:
+    """A process that imports numba (and runs ``statements``), calls a cached 4-line function on a
     NumPy array, and ends as ``mlflc`` commands do: with the garbage collector set as they set it
     (:data:`mlflc.cli.YOUNG_COLLECTION_THRESHOLD`), and without tearing the interpreter down
     (:func:`mlflc.cli.leave`; the teardown after numba has run takes about a quarter of a second,
     which no command pays)."""
     from mlflc.cli import YOUNG_COLLECTION_THRESHOLD
 
-    lines = "\n".join(("import numba", "import numpy", *imports))
+    lines = "\n".join(("import numba", "import numpy", *statements))
     return f"""import gc
 import os
 gc.set_threshold({YOUNG_COLLECTION_THRESHOLD}, *gc.get_threshold()[1:])
@@ -88,7 +88,9 @@ NUMBA_FLOOR_PROBE = floor_probe()
 
 #: The numba floor and the other packages a run imports (the config's pydantic models and PyYAML,
 #: the command line's typer and rich, h5py for ``result.h5``): the least fixed cost that a run on
-#: numba's JIT with these dependencies can have, whatever mlflc's own code does.
+#: numba's JIT with these dependencies can have, whatever mlflc's own code does. It defines one
+#: pydantic model, as any use of pydantic does: the first model class loads pydantic's schema
+#: machinery (about 20 ms), which importing ``BaseModel`` does not.
 DEPENDENCIES_FLOOR_PROBE = floor_probe(
     "import h5py",
     "import rich.console",
@@ -96,6 +98,7 @@ DEPENDENCIES_FLOOR_PROBE = floor_probe(
     "import typer",
     "import yaml",
     "from pydantic import BaseModel",
+    "class Probe(BaseModel):\n    value: float = 0.0",
 )
 
 #: The floors a run's fixed cost is compared with, by name.
