@@ -26,9 +26,9 @@ from numba import njit
 #: LLVM fast-math flags: fused multiply-add, reciprocal approximation, no signed zeros. Not
 #: ``nnan``/``ninf``: a diverging run must see its NaN and infinities. Not ``reassoc``: sums keep
 #: their written order, and LLVM no longer vectorizes the loops over the disturbance tables in
-#: each of the twelve RK4 stages the kernel holds (36 vector loops that almost never run: a third of
-#: its LLVM instructions, and a quarter of the bitcode each run parses to load it), at no measured
-#: cost in speed.
+#: each of the twelve RK4 stages the kernel then held (36 vector loops that almost never run: a
+#: third of its LLVM instructions, and a quarter of the bitcode each run parses to load it), at no
+#: measured cost in speed.
 FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz"})
 
 #: Whether this process compiles with :data:`FASTMATH_FLAGS` (``MLFLC_FASTMATH=0`` turns it off).
