@@ -275,7 +275,8 @@ def test_top_lists_the_best_completed_designs(small_sweep):
     rows = json.loads(result.stdout)
     index = columns(path, ["performance_index"])["performance_index"]
     assert [r["value"] for r in rows] == sorted(index)[:3]
-    assert [r["row"] for r in rows] == list(np.argsort(index)[:3])
+    # Ties (a named design is also a grid point here) go by row, as a stable sort orders them.
+    assert [r["row"] for r in rows] == list(np.argsort(index, kind="stable")[:3])
     table = invoke("sweep-poles", "--top", 2, "--by", "max_error_deg[0]", path).stdout.splitlines()
     assert table[0].split()[:3] == ["rank", "row", "name"] and "max_error_deg[0] (stance)" in table[0]
     assert len(table) == 4

@@ -83,7 +83,7 @@ def sweep_poles_command(
     out: Path = typer.Option(Path("sweeps"), "--out", help="Folder of the sweep file <name>.h5."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout (with --top: the rows)."),
     top: int | None = typer.Option(
-        None, "--top", min=1, metavar="K", help="Print the best K completed designs of SWEEP.h5."
+        None, "--top", min=1, metavar="K", help="Print the best K completed designs of SWEEP.h5 (ties in row order)."
     ),
     by: str | None = typer.Option(
         None,
