@@ -18,7 +18,7 @@ from mlflc.ensemble import EnsembleResult, wilson_interval
 from mlflc.metrics import METRICS
 from mlflc.reproduce import VERDICTS, load_claims, markdown
 from mlflc.reproduce.claims import Check
-from mlflc.reproduce.evaluate import evaluate_check, step_statistic
+from mlflc.reproduce.evaluate import CheckResult, ClaimResult, evaluate_check, step_statistic
 from mlflc.status import RunStatus
 
 CLAIMS = PAPER / "claims.yaml"
@@ -104,6 +104,70 @@ def test_design_checks_compute_the_polynomial_themselves():
     wrong = evaluate_check(check("design", poles=poles, coefficients=(expected + np.eye(6)[5]).tolist()), {}, {})
     assert right.passed and not wrong.passed
     assert wrong.values[0] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    "held, members, required",
+    [
+        (11, 16, 0.75),
+        (12, 16, 0.75),
+        (13, 16, 0.75),
+        (15, 16, 0.75),
+        (16, 16, 0.75),
+        (4, 16, 0.75),
+        (8, 16, 0.75),
+        (41, 64, 0.75),
+        (3, 16, 0.5),
+        (12, 16, 0.5),
+    ],
+)
+def test_a_check_is_undecided_when_its_interval_contains_the_share_it_needs(held, members, required):
+    from scipy.stats import binomtest
+
+    ci = binomtest(held, members).proportion_ci(0.95, method="wilson")
+    result = CheckResult("a check", held, members, required, "")
+    assert result.passed == (held >= required * members)
+    assert result.decided == (not ci.low < required <= ci.high)
+
+
+def test_every_member_and_single_evaluations_are_decided_by_what_ran():
+    assert CheckResult("every member", 15, 16, 1.0, "").decided
+    assert not CheckResult("every member", 15, 16, 1.0, "").passed
+    assert CheckResult("every member", 16, 16, 1.0, "").decided
+    assert CheckResult("a design", 0, 1, 1.0, "").decided
+
+
+def test_a_claim_allows_every_verdict_its_undecided_checks_could_give():
+    claims, _ = load_claims(CLAIMS)
+    claim = next(c for c in claims.claims if c.expected == "partly")
+    sure_pass, sure_fail = CheckResult("a", 16, 16, 0.75, ""), CheckResult("b", 2, 16, 0.75, "")
+    open_pass, open_fail = CheckResult("c", 12, 16, 0.75, ""), CheckResult("d", 11, 16, 0.75, "")
+    assert ClaimResult(claim, [sure_pass, sure_fail]).verdicts == ["partly"]
+    assert ClaimResult(claim, [sure_pass, open_pass]).verdicts == ["holds", "partly"]
+    assert ClaimResult(claim, [open_fail, sure_fail]).verdicts == ["does not", "partly"]
+    assert ClaimResult(claim, [open_pass, open_fail]).verdicts == ["partly", "does not", "holds"]
+    assert ClaimResult(claim, [sure_pass, open_pass]).as_expected  # partly is allowed
+    assert not ClaimResult(claim, [sure_pass, sure_pass]).as_expected  # holds, and only that
+    line = markdown_line(ClaimResult(claim, [sure_pass, open_pass]))
+    assert "(undecided: or partly)" in line and "holds 12/16 (95 % 0.51–0.90), needs 75%: undecided" in line
+    assert "(expected" not in line
+
+
+def markdown_line(result: ClaimResult) -> str:
+    """The row of ``result`` in a report's markdown table."""
+    summary = {"claims": 1, "verdicts": {result.verdict: 1}, "as_expected": 1, "undecided": 1, "differing": []}
+    report = {
+        "claims_file": "claims.yaml",
+        "mlflc_version": "0",
+        "created_utc": "now",
+        "seconds": 0.0,
+        "machine": {"cores": 2},
+        "summary": summary,
+        "experiments": {},
+        "claims": [result.as_json()],
+        "figures": [],
+    }
+    return next(row for row in markdown(report).splitlines() if row.startswith(f"| [{result.claim.id}]"))
 
 
 # ----------------------------------------------------------------------------- the claims file

@@ -19,8 +19,9 @@ mlflc reproduce --out reproduction
 
 mlflc reproduce --only fig09-walks --only table2-pi-order --members 32 --out /tmp/repro --junit repro.xml
 
-Exit 0: every verdict is the one the claims file expects; 5: one differs (a regression or an
-improvement); 2: a bad claims file or option, or a report already in --out (nothing run).
+Exit 0: every claim allows the verdict the claims file expects (one with undecided checks allows
+more than one); 5: one does not (a regression or an improvement); 2: a bad claims file or option,
+or a report already in --out (nothing run).
 
 stdout: the files written, one a line (--json: the report as JSON); progress and verdicts: stderr.
 """
@@ -49,7 +50,8 @@ def reproduce_command(
 
     Writes DIR/report.json (every number), DIR/report.md and DIR/report.html (rendered from it) and
     DIR/figures/. A claim's checks each hold or not per member; the report gives the share of members
-    with its 95 % Wilson interval, and the verdict: holds, partly, does not, or not checkable.
+    with its 95 % Wilson interval, and the verdict: holds, partly, does not, or not checkable (and the
+    others its undecided checks, those whose interval contains the share they need, allow).
     """
     from ..reproduce import ClaimsError, UnknownClaim, load_claims
     from ..reproduce.runner import select_claims
@@ -83,7 +85,7 @@ def reproduce_command(
                 "name": r.claim.id,
                 "failure": None
                 if r.as_expected
-                else f"verdict {r.verdict!r}, expected {r.claim.expected!r}: "
+                else f"verdict {' or '.join(map(repr, r.verdicts))}, expected {r.claim.expected!r}: "
                 + "; ".join(f"{c.text}: {c.observed}, {c.held}/{c.members}" for c in r.checks),
             }
             for r in done.results
@@ -144,7 +146,8 @@ def _print_summary(done, out: Path) -> None:
     table = text_table("claim", "verdict", "expected")
     for r in done.results:
         style = None if r.as_expected else "bold red"
-        table.add_row(r.claim.id, f"{VERDICT_MARKS[r.verdict]} {r.verdict}", r.claim.expected, style=style)
+        verdict = f"{VERDICT_MARKS[r.verdict]} {r.verdict}" + "".join(f" or {v}" for v in r.verdicts[1:])
+        table.add_row(r.claim.id, verdict, r.claim.expected, style=style)
     differing = done.differing
     summary = f"{len(done.results) - len(differing)} of {len(done.results)} verdicts as expected; report in {out}/"
     say(

@@ -3,9 +3,12 @@
 A check holds or not for each member of an ensemble (for a comparison, member m of one
 experiment against member m of the other: both start from the same perturbations); it passes
 when it holds for at least its ``fraction`` of the members. A claim's verdict is ``holds``
-when every check passes, ``does not`` when none does, ``partly`` otherwise. Every measured
-number here comes from the runs; the claims file gives only the predicates and the printed
-numbers they are compared with.
+when every check passes, ``does not`` when none does, ``partly`` otherwise. A check whose 95 %
+Wilson interval contains its fraction is undecided: other starts, or another build's rounding,
+could make it go the other way, so a claim allows every verdict its undecided checks could give,
+and it is as expected when the expected verdict is among them. Every measured number here comes
+from the runs; the claims file gives only the predicates and the printed numbers they are
+compared with.
 """
 
 from __future__ import annotations
@@ -24,6 +27,14 @@ from .claims import STEP_UNITS, Check, Claim
 SWITCHING_LINE_TOLERANCE = 1e-12
 #: Points along the switching line E_e + E_c = 0 where the FSC is evaluated.
 SWITCHING_LINE_POINTS = 2001
+#: Slack in comparing a share of members with a check's fraction (3/4 of 16 members is 0.75).
+SHARE_TOLERANCE = 1e-12
+
+
+def _verdict(passed: int, checks: int) -> str:
+    if checks == 0:
+        return "not checkable"
+    return "holds" if passed == checks else "does not" if passed == 0 else "partly"
 
 
 @dataclass
@@ -63,7 +74,19 @@ class CheckResult:
 
     @property
     def passed(self) -> bool:
-        return self.fraction >= self.required - 1e-12
+        return self.fraction >= self.required - SHARE_TOLERANCE
+
+    @property
+    def decided(self) -> bool:
+        """Whether the runs settle the check: its interval lies on one side of the required share.
+
+        A check that must hold for every member, and one evaluated once (a design, the rule
+        table), are settled by what was run.
+        """
+        if self.members == 1 or self.required >= 1.0:
+            return True
+        low, high = self.interval
+        return low >= self.required - SHARE_TOLERANCE or high < self.required - SHARE_TOLERANCE
 
     def as_json(self) -> dict:
         from ..metrics import json_value
@@ -77,6 +100,7 @@ class CheckResult:
             "fraction": self.fraction,
             "interval": [low, high],
             "passed": self.passed,
+            "decided": self.decided,
             "observed": self.observed,
             "values": [json_value(v) for v in self.values],
         }
@@ -91,14 +115,21 @@ class ClaimResult:
 
     @property
     def verdict(self) -> str:
-        if not self.checks:
-            return "not checkable"
-        passed = sum(c.passed for c in self.checks)
-        return "holds" if passed == len(self.checks) else "does not" if passed == 0 else "partly"
+        """The verdict of the checks as measured."""
+        return _verdict(sum(c.passed for c in self.checks), len(self.checks))
+
+    @property
+    def verdicts(self) -> list[str]:
+        """Every verdict the runs allow, the measured one first: undecided checks
+        (:attr:`CheckResult.decided`) counted as passing and as failing."""
+        settled = sum(c.passed for c in self.checks if c.decided)
+        undecided = sum(not c.decided for c in self.checks)
+        allowed = {_verdict(settled + k, len(self.checks)) for k in range(undecided + 1)}
+        return [self.verdict, *sorted(allowed - {self.verdict})]
 
     @property
     def as_expected(self) -> bool:
-        return self.verdict == self.claim.expected
+        return self.claim.expected in self.verdicts
 
     def as_json(self) -> dict:
         c = self.claim
@@ -109,6 +140,7 @@ class ClaimResult:
             "paper": c.paper,
             "expected": c.expected,
             "verdict": self.verdict,
+            "verdicts": self.verdicts,
             "as_expected": self.as_expected,
             "reason": c.reason,
             "checks": [r.as_json() for r in self.checks],

@@ -69,6 +69,7 @@ def report_json(reproduction, created: str) -> dict:
             "claims": len(results),
             "verdicts": counts,
             "as_expected": sum(r.as_expected for r in results),
+            "undecided": sum(len(r.verdicts) > 1 for r in results),
             "differing": [r.claim.id for r in reproduction.differing],
         },
         "experiments": experiments,
@@ -100,20 +101,28 @@ def _check_line(check: dict) -> str:
     share = f"{check['held']}/{check['members']}"
     interval = f" (95 % {low:.2f}–{high:.2f})" if check["members"] > 1 else ""
     need = f", needs {check['required']:.0%}" if check["members"] > 1 and check["required"] < 1 else ""
-    return f"{mark} {check['check']}: {check['observed']}; holds {share}{interval}{need}"
+    undecided = "" if check["decided"] else ": undecided"
+    return f"{mark} {check['check']}: {check['observed']}; holds {share}{interval}{need}{undecided}"
 
 
 def _verdict_text(claim: dict) -> str:
     text = f"{VERDICT_MARKS[claim['verdict']]} {claim['verdict']}"
+    if len(claim["verdicts"]) > 1:
+        text += f" (undecided: or {' or '.join(claim['verdicts'][1:])})"
     if not claim["as_expected"]:
         text += f" (expected {claim['expected']})"
     return text
 
 
+def _summary_line(s: dict) -> str:
+    counts = ", ".join(f"{n} {v}" for v, n in s["verdicts"].items() if n)
+    undecided = f", {s['undecided']} of them undecided at this ensemble size" if s["undecided"] else ""
+    return f"{s['claims']} claims: {counts}{undecided}. {s['as_expected']} of {s['claims']} as expected"
+
+
 def markdown(report: dict, figure_prefix: str = "") -> str:
     """``report.md`` from the report's JSON; figures are linked as ``figure_prefix + file``."""
     s = report["summary"]
-    counts = ", ".join(f"{n} {v}" for v, n in s["verdicts"].items() if n)
     lines = [
         "# Reproduction of Tu & Lee (2004) by mlflc",
         "",
@@ -125,11 +134,13 @@ def markdown(report: dict, figure_prefix: str = "") -> str:
         "perturbed starts (the closed loop is chaotic at the scale of rounding, so one run is a "
         "sample). A check holds or not per member; it passes when it holds for the share of "
         "members it needs, and the 95 % Wilson interval says how sure that share is. A claim "
-        "holds when every check passes, does not when none does, and partly otherwise. The "
-        "reasons cite the E-numbers of `docs/paper-notes.md`.",
+        "holds when every check passes, does not when none does, and partly otherwise. A check "
+        "whose interval contains the share it needs is undecided: other starts, or another "
+        "build's rounding, could make it go the other way; its claim then allows each verdict "
+        "its undecided checks could give, and is as expected when the expected one is among "
+        "them. The reasons cite the E-numbers of `docs/paper-notes.md`.",
         "",
-        f"**{s['claims']} claims: {counts}. {s['as_expected']} of {s['claims']} as expected**"
-        + (f"; differing: {', '.join(s['differing'])}." if s["differing"] else "."),
+        f"**{_summary_line(s)}**" + (f"; differing: {', '.join(s['differing'])}." if s["differing"] else "."),
         "",
         "| Claim | Where | The paper says | mlflc gives | Verdict |",
         "|---|---|---|---|---|",
@@ -206,7 +217,6 @@ def html_page(report: dict) -> str:
     """``report.html`` from the report's JSON (figures beside their captions)."""
     e = html.escape
     s = report["summary"]
-    counts = ", ".join(f"{n} {v}" for v, n in s["verdicts"].items() if n)
     rows = []
     for claim in report["claims"]:
         classes = claim["verdict"].replace(" ", "-") + ("" if claim["as_expected"] else " differs")
@@ -238,8 +248,7 @@ def html_page(report: dict) -> str:
         "<h1>Reproduction of Tu &amp; Lee (2004) by mlflc</h1>\n"
         f"<p>mlflc {e(report['mlflc_version'])}, {e(report['claims_file'])}, {e(report['created_utc'])}, "
         f"{report['seconds']:g} s on {report['machine']['cores']} cores.</p>\n"
-        f"<p><b>{s['claims']} claims: {e(counts)}. "
-        f"{s['as_expected']} of {s['claims']} as expected{differing}.</b></p>\n"
+        f"<p><b>{e(_summary_line(s))}{differing}.</b></p>\n"
         "<table><tr><th>Claim</th><th>The paper says</th><th>mlflc gives</th><th>Verdict</th><th>Why</th></tr>\n"
         + "\n".join(rows)
         + "\n</table>\n<h2>Experiments</h2>\n<table><tr><th>Experiment</th><th>Members</th><th>Walked</th>"
