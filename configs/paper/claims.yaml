@@ -3,7 +3,9 @@
 # starts. Each claim: where it is (with a short quote), what the paper prints, the checks (each
 # evaluated per member of an ensemble, holding for a `fraction` of them), and the verdict we
 # expect today with its reason. `mlflc reproduce` exits 5 when a verdict differs from the one
-# expected here: a regression, or an improvement, both worth a look.
+# expected here: a regression, or an improvement, both worth a look. A check whose 95 % interval
+# contains its `fraction` is undecided, and its claim then allows the verdicts it could give
+# either way.
 #
 # Check kinds:
 #   design:      {poles: [...], coefficients: [...], atol: A}  or  {poles, scaling_times_62_8: 3x6, atol}
