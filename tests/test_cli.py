@@ -83,6 +83,16 @@ def test_run_writes_the_documented_layout(short_run):
     assert set(summary) == {"name", "status", "reason", "run_dir", "metrics"} and summary["reason"] == ""
 
 
+def test_a_short_run_writes_a_small_file(tmp_path):
+    # HDF5 allocates whole chunks; chunks of the default length made a 0.01 s walk's file 5.3 MB
+    result = invoke("run", FIG09, "simulation.duration=0.01", "expect=[]", "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    path = Path(json.loads(result.stdout)["run_dir"]) / "result.h5"
+    assert path.stat().st_size < 200_000
+    with h5py.File(path) as f:
+        assert f["time"].shape == (11,) and f["q"][-1].shape == (3,)
+
+
 def test_recorded_versions_are_those_of_the_installed_distributions(monkeypatch):
     # h5py (imported here) gives its __version__, typer (taken out) is looked up; the
     # distributions' metadata is the reference for both.

@@ -78,6 +78,15 @@ def test_thinning_never_changes_the_metrics():
     np.testing.assert_array_equal(thin.q[:-1], dense.q[::10][: len(thin.q) - 1])
 
 
+@pytest.mark.parametrize(("duration", "record_every"), [(0.05, 1), (0.05, 7), (0.0503, 10), (0.05, 1000)])
+def test_a_completed_run_stores_as_many_samples_as_its_config_says(duration, record_every):
+    # t = 0, every record_every-th step and the last one: the writer sizes its chunks by this count
+    result = run("fig09_small_error", f"simulation.duration={duration}", f"simulation.record_every={record_every}")
+    assert result.status == "completed"
+    assert len(result.time) == result.experiment.simulation.stored_samples
+    assert result.time[-1] == pytest.approx(duration, abs=1e-12)
+
+
 def test_metrics_agree_with_the_stored_series():
     """Recompute Eq. (4), the errors and the motor work from a record_every=1 run's series."""
     r = run("table2_pole_1.0", "simulation.record_every=1")

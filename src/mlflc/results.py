@@ -103,7 +103,8 @@ COORDINATES = {
     "error": ("theta1", "theta1_rate", "theta2", "theta2_rate", "theta3", "theta3_rate"),
     "state": ("theta1", "theta2", "theta3", "theta1_rate", "theta2_rate", "theta3_rate"),
 }
-#: Rows per HDF5 chunk of the series (and per write: the writer buffers this many).
+#: Rows per HDF5 chunk of the series (and per write: the writer buffers this many), or the rows
+#: of a shorter run: HDF5 stores whole chunks, and a 0.01 s walk's file had 5.3 MB of them.
 CHUNK_ROWS = 16384
 #: Rows per HDF5 chunk (and per write) of the touchdown rows.
 STEP_CHUNK_ROWS = 1024
@@ -260,7 +261,8 @@ class RunWriter:
     """Streams one run into ``result.h5``, written as ``result.h5.partial`` and renamed by :meth:`finish`.
 
     A sink for :func:`mlflc.simulation.run_kernel`: the series arrive segment by segment and
-    are written in blocks of :data:`CHUNK_ROWS` rows, so memory stays bounded.
+    are written in blocks of :data:`CHUNK_ROWS` rows (or the run's, if it stores fewer), so memory
+    stays bounded.
 
     Parameters
     ----------
@@ -294,8 +296,9 @@ class RunWriter:
         f.attrs["config_sha256"] = experiment.sha256()
         f.attrs["status"] = "running"
         self._scales = {}
+        chunk_rows = min(CHUNK_ROWS, experiment.simulation.stored_samples)
         time_ds = f.create_dataset(
-            "time", shape=(0,), maxshape=(None,), chunks=(CHUNK_ROWS,), dtype=float, **self._filters(compression)
+            "time", shape=(0,), maxshape=(None,), chunks=(chunk_rows,), dtype=float, **self._filters(compression)
         )
         time_ds.make_scale("time")
         _describe(time_ds, "s", "time")
@@ -311,7 +314,7 @@ class RunWriter:
                     name,
                     shape=(0, *width),
                     maxshape=(None, *width),
-                    chunks=(CHUNK_ROWS, *width),
+                    chunks=(chunk_rows, *width),
                     dtype=float,
                     **self._filters(compression),
                 )
@@ -339,7 +342,7 @@ class RunWriter:
                 ds.dims[1].attach_scale(state_ds)
             _describe(ds, units, long_name)
             self._steps[name] = ds
-        self._series_rows = BlockAppender(self._series, CHUNK_ROWS, self._check_space)
+        self._series_rows = BlockAppender(self._series, chunk_rows, self._check_space)
         self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS, self._check_space)
         #: Wall time spent writing so far, s.
         self.write_seconds = 0.0

@@ -297,7 +297,7 @@ class Simulation(Section):
                 f"{self.duration:g} s / dt {self.dt:g} s is {steps:.3g} RK4 steps, more than the {MAX_STEPS:.0e} "
                 "a run may take",
             )
-        samples = self.n_steps // self.record_every + 1
+        samples = self.stored_samples
         if samples > MAX_STORED_SAMPLES:
             raise FieldError(
                 "record_every",
@@ -313,6 +313,12 @@ class Simulation(Section):
     @property
     def n_steps(self) -> int:
         return round(self.duration / self.dt)
+
+    @property
+    def stored_samples(self) -> int:
+        """Samples of the series a run stores unless it stops early: t = 0, every ``record_every``-th
+        step, and the last step."""
+        return self.n_steps // self.record_every + 1 + (self.n_steps % self.record_every != 0)
 
 
 class Metrics(Section):

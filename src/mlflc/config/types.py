@@ -15,7 +15,7 @@ from ..rawdata import clip
 
 #: Most RK4 steps of one run (duration / dt): hours of kernel time at the measured speed.
 MAX_STEPS = 10**10
-#: Most stored samples of one run (duration / dt / record_every + 1), each a row of every series.
+#: Most stored samples of one run (``Simulation.stored_samples``), each a row of every series.
 MAX_STORED_SAMPLES = 10**8
 #: Smallest RK4 step, s: the kernel's buffers hold about one simulated second of samples and
 #: touchdowns, 1 / dt rows at record_every 1.
