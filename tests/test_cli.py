@@ -90,7 +90,8 @@ def test_a_short_run_writes_a_small_file(tmp_path):
     path = Path(json.loads(result.stdout)["run_dir"]) / "result.h5"
     assert path.stat().st_size < 200_000
     with h5py.File(path) as f:
-        assert f["time"].shape == (11,) and f["q"][-1].shape == (3,)
+        assert f["time"].shape == (11,) and f["time"][-1] == pytest.approx(0.01)
+        assert np.isfinite(f["q"][()]).all()
 
 
 def test_recorded_versions_are_those_of_the_installed_distributions(monkeypatch):

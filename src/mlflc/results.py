@@ -103,8 +103,8 @@ COORDINATES = {
     "error": ("theta1", "theta1_rate", "theta2", "theta2_rate", "theta3", "theta3_rate"),
     "state": ("theta1", "theta2", "theta3", "theta1_rate", "theta2_rate", "theta3_rate"),
 }
-#: Rows per HDF5 chunk of the series (and per write: the writer buffers this many), or the rows
-#: of a shorter run: HDF5 stores whole chunks, and a 0.01 s walk's file had 5.3 MB of them.
+#: Rows per HDF5 chunk of the series (and per write: the writer buffers this many), or fewer for
+#: a run that stores fewer: HDF5 writes whole chunks (a 0.01 s walk's file would be 5.3 MB).
 CHUNK_ROWS = 16384
 #: Rows per HDF5 chunk (and per write) of the touchdown rows.
 STEP_CHUNK_ROWS = 1024
