@@ -52,6 +52,12 @@ from .store import (
 
 #: How often a batch is retried after its local worker process died (and the pool restarted).
 MAX_RETRIES = 2
+#: Batches per worker a sweep is cut into by default, so that the workers finish close together.
+BATCHES_PER_WORKER = 32
+#: Most designs in a default batch. Each batch costs the client 2-3 ms (submitting it, writing its
+#: rows and then their status), beside about 1.3 ms of a 0.5 s walk per design: with 64 instead of
+#: 32, sweeps of 0.5 s walks ran 7 % more steps per core (5 interleaved rounds; 128 gave no more).
+MAX_BATCH_DESIGNS = 64
 
 
 @dataclass
@@ -186,7 +192,8 @@ def run_sweep(
         :class:`BarProgress`, :class:`LineProgress` or anything with ``start``, ``advance``
         and ``close``; None for no progress output.
     batch_size : int, optional
-        Designs per task (default: about 32 tasks per worker, at most 32 designs each).
+        Designs per task (default: about :data:`BATCHES_PER_WORKER` per worker, at most
+        :data:`MAX_BATCH_DESIGNS` designs each).
     executor : optional
         An executor from :func:`make_executor`, if the caller manages its lifetime.
 
@@ -259,7 +266,9 @@ def _run_session(
         else:
             start_session(partial, session)
         pending = np.flatnonzero(status == RunStatus.PENDING)
-        size = batch_size or int(min(32, max(1, math.ceil(len(pending) / (32 * executor.workers)))))
+        size = batch_size or min(
+            MAX_BATCH_DESIGNS, max(1, math.ceil(len(pending) / (BATCHES_PER_WORKER * executor.workers)))
+        )
         executor.prepare({"base_data": plan.base_data})
         if progress is not None:
             progress.start(
