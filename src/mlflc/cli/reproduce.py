@@ -141,13 +141,12 @@ def _remove_stale_figures(out: Path, report: dict) -> None:
 def _print_summary(done, out: Path) -> None:
     from rich.console import Group
 
-    from ..reproduce.claims import VERDICT_MARKS
+    from ..reproduce.report import verdict_text
 
     table = text_table("claim", "verdict", "expected")
     for r in done.results:
         style = None if r.as_expected else "bold red"
-        verdict = f"{VERDICT_MARKS[r.verdict]} {r.verdict}" + "".join(f" or {v}" for v in r.verdicts[1:])
-        table.add_row(r.claim.id, verdict, r.claim.expected, style=style)
+        table.add_row(r.claim.id, verdict_text(r.verdicts), r.claim.expected, style=style)
     differing = done.differing
     summary = f"{len(done.results) - len(differing)} of {len(done.results)} verdicts as expected; report in {out}/"
     say(

@@ -105,10 +105,17 @@ def _check_line(check: dict) -> str:
     return f"{mark} {check['check']}: {check['observed']}; holds {share}{interval}{need}{undecided}"
 
 
+def verdict_text(verdicts: list[str]) -> str:
+    """A claim's verdict as the report and ``mlflc reproduce``'s table write it: the measured one,
+    then those its undecided checks also allow (:attr:`mlflc.reproduce.ClaimResult.verdicts`)."""
+    text = f"{VERDICT_MARKS[verdicts[0]]} {verdicts[0]}"
+    if len(verdicts) > 1:
+        text += f" (undecided: or {' or '.join(verdicts[1:])})"
+    return text
+
+
 def _verdict_text(claim: dict) -> str:
-    text = f"{VERDICT_MARKS[claim['verdict']]} {claim['verdict']}"
-    if len(claim["verdicts"]) > 1:
-        text += f" (undecided: or {' or '.join(claim['verdicts'][1:])})"
+    text = verdict_text(claim["verdicts"])
     if not claim["as_expected"]:
         text += f" (expected {claim['expected']})"
     return text
