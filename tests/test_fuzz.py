@@ -10,7 +10,7 @@ import math
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from mlflc import simulation
@@ -151,8 +151,14 @@ def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
+#: Found by the test below: libyaml folded this line elsewhere than PyYAML (it counted an escaped
+#: character beyond the BMP as one column).
+BEYOND_THE_BMP = '00""\x1f\x1f\x1f\x1f\x06\x06\x7f\x7f\U00010000\U00010000\U000100000'
+
+
 @settings(FUZZ, max_examples=80)
 @given(data=experiments, items=overrides)
+@example(data={"robot": {}, "description": BEYOND_THE_BMP}, items=[])
 def test_generated_experiments_and_overrides_are_accepted_or_refused_briefly(folder, data, items):
     path = folder / "generated.yaml"
     path.write_text(yaml.safe_dump(as_experiment(data), sort_keys=False))

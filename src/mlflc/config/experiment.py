@@ -61,7 +61,11 @@ class Experiment(Section):
         """The resolved experiment as YAML (what ``config.yaml`` in a run directory holds)."""
         # libyaml's emitter writes the same text as PyYAML's own, four times faster (a run writes
         # and hashes its config several times); PyYAML falls back to its own where libyaml is missing.
-        return yaml.dump(self.to_dict(), Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False)
+        # Except where a string holds a character beyond the BMP, escaped as \U........: libyaml
+        # counts it as one column when it folds a line, PyYAML as ten, so PyYAML's own writes those.
+        data = self.to_dict()
+        text = yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False)
+        return yaml.dump(data, Dumper=yaml.SafeDumper, sort_keys=False) if "\\U" in text else text
 
     def sha256(self) -> str:
         """Hash of the resolved experiment: two files that mean the same run hash the same."""
