@@ -3,7 +3,7 @@
 import io
 
 from conftest import FIG09
-from mlflc import progress, simulation
+from mlflc import aot, progress, simulation
 from mlflc.config import load_config
 
 
@@ -53,14 +53,14 @@ def test_the_compile_notice_comes_only_when_the_first_call_takes_long(monkeypatc
     assert calls == []
     # A first call that takes longer than the threshold (here: any) gets the notice.
     monkeypatch.setattr(simulation, "COMPILE_NOTICE_AFTER", 0.0)
-    slow = simulation.run_segment
+    runner = aot.segment_runner
 
-    def slower(*args):
+    def slower(arguments):
         import time
 
         time.sleep(0.2)
-        return slow(*args)
+        return runner(arguments)
 
-    monkeypatch.setattr(simulation, "run_segment", slower)
+    monkeypatch.setattr(aot, "segment_runner", slower)
     run_with(Reporter(), 0.01)
     assert calls == ["compiling"]

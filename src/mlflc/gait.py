@@ -224,6 +224,29 @@ def reference(t, theta_m, step_period, omega=PAPER_OMEGA):
     return q_ref, qd_ref
 
 
+def start_of_walk(theta_m, step_period, omega):
+    """The first step's plan and the reference state Y_d at its start, computed by Python.
+
+    The formulas of :func:`step_plan` and :func:`reference_state`, run by the interpreter: a
+    walk's start then needs no compiled code, so a process that runs the kernel built ahead of
+    time (:mod:`mlflc.aot`) never starts numba's compiler, and the start is the same in every
+    build of the kernel.
+
+    Parameters
+    ----------
+    theta_m, step_period, omega : float
+        θm (rad), T_m (s) and ω (1/s) of the schedule's first segment.
+
+    Returns
+    -------
+    plan : tuple of PLAN_SIZE float
+    y_ref : tuple of 6 float
+        Y_d at τ = 0, as :func:`reference_state` orders it.
+    """
+    plan = step_plan.py_func(float(theta_m), float(step_period), float(omega))
+    return plan, reference_state.py_func(0.0, plan)
+
+
 def stance_frequency(plant):
     """Stance-leg frequency ω (1/s) implied by the model (E2, a reconstruction).
 

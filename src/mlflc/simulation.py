@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import fuzzy, gait, metrics, model
+from . import aot, fuzzy, gait, metrics, model
 from .kernel import (
     COMPLETED,
     FALL_REASONS,
@@ -52,7 +52,6 @@ from .kernel import (
     ST_Y,
     STEP_FIELDS,
     KernelOptions,
-    run_segment,
 )
 from .progress import COMPILE_NOTICE_AFTER
 from .status import MOTORS, RunStatus
@@ -161,7 +160,7 @@ def kernel_inputs(experiment) -> KernelInputs:
     plant = plant_with_payload(experiment)
     omega = gait.stance_frequency(plant) if experiment.gait.omega == "model" else float(experiment.gait.omega)
     schedule = np.array([[s.start, np.radians(s.theta_m_deg), s.T_m] for s in experiment.gait.schedule], dtype=float)
-    yref = gait.reference_state(0.0, gait.step_plan(schedule[0, 1], schedule[0, 2], omega))
+    _, yref = gait.start_of_walk(schedule[0, 1], schedule[0, 2], omega)
     y0 = np.concatenate(
         [
             np.array(yref[0::2]) + np.radians(sim.initial_offset_deg),
@@ -226,9 +225,8 @@ def initial_state(inputs: KernelInputs) -> np.ndarray:
     state = np.zeros(N_STATE)
     state[ST_Y : ST_Y + 6] = inputs.y0
     state[ST_LAST_TOUCHDOWN] = -1.0
-    state[ST_PLAN : ST_PLAN + gait.PLAN_SIZE] = gait.step_plan(
-        inputs.schedule[0, 1], inputs.schedule[0, 2], inputs.omega
-    )
+    plan, _ = gait.start_of_walk(inputs.schedule[0, 1], inputs.schedule[0, 2], inputs.omega)
+    state[ST_PLAN : ST_PLAN + gait.PLAN_SIZE] = plan
     state[ST_SEGMENT] = 0
     state[ST_STATUS] = COMPLETED
     return state
@@ -362,14 +360,15 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         options,
         inputs.disturbances,
     )
-    # Load (or compile) the machine code on copies, before the clock starts; a progress that
-    # can tell the user is told when that takes long (a compile, once per machine).
+    # Load (or compile and build) the machine code and run it on copies, before the clock starts;
+    # a progress that can tell the user is told when that takes long (a compile, once per machine).
     notice = getattr(progress, "compiling", None)
     timer = threading.Timer(COMPILE_NOTICE_AFTER, notice) if notice is not None else None
     if timer is not None:
         timer.daemon = True
         timer.start()
     try:
+        run_segment = aot.segment_runner((*arguments, state, acc, delay_line, rng, record, steps, 0))
         run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
     finally:
         if timer is not None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import warnings
 from contextlib import contextmanager
 from enum import IntEnum
 
@@ -128,6 +129,11 @@ def say(message, level: Verbosity = Verbosity.NORMAL) -> None:
         show(message, err=True)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning of the library (a kernel not built ahead of time, say) as the command's own, one line."""
+    say(f"warning: {message}")
+
+
 def print_written(paths, as_json: bool) -> None:
     """The paths a command wrote, on stdout: one a line, or with ``--json`` one JSON list."""
     if as_json:
@@ -194,6 +200,7 @@ def global_options(
     if quiet and verbose:
         fail("mlflc: give --quiet or --verbose, not both", ExitCode.INVALID)
     verbosity = Verbosity.QUIET if quiet else Verbosity.VERBOSE if verbose else Verbosity.NORMAL
+    warnings.showwarning = _show_warning
     if ctx.invoked_subcommand is None:
         typer.echo(ctx.get_help())
         raise typer.Exit(ExitCode.OK)
