@@ -59,15 +59,16 @@ print(json.dumps(rates))
 """
 
 
-def floor_probe(*statements: str) -> str:
+def floor_probe(*statements: str, call: bool = True) -> str:
     """A process that imports numba (and runs ``statements``), calls a cached 4-line function on a
-    NumPy array, and ends as ``mlflc`` commands do: with the garbage collector set as they set it
-    (:data:`mlflc.cli.YOUNG_COLLECTION_THRESHOLD`), and without tearing the interpreter down
-    (:func:`mlflc.cli.leave`; the teardown after numba has run takes about a quarter of a second,
-    which no command pays)."""
+    NumPy array (unless not ``call``), and ends as ``mlflc`` commands do: with the garbage collector
+    set as they set it (:data:`mlflc.cli.YOUNG_COLLECTION_THRESHOLD`), and without tearing the
+    interpreter down (:func:`mlflc.cli.leave`; the teardown after numba has run takes about a
+    quarter of a second, which no command pays)."""
     from mlflc.cli import YOUNG_COLLECTION_THRESHOLD
 
     lines = "\n".join(("import numba", "import numpy", *statements))
+    first_call = "first_plus_one(numpy.zeros(1))" if call else ""
     return f"""import gc
 import os
 gc.set_threshold({YOUNG_COLLECTION_THRESHOLD}, *gc.get_threshold()[1:])
@@ -77,7 +78,7 @@ gc.set_threshold({YOUNG_COLLECTION_THRESHOLD}, *gc.get_threshold()[1:])
 def first_plus_one(x):
     return x[0] + 1.0
 
-first_plus_one(numpy.zeros(1))
+{first_call}
 os._exit(0)
 """
 
@@ -91,7 +92,7 @@ NUMBA_FLOOR_PROBE = floor_probe()
 #: numba's JIT with these dependencies can have, whatever mlflc's own code does. It defines one
 #: pydantic model, as any use of pydantic does: the first model class loads pydantic's schema
 #: machinery (about 20 ms), which importing ``BaseModel`` does not.
-DEPENDENCIES_FLOOR_PROBE = floor_probe(
+DEPENDENCIES = (
     "import h5py",
     "import rich.console",
     "import rich.table",
@@ -100,9 +101,18 @@ DEPENDENCIES_FLOOR_PROBE = floor_probe(
     "from pydantic import BaseModel",
     "class Probe(BaseModel):\n    value: float = 0.0",
 )
+DEPENDENCIES_FLOOR_PROBE = floor_probe(*DEPENDENCIES)
+
+#: The dependencies floor without the call: the least fixed cost that a run on the kernel built
+#: ahead of time (mlflc/aot.py), which calls no numba function, can have.
+IMPORTS_FLOOR_PROBE = floor_probe(*DEPENDENCIES, call=False)
 
 #: The floors a run's fixed cost is compared with, by name.
-FLOORS = {"numba floor": NUMBA_FLOOR_PROBE, "dependencies floor": DEPENDENCIES_FLOOR_PROBE}
+FLOORS = {
+    "numba floor": NUMBA_FLOOR_PROBE,
+    "dependencies floor": DEPENDENCIES_FLOOR_PROBE,
+    "imports floor": IMPORTS_FLOOR_PROBE,
+}
 
 
 #: Packages of this environment that a version may not declare; hidden from it if it does not.
@@ -254,7 +264,8 @@ def reference_rate(n_steps: int = 2000) -> float:
 def run_costs(versions, rounds: int, out: Path, walk: Path) -> tuple[dict, dict]:
     """Whole-process wall time of ``mlflc run`` on a 0.01 s and a 10 s Fig. 9 walk; the 0.01 s rounds
     also time the numba floor (:data:`NUMBA_FLOOR_PROBE`), the part of the fixed cost that is numba's,
-    and that floor with the other dependencies' imports (:data:`DEPENDENCIES_FLOOR_PROBE`)."""
+    that floor with the other dependencies' imports (:data:`DEPENDENCIES_FLOOR_PROBE`), and those
+    imports without numba's first call (:data:`IMPORTS_FLOOR_PROBE`)."""
 
     def measure(duration):
         def one(version):
