@@ -61,7 +61,7 @@ def _start_method():
     """``fork`` from a client without threads, after loading the kernel once; else ``spawn``.
 
     Forked workers start at once with the kernel loaded (a spawned one imports mlflc and loads
-    the kernel from numba's cache, about a second). Forking is only safe while the client runs
+    the kernel, about half a second; twice that on numba's JIT). Forking is only safe while the client runs
     no other thread; a progress bar's, a Dask client's or a notebook's rule it out, and then
     workers are spawned.
     """

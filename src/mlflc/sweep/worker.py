@@ -22,7 +22,7 @@ from .spec import apply_assignment
 
 
 def warm() -> str:
-    """Load the compiled kernel (from numba's cache) with a two-step run; returns the mlflc version."""
+    """Load the kernel (built ahead of time, or numba's cached code) with a two-step run; returns mlflc's version."""
     from .. import simulation
 
     simulation.run_experiment(Experiment(name="warmup", simulation={"duration": 2e-4}))
