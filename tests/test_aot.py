@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIGS, FIG09, VARYING
-from mlflc import aot, kernel, metrics, simulation
+from mlflc import aot, kernel, simulation
 from mlflc.config import load_config
 
 #: The C compiler that builds Python's extensions here (pycc's, through setuptools).
@@ -30,25 +30,12 @@ AGREEMENT_TOLERANCE = 1e-9
 
 
 def kernel_arguments(config, *overrides: str) -> tuple:
-    """The arguments of a run's first kernel call, as :func:`mlflc.simulation.run_kernel` makes them."""
+    """The arguments of a run's first kernel call, made as :func:`mlflc.simulation.run_kernel` makes
+    them, to run the whole walk with every sample stored."""
     inputs = simulation.kernel_inputs(load_config(config, list(overrides)))
     options = inputs.options
-    rows = options.n_total // options.record_every + 2
-    return (
-        inputs.plant,
-        inputs.controller,
-        inputs.schedule,
-        inputs.omega,
-        options,
-        inputs.disturbances,
-        simulation.initial_state(inputs),
-        metrics.new_accumulators(),
-        np.zeros((max(1, options.delay_periods), 3)),
-        np.array([inputs.seed], dtype=np.uint64),
-        simulation.record_buffers(rows),
-        simulation.step_buffers(64),
-        options.n_total,
-    )
+    first_call = simulation.kernel_arguments(inputs, options, options.n_total // options.record_every + 2, 64)
+    return (*first_call[:-1], options.n_total)
 
 
 def copied(arguments: tuple) -> tuple:

@@ -305,6 +305,29 @@ WORLD_POINTS = ("hip", "torso_com", "swing_foot")
 STABILITY_SERIES = ("g_lower", "drift", "needed_gain", "margin", "in_boundary_layer")
 
 
+def kernel_arguments(inputs: KernelInputs, options: KernelOptions, record_rows: int, step_rows: int) -> tuple:
+    """The arguments of a run's first call of :func:`mlflc.kernel.run_segment` (``k_stop`` 0).
+
+    ``inputs`` with ``options``, the state at t = 0, empty accumulators, delay line and buffers of
+    ``record_rows`` stored samples and ``step_rows`` touchdowns.
+    """
+    return (
+        inputs.plant,
+        inputs.controller,
+        inputs.schedule,
+        inputs.omega,
+        options,
+        inputs.disturbances,
+        initial_state(inputs),
+        metrics.new_accumulators(),
+        np.zeros((max(1, options.delay_periods), 3)),
+        np.array([inputs.seed], dtype=np.uint64),
+        record_buffers(record_rows),
+        step_buffers(step_rows),
+        0,
+    )
+
+
 def _segment_steps(options: KernelOptions, recording: bool) -> int:
     """Integration steps per kernel call: about :data:`SEGMENT_SECONDS`, at most :data:`SEGMENT_STEPS`,
     a whole number of stored samples where a segment holds one (the kernel stores by the step count,
@@ -346,20 +369,9 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         options = options._replace(record_every=max(options.n_total, 1))
     per_segment = _segment_steps(options, recording)
     rows = per_segment // options.record_every + 2 if recording else 4
-    record = record_buffers(rows)
-    steps = step_buffers(max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8))
-    state = initial_state(inputs)
-    acc = metrics.new_accumulators()
-    delay_line = np.zeros((max(1, options.delay_periods), 3))
-    rng = np.array([inputs.seed], dtype=np.uint64)
-    arguments = (
-        inputs.plant,
-        inputs.controller,
-        inputs.schedule,
-        inputs.omega,
-        options,
-        inputs.disturbances,
-    )
+    step_rows = max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8)
+    first_call = kernel_arguments(inputs, options, rows, step_rows)
+    arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:6], first_call[6:]
     # Load (or compile and build) the machine code and run it on copies, before the clock starts;
     # a progress that can tell the user is told when that takes long (a compile, once per machine).
     notice = getattr(progress, "compiling", None)
@@ -368,7 +380,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         timer.daemon = True
         timer.start()
     try:
-        run_segment = aot.segment_runner((*arguments, state, acc, delay_line, rng, record, steps, 0))
+        run_segment = aot.segment_runner(first_call)
         run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
     finally:
         if timer is not None:
