@@ -74,3 +74,15 @@ def test_model_frequency_is_close_to_the_papers_constant():
 def test_schedule_segment_lookup():
     schedule = np.array([[0.0, 0.6, 1.0], [4.0, 0.26, 0.5], [6.0, 0.6, 1.0]])
     assert [gait.segment_at(schedule, t) for t in (0.0, 3.99, 4.0, 5.5, 6.0, 9.0)] == [0, 0, 1, 1, 2, 2]
+
+
+@pytest.mark.parametrize(("theta_deg", "period"), [(30, 0.5), (20, 0.4), (35, 0.7)])
+def test_a_walk_starts_where_the_reference_does(theta_deg, period):
+    # Computed by Python (so that a run needs no compiled code); the compiled functions round their
+    # own way, by an ulp or so.
+    theta_m, omega = np.radians(theta_deg), 3.094
+    plan, y_ref = gait.start_of_walk(theta_m, period, omega)
+    np.testing.assert_allclose(plan, gait.step_plan(theta_m, period, omega), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(y_ref, gait.reference_state(0.0, plan), rtol=1e-14, atol=1e-15)
+    # The start is the reference's: the stance leg at −θm, the swing leg at +θm, the torso upright.
+    np.testing.assert_allclose(y_ref[0::2], [-theta_m, 0.0, theta_m], atol=1e-15)

@@ -19,7 +19,8 @@ The kernel (:mod:`mlflc.kernel`) runs the whole closed loop as compiled code:
   series (``record_every``) never changes them.
 
 This module translates an experiment into the kernel's arrays (:func:`kernel_inputs`),
-calls the kernel segment after segment (about one simulated second each, :func:`run_kernel`)
+calls the kernel (built ahead of time where it can be, :mod:`mlflc.aot`) segment after
+segment (about one simulated second each, :func:`run_kernel`)
 and hands each segment's stored rows to a *sink* — in memory for :func:`simulate`, the HDF5
 file for ``mlflc run`` — so memory does not grow with the duration, and a progress callback
 or Ctrl-C acts between segments.
