@@ -21,7 +21,10 @@ The module and the dispatcher are two builds of the same code, and they may roun
 arguments: an array of another dtype, dimension or layout, or a tuple of another length, would
 be read as if it were right. So each call's arguments choose the module built for their kinds
 (:func:`argument_kinds`, about 30 µs a call); runs make their arguments of one kind, and other
-kinds (from a script's own arrays, say) get a build of their own.
+kinds (from a script's own arrays, say) get a build of their own. numba has marked pycc pending
+deprecation since 0.57, and its wrapper is made to release the GIL through a private part of it
+(:func:`_exports_releasing_the_gil`): should either go, the build fails and runs use the
+dispatcher.
 """
 
 from __future__ import annotations
