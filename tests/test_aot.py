@@ -53,14 +53,10 @@ def copied(arguments: tuple) -> tuple:
     )
 
 
-@pytest.mark.parametrize(
-    ("config", "overrides"),
-    [(FIG09, ()), (VARYING, ()), (CONFIGS / "realistic_motors.yaml", ())],
-)
-def test_the_extension_runs_the_kernel(config, overrides):
-    arguments = kernel_arguments(
-        config, f"simulation.duration={AGREEMENT_SECONDS}", "simulation.record_every=1", *overrides
-    )
+# A walk, a speed change, motors with lag, delay and limits and sensors with noise.
+@pytest.mark.parametrize("config", [FIG09, VARYING, CONFIGS / "realistic_motors.yaml"])
+def test_the_extension_runs_the_kernel(config):
+    arguments = kernel_arguments(config, f"simulation.duration={AGREEMENT_SECONDS}", "simulation.record_every=1")
     runner = aot.segment_runner(arguments)
     assert runner is not kernel.run_segment
     built, jitted = copied(arguments), copied(arguments)
