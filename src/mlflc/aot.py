@@ -166,6 +166,7 @@ def build(arguments: tuple, path: Path) -> None:
     import numba
     from numba.core.errors import NumbaPendingDeprecationWarning
 
+    path.parent.mkdir(parents=True, exist_ok=True)  # before any compiling: a folder we cannot write fails at once
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NumbaPendingDeprecationWarning)
         from numba.pycc import CC
@@ -174,7 +175,6 @@ def build(arguments: tuple, path: Path) -> None:
     types = tuple(numba.typeof(a) for a in arguments)
     kernel.run_segment.compile(types)
     signature = next(s for s in kernel.run_segment.nopython_signatures if s.args == types)
-    path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
         module = CC(MODULE_NAME)
         module.output_dir = scratch
