@@ -7,6 +7,7 @@ import subprocess
 import sys
 import sysconfig
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,12 +16,14 @@ from conftest import CONFIGS, FIG09, VARYING
 from mlflc import aot, kernel, simulation
 from mlflc.config import load_config
 
-#: The C compiler that builds Python's extensions here (pycc's, through setuptools).
+#: The C compiler that builds Python's extensions here (pycc's, through setuptools), and their header.
 COMPILER = (sysconfig.get_config_var("CC") or "cc").split()[0]
+PYTHON_H = Path(sysconfig.get_paths()["include"]) / "Python.h"
 
 pytestmark = [
     pytest.mark.skipif(not aot.ENABLED, reason="MLFLC_AOT=0 or MLFLC_FASTMATH=0: runs use the dispatcher"),
     pytest.mark.skipif(shutil.which(COMPILER) is None, reason=f"no {COMPILER}: runs use the dispatcher"),
+    pytest.mark.skipif(not PYTHON_H.exists(), reason=f"no {PYTHON_H}: runs use the dispatcher"),
 ]
 
 #: Simulated time over which the extension and the dispatcher must agree, s. They are two builds
