@@ -80,6 +80,8 @@ def test_a_run_does_not_start_numbas_compiler():
         "print('numba.cpython.unicode' in sys.modules)"
     )
 
+    aot.segment_runner(kernel_arguments(FIG09, "simulation.duration=0.01"))  # built, if it was not yet
+
     def compiler_started(**env) -> bool:
         out = subprocess.run([sys.executable, "-c", script], env={**os.environ, **env}, capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
