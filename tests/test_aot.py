@@ -94,9 +94,9 @@ def test_a_run_does_not_start_numbas_compiler():
 def test_the_extension_releases_the_gil_around_the_kernel():
     # Only a wrapper compiled with numba's release_gil flag calls PyEval_SaveThread; pycc's
     # default wrapper holds the GIL (numba's own helpers take it with PyGILState_Ensure).
-    path = aot.extension_path(aot.argument_kinds(kernel_arguments(FIG09, "simulation.duration=0.01")))
-    aot.segment_runner(kernel_arguments(FIG09, "simulation.duration=0.01"))
-    assert b"PyEval_SaveThread\x00" in path.read_bytes()
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    assert aot.segment_runner(arguments) is not kernel.run_segment
+    assert b"PyEval_SaveThread\x00" in aot.extension_path(aot.argument_kinds(arguments)).read_bytes()
 
 
 def test_runs_make_their_arguments_of_one_kind():
