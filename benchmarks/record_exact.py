@@ -1,12 +1,14 @@
 """Fingerprints of every shipped config's run, for the exact regression test (tests/test_exact.py).
 
-    MLFLC_FASTMATH=0 python benchmarks/record_exact.py OUT.json
+    cd benchmarks && MLFLC_FASTMATH=0 python record_exact.py ../tests/data/exact_runs.json \
+        gait.switching=step_start gait.transition=jump
 
-Runs each config of ``configs/paper/`` and ``configs/varying_speed.yaml`` and writes, per
-config, its status, touchdown times and the SHA-256 of every stored series, step column and
-metric (the timing metrics excepted). Without fast-math the compiled code rounds as IEEE
-arithmetic says, so the fingerprints are the same on every x86-64 machine with the same
-libm; ``tests/data/exact_runs.json`` holds them as recorded from a chosen build.
+Runs each config of ``configs/paper/`` and ``configs/varying_speed.yaml`` with the given
+overrides (tests/test_exact.py's ``LEGACY`` rules, as above) and writes, per config, its status,
+touchdown times and the SHA-256 of every stored series, step column and metric (the timing
+metrics excepted). Without fast-math the compiled code rounds as IEEE arithmetic says, and it
+calls no library function whose rounding depends on the CPU (paper-notes E23), so the
+fingerprints are the same on every x86-64 machine.
 """
 
 import hashlib

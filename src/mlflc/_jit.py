@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import hashlib
 import os
+import types
 from contextlib import contextmanager
 from pathlib import Path
 
 from numba import config as numba_config
 from numba import njit
+from numba.core.dispatcher import Dispatcher
 
 #: LLVM fast-math flags: fused multiply-add, reciprocal approximation, no signed zeros. Not
 #: ``nnan``/``ninf``: a diverging run must see its NaN and infinities. Not ``reassoc``: sums keep
@@ -39,6 +41,7 @@ FASTMATH = os.environ.get("MLFLC_FASTMATH", "1") != "0"
 COMPILED_MODULES = (
     "_jit",
     "control",
+    "elementary",
     "fuzzy",
     "gait",
     "integration",
@@ -118,3 +121,34 @@ def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool
             return njit(**options)(python_function)
 
     return compiled if function is None else compiled(function)
+
+
+_INTERPRETED: dict = {}
+
+
+def interpreted(function):
+    """The Python function behind a compiled one, calling the Python functions behind its callees.
+
+    ``function.py_func`` alone would call the compiled versions of the functions it calls,
+    and so start numba's compiler; this copy runs in the interpreter all the way down, with
+    the same arithmetic (a process that uses the kernel built ahead of time needs no compiler).
+
+    Parameters
+    ----------
+    function : numba dispatcher
+        A function decorated with :func:`jit`.
+
+    Returns
+    -------
+    callable
+    """
+    if function in _INTERPRETED:
+        return _INTERPRETED[function]
+    python = function.py_func
+    namespace = dict(python.__globals__)
+    copy = types.FunctionType(python.__code__, namespace, python.__name__, python.__defaults__, python.__closure__)
+    _INTERPRETED[function] = copy
+    for name, value in python.__globals__.items():
+        if isinstance(value, Dispatcher):
+            namespace[name] = interpreted(value)
+    return copy

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import fuzzy, gait
 from ._jit import jit
+from .elementary import log, sincos
 
 _SPLITMIX_GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _SPLITMIX_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -48,9 +49,9 @@ def uniform(rng):
 @jit(inline=True)
 def normal_pair(rng):
     """Two independent standard normal deviates (Box–Muller)."""
-    radius = np.sqrt(-2.0 * np.log(uniform(rng)))
-    angle = 2.0 * np.pi * uniform(rng)
-    return radius * np.cos(angle), radius * np.sin(angle)
+    radius = np.sqrt(-2.0 * log(uniform(rng)))
+    s, c = sincos(2.0 * np.pi * uniform(rng))
+    return radius * c, radius * s
 
 
 @jit(inline=True)

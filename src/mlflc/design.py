@@ -65,7 +65,12 @@ def characteristic_polynomial(poles):
     """
     p = np.asarray(poles, dtype=complex)
     check_conjugate_pairs(p)
-    return np.real(np.poly(p))
+    # numpy.poly's convolution in Python's complex arithmetic: numpy.poly sums with BLAS, whose
+    # rounding differs between CPUs (E23).
+    coefficients = [1.0 + 0.0j]
+    for pole in p.tolist():
+        coefficients = [a - pole * b for a, b in zip([*coefficients, 0.0j], [0.0j, *coefficients])]
+    return np.array([c.real for c in coefficients])
 
 
 def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):

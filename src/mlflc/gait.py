@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import interpreted, jit
+from .elementary import exp, hyperbolic
 from .model import P_G, P_I1, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
 from .paper import OMEGA as PAPER_OMEGA
 
@@ -54,10 +55,13 @@ def step_plan(theta_m, step_period, omega):
         (NOMINAL, θm, T_m, ω, D1, D2, P1, P2, P3, 0, …).
     """
     d1 = -theta_m
-    d2 = theta_m / np.tanh(0.5 * omega * step_period)
-    p1 = omega * (d1 * np.sinh(omega * step_period) + d2 * np.cosh(omega * step_period))
-    p2 = -(6.0 * theta_m + 3.0 * p1 * step_period) / step_period**2
-    p3 = (4.0 * theta_m + 2.0 * p1 * step_period) / step_period**3
+    d2 = theta_m / hyperbolic(0.5 * omega * step_period)[2]
+    sinh, cosh, _ = hyperbolic(omega * step_period)
+    p1 = omega * (d1 * sinh + d2 * cosh)
+    # Products, not powers: the interpreter's ** calls the C library's pow (start_of_walk).
+    period_squared = step_period * step_period
+    p2 = -(6.0 * theta_m + 3.0 * p1 * step_period) / period_squared
+    p3 = (4.0 * theta_m + 2.0 * p1 * step_period) / (period_squared * step_period)
     z = 0.0
     return (NOMINAL, theta_m, step_period, omega, d1, d2, p1, p2, p3, z, z, z, z, z, z, z, z, z, z, z, z)
 
@@ -142,7 +146,7 @@ def reference_state(tau, plan):
         a, b, c = _cubic(plan, 9, tau), _cubic(plan, 13, tau), _cubic(plan, 17, tau)
         return (a[0], a[1], b[0], b[1], c[0], c[1])
     d1, d2, p1, p2, p3 = plan[4], plan[5], plan[6], plan[7], plan[8]
-    e = np.exp(omega * tau)
+    e = exp(omega * tau)
     ch = 0.5 * (e + 1.0 / e)
     sh = 0.5 * (e - 1.0 / e)
     return (
@@ -164,7 +168,7 @@ def reference_acceleration(tau, plan):
     if plan[0] == BLEND:
         return (_cubic(plan, 9, tau)[2], _cubic(plan, 13, tau)[2], _cubic(plan, 17, tau)[2])
     d1, d2, p2, p3 = plan[4], plan[5], plan[7], plan[8]
-    e = np.exp(omega * tau)
+    e = exp(omega * tau)
     return (omega * omega * (d1 * 0.5 * (e + 1.0 / e) + d2 * 0.5 * (e - 1.0 / e)), 0.0, 2.0 * p2 + 6.0 * p3 * tau)
 
 
@@ -227,10 +231,11 @@ def reference(t, theta_m, step_period, omega=PAPER_OMEGA):
 def start_of_walk(theta_m, step_period, omega):
     """The first step's plan and the reference state Y_d at its start, computed by Python.
 
-    The formulas of :func:`step_plan` and :func:`reference_state`, run by the interpreter: a
-    walk's start then needs no compiled code, so a process that runs the kernel built ahead of
-    time (:mod:`mlflc.aot`) never starts numba's compiler, and the start is the same in every
-    build of the kernel.
+    The formulas of :func:`step_plan` and :func:`reference_state`, run by the interpreter
+    (:func:`mlflc._jit.interpreted`): a walk's start then needs no compiled code, so a process
+    that runs the kernel built ahead of time (:mod:`mlflc.aot`) never starts numba's compiler,
+    and, from :mod:`mlflc.elementary`'s functions, the start is the same bits in every build
+    and on every CPU.
 
     Parameters
     ----------
@@ -243,8 +248,8 @@ def start_of_walk(theta_m, step_period, omega):
     y_ref : tuple of 6 float
         Y_d at τ = 0, as :func:`reference_state` orders it.
     """
-    plan = step_plan.py_func(float(theta_m), float(step_period), float(omega))
-    return plan, reference_state.py_func(0.0, plan)
+    plan = interpreted(step_plan)(float(theta_m), float(step_period), float(omega))
+    return plan, interpreted(reference_state)(0.0, plan)
 
 
 def stance_frequency(plant):

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import control, gait, integration, lemma3, model
+from . import control, elementary, gait, integration, lemma3, model
 from ._jit import jit
 from .metrics import accumulate, accumulate_control, start_accumulators
 from .model import P_L1, P_L3
@@ -432,7 +432,8 @@ def run_segment(
                 t, y, sincos, dt, event_before, event_after, loop, plan[1], options.touchdown_fraction
             )
             t_event = t + h
-            length = lengths[0] * np.sin(y_event[0]) - lengths[1] * np.sin(y_event[2])
+            stance_sin, stance_cos = elementary.sincos(y_event[0])
+            length = lengths[0] * stance_sin - lengths[1] * elementary.sin(y_event[2])
             y = integration.exchange_support(y_event, plant, options.rigid_impact)
             measured = y if options.ideal_sensors else control.measure(y, options.sensors, rng)
             segment, plan = next_plan(schedule, omega, t_event, plan, segment, measured, options)
@@ -443,7 +444,7 @@ def run_segment(
                 step_start,
                 length,
                 y_event[0],
-                lengths[0] * np.cos(y_event[0]),
+                lengths[0] * stance_cos,
                 y,
                 segment,
                 plan[0],

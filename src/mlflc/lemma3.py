@@ -30,6 +30,7 @@ import numpy as np
 
 from . import gait, model
 from ._jit import jit
+from .elementary import acos, cos, log10
 
 #: Histogram of the needed gain: this many log-spaced bins from 10^GAIN_LOG_LOW to
 #: 10^GAIN_LOG_HIGH N·m, plus one below (index 0) and one above (index GAIN_BINS + 1, also
@@ -43,7 +44,8 @@ GAIN_LOG_HIGH = 8.0
 def smallest_symmetric_eigenvalue(a00, a01, a02, a11, a12, a22):
     """Smallest eigenvalue of the symmetric 3 × 3 matrix [[a00, a01, a02], [·, a11, a12], [·, ·, a22]].
 
-    The trigonometric solution of the characteristic cubic (all three roots are real).
+    The trigonometric solution of the characteristic cubic (all three roots are real), with
+    :mod:`mlflc.elementary`'s arccos and cos, whose rounding is the same on every CPU (E23).
     """
     p1 = a01 * a01 + a02 * a02 + a12 * a12
     q = (a00 + a11 + a22) / 3.0
@@ -55,8 +57,7 @@ def smallest_symmetric_eigenvalue(a00, a01, a02, a11, a12, a22):
     b01, b02, b12 = a01 / p, a02 / p, a12 / p
     r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02))
     r = min(1.0, max(-1.0, r))
-    phi = np.arccos(r) / 3.0
-    return q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    return q + 2.0 * p * cos(acos(r) / 3.0 + 2.0 * np.pi / 3.0)
 
 
 @jit(entry=True, inline=True)
@@ -157,7 +158,7 @@ def gain_bin(needed):
         return 0
     if not needed < 10.0**GAIN_LOG_HIGH:
         return GAIN_BINS + 1
-    return 1 + min(GAIN_BINS - 1, int((np.log10(needed) - GAIN_LOG_LOW) * GAIN_BINS / (GAIN_LOG_HIGH - GAIN_LOG_LOW)))
+    return 1 + min(GAIN_BINS - 1, int((log10(needed) - GAIN_LOG_LOW) * GAIN_BINS / (GAIN_LOG_HIGH - GAIN_LOG_LOW)))
 
 
 def gain_percentile(histogram: np.ndarray, fraction: float) -> float:

@@ -46,6 +46,7 @@ the Lemma 3 metrics are evaluated at the control rate, on the true (not the meas
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -288,10 +289,11 @@ def performance_index(x_sq_int, t_sq_int, x_max, t_max, state_weights, torque_we
     -------
     float
     """
-    state_den = float(x_max @ x_max)
-    torque_den = float(t_max @ t_max)
-    state = float(np.dot(state_weights, x_sq_int)) / state_den if state_den > 0 else 0.0
-    effort = float(np.dot(torque_weights, t_sq_int)) / torque_den if torque_den > 0 else 0.0
+    # Correctly rounded sums, not BLAS's dot, whose rounding differs between CPUs (E23).
+    state_den = math.fsum(np.multiply(x_max, x_max))
+    torque_den = math.fsum(np.multiply(t_max, t_max))
+    state = math.fsum(np.multiply(state_weights, x_sq_int)) / state_den if state_den > 0 else 0.0
+    effort = math.fsum(np.multiply(torque_weights, t_sq_int)) / torque_den if torque_den > 0 else 0.0
     return state + effort
 
 

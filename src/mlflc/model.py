@@ -45,6 +45,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import jit
+from .elementary import cos, sincos, sincos_array
 
 P_M1, P_M2, P_M3, P_L1, P_L2, P_L3, P_LA1, P_LA3, P_I1, P_I2, P_I3, P_G = range(12)
 N_PLANT = 12
@@ -81,7 +82,10 @@ def dynamics_constants(plant):
 @jit(entry=True, inline=True)
 def angle_sincos(q1, q2, q3):
     """(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3): computed once per state and shared."""
-    return np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3)
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    s3, c3 = sincos(q3)
+    return s1, c1, s2, c2, s3, c3
 
 
 #: Largest angle increment (rad) for which :func:`advanced_sincos` uses series: their
@@ -93,7 +97,7 @@ SERIES_ANGLE_LIMIT = 1e-2
 def _advanced(s, c, angle, delta):
     """(sin, cos) of ``angle`` = θ + δ, from s = sin θ and c = cos θ (angle addition)."""
     if abs(delta) > SERIES_ANGLE_LIMIT:
-        return np.sin(angle), np.cos(angle)
+        return sincos(angle)
     d2 = delta * delta
     sd = delta * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
     cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
@@ -106,7 +110,7 @@ def advanced_sincos(sincos, q1, q2, q3, d1, d2, d3):
 
     An RK4 stage moves the angles by h·θ̇, a few 1e-4 rad: sin and cos of the small
     increments come from their Taylor series, and the stage's trigonometry from the angle
-    addition formulas, instead of three more calls of the library's sin and cos.
+    addition formulas, instead of three more :func:`mlflc.elementary.sincos`.
     """
     s1, c1, s2, c2, s3, c3 = sincos
     a1, b1 = _advanced(s1, c1, q1, d1)
@@ -170,8 +174,8 @@ def mass_matrix(q, plant):
     """Mass matrix M(q) of E1, shape (3, 3), in kg·m²."""
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, la1, la3 = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3]
-    c12 = np.cos(q[0] - q[1])
-    c13 = np.cos(q[0] - q[2])
+    c12 = cos(q[0] - q[1])
+    c13 = cos(q[0] - q[2])
     out = np.zeros((3, 3))
     out[0, 0] = plant[P_I1] + m1 * (l1 - la1) ** 2 + (m2 + m3) * l1 * l1
     out[1, 1] = plant[P_I2] + m2 * l2 * l2
@@ -196,7 +200,8 @@ def bias_forces(q, qd, plant):
 def hip_position(q1, plant):
     """Hip relative to the stance foot, (x, y) in m."""
     l1 = plant[P_L1]
-    return l1 * np.sin(q1), l1 * np.cos(q1)
+    s1, c1 = sincos(q1)
+    return l1 * s1, l1 * c1
 
 
 @jit
@@ -204,7 +209,9 @@ def swing_foot_position(q1, q3, plant):
     """Swing foot relative to the stance foot, (x, y) in m."""
     l1 = plant[P_L1]
     l3 = plant[P_L3]
-    return l1 * np.sin(q1) - l3 * np.sin(q3), l1 * np.cos(q1) - l3 * np.cos(q3)
+    s1, c1 = sincos(q1)
+    s3, c3 = sincos(q3)
+    return l1 * s1 - l3 * s3, l1 * c1 - l3 * c3
 
 
 def world_points(q, stance_foot, plant):
@@ -234,7 +241,7 @@ def world_points(q, stance_foot, plant):
 
 def _unit_vectors(angle):
     """(sin, cos) of each angle from the vertical, shape (n, 2): a link's direction."""
-    return np.column_stack((np.sin(angle), np.cos(angle)))
+    return np.column_stack(sincos_array(angle))
 
 
 @jit
@@ -247,7 +254,7 @@ def total_energy(q, qd, plant):
             kinetic += 0.5 * qd[i] * m[i, j] * qd[j]
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
-    c1, c2, c3 = np.cos(q[0]), np.cos(q[1]), np.cos(q[2])
+    c1, c2, c3 = cos(q[0]), cos(q[1]), cos(q[2])
     potential = g * (m1 * (l1 - la1) * c1 + m2 * (l1 * c1 + l2 * c2) + m3 * (l1 * c1 - la3 * c3))
     return kinetic + potential
 
@@ -274,9 +281,9 @@ def rigid_impact(q, qd, plant):
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, l3 = plant[P_L1], plant[P_L2], plant[P_L3]
     la1, la3 = plant[P_LA1], plant[P_LA3]
-    s1, c1 = np.sin(q[0]), np.cos(q[0])
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    s3, c3 = np.sin(q[2]), np.cos(q[2])
+    s1, c1 = sincos(q[0])
+    s2, c2 = sincos(q[1])
+    s3, c3 = sincos(q[2])
     mtot = m1 + m2 + m3
     a = np.zeros((7, 7))
     a[:3, :3] = mass_matrix(q, plant)

@@ -28,6 +28,7 @@ or Ctrl-C acts between segments.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -35,6 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import aot, fuzzy, gait, metrics, model
+from ._jit import interpreted
+from .elementary import expm1
 from .kernel import (
     COMPLETED,
     FALL_REASONS,
@@ -173,7 +176,7 @@ def kernel_inputs(experiment) -> KernelInputs:
     for d in experiment.disturbances:
         if d.type == "touchdown_force":
             direction = np.array(d.direction if d.direction is not None else [0.0, 1.0], dtype=float)
-            force = d.mass_kg * g * direction / np.linalg.norm(direction)
+            force = d.mass_kg * g * direction / math.hypot(*direction)
             touchdown.append([force[0], force[1], d.duration])
         elif d.type == "torque_pulse":
             pulses.append([MOTORS.index(d.joint), d.start, d.duration, d.torque])
@@ -201,7 +204,7 @@ def kernel_inputs(experiment) -> KernelInputs:
             blend=experiment.gait.transition == "blend",
             ideal_motors=motors.ideal,
             torque_limit=tuple(motors.limits()),
-            lag_factor=float(-np.expm1(-sim.dt / motors.time_constant)) if motors.time_constant > 0 else 1.0,
+            lag_factor=-interpreted(expm1)(-sim.dt / motors.time_constant) if motors.time_constant > 0 else 1.0,
             delay_periods=int(motors.delay_periods),
             ideal_sensors=sensors.ideal,
             sensors=(
@@ -361,7 +364,8 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         ``n_integrated`` (RK4 steps; a located touchdown
         counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first and last
         world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading
-        the cached machine code happens in a call before the clock starts).
+        the cached machine code happens in a call before the clock starts), ``kernel_build``
+        (which build ran it: :func:`mlflc.aot.build_of`).
     """
     options = inputs.options
     recording = sink is not None and sink.records_series
@@ -381,7 +385,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         timer.daemon = True
         timer.start()
     try:
-        run_segment = aot.segment_runner(first_call)
+        run_segment = aot.segment_runner(first_call, progress)
         run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
     finally:
         if timer is not None:
@@ -422,6 +426,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         "accumulators": acc,
         "hip_x": (hip_start, _hip_x(state, inputs.plant)),
         "wall_time": wall,
+        "kernel_build": aot.build_of(run_segment),
     }
 
 
