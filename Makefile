@@ -3,11 +3,12 @@
 # make lint  - ruff (lint and format check) and mypy
 # make bench - kernel, start-up, memory and sweep throughput
 # make reproduce - measure every claim of the paper; writes docs/reproduction.md and docs/reproduction/
+# make stability - the gait stability of both paper designs (the README's figures); writes docs/stability.md
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test lint bench reproduce install clean
+.PHONY: run test lint bench reproduce stability install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +44,9 @@ bench: $(VENV)/.installed-test
 
 reproduce: $(VENV)/.installed
 	$(BIN)/mlflc reproduce configs/paper/claims.yaml --out docs/reproduction --markdown docs/reproduction.md --replace
+
+stability: $(VENV)/.installed
+	$(BIN)/python -m mlflc.stability.figures docs/stability.md
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info src/mlflc/__pycache__/mlflc-*

@@ -7,15 +7,18 @@ against an ensemble of walks run here on the kernel directly, not through the co
 
 import dataclasses
 import json
+import re
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import FIG09, VARYING, invoke, paper_config
+from conftest import FIG09, ROOT, VARYING, invoke, paper_config
 from mlflc import simulation, stability
 from mlflc.config import load_config
+from mlflc.ensemble import wilson_interval
 from mlflc.stability import estimators as est
+from mlflc.stability import fixed_point, intervals
 from mlflc.stability.search import find_threshold
 
 # ----------------------------------------------------------------------------- synthetic maps
@@ -56,6 +59,56 @@ def linear_step(matrix, fixed=FIXED, noise=0.0, seed=0):
     return step
 
 
+def _mix(bits: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser: every output bit depends on every input bit."""
+    bits = bits ^ (bits >> np.uint64(30))
+    bits = bits * np.uint64(0xBF58476D1CE4E5B9)
+    bits = bits ^ (bits >> np.uint64(27))
+    bits = bits * np.uint64(0x94D049BB133111EB)
+    return bits ^ (bits >> np.uint64(31))
+
+
+def rough_step(matrix, roughness, fine=0.0, wavelength=3.0, fixed=FIXED, seed=0):
+    """A map as rough as the walk's: x* + A (x − x*) + fine structure + a pseudo-random function of x's bits.
+
+    The last term has standard deviation ``roughness`` and changes completely with the last bit of
+    x, as the walk's chattering loop does (a 1e-9 dither moves P(x) by its whole scatter); unlike
+    noise it is the same on the same start. The fine structure is fine·L·ρ·sin(W (x − x*)/(L ρ) + φ)
+    per component (W random, L = ``wavelength``): the mean map is not linear on the scale of a
+    few ρ, and its secants there have slopes up to about ``fine``.
+    """
+    rng = np.random.default_rng(seed)
+    coupling, phase = rng.standard_normal((6, 6)), rng.uniform(0, 2 * np.pi, 6)
+    golden = np.uint64(0x9E3779B97F4A7C15)
+    scale = wavelength * roughness
+
+    def step(x):
+        x = np.ascontiguousarray(np.atleast_2d(x), dtype=float)
+        bits = x.view(np.uint64)
+        with np.errstate(over="ignore"):
+            key = np.zeros(len(x), dtype=np.uint64)
+            for j in range(6):
+                key = _mix(key ^ (bits[:, j] + golden * np.uint64(j + 1)))
+            draws = np.stack([_mix(key + golden * np.uint64(i + 7)) for i in range(6)], axis=1)
+        uniform = (draws >> np.uint64(11)).astype(float) / 2.0**53  # [0, 1), 53 bits
+        offset = x - fixed
+        mean = fixed + offset @ matrix.T + fine * scale * np.sin(offset @ coupling.T / scale + phase)
+        return mean + (uniform - 0.5) * np.sqrt(12) * roughness
+
+    return step
+
+
+def analyse_map(step, seed, members, chains=est.SUBENSEMBLES):
+    """Fixed point, both Jacobians and their multipliers as :func:`mlflc.stability.analyze` makes them."""
+    rng = np.random.default_rng(seed)
+    fixed = fixed_point.find_fixed_point(step, FIXED + 0.01, rng, chains=chains)
+    jacobians = est.jacobians(step, fixed, rng, members)
+    return {
+        "fd": est.multipliers(jacobians.fd, jacobians.unit),
+        "fit": est.multipliers(jacobians.fit, jacobians.unit),
+    }
+
+
 def matched_distance(found, expected) -> float:
     """Largest distance from each expected eigenvalue to the nearest one found."""
     found = np.asarray(found)
@@ -66,12 +119,12 @@ def test_both_estimators_recover_the_eigenvalues_of_a_smooth_linear_map():
     matrix = known_linear_map(EIGENVALUES)
     step = linear_step(matrix)
     rng = np.random.default_rng(1)
-    fixed = est.find_fixed_point(step, FIXED + np.array([0.1, -0.05, 0.2, 0.5, -0.3, 0.1]), rng)
+    fixed = fixed_point.find_fixed_point(step, FIXED + np.array([0.1, -0.05, 0.2, 0.5, -0.3, 0.1]), rng)
     assert fixed.method == "newton" and "smooth" in fixed.reason
     np.testing.assert_allclose(fixed.x, FIXED, atol=1e-10)
-    unit = est.smooth_unit(fixed.x)
-    fd = est.fd_jacobian(step, fixed.x, unit, rng, repeats=1, dither=0.0)
-    fit = est.fit_jacobian(step, fixed.x, unit, rng, members=40, dither=0.0)
+    jacobians = est.jacobians(step, fixed, rng, members=40)
+    unit, fd, fit = jacobians.unit, jacobians.fd, jacobians.fit
+    np.testing.assert_allclose(unit, fixed_point.smooth_unit(fixed.x))
     for estimate in (fd, fit):
         np.testing.assert_allclose(estimate.matrix, matrix, atol=1e-6)
         m = est.multipliers(estimate, unit)
@@ -85,11 +138,10 @@ def test_an_unstable_map_is_called_unstable():
     matrix = known_linear_map([1.3, 0.2, 0.1, -0.3, 0.5, 0.0])
     step = linear_step(matrix)
     rng = np.random.default_rng(2)
-    unit = est.smooth_unit(FIXED)
-    fixed = est.find_fixed_point(step, FIXED + 0.01, rng)  # Newton needs no stable cycle
+    fixed = fixed_point.find_fixed_point(step, FIXED + 0.01, rng)  # Newton needs no stable cycle
     np.testing.assert_allclose(fixed.x, FIXED, atol=1e-10)
-    fd = est.multipliers(est.fd_jacobian(step, FIXED, unit, rng, dither=0.0), unit)
-    fit = est.multipliers(est.fit_jacobian(step, FIXED, unit, rng, members=40, dither=0.0), unit)
+    jacobians = est.jacobians(step, fixed, rng, members=40)
+    fd, fit = est.multipliers(jacobians.fd, jacobians.unit), est.multipliers(jacobians.fit, jacobians.unit)
     assert fd.max_modulus == pytest.approx(1.3, abs=1e-6)
     assert stability.verdict(fd, fit) == "unstable"
 
@@ -99,17 +151,67 @@ def test_a_rough_map_gets_the_mean_of_settled_steps_and_intervals_that_cover_the
     noise = 0.01
     step = linear_step(matrix, noise=noise, seed=7)
     rng = np.random.default_rng(3)
-    fixed = est.find_fixed_point(step, FIXED + 0.05, rng)
+    fixed = fixed_point.find_fixed_point(step, FIXED + 0.05, rng)
     assert fixed.method == "mean" and "rough" in fixed.reason
     assert np.all(np.abs(fixed.x - FIXED) < 4 * fixed.standard_error + 1e-12)
-    unit = est.probe(step, fixed.x, rng).spread
+    jacobians = est.jacobians(step, fixed, rng, members=3000)
+    unit, fit, fd = jacobians.unit, jacobians.fit, jacobians.fd
     assert np.all((unit > 0.5 * noise) & (unit < 2 * noise))  # the spread of one step is the noise
-    fit = est.fit_jacobian(step, fixed.x, unit, rng, members=3000)
-    fd = est.fd_jacobian(step, fixed.x, unit, rng, scale=4.0, repeats=250)
     for estimate in (fit, fd):
         m = est.multipliers(estimate, unit)
         assert m.interval[0] < 0.5 < m.interval[1]
     np.testing.assert_allclose(fit.residual * unit, noise, rtol=0.05)  # what the fit leaves is the noise
+
+
+def test_the_jackknife_interval_of_a_mean_is_students_t_interval():
+    from scipy import stats
+
+    for dof in (10, 23, 100):
+        assert intervals.student_t_quantile(0.975, dof) == pytest.approx(stats.t.ppf(0.975, dof), abs=1e-4)
+    values = np.random.default_rng(8).normal(3.0, 2.0, 24)
+    leave_one_out = (values.sum() - values) / (values.size - 1)
+    low, high = intervals.jackknife_interval(leave_one_out, values.mean())
+    expected = stats.t.interval(0.95, values.size - 1, values.mean(), stats.sem(values))
+    np.testing.assert_allclose((low, high), expected, rtol=1e-4)  # a mean has no bias to correct
+
+
+# Eigenvalues like Fig. 7's (one large, a complex pair) and like Fig. 9's (all near the noise).
+COVERAGE_MAPS = {
+    "moderate": [-0.55, 0.35 + 0.1j, 0.35 - 0.1j, 0.1, 0.02, 0.0],
+    "small": [0.1, -0.06 + 0.06j, -0.06 - 0.06j, 0.04, 0.02, 0.0],
+}
+
+
+@pytest.mark.parametrize("eigenvalues", COVERAGE_MAPS.values(), ids=COVERAGE_MAPS.keys())
+def test_intervals_hold_the_pooled_estimate_from_seed_to_seed(eigenvalues):
+    # A map as rough as the walk's, with fine structure on the scale of a few ρ; 24 analyses with
+    # their own seeds against one with all their runs together (the pooled estimate).
+    step = rough_step(known_linear_map(eigenvalues, seed=5), roughness=0.01, fine=0.6)
+    seeds, members = 24, 240
+    pooled = analyse_map(step, 1000, seeds * members, chains=seeds * est.SUBENSEMBLES)
+    held = {"fd": 0, "fit": 0}
+    for seed in range(seeds):
+        for label, m in analyse_map(step, seed, members).items():
+            assert m.determined, (seed, label, m.undetermined)
+            assert m.interval[0] <= m.max_modulus <= m.interval[1], (seed, label, m.describe())
+            held[label] += m.interval[0] <= pooled[label].max_modulus <= m.interval[1]
+    for label, count in held.items():
+        low, high = wilson_interval(count, seeds)
+        assert low <= intervals.CONFIDENCE <= high, (label, count, seeds, pooled[label].max_modulus)
+
+
+def test_a_map_too_rough_at_the_probed_scale_leaves_the_multiplier_undetermined():
+    # Slopes of the mean map up to 3 that change over 3ρ: secants at the finite differences' 4ρ
+    # depend on where and how far they reach, so the sub-ensembles disagree far beyond their scatter.
+    step = rough_step(known_linear_map([0.5, -0.4, 0.3, 0.2, 0.1, 0.0], seed=5), roughness=0.01, fine=3.0)
+    found = analyse_map(step, 0, members=240)
+    assert not found["fd"].determined and "too rough" in found["fd"].undetermined
+    assert found["fd"].describe().startswith("undetermined (")
+    assert stability.verdict(found["fd"], found["fit"]) == "undetermined"
+    # The same map without the fine structure is linear at every scale: determined, and stable.
+    plain = analyse_map(rough_step(known_linear_map([0.5, -0.4, 0.3, 0.2, 0.1, 0.0], seed=5), 0.01), 0, 240)
+    assert plain["fd"].determined and plain["fit"].determined
+    assert stability.verdict(plain["fd"], plain["fit"]) == "orbitally stable"
 
 
 def test_the_section_normal_multiplier_is_identified_and_left_out():
@@ -119,8 +221,9 @@ def test_the_section_normal_multiplier_is_identified_and_left_out():
     matrix = projector @ known_linear_map([0.7, 0.3 + 0.2j, 0.3 - 0.2j, -0.1, 0.4, 0.2], seed=11)
     fixed = np.array([-0.5, 0.0, 0.5, 2.0, 0.3, 2.4])
     step = linear_step(matrix, fixed)
-    unit = est.smooth_unit(fixed)
-    estimate = est.fit_jacobian(step, fixed, unit, np.random.default_rng(4), members=40, dither=0.0)
+    unit = fixed_point.smooth_unit(fixed)
+    ensembles = [est.SubEnsemble(fixed, unit, 1.0)] * est.SUBENSEMBLES
+    estimate = est.fit_jacobian(step, ensembles, unit, np.random.default_rng(4), members=40, dither=0.0)
     m = est.multipliers(estimate, unit, normal=normal)
     assert abs(m.section_normal) < 1e-6
     # The map restricted to the plane, in coordinates (θ1, θ2, θ̇1, θ̇2, θ̇3) with θ3 = −θ1.
@@ -225,6 +328,26 @@ def test_fig09_predicted_decay_matches_the_walks(fig09_stability):
     assert r.decay.modulus_power[-1] == pytest.approx(r.max_modulus**r.options.decay_steps)
 
 
+def page_rows(page: str) -> dict:
+    """The rows of a markdown table: first cell -> the other cells."""
+    rows = [line.strip().strip("|").split(" | ") for line in page.splitlines() if line.startswith("| ")]
+    return {cells[0].strip(): [c.strip() for c in cells[1:]] for cells in rows}
+
+
+def test_the_stability_page_shows_what_the_analysis_measured(fig09_stability):
+    from mlflc.stability import figures
+
+    r = fig09_stability
+    page = figures.markdown([r], seconds=1.0)
+    rows = page_rows(page)
+    assert rows["verdict"][0] == f"**{r.verdict}**"
+    assert rows["max \\|λ\\|, least squares"][0] == r.multipliers_fit.describe()
+    assert rows["max \\|λ\\|, finite differences"][0] == r.multipliers_fd.describe()
+    assert rows["basin slice: converge, off the cycle, fall"][0] == ", ".join(str(v) for v in r.basin.counts().values())
+    assert "push forward" not in rows  # not searched
+    assert figures.main(["stability.txt"]) == 2  # usage: nothing run, nothing written
+
+
 # ----------------------------------------------------------------------------- command line and file
 
 
@@ -242,6 +365,15 @@ BAD_INPUT = [
     ([FIG09, "--basin", "theta1,theta2", "--basin-steps", "-1"], "--basin-steps"),
     ([str(paper_config("fig09_small_error")), "gait.schedule[0].T_m=-1"], "T_m"),
     ([str(FIG09.parent)], "exactly one experiment file"),
+    ([FIG09, "--seed", "-1"], "--seed"),
+    ([FIG09, "--members", "1000000"], "--members must be at most 100,000"),
+    ([FIG09, "--decay-steps", "1000000"], "--decay-steps must be at most 1,000"),
+    ([FIG09, "--members", "100000", "--decay-steps", "100"], "--members × --decay-steps is 10,000,000 steps"),
+    ([FIG09, "--survive-steps", "1000000000"], "--survive-steps must be at most 1,000"),
+    ([FIG09, "--push", "--push-step", "999"], "--push-step + --survive-steps is 1,009 steps"),
+    ([FIG09, "--push", "--push-tol", "1e-300"], "--push-tol must be >= 0.001"),
+    ([FIG09, "--basin", "theta1,theta1_rate", "--basin-range=-1:1:1000000,-1:1:1000000"], "basin's starts"),
+    ([FIG09, "--basin", "theta1,theta1_rate", "--basin-steps", "5000"], "--basin-steps must be at most 1,000"),
 ]
 
 
@@ -253,6 +385,14 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, arguments,
     assert words in result.output
     assert len(result.output.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("workers", ["-1", "0", "100000"])
+def test_a_worker_count_out_of_range_is_a_usage_error(tmp_path, workers):
+    result = invoke("stability", FIG09, "--workers", workers, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "--workers" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_disturbance_at_a_fixed_time_is_refused(tmp_path):
@@ -320,3 +460,31 @@ def test_the_multiplier_pairing_is_scipys_optimal_assignment():
         distance = np.abs(a.values[:count, None] - b.values[None, :count])
         rows, cols = linear_sum_assignment(distance)
         assert eigenvalue_spread(a, b, count) == pytest.approx(distance[rows, cols].max())
+
+
+# ----------------------------------------------------------------------------- the documents' figures
+
+
+def quoted_intervals(text: str) -> list[tuple[float, float, float]]:
+    """Every ``0.078 (95 % interval 0.000–0.159)`` (or ``0.070 (0.061–0.133)``) in ``text``, in order."""
+    pattern = r"(\d+\.\d+) \((?:95 % interval )?(\d+\.\d+)–(\d+\.\d+)\)"
+    return [(float(a), float(b), float(c)) for a, b, c in re.findall(pattern, text)]
+
+
+def test_the_readme_quotes_the_generated_page_and_it_agrees_with_the_report_within_the_intervals():
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("### What it measures on the paper's designs") :]
+    section = section[: section.index("\n## ")]
+    assert "[docs/stability.md](docs/stability.md)" in section and "make stability" in section
+    assert not re.search(r"\|λ\\?\|[^|\n]*\d\.\d", section), "max |λ| typed into the README"
+    page = (ROOT / "docs" / "stability.md").read_text()
+    assert "Written by `make stability`" in page
+    rows = page_rows(page)
+    fig09 = [quoted_intervals(rows[f"max \\|λ\\|, {words}"][0])[0] for words in ("least squares", "finite differences")]
+    report = json.loads((ROOT / "docs" / "reproduction" / "report.json").read_text())
+    (claim,) = [c for c in report["claims"] if c["id"] == "fig09-gait-stable"]
+    reported = quoted_intervals(claim["checks"][0]["observed"])
+    assert len(reported) == 2
+    for (estimate, low, high), (other, other_low, other_high) in zip(fig09, reported):
+        assert low <= estimate <= high and other_low <= other <= other_high
+        assert low <= other_high and other_low <= high, (fig09, reported)  # the intervals overlap

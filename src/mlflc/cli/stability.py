@@ -3,31 +3,48 @@
 from __future__ import annotations
 
 import json
+from contextlib import suppress
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, Verbosity, app, executor_for, fail, say
+from .app import (
+    AFTER_SEPARATOR,
+    MAX_WORKERS,
+    Command,
+    ExitCode,
+    UserError,
+    Verbosity,
+    app,
+    executor_for,
+    fail,
+    say,
+    split_items,
+)
 
 _EXAMPLE = """
 Example: Fig. 9's gait, with push recovery at mid-step and a basin slice over θ1 and θ̇1 offsets:
 
 mlflc stability configs/paper/fig09_small_error.yaml --push --basin theta1,theta1_rate
 
-Exit 0: measured (an unstable verdict is a result too); 2: invalid input, nothing written;
+Exit 0: measured (an unstable or undetermined verdict is a result too); 2: invalid input, nothing written;
 3: the walk falls from its own start (no gait to analyse), nothing written.
 
 stdout: the stability file written (--json: the numbers as JSON); progress and the summary go to stderr.
 """
 
 
-@app.command("stability", epilog=_EXAMPLE)
+@app.command("stability", cls=Command, epilog=_EXAMPLE)
 def stability_command(
+    ctx: typer.Context,
     items: list[str] = typer.Argument(
         ..., metavar="CONFIG [KEY=VALUE]...", help="One experiment file (one gait segment), then dotted overrides."
     ),
     members: int = typer.Option(
-        1200, "--members", help="Perturbed starts of the least-squares fit (and runs of each other estimate)."
+        1200,
+        "--members",
+        metavar="N",
+        help="Perturbed starts of the least-squares fit (and runs of each other estimate).",
     ),
     fd_scale: float = typer.Option(
         4.0, "--fd-scale", metavar="K", help="Finite-difference step, in units of the map's roughness."
@@ -35,7 +52,9 @@ def stability_command(
     fit_scale: float = typer.Option(
         2.0, "--fit-scale", metavar="K", help="Std. dev. of the fit's perturbations, in roughness units."
     ),
-    decay_steps: int = typer.Option(3, "--decay-steps", help="Steps of the predicted-against-observed decay check."),
+    decay_steps: int = typer.Option(
+        3, "--decay-steps", metavar="N", help="Steps of the predicted-against-observed decay check."
+    ),
     push: bool = typer.Option(False, "--push", help="Largest hip impulse survived, forward and backward (bisection)."),
     push_step: int | None = typer.Option(
         None, "--push-step", metavar="K", help="Step pushed, 1 = the first from x* (default 1)."
@@ -73,20 +92,27 @@ def stability_command(
     basin_steps: int | None = typer.Option(
         None, "--basin-steps", metavar="N", help="Steps walked from each basin start (20)."
     ),
-    seed: int = typer.Option(0, "--seed", help="Seed of every random draw."),
-    workers: int | None = typer.Option(None, "--workers", help="Worker processes (default: one per core)."),
+    seed: int = typer.Option(0, "--seed", metavar="N", help="Seed of every random draw."),
+    workers: int | None = typer.Option(
+        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
+    ),
     scheduler: str | None = typer.Option(
         None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
     ),
-    out: Path = typer.Option(Path("stability"), "--out", help="Folder of the stability file (a new file every time)."),
+    out: Path = typer.Option(
+        Path("stability"), "--out", metavar="DIR", help="Folder of the stability file (a new file every time)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the numbers as one JSON object on stdout."),
 ):
     """Measure a gait's stability: its Poincaré map's multipliers, push recovery, a basin slice.
 
     Finds the fixed point of the map (the state just after each support exchange), its Jacobian by finite
-    differences and by least squares, the multipliers with bootstrap intervals; with --push, --payload,
-    --touchdown-force the largest disturbances survived; with --basin a slice of its basin of attraction.
-    Writes OUT/<name>-stability-<UTC>-<hash>.h5 (a new file every time, never overwriting one).
+    differences and by least squares on 24 independent sub-ensembles, and the multipliers with jackknife
+    intervals (undetermined where the map is too rough at the probed scale for a linearisation).
+
+    With --push, --payload, --touchdown-force: the largest disturbances survived; with --basin: a slice of
+    its basin of attraction. Writes OUT/<name>-stability-<UTC>-<hash>.h5 (a new file every time, never
+    overwriting one).
     """
     from .. import stability
     from ..config import ConfigError
@@ -96,7 +122,9 @@ def stability_command(
 
     started = utc_now()
     try:
-        loaded, errors, single_file = experiments_from_items("stability", items)
+        loaded, errors, single_file = experiments_from_items(
+            "stability", *split_items(items, ctx.meta[AFTER_SEPARATOR])
+        )
         if errors:
             raise UserError("\n".join(message for _, message in errors))
         if not single_file or len(loaded) != 1:
@@ -134,7 +162,12 @@ def stability_command(
         except stability.MapFailure as exc:
             fail(f"stability: {source}: {exc}", ExitCode.FELL)
     try:
-        path = stability.write_stability(result, stability.output_path(out, experiment, options, started), started)
+        path = None
+        while path is None:
+            with suppress(FileExistsError):  # another analysis took the name meanwhile: the next free one
+                path = stability.write_stability(
+                    result, stability.output_path(out, experiment, options, started), started
+                )
     except ConfigError as exc:
         fail(f"stability: {exc}", ExitCode.INVALID)
     except OSError as exc:  # a full disk

@@ -4,8 +4,11 @@ The Poincaré section is the state just after each support exchange, in the new 
 frame; the Poincaré map P runs one step of the closed loop from such a state (E22).
 
 =================  ===================================================================
-``estimators``     any step map: roughness, fixed point, Jacobian by finite differences
-                   and by least squares, multipliers, the decay check (numpy only)
+``fixed_point``    any step map: its roughness, its fixed point (Newton or the mean of
+                   settled steps), the scaled units (numpy only)
+``intervals``      the jackknife's variance and Student-t interval over sub-ensembles
+``estimators``     any step map: Jacobian by finite differences and by least squares,
+                   multipliers, the decay check (numpy only)
 ``search``         the largest disturbance survived: k-section on a batch predicate
 ``gait_map``       the biped's map and walks on the kernel, in this process or on an executor
 ``options``        what an analysis is asked to do, checked before anything runs
@@ -22,7 +25,7 @@ From Python::
 """
 
 from .analysis import OUTCOMES, BasinResult, PushResult, StabilityResult, analyze, verdict
-from .estimators import MapFailure
+from .fixed_point import MapFailure
 from .options import BasinOptions, PushOptions, StabilityError, StabilityOptions, check_experiment, parse_basin
 from .store import KIND, is_stability_file, output_path, read_stability, write_stability
 

@@ -1,7 +1,8 @@
 """Gait stability of one experiment: fixed point, Jacobians, multipliers, push recovery, basin slice.
 
-:func:`analyze` runs the estimators of :mod:`mlflc.stability.estimators` on the biped's
-Poincaré map (:class:`mlflc.stability.gait_map.GaitMap`) and returns a
+:func:`analyze` finds the fixed point (:mod:`mlflc.stability.fixed_point`) and runs the
+estimators of :mod:`mlflc.stability.estimators` on the biped's Poincaré map
+(:class:`mlflc.stability.gait_map.GaitMap`) and returns a
 :class:`StabilityResult` with every number; :mod:`mlflc.stability.store` writes it.
 Garcia et al. (1998) and Westervelt et al. (2007, ch. 4) judge a gait by the eigenvalues of
 its linearized stride map; this is that measurement, made on a map that is rough (E22).
@@ -9,7 +10,6 @@ its linearized stride map; this is that measurement, made on a map that is rough
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import Experiment
 from . import estimators as est
+from .fixed_point import FixedPoint, MapFailure, Roughness, dithered, find_fixed_point
 from .gait_map import GaitMap, section_normal
 from .options import COMPONENTS, BasinOptions, PushOptions, StabilityOptions, check_experiment
 from .search import Threshold, find_threshold
@@ -75,8 +76,8 @@ class StabilityResult:
 
     Attributes
     ----------
-    fixed_point : estimators.FixedPoint
-    roughness : estimators.Roughness
+    fixed_point : fixed_point.FixedPoint
+    roughness : fixed_point.Roughness
         Of the map at x*.
     unit : ndarray (6,)
         The perturbation unit of each component (the roughness, or a small step for a smooth map).
@@ -91,7 +92,7 @@ class StabilityResult:
         ``max_modulus`` (|difference of the two largest moduli|), ``eigenvalues`` (largest
         distance of the paired section multipliers), ``matrix`` (‖J_fd − J_fit‖_F / ‖J_fit‖_F, scaled).
     verdict : str
-        ``orbitally stable``, ``unstable`` or ``undecided`` (see :func:`verdict`).
+        ``orbitally stable``, ``unstable``, ``undecided`` or ``undetermined`` (see :func:`verdict`).
     decay : estimators.DecayCheck
     normal : ndarray (6,)
         Gradient of the section's defining function at x*.
@@ -102,8 +103,8 @@ class StabilityResult:
 
     experiment: Experiment
     options: StabilityOptions
-    fixed_point: est.FixedPoint
-    roughness: est.Roughness
+    fixed_point: FixedPoint
+    roughness: Roughness
     unit: np.ndarray
     scatter: np.ndarray
     fd: est.JacobianEstimate
@@ -128,12 +129,10 @@ class StabilityResult:
         return self.multipliers_fit.max_modulus
 
     def claim(self) -> str:
-        """One sentence for a report, e.g. ``fig09_small_error: orbitally stable, max |λ| = 0.12 …``."""
-        fit, fd = self.multipliers_fit, self.multipliers_fd
+        """One sentence for a report, e.g. ``fig09_small_error: orbitally stable, max |λ| 0.12 (95 % …``."""
         return (
-            f"{self.experiment.name}: {self.verdict}, max |λ| = {fit.max_modulus:.3f} "
-            f"(95 % interval {fit.interval[0]:.3f}–{fit.interval[1]:.3f}, least squares over {self.fit.runs} starts; "
-            f"finite differences {fd.max_modulus:.3f}, {fd.interval[0]:.3f}–{fd.interval[1]:.3f})"
+            f"{self.experiment.name}: {self.verdict}, max |λ| {self.multipliers_fit.describe()} by least squares "
+            f"over {self.fit.runs} starts, {self.multipliers_fd.describe()} by finite differences"
         )
 
     def summary_text(self, path=None) -> str:
@@ -142,17 +141,21 @@ class StabilityResult:
         how = f"mean of {fp.samples} settled steps" if fp.method == "mean" else f"Newton, {fp.samples} iterations"
         lines = [
             f"{self.experiment.name}: {self.verdict}" + (f"   ({path})" if path else ""),
-            f"  fixed point x*      {_vector(fp.x)} rad, rad/s ({how})",
-            f"  unit (roughness)    {_vector(self.unit)} rad, rad/s",
-            f"  walk's own scatter  {_vector(self.scatter)} rad, rad/s",
+            f"  fixed point x*      {vector_text(fp.x)} rad, rad/s ({how})",
+            f"  unit (roughness)    {vector_text(self.unit)} rad, rad/s",
+            f"  walk's own scatter  {vector_text(self.scatter)} rad, rad/s",
         ]
         for label, m, e in (("least squares", fit, self.fit), ("finite diff.", fd, self.fd)):
             lines.append(
-                f"  {label:<18}  max |λ| {m.max_modulus:.3f} [{m.interval[0]:.3f}, {m.interval[1]:.3f}]  "
-                f"λ = {', '.join(_complex(v) for v in m.values[:-1])}  (section normal {_complex(m.values[-1])})"
+                f"  {label:<18}  max |λ| {m.describe()}  "
+                f"λ = {', '.join(complex_text(v) for v in m.values[:-1])}  "
+                f"(section normal {complex_text(m.values[-1])})"
             )
             extra = f", R² {e.explained:.2f}" if np.isfinite(e.explained) else ""
-            lines.append(f"  {'':<18}  {e.runs} runs, residual {_vector(e.residual, 2)} unit{extra}")
+            lines.append(
+                f"  {'':<18}  {e.runs} runs, residual {vector_text(e.residual, 2)} unit{extra}, "
+                f"sub-ensembles' spread {e.excess_spread:.2f} x their scatter's"
+            )
         s = self.spread
         lines.append(
             f"  spread              |Δ max|λ|| {s['max_modulus']:.3f}, paired multipliers {s['eigenvalues']:.3f}, "
@@ -160,18 +163,19 @@ class StabilityResult:
         )
         d = self.decay
         lines.append(
-            f"  decay, k = 1…{d.steps[-1]}      predicted {_vector(d.predicted)} ± {_vector(d.predicted_sd, 3)}; "
-            f"observed {_vector(d.observed)} ± {_vector(d.observed_sd, 3)} (RMS gain, {d.members} walks; "
-            f"z {_vector(d.z, 2)})"
+            f"  decay, k = 1…{d.steps[-1]}      predicted {vector_text(d.predicted)} "
+            f"± {vector_text(d.predicted_sd, 3)}; "
+            f"observed {vector_text(d.observed)} ± {vector_text(d.observed_sd, 3)} (RMS gain, {d.members} walks; "
+            f"z {vector_text(d.z, 2)})"
         )
         if self.push is not None:
             p = self.push.options
             lines.append(f"  push (step {p.step}, phase {p.phase:g}, {p.duration:g} s)")
-            lines.append(f"    forward           {_threshold(self.push.forward, 'N·s')}")
-            lines.append(f"    backward          {_threshold(self.push.backward, 'N·s')}")
+            lines.append(f"    forward           {threshold_text(self.push.forward, 'N·s')}")
+            lines.append(f"    backward          {threshold_text(self.push.backward, 'N·s')}")
         for label, t in (("largest payload", self.payload), ("touchdown force", self.touchdown_force)):
             if t is not None:
-                lines.append(f"  {label:<18}  {_threshold(t, 'kg')}")
+                lines.append(f"  {label:<18}  {threshold_text(t, 'kg')}")
         if self.basin is not None:
             b, counts = self.basin.options, self.basin.counts()
             lines.append(
@@ -206,6 +210,8 @@ class StabilityResult:
                 "interval": list(m.interval),
                 "section_normal": None if m.section_normal is None else complex_list([m.section_normal])[0],
                 "largest_gain": m.largest_gain,
+                "determined": m.determined,
+                "undetermined": m.undetermined,
             }
 
         out = {
@@ -229,6 +235,7 @@ class StabilityResult:
                 "failed": self.fd.failed,
                 "step": self.fd.step.tolist(),
                 "residual": self.fd.residual.tolist(),
+                "excess_spread": self.fd.excess_spread,
             },
             "least_squares": {
                 **multiplier_json(self.multipliers_fit),
@@ -237,6 +244,7 @@ class StabilityResult:
                 "residual": self.fit.residual.tolist(),
                 "explained": self.fit.explained,
                 "intercept": self.fit.intercept.tolist(),
+                "excess_spread": self.fit.excess_spread,
             },
             "spread": self.spread,
             "decay": {
@@ -278,16 +286,19 @@ class StabilityResult:
         return out
 
 
-def _vector(values, digits: int = 4) -> str:
+def vector_text(values, digits: int = 4) -> str:
+    """A vector as ``[a, b, …]`` with ``digits`` significant digits, ``—`` for a non-finite entry."""
     return "[" + ", ".join("—" if not np.isfinite(v) else f"{v:.{digits}g}" for v in values) + "]"
 
 
-def _complex(value) -> str:
+def complex_text(value) -> str:
+    """A multiplier as ``re±imi`` to three decimals (``re`` alone when it is real)."""
     re, im = float(np.real(value)), float(np.imag(value))
     return f"{re:.3f}" if abs(im) < 5e-4 else f"{re:.3f}{'+' if im >= 0 else '−'}{abs(im):.3f}i"
 
 
-def _threshold(t: Threshold, unit: str) -> str:
+def threshold_text(t: Threshold, unit: str) -> str:
+    """A disturbance threshold with its bracket, tolerance and the larger values that survived."""
     if not t.bounded:
         return f"≥ {t.survived:g} {unit} (nothing up to the cap failed)"
     odd = f", {t.non_monotone} larger survived" if t.non_monotone else ""
@@ -297,9 +308,13 @@ def _threshold(t: Threshold, unit: str) -> str:
 def verdict(fd: est.Multipliers, fit: est.Multipliers) -> str:
     """The verdict on the largest multiplier modulus of both estimates.
 
-    ``orbitally stable`` if both bootstrap intervals lie below 1, ``unstable`` if both lie
-    above, ``undecided`` otherwise.
+    ``undetermined`` if either estimate is (the map is too rough at the probed scale for a
+    linearisation to mean something; :func:`estimators.multipliers` says why), else
+    ``orbitally stable`` if both intervals lie below 1, ``unstable`` if both lie above,
+    ``undecided`` otherwise.
     """
+    if not (fd.determined and fit.determined):
+        return "undetermined"
     if max(fd.interval[1], fit.interval[1]) < 1:
         return "orbitally stable"
     if min(fd.interval[0], fit.interval[0]) > 1:
@@ -330,7 +345,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     ------
     StabilityError
         Invalid options or an experiment without one periodic gait.
-    estimators.MapFailure
+    fixed_point.MapFailure
         The walk falls before it settles (no gait to analyse), or everything perturbed fell.
     """
     started = time.perf_counter()
@@ -341,18 +356,11 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     gait = GaitMap(experiment, executor)
 
     say("fixed point")
-    fixed = est.find_fixed_point(gait.step, gait.start, rng, walk=gait.walk)
+    fixed = find_fixed_point(gait.step, gait.start, rng, walk=gait.walk)
     x = fixed.x
-    roughness = est.probe(gait.step, x, rng)
-    unit = np.maximum(roughness.spread, est.smooth_unit(x))
+    jacobians = est.jacobians(gait.step, fixed, rng, options.members, options.fd_scale, options.fit_scale, say)
+    unit, dither, fd, fit = jacobians.unit, jacobians.dither, jacobians.fd, jacobians.fit
     scatter = np.maximum(fixed.settled_spread, unit)
-    dither = 0.0 if roughness.smooth else est.DITHER
-    pairs = 1 if roughness.smooth else max(2, math.ceil(options.members / 12))
-
-    say(f"Jacobian: finite differences ({12 * pairs} runs)")
-    fd = est.fd_jacobian(gait.step, x, unit, rng, options.fd_scale, pairs, dither)
-    say(f"Jacobian: least squares ({options.members} runs)")
-    fit = est.fit_jacobian(gait.step, x, unit, rng, options.fit_scale, options.members, dither)
     normal = section_normal(x, gait.plant)
     m_fd, m_fit = est.multipliers(fd, unit, normal), est.multipliers(fit, unit, normal)
     on_section = len(COMPONENTS) - 1
@@ -369,7 +377,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
         experiment=experiment,
         options=options,
         fixed_point=fixed,
-        roughness=roughness,
+        roughness=jacobians.roughness,
         unit=unit,
         scatter=scatter,
         fd=fd,
@@ -405,8 +413,8 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
 def _check_undisturbed(gait: GaitMap, x, options: StabilityOptions, rng, dither: float) -> None:
     """The searches start from "nothing added survives": check it."""
     steps = options.survive_steps + (options.push.step if options.push is not None else 0)
-    if not gait.survives(est.dithered(x, options.repeats, rng, dither), steps).all():
-        raise est.MapFailure(f"the undisturbed walk from the fixed point does not make {steps} steps: nothing to push")
+    if not gait.survives(dithered(x, options.repeats, rng, dither), steps).all():
+        raise MapFailure(f"the undisturbed walk from the fixed point does not make {steps} steps: nothing to push")
 
 
 def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions, rng, dither: float) -> PushResult:
@@ -417,7 +425,7 @@ def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions
     """
     _, times, _, _ = gait.walks([x], push.step)
     if not np.isfinite(times[0, -1]):
-        raise est.MapFailure(f"the undisturbed walk from the fixed point does not reach step {push.step}")
+        raise MapFailure(f"the undisturbed walk from the fixed point does not reach step {push.step}")
     step_start = 0.0 if push.step == 1 else float(times[0, push.step - 2])
     duration = float(times[0, push.step - 1]) - step_start
     start = step_start + push.phase * duration
@@ -430,7 +438,7 @@ def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions
             for impulse in impulses:
                 variant = ("push", start, push.duration, sign * impulse / push.duration)
                 variants += [variant] * options.repeats
-                starts.extend(est.dithered(x, options.repeats, rng, dither))
+                starts.extend(dithered(x, options.repeats, rng, dither))
             ok = gait.survives(starts, n_exchanges, variants).reshape(len(impulses), options.repeats)
             return ok.all(axis=1).tolist()
 
@@ -450,7 +458,7 @@ def load_threshold(gait: GaitMap, x, options: StabilityOptions, kind: str, rng, 
         starts: list = []
         for mass in masses:
             variants += [(kind, mass)] * options.repeats
-            starts.extend(est.dithered(x, options.repeats, rng, dither))
+            starts.extend(dithered(x, options.repeats, rng, dither))
         ok = gait.survives(starts, options.survive_steps, variants).reshape(len(masses), options.repeats)
         return ok.all(axis=1).tolist()
 

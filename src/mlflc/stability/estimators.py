@@ -1,38 +1,49 @@
-"""Estimators of a step-to-step (Poincaré) map: roughness, fixed point, Jacobian two ways, multipliers.
+"""Estimators of a step-to-step (Poincaré) map: the Jacobian two ways, multipliers, the decay check.
 
-Every function takes the map as ``step(X) -> Y`` on a batch of states (one per row; a row of
-NaN where the map failed, e.g. the walk fell), so the same code runs on the biped's kernel
-(:mod:`mlflc.stability.gait_map`) and on synthetic maps with known answers (the tests).
+The map is ``step(X) -> Y`` on a batch of states, as in :mod:`mlflc.stability.fixed_point`,
+which finds the fixed point x* the estimates are probed around and measures the map's
+roughness ρ, the unit of every perturbation here (see there why the map may be rough).
 
-The map may be *rough*: the closed loop of this project is chaotic at the scale of rounding
-(E14), so that a 1e-9 change of the start moves the next post-exchange state by as much as
-the walk's own step-to-step scatter. Such a map is treated as a random map
-``x_{k+1} = m(x_k) + w_k``: its Jacobian is that of the mean map ``m``, estimated by
-averaging over independent realizations of ``w``, which a tiny dither (:data:`DITHER`) of
-each start draws. The unit of every perturbation is then the map's *roughness* ρ (the
-spread of ``P(x + dither)`` per component), so that the estimators work in units of the
-scatter they must average out; a smooth map gets small steps and plain Newton instead
-(:func:`probe` decides). See ``docs/paper-notes.md`` E22.
+An estimate varies from seed to seed for more reasons than the scatter of its own runs: the
+fixed point it is probed around has an error of its own, the unit ρ is itself measured, and the
+mean map is not smooth on the scale of ρ, so the answer depends on the step. Both Jacobian
+estimators therefore run on :data:`SUBENSEMBLES` independent *sub-ensembles*, each with its own
+fixed-point chain, its own roughness, a perturbation scale drawn from a band around the nominal
+one, and its own dithers (:func:`subensembles`). The point estimate pools every run; the
+interval is a delete-one-sub-ensemble jackknife with Student's t
+(:func:`mlflc.stability.intervals.jackknife_interval`): the sub-ensembles are independent and
+identically drawn, so their spread holds every one of those sources of variation, and with K of
+them t of K − 1 degrees of freedom gives the interval its level; a bootstrap of single runs, or
+of few clusters, does not (it saw one fixed point, one unit and one step, and covered 85 % of
+seeds on the tests' rough maps). The largest modulus of a noisy matrix is biased up, so the
+interval also holds the jackknife's bias correction and reaches down by the radius of the
+noise's own eigenvalues. Where the sub-ensembles disagree far more than their own scatter
+explains, the linearisation depends on where and how far the map is probed: the multiplier is
+*undetermined* there (:func:`multipliers`). See ``docs/paper-notes.md`` E22.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Size of the dither added to each start of a rough map (rad or rad/s): far below any
-#: physical scale, far above the rounding of a state (1e-16·|x|), and enough to draw an
-#: independent realization of the chattering of a near bang-bang loop.
-DITHER = 1e-9
-#: A map whose response to :data:`DITHER` stays below this (relative to 1 + |x|) in every
-#: component — an amplification of at most 1000 — is smooth: Newton and small steps apply.
-SMOOTH_LIMIT = 1e-6
-#: Perturbation unit of a smooth map, relative to 1 + |x|: central differences then err by
-#: about 1e-16/1e-6 from rounding and h² from curvature, both well below 1e-6.
-SMOOTH_STEP = 1e-6
+from .fixed_point import (
+    CHAINS,
+    DITHER,
+    FixedPoint,
+    MapFailure,
+    Roughness,
+    StepMap,
+    dithered,
+    probe,
+    smooth_unit,
+    unscale_matrix,
+)
+from .intervals import CONFIDENCE, jackknife_interval, jackknife_variance
+
 #: Default finite-difference step and least-squares perturbation size, in units of ρ. The
 #: response to a perturbation of one ρ is smaller than the scatter (the multipliers are
 #: small), so both estimates average, their error falling as 1/(scale·√runs). The walk's mean
@@ -44,70 +55,23 @@ SMOOTH_STEP = 1e-6
 #: Fig. 7 (README, "Gait stability").
 FD_SCALE = 4.0
 FIT_SCALE = 2.0
-#: Dithered evaluations that measure the roughness.
-PROBES = 64
-#: Chains, dropped and kept steps of the mean-of-settled-steps fixed point.
-CHAINS = 8
-SETTLE_STEPS = 5
-KEPT_STEPS = 25
-#: Newton on P(x) − x (smooth maps): tolerance on |P(x) − x| / (1 + |x|), iterations.
-NEWTON_TOLERANCE = 1e-11
-NEWTON_ITERATIONS = 20
-#: Bootstrap resamples and the level of the reported intervals.
+#: Independent sub-ensembles of every Jacobian estimate, each with its own fixed-point chain:
+#: the jackknife leaves out one at a time, with K − 1 degrees of freedom; 24 keep t within 6 %
+#: of the normal quantile, and one chain of 30 steps each costs a tenth of the fit's runs.
+SUBENSEMBLES = CHAINS
+#: Dithered evaluations that measure each sub-ensemble's own roughness (its step unit).
+SUBENSEMBLE_PROBES = 16
+#: Each sub-ensemble's perturbation scale is the nominal one times a factor drawn
+#: log-uniformly from [1/SCALE_BAND, SCALE_BAND], so that the interval includes how much the
+#: answer depends on the step (the mean map is not linear on the scale of ρ).
+SCALE_BAND = math.sqrt(2)
+#: Bootstrap resamples of the decay check.
 BOOTSTRAP = 200
-CONFIDENCE = 0.95
-
-StepMap = Callable[[np.ndarray], np.ndarray]
-
-
-class MapFailure(RuntimeError):
-    """The map failed (returned NaN) where the estimate cannot do without it; the message is for the user."""
-
-
-@dataclass
-class Roughness:
-    """How a map answers tiny dithers of one start.
-
-    Attributes
-    ----------
-    spread : ndarray (n,)
-        Standard deviation of P(x + dither) per component (the map's units).
-    mean_step : ndarray (n,)
-        Mean of P(x + dither) − x.
-    smooth : bool
-        Every component's spread is below :data:`SMOOTH_LIMIT`·(1 + |x|).
-    """
-
-    spread: np.ndarray
-    mean_step: np.ndarray
-    smooth: bool
-
-
-@dataclass
-class FixedPoint:
-    """A fixed point of the map and how it was found.
-
-    Attributes
-    ----------
-    x : ndarray (n,)
-    method : str
-        ``newton`` (a smooth map) or ``mean`` (the mean of settled steps of a rough one).
-    reason : str
-        Why that method, in words.
-    standard_error : ndarray (n,)
-        Of the mean over independent chains (zero for Newton).
-    samples : int
-        Settled steps averaged, or Newton iterations.
-    settled_spread : ndarray (n,)
-        Standard deviation of the settled steps (zero for Newton).
-    """
-
-    x: np.ndarray
-    method: str
-    reason: str
-    standard_error: np.ndarray
-    samples: int
-    settled_spread: np.ndarray
+#: A multiplier is undetermined when the jackknife variance of the Jacobian over sub-ensembles
+#: exceeds this many times the variance the runs' own scatter gives it: the sub-ensembles
+#: (other centres within x*'s error, other steps within the band) then see different
+#: linearisations. Sub-ensembles of one linear map with noise give about 1.
+EXCESS_LIMIT = 4.0
 
 
 @dataclass
@@ -120,8 +84,9 @@ class JacobianEstimate:
         In the map's units (∂x_{k+1,i} / ∂x_{k,j}).
     scaled : ndarray (n, n)
         In units of ``unit`` on both sides: D⁻¹ J D with D = diag(unit).
-    bootstrap : ndarray (B, n, n)
-        Scaled bootstrap replicates.
+    replicates : ndarray (K, n, n)
+        Scaled leave-one-out replicates: the estimate without each of its K sub-ensembles in
+        turn (:func:`jackknife_variance`).
     runs : int
         Map evaluations used (failed ones excluded).
     failed : int
@@ -138,12 +103,17 @@ class JacobianEstimate:
     intercept : ndarray (n,)
         Least squares: the fit's constant term, in ``unit`` (the mean map's offset at x*).
     noise_trace : float
-        Sum of the variances of the scaled matrix's entries (the regression's own noise).
+        Sum of the variances of the scaled matrix's entries that the runs' own scatter gives
+        (as if every run were independent of every other).
+    excess_spread : float
+        The jackknife's variance of the scaled entries (summed) over ``noise_trace``: about 1
+        when the sub-ensembles differ only by that scatter, large when they see different
+        linearisations (see :data:`EXCESS_LIMIT`).
     """
 
     matrix: np.ndarray
     scaled: np.ndarray
-    bootstrap: np.ndarray
+    replicates: np.ndarray
     runs: int
     failed: int
     step: np.ndarray
@@ -151,11 +121,12 @@ class JacobianEstimate:
     explained: float = float("nan")
     intercept: np.ndarray = field(default_factory=lambda: np.zeros(0))
     noise_trace: float = 0.0
+    excess_spread: float = 0.0
 
 
 @dataclass
 class Multipliers:
-    """Eigenvalues of a Jacobian estimate, with a bootstrap interval of the largest modulus.
+    """Eigenvalues of a Jacobian estimate, with an interval of the largest modulus.
 
     Attributes
     ----------
@@ -165,12 +136,15 @@ class Multipliers:
     max_modulus : float
         Largest modulus on the section.
     interval : tuple of float
-        :data:`CONFIDENCE` percentile interval of ``max_modulus`` over the bootstrap.
+        :data:`CONFIDENCE` interval of ``max_modulus`` (:func:`jackknife_interval`; it always
+        contains ``max_modulus``).
     section_normal : complex or None
         The multiplier whose left eigenvector is the section's normal (structurally ~0).
     largest_gain : float
         Largest singular value of the scaled Jacobian: the worst one-step amplification, in
         units of the scatter.
+    undetermined : str
+        Why no multiplier can be given at the probed scale, in words; empty when it can.
     """
 
     values: np.ndarray
@@ -178,6 +152,19 @@ class Multipliers:
     interval: tuple[float, float]
     section_normal: complex | None
     largest_gain: float
+    undetermined: str = ""
+
+    @property
+    def determined(self) -> bool:
+        """Whether the linearisation means something at the probed scale (see :func:`multipliers`)."""
+        return not self.undetermined
+
+    def describe(self) -> str:
+        """``0.100 (95 % interval 0.077–0.178)``, or ``undetermined (why)``."""
+        if not self.determined:
+            return f"undetermined ({self.undetermined})"
+        low, high = self.interval
+        return f"{self.max_modulus:.3f} ({CONFIDENCE * 100:.0f} % interval {low:.3f}–{high:.3f})"
 
 
 @dataclass
@@ -205,176 +192,115 @@ class DecayCheck:
         return (self.observed - self.predicted) / np.hypot(self.observed_sd, self.predicted_sd)
 
 
-def dithered(x: np.ndarray, count: int, rng, size: float) -> np.ndarray:
-    """``count`` copies of x, each moved by up to ±size in every component (none for size 0)."""
-    x = np.asarray(x, dtype=float)
-    return x + (rng.uniform(-size, size, (count, x.size)) if size else np.zeros((count, x.size)))
+@dataclass
+class SubEnsemble:
+    """One independent set of probes of the map (see the module docstring).
+
+    Attributes
+    ----------
+    centre : ndarray (n,)
+        Its own estimate of x* (one chain's mean of settled steps; x* itself for a smooth map).
+    unit : ndarray (n,)
+        Its own roughness at ``centre`` (at least :func:`smooth_unit`), map units.
+    factor : float
+        Its draw of the perturbation scale, relative to the nominal one (:data:`SCALE_BAND`).
+    """
+
+    centre: np.ndarray
+    unit: np.ndarray
+    factor: float
 
 
-def probe(step: StepMap, x, rng, probes: int = PROBES) -> Roughness:
-    """The map's answer to :data:`DITHER`-sized changes of x: its roughness (see the module docstring)."""
-    x = np.asarray(x, dtype=float)
-    y = step(dithered(x, probes, rng, DITHER))
-    ok = np.isfinite(y).all(axis=1)
-    if ok.sum() < 2:
-        raise MapFailure("the map fails from this state: nothing to measure")
-    spread = y[ok].std(axis=0)
-    return Roughness(spread, y[ok].mean(axis=0) - x, bool(np.all(spread <= SMOOTH_LIMIT * (1 + np.abs(x)))))
-
-
-def smooth_unit(x) -> np.ndarray:
-    """The perturbation unit of a smooth map at x: :data:`SMOOTH_STEP`·(1 + |x|)."""
-    return SMOOTH_STEP * (1 + np.abs(np.asarray(x, dtype=float)))
-
-
-def newton(step: StepMap, x0, iterations: int = NEWTON_ITERATIONS, tolerance: float = NEWTON_TOLERANCE):
-    """Newton on P(x) − x with a central-difference Jacobian; returns (x, iterations, converged)."""
-    x = np.asarray(x0, dtype=float).copy()
-    n = x.size
-    for k in range(iterations + 1):
-        residual = step(x[None])[0] - x
-        if not np.all(np.isfinite(residual)):
-            return x, k, False
-        if np.max(np.abs(residual) / (1 + np.abs(x))) < tolerance:
-            return x, k, True
-        if k == iterations:
-            break
-        h = smooth_unit(x)
-        shifts = np.concatenate([x + np.diag(h), x - np.diag(h)])
-        y = step(shifts)
-        jacobian = ((y[:n] - y[n:]) / (2 * h[:, None])).T
-        try:
-            x = x - np.linalg.solve(jacobian - np.eye(n), residual)
-        except np.linalg.LinAlgError:
-            return x, k, False
-    return x, iterations, False
-
-
-def iterate(step: StepMap, starts, n_steps: int) -> np.ndarray:
-    """States after each of ``n_steps`` steps from every start: (members, n_steps, n)."""
-    x = np.asarray(starts, dtype=float)
-    out = np.empty((x.shape[0], n_steps, x.shape[1]))
-    for k in range(n_steps):
-        x = step(x)
-        out[:, k] = x
+def subensembles(step: StepMap, fixed: FixedPoint, rng, rough: bool, probes: int = SUBENSEMBLE_PROBES):
+    """The sub-ensembles of a Jacobian estimate: one per chain of ``fixed`` (a rough map) or
+    :data:`SUBENSEMBLES` around x* with the smooth unit and the nominal scale (a smooth map,
+    where nothing varies but the draw)."""
+    if not rough:
+        unit = smooth_unit(fixed.x)
+        return [SubEnsemble(fixed.x, unit, 1.0) for _ in range(SUBENSEMBLES)]
+    centres = fixed.chain_means
+    count, n = centres.shape
+    y = step(np.concatenate([dithered(c, probes, rng, DITHER) for c in centres])).reshape(count, probes, n)
+    out = []
+    for centre, answers in zip(centres, y):
+        ok = answers[np.isfinite(answers).all(axis=1)]
+        if len(ok) < 2:
+            raise MapFailure("the map fails from a chain's fixed point: nothing to measure")
+        factor = float(SCALE_BAND ** rng.uniform(-1, 1))
+        out.append(SubEnsemble(centre, np.maximum(ok.std(axis=0), smooth_unit(centre)), factor))
     return out
 
 
-def find_fixed_point(
-    step: StepMap,
-    x0,
-    rng,
-    walk=None,
-    chains: int = CHAINS,
-    settle: int = SETTLE_STEPS,
-    keep: int = KEPT_STEPS,
-) -> FixedPoint:
-    """The fixed point x* = P(x*): Newton where the map is smooth, else the mean of settled steps.
-
-    Newton's linear solve needs a Jacobian that a rough map cannot give at small steps (its
-    answer to a 1e-9 change is as large as its scatter), so it is tried only when
-    :func:`probe` finds the map smooth at x0. Otherwise ``chains`` dithered chains walk
-    ``settle + keep`` steps from x0 and x* is the mean of the last ``keep`` states of each
-    (the centre of the attractor), with the standard error over chains (chains are
-    independent; the steps within one need not be).
-
-    Parameters
-    ----------
-    step : callable
-        The map on a batch of states.
-    x0 : array_like (n,)
-        Where the chains start (for the walk: the experiment's own start).
-    rng : numpy.random.Generator
-    walk : callable, optional
-        ``walk(starts, n_steps) -> (members, n_steps, n)`` (for the biped: continuous walks,
-        so that x* and the settled spread are those of the walk itself); default
-        :func:`iterate` on ``step``.
-    """
-    x0 = np.asarray(x0, dtype=float)
-    n = x0.size
-    rough = probe(step, x0, rng)
-    reason = (
-        f"the map is rough at x0: a {DITHER:g} dither moves P(x) by up to {np.max(rough.spread):.3g} "
-        "(as much as its scatter), so Newton steps would be noise; the mean of settled steps is used"
-    )
-    if rough.smooth:
-        x, iterations, converged = newton(step, x0)
-        if converged:
-            zeros = np.zeros(n)
-            reason = f"the map is smooth at x0; Newton on P(x) - x converged in {iterations} iterations"
-            return FixedPoint(x, "newton", reason, zeros, iterations, zeros)
-        reason = f"Newton on P(x) - x did not converge in {iterations} iterations; the mean of settled steps is used"
-    walker = walk or (lambda starts, k: iterate(step, starts, k))
-    states = walker(dithered(x0, chains, rng, DITHER if not rough.smooth else 0.0), settle + keep)[:, settle:]
-    failed = ~np.isfinite(states).all(axis=(1, 2))
-    if failed.any():
-        raise MapFailure(
-            f"{int(failed.sum())} of {chains} chains from the start failed (fell) within {settle + keep} steps: "
-            "there is no settled gait to analyse"
-        )
-    chain_means = states.mean(axis=1)
-    return FixedPoint(
-        x=states.reshape(-1, n).mean(axis=0),
-        method="mean",
-        reason=reason,
-        standard_error=chain_means.std(axis=0, ddof=1) / np.sqrt(chains),
-        samples=states.shape[0] * states.shape[1],
-        settled_spread=states.reshape(-1, n).std(axis=0),
-    )
-
-
-def scale_matrix(matrix: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """D⁻¹ J D with D = diag(unit): the Jacobian in units of ``unit`` on both sides."""
-    return matrix * unit[None, :] / unit[:, None]
-
-
-def unscale_matrix(scaled: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """The inverse of :func:`scale_matrix`."""
-    return scaled * unit[:, None] / unit[None, :]
+def _excess(replicates: np.ndarray, noise_trace: float) -> float:
+    """Summed jackknife variance of the entries over their variance from the runs' scatter."""
+    between = float(np.sum(jackknife_variance(replicates)))
+    # A noiseless map: both are rounding; call them equal.
+    floor = 1e-18 * replicates.shape[1] ** 2
+    if not noise_trace > floor:
+        return 1.0 if between <= floor else math.inf
+    return between / noise_trace
 
 
 def fd_jacobian(
-    step: StepMap, x, unit, rng, scale: float = FD_SCALE, repeats: int = 1, dither: float = DITHER
+    step: StepMap, ensembles, unit, rng, scale: float = FD_SCALE, repeats: int = 1, dither: float = DITHER
 ) -> JacobianEstimate:
-    """Central differences around x with step h = ``scale``·``unit``, averaged over ``repeats`` dithered pairs.
+    """Central differences, ``repeats`` dithered pairs per component in each sub-ensemble, pooled.
 
-    Column j is the mean over pairs r of (P(x + h_j e_j + η_r) − P(x − h_j e_j + η'_r)) / (2 h_j);
-    with a rough map each pair is an independent draw of its scatter, and the mean's error falls
-    as ρ / (h √(2·repeats)). The bootstrap resamples the pairs of each column.
+    In sub-ensemble k the step is h = ``scale``·factor_k·unit_k around its own centre; column j
+    of the estimate is the mean over every pair r of every sub-ensemble of
+    (P(c_k + h_j e_j + η_r) − P(c_k − h_j e_j + η'_r)) / (2 h_j), in units of ``unit`` (the
+    roughness at x*). With a rough map each pair is an independent draw of its scatter, so the
+    mean's error falls as ρ / (h √(2·pairs)). The replicates leave out one sub-ensemble each.
     """
-    x = np.asarray(x, dtype=float)
     unit = np.asarray(unit, dtype=float)
-    n = x.size
-    h = scale * unit
-    plus = np.repeat(x + np.diag(h), repeats, axis=0)
-    minus = np.repeat(x - np.diag(h), repeats, axis=0)
-    starts = np.concatenate([plus, minus])
+    n = unit.size
+    count = len(ensembles)
+    blocks, steps = [], []
+    for e in ensembles:
+        h = scale * e.factor * e.unit
+        blocks += [np.repeat(e.centre + np.diag(h), repeats, axis=0), np.repeat(e.centre - np.diag(h), repeats, axis=0)]
+        steps.append(h)
+    starts = np.concatenate(blocks)
     starts += dithered(np.zeros(n), starts.shape[0], rng, dither)
-    y = step(starts)
-    quotients = ((y[: n * repeats] - y[n * repeats :]) / (2 * np.repeat(h, repeats)[:, None])).reshape(n, repeats, n)
-    ok = np.isfinite(quotients).all(axis=2)
-    if not ok.any(axis=1).all():
+    y = step(starts).reshape(count, 2, n, repeats, n)  # [sub-ensemble, sign, column j, pair, row i]
+    h = np.array(steps)  # [sub-ensemble, column j]
+    quotients = (y[:, 0] - y[:, 1]) / (2 * h[:, :, None, None])
+    scaled_quotients = quotients * unit[None, :, None, None] / unit[None, None, None, :]
+    ok = np.isfinite(scaled_quotients).all(axis=3)  # [sub-ensemble, column, pair]
+    counts = ok.sum(axis=2).astype(float)
+    sums = np.where(ok[..., None], scaled_quotients, 0.0).sum(axis=2)  # [sub-ensemble, column j, row i]
+    if not (counts.sum(axis=0) > 0).all():
         raise MapFailure("finite differences: every perturbed start of some component failed (fell)")
-    scaled_quotients = quotients * unit[:, None, None] / unit[None, None, :]  # [column j, pair, row i]
-    columns = [scaled_quotients[j, ok[j]] for j in range(n)]
-    scaled = np.stack([c.mean(axis=0) for c in columns], axis=1)
-    replicates = np.empty((BOOTSTRAP, n, n))
-    for b in range(BOOTSTRAP):
-        for j, c in enumerate(columns):
-            replicates[b, :, j] = c[rng.integers(0, len(c), len(c))].mean(axis=0)
-    spread = (
-        np.sqrt(np.mean([np.mean((c - c.mean(axis=0)) ** 2, axis=0) for c in columns], axis=0)) * scale * np.sqrt(2)
-    )
-    noise = sum(float(np.sum(c.var(axis=0, ddof=1) / len(c))) if len(c) > 1 else 0.0 for c in columns)
+    pooled = sums.sum(axis=0) / counts.sum(axis=0)[:, None]
+    scaled = pooled.T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        replicates = (sums.sum(axis=0)[None] - sums) / (counts.sum(axis=0)[None] - counts)[..., None]
+    # Leaving out the one sub-ensemble with a column's only pairs keeps the pooled column.
+    replicates = np.where(np.isfinite(replicates), replicates, pooled[None]).transpose(0, 2, 1)
+    deviations = np.where(ok[..., None], scaled_quotients - pooled[None, :, None, :], np.nan)
+    # The runs' own scatter: about each sub-ensemble's own mean, so that sub-ensembles that
+    # see different secants do not count as scatter.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        own_means = sums / counts[..., None]
+    within = np.where(ok[..., None], scaled_quotients - own_means[:, :, None, :], 0.0)
+    dof = (counts - 1).clip(min=0).sum(axis=0)  # [column]
+    pairs = counts.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variance = (within**2).sum(axis=(0, 2)) / dof[:, None]  # [column, row]
+    noise = float(np.sum(variance / pairs[:, None])) if dof.min() > 0 else math.nan
+    relative_step = h / unit[None, :]  # the step in units of ``unit``
+    displacement = deviations * relative_step[:, :, None, None] * np.sqrt(2)
+    residual = np.sqrt(np.nanmean(displacement.transpose(3, 0, 1, 2).reshape(n, -1) ** 2, axis=1))
     return JacobianEstimate(
         matrix=unscale_matrix(scaled, unit),
         scaled=scaled,
-        bootstrap=replicates,
+        replicates=replicates,
         runs=int(2 * ok.sum()),
         failed=int(2 * (~ok).sum()),
-        step=h,
-        residual=spread,
+        step=scale * unit,
+        residual=residual,
         noise_trace=noise,
+        excess_spread=_excess(replicates, noise),
     )
 
 
@@ -394,7 +320,7 @@ def regress(z: np.ndarray, w: np.ndarray) -> Regression:
     m, n = z.shape
     design = np.hstack([z, np.ones((m, 1))])
     # Normal equations: the design (Gaussian offsets of a few units and a constant) is well
-    # conditioned, and the bootstrap solves this many times.
+    # conditioned, and the decay check's bootstrap solves this many times.
     inverse = np.linalg.inv(design.T @ design)
     coefficients = inverse @ (design.T @ w)
     residual = w - design @ coefficients
@@ -410,42 +336,115 @@ def regress(z: np.ndarray, w: np.ndarray) -> Regression:
     )
 
 
-def fit_jacobian(
-    step: StepMap, x, unit, rng, scale: float = FIT_SCALE, members: int = 400, dither: float = DITHER
-) -> JacobianEstimate:
-    """Least squares x_{k+1} − x* ≈ A (x_k − x*) + c over ``members`` starts x* + δ, δ ~ N(0, (scale·unit)²).
+def fit_starts_each(members: int, count: int, n: int) -> int:
+    """Starts of each of ``count`` sub-ensembles of a fit over ``members``: at least n + 3, so that
+    each leaves n + 2 degrees of freedom for its own scatter."""
+    return max(n + 3, math.ceil(members / count))
 
-    The regression runs in units of ``unit`` (both sides), with a constant term c that absorbs
-    any error of x*; the bootstrap resamples members. The inputs are the exact starts, so the
-    map's scatter biases nothing (it is noise on the outputs only).
+
+def fit_jacobian(
+    step: StepMap, ensembles, unit, rng, scale: float = FIT_SCALE, members: int = 400, dither: float = DITHER
+) -> JacobianEstimate:
+    """Least squares x_{k+1} − c_k ≈ A (x_k − c_k) + b_k over ``members`` starts, pooled over sub-ensembles.
+
+    Sub-ensemble k draws ⌈members / count⌉ starts c_k + δ, δ ~ N(0, (``scale``·factor_k·unit_k)²)
+    around its own centre c_k; the regression runs in units of ``unit`` (the roughness at x*)
+    on both sides, with a constant b_k per sub-ensemble that absorbs the error of its centre,
+    and one slope A for all. The inputs are the exact starts, so the map's scatter biases
+    nothing (it is noise on the outputs only). The replicates leave out one sub-ensemble each.
     """
-    x = np.asarray(x, dtype=float)
     unit = np.asarray(unit, dtype=float)
-    n = x.size
-    z = rng.standard_normal((members, n)) * scale
-    starts = x + z * unit + dithered(np.zeros(n), members, rng, dither)
-    y = step(starts)
-    ok = np.isfinite(y).all(axis=1)
-    if ok.sum() < 2 * (n + 1):
-        raise MapFailure(f"least squares: only {int(ok.sum())} of {members} perturbed starts walked a step")
-    z, w = z[ok], (y[ok] - x) / unit
-    fit = regress(z, w)
-    replicates = np.empty((BOOTSTRAP, n, n))
-    for b in range(BOOTSTRAP):
-        rows = rng.integers(0, len(z), len(z))
-        replicates[b] = regress(z[rows], w[rows]).slope
-    return JacobianEstimate(
-        matrix=unscale_matrix(fit.slope, unit),
-        scaled=fit.slope,
-        bootstrap=replicates,
-        runs=int(ok.sum()),
-        failed=int((~ok).sum()),
-        step=scale * unit,
-        residual=fit.residual,
-        explained=fit.explained,
-        intercept=fit.intercept,
-        noise_trace=fit.noise_trace,
+    n = unit.size
+    per = fit_starts_each(members, len(ensembles), n)
+    offsets = [rng.standard_normal((per, n)) * (scale * e.factor * e.unit) for e in ensembles]
+    starts = np.concatenate([e.centre + d for e, d in zip(ensembles, offsets)])
+    y = step(starts + dithered(np.zeros(n), starts.shape[0], rng, dither)).reshape(len(ensembles), per, n)
+    zz, zw, rows, means, own_residuals = [], [], [], [], []
+    for e, d, answers in zip(ensembles, offsets, y):
+        ok = np.isfinite(answers).all(axis=1)
+        if ok.sum() < 2:
+            continue
+        z, w = d[ok] / unit, (answers[ok] - e.centre) / unit
+        zc, wc = z - z.mean(axis=0), w - w.mean(axis=0)
+        zz.append(zc.T @ zc)
+        zw.append(zc.T @ wc)
+        rows.append((zc, wc))
+        if len(z) > n + 1:  # its own slope: what is left is the runs' scatter alone
+            own = wc - zc @ np.linalg.lstsq(zc, wc, rcond=None)[0]
+            own_residuals.append((np.sum(own**2, axis=0), len(z) - 1 - n))
+        means.append((z.mean(axis=0), w.mean(axis=0), len(z)))
+    walked = sum(len(zc) for zc, _ in rows)
+    if walked - len(rows) < 2 * n:
+        raise MapFailure(f"least squares: only {walked} of {per * len(ensembles)} perturbed starts walked a step")
+    zz_all, zw_all = np.array(zz), np.array(zw)
+    inverse = np.linalg.inv(zz_all.sum(axis=0))
+    coefficients = inverse @ zw_all.sum(axis=0)
+    slope = coefficients.T
+    residual = np.concatenate([wc - zc @ coefficients for zc, wc in rows])
+    total = float(sum(np.sum(wc**2) for _, wc in rows))
+    own_dof = sum(dof for _, dof in own_residuals)
+    variance = sum(squares for squares, _ in own_residuals) / own_dof if own_dof else math.nan
+    noise = float(np.sum(variance) * np.trace(inverse))
+    intercept = np.sum([m * (wbar - slope @ zbar) for zbar, wbar, m in means], axis=0) / walked
+    # pinv: without one sub-ensemble, few members of the others can leave the design rank deficient.
+    replicates = (np.linalg.pinv(zz_all.sum(axis=0)[None] - zz_all) @ (zw_all.sum(axis=0)[None] - zw_all)).transpose(
+        0, 2, 1
     )
+    return JacobianEstimate(
+        matrix=unscale_matrix(slope, unit),
+        scaled=slope,
+        replicates=replicates,
+        runs=walked,
+        failed=per * len(ensembles) - walked,
+        step=scale * unit,
+        residual=np.sqrt(np.mean(residual**2, axis=0)),
+        explained=float(1 - np.sum(residual**2) / total) if total > 0 else float("nan"),
+        intercept=intercept,
+        noise_trace=noise,
+        excess_spread=_excess(replicates, noise),
+    )
+
+
+@dataclass
+class Jacobians:
+    """Both Jacobian estimates around a fixed point, and what they were measured in (see :func:`jacobians`)."""
+
+    roughness: Roughness
+    unit: np.ndarray
+    dither: float
+    fd: JacobianEstimate
+    fit: JacobianEstimate
+
+
+def jacobians(
+    step: StepMap,
+    fixed: FixedPoint,
+    rng,
+    members: int,
+    fd_scale: float = FD_SCALE,
+    fit_scale: float = FIT_SCALE,
+    say=lambda text: None,
+) -> Jacobians:
+    """Both estimates of the Jacobian at ``fixed``: the roughness there, the sub-ensembles, finite
+    differences (``members`` runs in all: members / 12 pairs per component, split over the
+    sub-ensembles) and least squares (``members`` starts); ``say`` is told each stage.
+
+    Each sub-ensemble gets at least two pairs per component and n + 3 starts, so that its own
+    scatter can be told from its disagreement with the others (:data:`EXCESS_LIMIT`): with 24
+    sub-ensembles, below 576 ``members`` the finite differences use more runs than ``members``,
+    below 216 the fit does.
+    """
+    roughness = probe(step, fixed.x, rng)
+    unit = np.maximum(roughness.spread, smooth_unit(fixed.x))
+    dither = 0.0 if roughness.smooth else DITHER
+    say(f"sub-ensembles: the roughness at each chain's fixed point ({SUBENSEMBLE_PROBES} runs each)")
+    ensembles = subensembles(step, fixed, rng, rough=not roughness.smooth)
+    pairs = max(2, members // (12 * len(ensembles)))
+    say(f"Jacobian: finite differences ({12 * pairs * len(ensembles)} runs)")
+    fd = fd_jacobian(step, ensembles, unit, rng, fd_scale, pairs, dither)
+    say(f"Jacobian: least squares ({fit_starts_each(members, len(ensembles), unit.size) * len(ensembles)} runs)")
+    fit = fit_jacobian(step, ensembles, unit, rng, fit_scale, members, dither)
+    return Jacobians(roughness, unit, dither, fd, fit)
 
 
 def _section_eigenvalues(scaled: np.ndarray, normal: np.ndarray | None):
@@ -460,24 +459,40 @@ def _section_eigenvalues(scaled: np.ndarray, normal: np.ndarray | None):
 
 
 def multipliers(estimate: JacobianEstimate, unit, normal=None) -> Multipliers:
-    """The multipliers of an estimate, the largest modulus on the section and its bootstrap interval.
+    """The multipliers of an estimate, the largest modulus on the section and its interval.
 
     ``normal`` is the gradient of the section's defining function at x* (map units); it is
     carried into the scaled coordinates (a covector: times ``unit``). Its multiplier is left
     out of the largest modulus: perturbations off the section return onto it in one step.
+
+    The interval is :func:`jackknife_interval` over the sub-ensembles, its low end reaching
+    down by the radius of the estimate's own noise. The multiplier is *undetermined*
+    (``undetermined`` says why) when the sub-ensembles disagree more than
+    :data:`EXCESS_LIMIT` times what their own scatter explains.
     """
     scaled_normal = None if normal is None else np.asarray(normal, dtype=float) * np.asarray(unit, dtype=float)
     values, normal_value = _section_eigenvalues(estimate.scaled, scaled_normal)
     count = values.size - (0 if normal is None else 1)
-    samples = [np.max(np.abs(_section_eigenvalues(b, scaled_normal)[0][:count])) for b in estimate.bootstrap]
-    tail = (1 - CONFIDENCE) / 2 * 100
-    low, high = np.percentile(samples, [tail, 100 - tail])
+    samples = [np.max(np.abs(_section_eigenvalues(b, scaled_normal)[0][:count])) for b in estimate.replicates]
+    max_modulus = float(np.max(np.abs(values[:count])))
+    # The circular law: n × n independent noise of entry variance v = noise_trace / n² has its
+    # eigenvalues within √(n·v) of 0; it moves the largest modulus by up to about that much.
+    noise_radius = math.sqrt(estimate.noise_trace / estimate.scaled.shape[0])
+    interval = jackknife_interval(samples, max_modulus, noise_radius)
+    undetermined = ""
+    if estimate.excess_spread > EXCESS_LIMIT:
+        probed = float(np.median(estimate.step / np.asarray(unit, dtype=float)))
+        undetermined = (
+            f"its sub-ensembles' estimates vary {estimate.excess_spread:.3g} times as much as their scatter "
+            f"explains: the map is too rough for a linearisation at the probed scale ({probed:g} ρ)"
+        )
     return Multipliers(
         values=values,
-        max_modulus=float(np.max(np.abs(values[:count]))),
-        interval=(float(low), float(high)),
+        max_modulus=max_modulus,
+        interval=interval,
         section_normal=normal_value,
         largest_gain=float(np.linalg.svd(estimate.scaled, compute_uv=False)[0]),
+        undetermined=undetermined,
     )
 
 
@@ -504,7 +519,8 @@ def decay_check(
     regression of the scaled state after step k on the scaled δ. Predicted gain: of A^k
     (the fit's own noise removed for k = 1, where it enters at first order; beyond, it enters
     as ‖A‖^{2(k−1)} times that and is left in); observed: of B_k, its noise removed. Their
-    uncertainties are bootstrap standard deviations (fit replicates; resampled members).
+    uncertainties are standard deviations: the jackknife's over the fit's sub-ensembles
+    (predicted) and a bootstrap's over the members (observed).
     """
     x = np.asarray(x, dtype=float)
     unit = np.asarray(unit, dtype=float)
@@ -518,7 +534,9 @@ def decay_check(
     predicted = np.array(
         [rms_gain(np.linalg.matrix_power(fit.scaled, k), fit.noise_trace if k == 1 else 0.0) for k in steps]
     )
-    predicted_sd = np.array([np.std([rms_gain(np.linalg.matrix_power(b, k)) for b in fit.bootstrap]) for k in steps])
+    predicted_sd = np.sqrt(
+        [jackknife_variance([rms_gain(np.linalg.matrix_power(b, k)) for b in fit.replicates]) for k in steps]
+    )
     observed = np.empty(n_steps)
     observed_sd = np.empty(n_steps)
     for i in range(n_steps):

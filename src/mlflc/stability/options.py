@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import MAX_MEMBERS, ConfigError
 from ..results import COORDINATES
 from .estimators import FD_SCALE, FIT_SCALE
 
@@ -21,6 +21,16 @@ COMPONENTS: tuple[str, ...] = tuple(str(c) for c in COORDINATES["state"])
 DEFAULT_ANGLE_RANGE = (-10.0, 10.0)
 DEFAULT_RATE_RANGE = (-120.0, 120.0)
 DEFAULT_COUNT = 21
+#: Most steps of one walk: --decay-steps, --survive-steps (after --push-step), --basin-steps.
+MAX_WALK_STEPS = 1000
+#: Most steps walked by one estimate over all its walks (--members × --decay-steps, the basin's
+#: starts × --basin-steps): every walk's states are kept, 48 bytes a step.
+MAX_STEPS_WALKED = 2_000_000
+#: Most dithered starts per candidate disturbance (--repeats).
+MAX_REPEATS = 100
+#: Finest bisection tolerance (--push-tol, N·s; --load-tol, kg): below it the bisection's rounds grow
+#: without a bound (and stall where the bracket is narrower than a float's spacing).
+MIN_TOLERANCE = 1e-3
 
 
 class StabilityError(ConfigError):
@@ -90,7 +100,9 @@ class StabilityOptions:
     ----------
     members : int
         Perturbed starts of the least-squares fit; the finite differences use as many runs
-        (members / 12 pairs per component, at least 2) and the decay check as many walks.
+        (members / 12 pairs per component) and the decay check as many walks. Each of the
+        sub-ensembles gets at least 9 starts and 2 pairs per component
+        (:func:`mlflc.stability.estimators.jacobians`).
     fd_scale, fit_scale : float
         Finite-difference step and standard deviation of the fit's perturbations, in units of
         the map's roughness (E22).
@@ -125,36 +137,50 @@ class StabilityOptions:
     seed: int = 0
 
     def check(self) -> StabilityOptions:
-        """Raise :class:`StabilityError` for a value out of range; returns self."""
-        positive_ints = {
-            "--members": (self.members, 24),
-            "--decay-steps": (self.decay_steps, 1),
-            "--survive-steps": (self.survive_steps, 1),
-            "--repeats": (self.repeats, 1),
+        """Raise :class:`StabilityError` for a value out of range or work beyond the limits; returns self."""
+        # option: (value, least, most, what the most bounds)
+        counts = {
+            "--members": (self.members, 24, MAX_MEMBERS, "each member is a walk"),
+            "--decay-steps": (self.decay_steps, 1, MAX_WALK_STEPS, "steps of one walk"),
+            "--survive-steps": (self.survive_steps, 1, MAX_WALK_STEPS, "steps of one walk"),
+            "--repeats": (self.repeats, 1, MAX_REPEATS, "walks per candidate disturbance"),
         }
-        for name, (count, least) in positive_ints.items():
+        if self.push is not None:
+            counts["--push-step"] = (self.push.step, 1, MAX_WALK_STEPS, "steps of one walk")
+        if self.basin is not None:
+            counts["--basin-steps"] = (self.basin.steps, 1, MAX_WALK_STEPS, "steps of one walk")
+        for name, (count, least, most, what) in counts.items():
             if int(count) != count or count < least:
                 raise StabilityError(f"stability: {name} must be a whole number >= {least}, got {count}")
-        for name, number in (
-            ("--fd-scale", self.fd_scale),
-            ("--fit-scale", self.fit_scale),
-            ("--load-tol", self.load_tolerance),
-        ):
+            if count > most:
+                raise StabilityError(f"stability: {name} must be at most {most:,} ({what}), got {count:,}")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise StabilityError(f"stability: --seed must be a whole number >= 0, got {self.seed}")
+        positives = [("--fd-scale", self.fd_scale), ("--fit-scale", self.fit_scale)]
+        tolerances = [("--load-tol", self.load_tolerance)]
+        if self.push is not None:
+            positives.append(("--push-duration", self.push.duration))
+            tolerances.append(("--push-tol", self.push.tolerance))
+        for name, number in positives + tolerances:
             if not (math.isfinite(number) and number > 0):
                 raise StabilityError(f"stability: {name} must be > 0, got {number:g}")
+        for name, number in tolerances:
+            if number < MIN_TOLERANCE:
+                raise StabilityError(f"stability: {name} must be >= {MIN_TOLERANCE:g}, got {number:g}")
+        # what: (steps, most)
+        walked = {"--members × --decay-steps": (self.members * self.decay_steps, MAX_STEPS_WALKED)}
         if self.push is not None:
-            p = self.push
-            if int(p.step) != p.step or p.step < 1:
-                raise StabilityError(f"stability: --push-step must be a whole number >= 1, got {p.step}")
-            if not 0 <= p.phase < 1:
+            walked["--push-step + --survive-steps"] = (self.push.step + self.survive_steps, MAX_WALK_STEPS)
+            if not 0 <= self.push.phase < 1:
                 raise StabilityError(
-                    f"stability: --push-phase must be in [0, 1) (a fraction of the step), got {p.phase:g}"
+                    f"stability: --push-phase must be in [0, 1) (a fraction of the step), got {self.push.phase:g}"
                 )
-            for name, number in (("--push-duration", p.duration), ("--push-tol", p.tolerance)):
-                if not (math.isfinite(number) and number > 0):
-                    raise StabilityError(f"stability: {name} must be > 0, got {number:g}")
-        if self.basin is not None and (int(self.basin.steps) != self.basin.steps or self.basin.steps < 1):
-            raise StabilityError(f"stability: --basin-steps must be a whole number >= 1, got {self.basin.steps}")
+        if self.basin is not None:
+            starts = self.basin.x.count * self.basin.y.count
+            walked["the basin's starts × --basin-steps"] = (starts * self.basin.steps, MAX_STEPS_WALKED)
+        for what, (steps, most) in walked.items():
+            if steps > most:
+                raise StabilityError(f"stability: {what} is {steps:,} steps, more than {most:,}")
         return self
 
     def as_dict(self) -> dict:

@@ -14,7 +14,8 @@ the options), written under a temporary name and renamed when complete
     /fixed_point (state)       rad, rad/s; with its standard error, the unit, the scatter, the roughness
     /jacobian_fd /jacobian_fit (state, state_from): in the map's units; *_scaled in units of /unit
     /multipliers_{fd,fit}_{re,im,modulus} (multiplier)
-    /max_modulus_{fd,fit}{,_low,_high}, /largest_gain_*, /spread_*  scalars
+    /max_modulus_{fd,fit}{,_low,_high}, /largest_gain_*, /spread_*, /{fd,fit}_excess_spread  scalars;
+                               max_modulus_* attrs: undetermined (why, or empty)
     /decay_step, /decay_{predicted,observed}{,_sd}, /decay_modulus_power
     /direction (forward, backward), /push_survived /push_failed (direction) N*s   (with --push)
     /payload_survived ... kg, /touchdown_force_survived ... kg                     (if asked)
@@ -24,7 +25,9 @@ the options), written under a temporary name and renamed when complete
 
 from __future__ import annotations
 
+import glob
 import hashlib
+import io
 import json
 from pathlib import Path
 
@@ -32,7 +35,8 @@ import numpy as np
 
 from .. import __version__
 from ..provenance import git_commit, package_versions
-from ..results import atomic_write, file_kind, partial_path, utc_stamp
+from ..results import PARTIAL_SUFFIX, atomic_write, file_kind, utc_stamp
+from ..stored import StoredFile
 from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
 from .options import COMPONENTS, StabilityError, component_offset_key
 
@@ -51,9 +55,14 @@ def output_path(out_dir, experiment, options, moment) -> Path:
     out_dir = Path(out_dir)
     for k in range(1, 10_000):
         path = out_dir / (f"{base}.h5" if k == 1 else f"{base}-{k}.h5")
-        if not path.exists() and not partial_path(path).exists():
+        if not path.exists() and not _being_written(path):
             return path
     raise StabilityError(f"{out_dir}: no free file name for {base}.h5")
+
+
+def _being_written(path: Path) -> bool:
+    """Whether a temporary file of ``path`` exists (:func:`mlflc.results.atomic_write` names them)."""
+    return any(path.parent.glob(f"{glob.escape(path.name)}*{PARTIAL_SUFFIX}"))
 
 
 class _Writer:
@@ -82,15 +91,25 @@ class _Writer:
 
 
 def write_stability(result: StabilityResult, path, created) -> Path:
-    """Write ``result`` to ``path`` (a name from :func:`output_path`) atomically; returns the path."""
+    """Write ``result`` to ``path`` (a name from :func:`output_path`) atomically; returns the path.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists (another process took the name since it was chosen): a stability file
+        is never replaced, and nothing is written.
+    """
     import h5py
 
     path = Path(path)
-    if path.exists():
-        raise StabilityError(f"{path} already exists; a stability file is never overwritten")
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path) as tmp, h5py.File(tmp, "w") as f:
+    # Built in memory, then written in one go: a full disk fails that write with ENOSPC, where
+    # HDF5's own failed writes surface only as errors h5py prints while it frees its objects.
+    image = io.BytesIO()
+    with h5py.File(image, "w") as f:
         _write(_Writer(f), result, created)
+    with atomic_write(path, replace=False) as tmp:
+        Path(tmp).write_bytes(image.getbuffer())
     return path
 
 
@@ -151,9 +170,24 @@ def _write(w: _Writer, r: StabilityResult, created) -> None:
         w.variable(f"multipliers_{label}_re", np.real(m.values), ("multiplier",), "1", f"multipliers (real), {words}")
         w.variable(f"multipliers_{label}_im", np.imag(m.values), ("multiplier",), "1", f"multipliers (imag), {words}")
         w.variable(f"multipliers_{label}_modulus", np.abs(m.values), ("multiplier",), "1", f"|multiplier|, {words}")
-        w.variable(f"max_modulus_{label}", m.max_modulus, (), "1", f"largest |multiplier| on the section, {words}")
-        w.variable(f"max_modulus_{label}_low", m.interval[0], (), "1", f"95 % bootstrap interval, low, {words}")
-        w.variable(f"max_modulus_{label}_high", m.interval[1], (), "1", f"95 % bootstrap interval, high, {words}")
+        w.variable(
+            f"max_modulus_{label}",
+            m.max_modulus,
+            (),
+            "1",
+            f"largest |multiplier| on the section, {words}",
+            undetermined=m.undetermined,  # empty when determined; else why not
+        )
+        interval = "95 % jackknife interval over sub-ensembles"
+        w.variable(f"max_modulus_{label}_low", m.interval[0], (), "1", f"{interval}, low, {words}")
+        w.variable(f"max_modulus_{label}_high", m.interval[1], (), "1", f"{interval}, high, {words}")
+        w.variable(
+            f"{label}_excess_spread",
+            estimate.excess_spread,
+            (),
+            "1",
+            f"variance across sub-ensembles over that of the runs' scatter, {words}",
+        )
         w.variable(f"largest_gain_{label}", m.largest_gain, (), "1", f"largest singular value, scaled, {words}")
         w.variable(f"{label}_runs", estimate.runs, (), "1", f"map evaluations, {words}")
     w.variable("fit_intercept", r.fit.intercept, ("state",), "1", "least-squares constant term, in units of /unit")
@@ -236,49 +270,68 @@ def is_stability_file(path) -> bool:
 def read_stability(path) -> dict:
     """The numbers of a stability file for drawing: attrs, multipliers, basin (or None).
 
-    Raises :class:`StabilityError` for a missing, partial or foreign file.
+    Every dataset read is checked against the layout of :func:`write_stability` first.
+
+    Raises
+    ------
+    StabilityError
+        A missing, partial, foreign or damaged file; the message names the file and the dataset.
     """
     import h5py
 
     path = Path(path)
     if not path.exists():
-        if partial_path(path).exists():
-            raise StabilityError(f"{path}: still being written (or interrupted): only {path.name}.partial exists")
+        if _being_written(path):
+            raise StabilityError(f"{path}: still being written (or interrupted): only a partial file of it exists")
         raise StabilityError(f"{path}: no such stability file")
     if not is_stability_file(path):
         raise StabilityError(f"{path}: not an mlflc stability file (no kind = {KIND!r} attribute)")
     try:
         with h5py.File(path, "r") as f:
-            out = {
-                "attrs": {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()},
-                "multipliers": {
-                    label: f[f"multipliers_{label}_re"][()] + 1j * f[f"multipliers_{label}_im"][()]
-                    for label in ("fd", "fit")
-                },
-                "max_modulus": {
-                    label: (
-                        float(f[f"max_modulus_{label}"][()]),
-                        float(f[f"max_modulus_{label}_low"][()]),
-                        float(f[f"max_modulus_{label}_high"][()]),
-                    )
-                    for label in ("fd", "fit")
-                },
-                "basin": None,
-            }
-            if "basin_outcome" in f:
-                outcome = f["basin_outcome"]
-                out["basin"] = {
-                    "x": f["basin_x"][()],
-                    "y": f["basin_y"][()],
-                    "x_component": f["basin_x"].attrs["component"],
-                    "y_component": f["basin_y"].attrs["component"],
-                    "x_units": f["basin_x"].attrs["units"],
-                    "y_units": f["basin_y"].attrs["units"],
-                    "outcome": outcome[()],
-                    "steps": int(outcome.attrs["steps"]),
-                    "tolerance": float(outcome.attrs["tolerance"]),
-                    "fixed_point_offset": tuple(float(v) for v in outcome.attrs["fixed_point_offset"]),
-                }
-    except (KeyError, OSError) as exc:
-        raise StabilityError(f"{path}: damaged or incomplete stability file ({exc})") from None
+            return _read(StoredFile(f, path, StabilityError, "stability"))
+    except (OSError, RuntimeError) as exc:  # HDF5 cannot read a damaged block
+        raise StabilityError(f"{path}: damaged stability file ({exc})") from None
+
+
+def _read(stability: StoredFile) -> dict:
+    n = len(COMPONENTS)
+    f = stability.f
+    # An estimate the map is too rough for is NaN.
+    out = {
+        "attrs": {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()},
+        "multipliers": {
+            label: stability.array(f"multipliers_{label}_re", (n,), nan=True)
+            + 1j * stability.array(f"multipliers_{label}_im", (n,), nan=True)
+            for label in ("fd", "fit")
+        },
+        "max_modulus": {
+            label: tuple(
+                float(stability.array(f"max_modulus_{label}{end}", (), nan=True)) for end in ("", "_low", "_high")
+            )
+            for label in ("fd", "fit")
+        },
+        "basin": None,
+    }
+    for name in ("title", "verdict"):
+        stability.text(name)
+    stability.experiment("stability")
+    if stability.has("basin_outcome"):
+        x, y = stability.array("basin_x", (None,)), stability.array("basin_y", (None,))
+        for name, axis in (("basin_x", x), ("basin_y", y)):
+            if axis.size < 2 or not (np.diff(axis) > 0).all():
+                stability.fail(f"/{name} is not an increasing axis of at least two offsets")
+        out["basin"] = {
+            "x": x,
+            "y": y,
+            "x_component": stability.text("component", COMPONENTS, of="basin_x"),
+            "y_component": stability.text("component", COMPONENTS, of="basin_y"),
+            "x_units": stability.text("units", of="basin_x"),
+            "y_units": stability.text("units", of="basin_y"),
+            "outcome": stability.array("basin_outcome", (y.size, x.size), "integer", codes=range(len(OUTCOMES))),
+            "steps": stability.integer("steps", 1, of="basin_outcome"),
+            "tolerance": float(stability.numbers("tolerance", of="basin_outcome")),
+            "fixed_point_offset": tuple(
+                float(v) for v in stability.numbers("fixed_point_offset", 2, of="basin_outcome")
+            ),
+        }
     return out
