@@ -23,11 +23,11 @@ import pytest
 import yaml
 
 from conftest import FIG09, ROOT, invoke
-from mlflc import simulation
+from mlflc import simulation, stability
 from mlflc import sweep as sweeps
 from mlflc.cli.app import EXIT_CODES_HELP, ExitCode
 from mlflc.config import ConfigError, load_config
-from mlflc.results import utc_now
+from mlflc.results import atomic_write, utc_now
 from mlflc.status import RunStatus
 from mlflc.sweep import store
 
@@ -133,19 +133,21 @@ def unusable_out(kind: str, tmp_path: Path, small_disk) -> Path:
 
 KINDS = ["a file", "under a file", "read-only", "no permission"]
 #: stability, reproduce and export refused an --out that is a file before this check was added.
-UNUSABLE = [(command, kind) for command in ("run", "sweep-poles") for kind in KINDS] + [
+UNUSABLE = [(command, kind) for command in ("run", "sweep-poles", "plot") for kind in KINDS] + [
     (command, kind) for command in ("stability", "reproduce", "export") for kind in KINDS if kind != "a file"
 ]
 
 
 @pytest.mark.parametrize("command, kind", UNUSABLE)
-def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkeypatch, kind, command):
+def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkeypatch, request, kind, command):
+    import mlflc.plots
     import mlflc.reproduce
     import mlflc.stability
     import mlflc.sweep
     from mlflc.sweep import runner
 
     out = unusable_out(kind, tmp_path, small_disk)
+    run = request.getfixturevalue("short_run") if command == "plot" else None
 
     def no_work(*args, **kwargs):
         raise AssertionError("work started before --out was checked")
@@ -156,9 +158,12 @@ def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkey
         (mlflc.sweep, "make_executor"),
         (mlflc.stability, "analyze"),
         (mlflc.reproduce, "reproduce"),
+        (mlflc.plots, "render"),
     ):
         monkeypatch.setattr(module, name, no_work)
-    if command == "run":
+    if command == "plot":
+        result = invoke("plot", run, "--out", out)
+    elif command == "run":
         result = invoke("run", FIG09, "simulation.duration=600", "--out", out)
     elif command == "sweep-poles":
         result = invoke("sweep-poles", write_spec(tmp_path, duration=600), "--out", out)
@@ -192,6 +197,23 @@ def test_a_run_on_a_full_disk_says_so_in_one_line_and_keeps_nothing(small_disk, 
     assert list((disk / "runs").iterdir()) == []
 
 
+def test_a_run_started_with_stderr_closed_keeps_its_result(tmp_path):
+    # `mlflc run ... 2>&-`: descriptor 2 is free for the first file the run opens.
+    done = subprocess.run(
+        [MLFLC, "run", FIG09, "simulation.duration=0.05", "--out", tmp_path],
+        stdout=subprocess.PIPE,
+        text=True,
+        timeout=PATIENCE,
+        preexec_fn=lambda: os.close(2),
+    )
+    assert done.returncode == ExitCode.OK
+    run_dir = Path(done.stdout.strip())
+    assert sorted(p.name for p in run_dir.iterdir()) == ["config.yaml", "meta.json", "result.h5"]
+    with h5py.File(run_dir / "result.h5") as f:
+        assert f.attrs["status"] == "completed" and f["time"].size > 1
+    assert json.loads((run_dir / "meta.json").read_text())["status"] == "completed"
+
+
 def test_export_on_a_nearly_full_disk_says_so_in_one_line_and_writes_nothing(small_disk):
     disk = small_disk(256)
     fill(disk, 8 * 1024)  # room for the check of --out, not for the three files
@@ -200,6 +222,18 @@ def test_export_on_a_nearly_full_disk_says_so_in_one_line_and_writes_nothing(sma
     assert result.exit_code == ExitCode.ERROR, result.output
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "No space left on device" in lines[0] and "nothing was written" in lines[0], lines
+    assert list(out.iterdir()) == []
+
+
+def test_stability_on_a_nearly_full_disk_says_so_in_one_line_and_keeps_nothing(small_disk):
+    disk = small_disk(256)
+    fill(disk, 8 * 1024)  # room for the check of --out, not for the stability file
+    out = disk / "stability"
+    arguments = ["-q", "stability", FIG09, "--members", "24", "--decay-steps", "2", "--workers", "1", "--out", out]
+    done = subprocess.run([MLFLC, *map(str, arguments)], capture_output=True, text=True, timeout=PATIENCE)
+    assert done.returncode == ExitCode.ERROR, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "No space left on device" in lines[0] and "nothing was kept" in lines[0], lines
     assert list(out.iterdir()) == []
 
 
@@ -265,6 +299,27 @@ def test_a_stop_signal_ends_the_command_in_every_phase_and_leaves_nothing_finish
         assert list(out.iterdir()) == []  # the run directory went with what it held
 
 
+@pytest.mark.parametrize("stopping", [True, False], ids=["on a stop", "otherwise"])
+def test_a_pools_complaint_about_workers_ended_on_a_stop_is_not_shown(monkeypatch, capsys, stopping):
+    # Python 3.11's process pool raises InvalidStateError in its management thread when the workers a
+    # stop ended had futures already cancelled (seen in the plotting phase of the test above).
+    import threading
+    from concurrent.futures import InvalidStateError
+
+    from mlflc import cli
+
+    monkeypatch.setattr(cli, "_received", [signal.SIGINT] if stopping else [])
+    monkeypatch.setattr(threading, "excepthook", cli._thread_exception)
+
+    def complain():
+        raise InvalidStateError("CANCELLED: <Future state=cancelled>")
+
+    thread = threading.Thread(target=complain)
+    thread.start()
+    thread.join()
+    assert ("InvalidStateError" in capsys.readouterr().err) is not stopping
+
+
 #: The most integration steps one kernel call may take: about 20 ms at the kernel's 5 million steps a
 #: second (README, "Speed"), so a stop signal, which acts between calls, ends a walk within 0.5 s
 #: even on a machine ten times slower.
@@ -326,7 +381,167 @@ def test_sweep_workers_end_with_their_client_and_a_pipe_after_it_ends(tmp_path, 
     assert again.exit_code == 0 and json.loads(again.stdout)["ran"] == int(np.sum(status == RunStatus.PENDING))
 
 
-# ----------------------------------------------------------------------------- 3. sweeps: exclusive, in place, checked
+def test_plot_workers_end_with_their_killed_client_and_leave_no_partial_figure(tmp_path, short_run):
+    client = mlflc("plot", short_run, "--kind", "all", "--out", tmp_path / "plots", stdout=subprocess.DEVNULL)
+    workers = []
+    try:
+        wait_for(lambda: len(children_of(client.pid)) >= 2, "two plot workers")
+        workers = children_of(client.pid)
+        client.kill()
+        client.wait(timeout=PATIENCE)
+        wait_for(lambda: not any(alive(pid) for pid in workers), "the plot workers end")
+    finally:
+        for pid in [*workers, client.pid]:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert not list((tmp_path / "plots").glob("*.partial"))
+
+
+def test_a_sweep_whose_stderr_reader_goes_away_ends_with_its_workers(tmp_path):
+    # `mlflc sweep-poles SPEC 2>&1 | head -1`: the progress line after the first finds no reader.
+    spec = write_spec(tmp_path)
+    client = mlflc(
+        "sweep-poles", spec, "--workers", 2, "--out", tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    workers = []
+    try:
+        assert "designs (0 done before)" in client.stderr.readline()
+        workers = children_of(client.pid)
+        client.stderr.close()
+        code = client.wait(timeout=PATIENCE)
+        wait_for(lambda: not any(alive(pid) for pid in workers), "the workers end")
+    except subprocess.TimeoutExpired:
+        raise AssertionError(f"the sweep still ran {PATIENCE} s after its stderr's reader went away") from None
+    finally:
+        for pid in [*workers, client.pid]:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    assert code == ExitCode.ERROR
+    assert np.all(store.check_resumable(tmp_path / "small.h5.partial", sweeps.load_spec(spec)) != RunStatus.PENDING)
+
+
+# ----------------------------------------------------------------------------- 3. exclusive outputs
+
+
+def test_two_writers_of_one_file_never_share_a_temporary_name(tmp_path):
+    target = tmp_path / "figure.png"
+    with atomic_write(target) as first, atomic_write(target) as second:
+        assert first != second
+        first.write_bytes(b"first")
+        second.write_bytes(b"second")
+    assert target.read_bytes() == b"first" and list(tmp_path.iterdir()) == [target]  # the last to complete
+
+
+def test_a_file_written_without_replace_never_replaces_one_made_meanwhile(tmp_path):
+    target = tmp_path / "report.json"
+    with pytest.raises(FileExistsError), atomic_write(target, replace=False) as tmp:
+        tmp.write_text("mine")
+        target.write_text("somebody's")  # another process, meanwhile
+    assert target.read_text() == "somebody's" and list(tmp_path.iterdir()) == [target]
+
+
+def test_two_stability_analyses_started_together_each_keep_their_file(tmp_path):
+    # The same experiment and options in the same second: the same first choice of name.
+    arguments = ["-q", "stability", FIG09, "--members", 24, "--decay-steps", 2, "--workers", 1, "--out", tmp_path]
+    pair = [mlflc(*arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    outputs = [p.communicate(timeout=PATIENCE) for p in pair]
+    assert [p.returncode for p in pair] == [0, 0], outputs
+    files = sorted(Path(out.strip()) for out, _ in outputs)
+    assert files[0] != files[1] and sorted(tmp_path.iterdir()) == files
+    for path in files:
+        assert stability.read_stability(path)
+
+
+def test_two_reproduces_into_one_out_one_writes_and_the_other_is_refused(tmp_path):
+    arguments = ["-q", "reproduce", "--only", "fig09-design", "--members", 2, "--workers", 1, "--out", tmp_path]
+    pair = [mlflc(*arguments, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)]
+    results = [finish(p) for p in pair]
+    assert sorted(code for code, _ in results) == [0, 2], results
+    refused = next(err for code, err in results if code == 2)
+    assert "another reproduce is writing it" in refused or "give --replace" in refused, refused
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html", "report.json", "report.md"]
+    assert json.loads((tmp_path / "report.json").read_text())["claims"]
+
+
+def test_two_exports_into_one_out_one_writes_and_the_other_says_the_files_exist(tmp_path):
+    for trial in range(2):
+        out = tmp_path / f"out{trial}"
+        pair = [
+            mlflc("export", FIG09, "--out", out, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)
+        ]
+        results = [finish(p) for p in pair]
+        assert sorted(code for code, _ in results) == [0, 2], results
+        refused = next(err for code, err in results if code == 2)
+        assert "exists (use --force to replace it)" in refused and len(refused.strip().splitlines()) == 1, refused
+        assert sorted(p.name for p in out.iterdir()) == ["cascade.json", "fsc.fis", "fsc.fll"]
+        assert json.loads((out / "cascade.json").read_text())
+
+
+def test_an_export_waits_for_another_export_into_its_folder(tmp_path):
+    from mlflc.storage import OutputLock
+
+    out = tmp_path / "fsc"
+    out.mkdir()
+    with OutputLock(out / "cascade.json", "export"):
+        process = mlflc("export", FIG09, "--out", out, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        assert "another export is writing it" in process.stderr.readline()
+        assert process.poll() is None and [p.name for p in out.iterdir()] == ["cascade.json.lock"]
+    code, err = finish(process)
+    assert code == ExitCode.OK, err
+    assert sorted(p.name for p in out.iterdir()) == ["cascade.json", "fsc.fis", "fsc.fll"]
+
+
+def test_a_plot_waits_for_another_plot_into_its_folder(tmp_path, short_run):
+    from mlflc.plots import PLOT_LOCK
+    from mlflc.storage import OutputLock
+
+    out = tmp_path / "plots"
+    out.mkdir()
+    with OutputLock(out, "plot", lock=out / PLOT_LOCK):
+        process = mlflc(
+            "plot", short_run, "--kind", "trajectories", "--out", out, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
+        assert "another plot is writing it" in process.stderr.readline()
+        assert process.poll() is None and [p.name for p in out.iterdir()] == [PLOT_LOCK]
+    code, err = finish(process)
+    assert code == ExitCode.OK, err
+    assert [p.name for p in out.iterdir()] == ["trajectories.png"]
+
+
+def test_two_plots_of_one_run_into_one_out_both_write_whole_figures(tmp_path, short_run):
+    from PIL import Image
+
+    out = tmp_path / "plots"
+    arguments = ["-q", "plot", short_run, "--kind", "trajectories", "--kind", "steps", "--out", out]
+    pair = [mlflc(*arguments, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)]
+    results = [finish(p) for p in pair]
+    assert [code for code, _ in results] == [0, 0], results
+    assert sorted(p.name for p in out.iterdir()) == ["steps.png", "trajectories.png"]
+    for figure in out.iterdir():
+        with Image.open(figure) as image:
+            image.verify()
+
+
+def test_two_runs_into_one_out_each_keep_their_directory_and_the_report_is_whole(tmp_path):
+    from xml.etree import ElementTree
+
+    junit = tmp_path / "ci.xml"
+    arguments = ["-q", "run", FIG09, "simulation.duration=0.05", "--out", tmp_path / "runs", "--junit", junit]
+    pair = [mlflc(*arguments, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    outputs = [p.communicate(timeout=PATIENCE) for p in pair]
+    assert [p.returncode for p in pair] == [0, 0], outputs
+    run_dirs = sorted(Path(out.strip()) for out, _ in outputs)
+    assert (
+        run_dirs[0] != run_dirs[1]
+        and sorted(p for p in (tmp_path / "runs").iterdir() if not p.is_symlink()) == run_dirs
+    )
+    for run_dir in run_dirs:
+        assert sorted(p.name for p in run_dir.iterdir()) == ["config.yaml", "meta.json", "result.h5"]
+    assert ElementTree.parse(junit).getroot().find(".//testcase") is not None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ci.xml", "runs"]
+
+
+# ----------------------------------------------------------------------------- sweeps: exclusive, in place, checked
 
 
 def test_identical_sweeps_started_together_one_runs_and_the_other_is_refused(tmp_path):
@@ -345,13 +560,13 @@ def test_identical_sweeps_started_together_one_runs_and_the_other_is_refused(tmp
 
 
 def test_a_sweep_held_by_another_process_is_refused_with_its_owner(tmp_path):
-    from mlflc.sweep.lock import OutputLock
+    from mlflc.storage import OutputLock
 
     spec = write_spec(tmp_path)
     plan = sweeps.load_spec(spec)
     final, partial = sweeps.output_paths(plan, tmp_path / "out")
     final.parent.mkdir()
-    with OutputLock(final):
+    with OutputLock(final, "sweep"):
         result = invoke("sweep-poles", spec, "--out", final.parent)
     assert result.exit_code == 2, result.output
     assert f"pid {os.getpid()}" in result.stderr and "another sweep is writing it" in result.stderr

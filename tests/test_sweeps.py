@@ -284,6 +284,15 @@ def test_top_lists_the_best_completed_designs(small_sweep):
     assert result.exit_code == 2 and "unknown metric 'speed'" in result.stderr
 
 
+def test_by_without_top_is_refused_before_the_sweep_runs(tmp_path):
+    spec = write_spec(tmp_path, small_spec())
+    result = invoke("sweep-poles", spec, "--by", "performance_index", "--workers", 1, "--out", tmp_path / "sweeps")
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("sweep-poles: --by ranks the designs --top K lists; give --top K"), result.stderr
+    assert f"or run {spec} without --by" in result.stderr and len(result.stderr.splitlines()) == 1
+    assert not (tmp_path / "sweeps").exists()
+
+
 def test_experiment_from_row_rebuilds_designs_and_rejects_bad_input(small_sweep, tmp_path):
     _, path, _, _ = small_sweep
     named = sweeps.experiment_from_row(path, 1)

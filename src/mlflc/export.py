@@ -48,6 +48,7 @@ import numpy as np
 
 from . import __version__, design, fuzzy
 from .results import COORDINATES, atomic_write
+from .storage import OutputLock
 
 #: The node formats, by file suffix.
 FORMATS = ("fll", "fis")
@@ -357,7 +358,8 @@ def export_controller(
 
     All files are written under temporary names (:func:`mlflc.results.atomic_write`) and
     renamed only when every one is complete, so a failure while writing leaves none of them;
-    an existing file is an error unless ``force``.
+    an existing file is an error unless ``force``. An export into the same folder by another
+    process is waited for (:class:`mlflc.storage.OutputLock`).
 
     Parameters
     ----------
@@ -387,12 +389,14 @@ def export_controller(
     description = cascade_description(
         scaling_factors, gains, labels, levels, {f: f"{NODE_STEM}.{f}" for f in formats}, poles, normalization
     )
-    existing = [p for p in paths if p.exists()]
-    if existing and not force:
-        raise FileExistsError(f"{existing[0]}: exists (use --force to replace it)")
     texts = [*node_texts.values(), json.dumps(description, indent=2, ensure_ascii=False) + "\n"]
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     with ExitStack() as stack:
+        # One export at a time into the folder: a second one waits, then finds the files there.
+        stack.enter_context(OutputLock(paths[-1], "export", wait=True))
+        existing = [p for p in paths if p.exists()]
+        if existing and not force:
+            raise FileExistsError(f"{existing[0]}: exists (use --force to replace it)")
         for path, text in zip(paths, texts):
             tmp = stack.enter_context(atomic_write(path))
             Path(tmp).write_text(text, encoding="utf-8")

@@ -1,7 +1,9 @@
 """Progress on stderr: a rich progress bar on a terminal, plain lines in logs and pipes.
 
-Sweeps, ensembles and long runs report through the same three calls: ``start``,
-``advance`` and ``close``.
+Sweeps, ensembles, long runs and plots of several runs report through the same three calls:
+``start``, ``advance`` and ``close``. What is counted (``designs``, ``figures``) is the ``unit``;
+``tally`` shows what was done before this session and what failed (a sweep's; figures are
+neither resumed nor counted as failures).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any
 class BarProgress:
     """A rich progress bar with ETA (for a terminal)."""
 
-    def __init__(self, name: str, stream):
+    def __init__(self, name: str, stream, unit: str = "designs", tally: bool = True):
         from rich.console import Console
         from rich.progress import (
             BarColumn,
@@ -24,13 +26,13 @@ class BarProgress:
             TimeRemainingColumn,
         )
 
-        self._name = name
+        self._name, self._unit, self._tally = name, unit, tally
         self._bar = Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("{task.percentage:>3.0f}%"),
-            TextColumn("{task.fields[failed]} failed"),
+            *([TextColumn("{task.fields[failed]} failed")] if tally else []),
             TimeElapsedColumn(),
             TextColumn("ETA"),
             TimeRemainingColumn(),
@@ -40,7 +42,9 @@ class BarProgress:
 
     def start(self, total: int, done: int, failed: int, label: str) -> None:
         self._bar.start()
-        self._bar.console.print(f"{self._name}: {total} designs ({done} done before) on {label}")
+        self._bar.console.print(
+            f"{self._name}: {total} {self._unit}{f' ({done} done before)' * self._tally} on {label}"
+        )
         self._task = self._bar.add_task(self._name, total=total, completed=done, failed=failed)
 
     def advance(self, done: int, failed: int) -> None:
@@ -53,13 +57,14 @@ class BarProgress:
 class LineProgress:
     """Plain progress lines every ``interval`` seconds (for logs and pipes)."""
 
-    def __init__(self, name: str, stream, interval: float = 10.0):
+    def __init__(self, name: str, stream, interval: float = 10.0, unit: str = "designs", tally: bool = True):
         self._name, self._stream, self._interval = name, stream, interval
+        self._unit, self._tally = unit, tally
 
     def start(self, total: int, done: int, failed: int, label: str) -> None:
         self._total, self._done, self._failed, self._first = total, done, failed, done
         self._started = self._last = time.monotonic()
-        self._print(f"{self._name}: {total} designs ({done} done before) on {label}")
+        self._print(f"{self._name}: {total} {self._unit}{f' ({done} done before)' * self._tally} on {label}")
 
     def advance(self, done: int, failed: int) -> None:
         self._done += done
@@ -76,18 +81,21 @@ class LineProgress:
         elapsed = now - self._started
         rate = (self._done - self._first) / elapsed if elapsed > 0 else 0.0
         eta = f"{(self._total - self._done) / rate:.0f} s" if rate > 0 else "?"
+        failed = f"{self._failed} failed, " if self._tally else ""
         return (
-            f"{self._name}: {self._done}/{self._total} designs ({100 * self._done / max(self._total, 1):.0f}%), "
-            f"{self._failed} failed, {rate:.1f} designs/s, ETA {eta}"
+            f"{self._name}: {self._done}/{self._total} {self._unit} ({100 * self._done / max(self._total, 1):.0f}%), "
+            f"{failed}{rate:.1f} {self._unit}/s, ETA {eta}"
         )
 
     def _print(self, line: str) -> None:
         print(line, file=self._stream, flush=True)
 
 
-def progress_for(name: str, stream):
-    """A :class:`BarProgress` when ``stream`` is a terminal, else :class:`LineProgress`."""
-    return BarProgress(name, stream) if stream.isatty() else LineProgress(name, stream)
+def progress_for(name: str, stream, unit: str = "designs", tally: bool = True):
+    """A :class:`BarProgress` when ``stream`` is a terminal, else :class:`LineProgress`, counting ``unit``."""
+    if stream.isatty():
+        return BarProgress(name, stream, unit, tally)
+    return LineProgress(name, stream, unit=unit, tally=tally)
 
 
 #: A run's progress bar appears only once the run has taken this long (s): short runs stay quiet.
@@ -100,11 +108,12 @@ COMPILE_NOTICE_AFTER = 1.5
 class RunProgress:
     """Progress of one run for :func:`mlflc.simulation.run_kernel`: called with the simulated
     time reached after each segment; ``compiling()`` is called (from a timer thread) when the
-    kernel's first call is still compiling after :data:`COMPILE_NOTICE_AFTER` s.
+    kernel's first call is still compiling after :data:`COMPILE_NOTICE_AFTER` s, and
+    ``building(seconds)`` and ``built(seconds)`` around the kernel's build ahead of time
+    (:func:`mlflc.aot.build`).
 
     A rich bar on ``stream`` when it is a terminal and the run has taken more than
-    :data:`RUN_BAR_AFTER` s; nothing otherwise. The compile notice is one line, on a terminal
-    or not.
+    :data:`RUN_BAR_AFTER` s; nothing otherwise. Each notice is one line, on a terminal or not.
     """
 
     def __init__(self, name: str, duration: float, stream, notices: bool = True):
@@ -114,12 +123,20 @@ class RunProgress:
         self._task: Any = None
 
     def compiling(self) -> None:
+        self._notice("compiling the kernel for this machine (once; a minute or more) …")
+
+    def building(self, compile_seconds: float) -> None:
+        self._notice(
+            f"kernel ready after {compile_seconds:.0f} s; now building it ahead of time into an extension module, "
+            "so that later runs start without numba's compiler (once) …"
+        )
+
+    def built(self, seconds: float) -> None:
+        self._notice(f"kernel built ahead of time in {seconds:.0f} s")
+
+    def _notice(self, text: str) -> None:
         if self._notices:
-            print(
-                f"{self._name}: compiling the kernel for this machine (once; about a minute) …",
-                file=self._stream,
-                flush=True,
-            )
+            print(f"{self._name}: {text}", file=self._stream, flush=True)
 
     def __call__(self, simulated: float) -> None:
         if self._bar is None:

@@ -178,6 +178,31 @@ def parse(text: str) -> Any:
         raise YAMLInputError(f"nested more than {MAX_YAML_DEPTH} levels deep") from None
 
 
+def key_line(text: str, path: list) -> int | None:
+    """The line (from 1) where the YAML ``text`` writes the key at ``path`` (keys and list indices).
+
+    None where the text does not write it plainly: the key is not there (it came from an
+    override), or the way to it goes through an alias or a merge key.
+    """
+    try:
+        node = yaml.compose(text, Loader=_BoundedLoader)
+    except yaml.YAMLError:
+        return None
+    line = None
+    for part in path:
+        if isinstance(part, int) and isinstance(node, yaml.SequenceNode) and part < len(node.value):
+            node = node.value[part]
+            continue
+        if isinstance(part, str) and isinstance(node, yaml.MappingNode):
+            pair = next((pair for pair in node.value if pair[0].value == part), None)
+            if pair is not None:
+                line = pair[0].start_mark.line + 1
+                node = pair[1]
+                continue
+        return None
+    return line
+
+
 def read_text(path: Path) -> str:
     """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES`, checked before reading.
 

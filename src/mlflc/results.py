@@ -4,7 +4,8 @@
 xarray (``engine="h5netcdf"``), netCDF4 and ``ncdump`` all read it::
 
     /                 attrs: Conventions, title, mlflc_version, created_utc, config_yaml,
-                      config_sha256, status
+                      config_sha256, status, kernel_build (JSON: which build ran the kernel,
+                      :func:`mlflc.aot.build_of`)
     /time             (time,)  s, the unlimited dimension of every series
     /link /motor /xy  coordinates: stance, torso, swing; ankle, hip_torso, hip_swing; x, y
     /q /q_ref         (time, link)  rad    [stance, torso, swing], current support frame
@@ -37,6 +38,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import secrets
 import shutil
 import time
 from contextlib import contextmanager
@@ -49,7 +51,15 @@ from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .provenance import git_commit, package_versions
 from .status import LINKS, MOTORS
-from .storage import StorageError, close_hdf5, discard_hdf5, raise_if_stopped, storage_reason, unfinished
+from .storage import (
+    StorageError,
+    close_hdf5,
+    discard_hdf5,
+    raise_if_stopped,
+    rename_into_place,
+    storage_reason,
+    unfinished,
+)
 
 #: Suffix of a file being written; readers recognise it as "not finished".
 PARTIAL_SUFFIX = ".partial"
@@ -148,19 +158,22 @@ def file_kind(path) -> str | None:
 
 
 @contextmanager
-def atomic_write(path, tmp=None):
-    """Write a file under ``tmp`` (default :func:`partial_path`) and rename it to ``path`` when the block succeeds.
+def atomic_write(path, tmp=None, replace: bool = True):
+    """Write a file under ``tmp`` (default: a name no other writer uses), renamed to ``path`` when the block succeeds.
 
     Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
-    was requested meanwhile, the temporary file is removed and ``path`` is untouched.
+    was requested meanwhile, the temporary file is removed and ``path`` is untouched. With
+    ``replace`` false an existing ``path`` is never replaced, whatever another process does
+    meanwhile: FileExistsError is raised instead.
     """
     path = Path(path)
-    tmp = partial_path(path) if tmp is None else Path(tmp)
+    own = f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}{PARTIAL_SUFFIX}"  # <name>.<pid>-<random>.partial
+    tmp = path.with_name(own) if tmp is None else Path(tmp)
     unfinished.add(tmp)
     try:
         yield tmp
         raise_if_stopped()
-        os.replace(tmp, path)
+        rename_into_place(tmp, path, replace)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -374,8 +387,12 @@ class RunWriter:
         self._step_rows.append({"step": np.arange(first, first + len(rows["time"])), **rows})
         self.write_seconds += time.perf_counter() - start
 
-    def finish(self, status: str, metrics: dict, design: dict, ensemble=None) -> Path:
-        """Write the design and metrics (and an ensemble's), close the file and rename it to ``result.h5``."""
+    def finish(self, status: str, metrics: dict, design: dict, ensemble, kernel_build: dict) -> Path:
+        """Write the design and metrics (and ``ensemble``'s, if any), close the file and rename it to ``result.h5``.
+
+        ``kernel_build`` (:func:`mlflc.aot.build_of`'s record of the build that ran the kernel)
+        goes into the ``kernel_build`` attribute, as JSON.
+        """
         start = time.perf_counter()
         self._series_rows.flush()
         self._step_rows.flush()
@@ -394,6 +411,7 @@ class RunWriter:
         if ensemble is not None and ensemble.members > 1:
             write_ensemble(f.create_group("ensemble"), ensemble, self._scales)
         f.attrs["status"] = status
+        f.attrs["kernel_build"] = json.dumps(kernel_build)
         close_hdf5(f, self)
         raise_if_stopped()
         os.replace(self.partial, self.path)
@@ -458,17 +476,6 @@ def write_ensemble(group, ensemble, scales: dict) -> None:
         _describe(ds, metric.unit, f"{metric.description}: median, quartiles, min, max over the members")
 
 
-def read_metrics(group) -> dict:
-    """The metrics of a run file's ``/metrics`` group (vectors as arrays, ``steps`` as int)."""
-    out = {}
-    for name in METRICS_BY_NAME:
-        if name not in group:
-            continue
-        value = group[name][()]
-        out[name] = int(value) if name == "steps" else (float(value) if np.ndim(value) == 0 else np.asarray(value))
-    return out
-
-
 # ----------------------------------------------------------------------------- run directories
 
 
@@ -526,7 +533,7 @@ def run_simulation_into(
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
         raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
-        writer.finish(raw["status"], values, design_record(experiment), ensemble)
+        writer.finish(raw["status"], values, design_record(experiment), ensemble, raw["kernel_build"])
         write_seconds, writer = writer.write_seconds, None
         meta = {
             "mlflc_version": __version__,
@@ -538,6 +545,7 @@ def run_simulation_into(
             "status": raw["status"],
             "config_sha256": experiment.sha256(),
             "timings_s": {"kernel": raw["wall_time"], "write": write_seconds},
+            "kernel_build": raw["kernel_build"],
         }
         write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
     except BaseException as exc:

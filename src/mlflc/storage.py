@@ -6,6 +6,8 @@
   catches a KeyboardInterrupt that Python lost), and an exit that cannot wait removes what is
   :data:`unfinished` (:func:`remove_unfinished`); what a stopped command says about how to
   continue is registered in advance (:func:`note_when_stopped`), so that such an exit says it too.
+* A second process: :class:`OutputLock` gives one process at a time the outputs it writes
+  (a sweep's file, a report, a folder of figures or exported files), whatever the timing.
 * HDF5 after a failed write: :func:`close_hdf5` and :func:`discard_hdf5` close a file without
   the error flood or the crash that h5py gives when a full disk broke HDF5's cache.
 
@@ -15,15 +17,25 @@ Only the standard library is imported, so that the command line can load this at
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
 import shutil
+import socket
+import sys
+import time
+import warnings
 from contextlib import suppress
+from datetime import UTC, datetime
 from pathlib import Path
 
 
 class OutputError(Exception):
     """An output folder that cannot be used (a file, not writable, read-only); the message is for the user."""
+
+
+class OutputBusy(OutputError):
+    """Another process is writing the outputs (:class:`OutputLock`); the message names it."""
 
 
 class StorageError(Exception):
@@ -82,6 +94,26 @@ def remove_unfinished() -> None:
 def storage_reason(exc: OSError) -> str:
     """One line for a failed write: the system's words for its errno (HDF5's own messages run over lines)."""
     return os.strerror(exc.errno) if exc.errno else (str(exc).splitlines() or [type(exc).__name__])[0]
+
+
+def rename_into_place(tmp: Path, path: Path, replace: bool) -> None:
+    """Rename ``tmp`` to ``path``; without ``replace`` not over an existing ``path`` (FileExistsError instead).
+
+    Without ``replace`` the rename is one step (a hard link) where the file system has them.
+    """
+    if replace:
+        os.replace(tmp, path)
+        return
+    try:
+        os.link(tmp, path)  # creating a name fails if it exists: no second writer can slip in between
+    except FileExistsError:
+        raise FileExistsError(errno.EEXIST, "exists", str(path)) from None
+    except OSError:  # a file system without hard links: check, then rename
+        if path.exists():
+            raise FileExistsError(errno.EEXIST, "exists", str(path)) from None
+        os.replace(tmp, path)
+        return
+    tmp.unlink()
 
 
 def check_output_folder(folder, option: str = "--out") -> Path:
@@ -150,3 +182,158 @@ def discard_hdf5(file, *holders) -> None:
         file.close()
     except (OSError, RuntimeError):
         _unclosable.append((file, holders))
+
+
+#: How long a writer waits for the workers of a dead client to release its outputs' lock, s.
+ORPHAN_WAIT = 3.0
+
+
+class OutputLock:
+    """Exclusive ownership of a writer's outputs: a lock file, locked while this process works on them.
+
+    The claim is an ``flock`` on the lock file (default ``<final>.lock``), which the kernel
+    releases when its process ends however it ends (even SIGKILL), so a second writer of the
+    same outputs is refused (:class:`OutputBusy`), or with ``wait`` waits for the first to end,
+    whatever the timing; a lock file left by a process that died is stale by definition: it is
+    taken over (:attr:`previous` says whose it was). The file says who holds it (pid, host,
+    start time, command) for the refusal's message. Forked workers share the lock, so a writer
+    counts as running until its last worker is gone.
+
+    Parameters
+    ----------
+    final : Path
+        What is written: a file, or a folder of files.
+    writer : str
+        What the writer is called in messages ("sweep", "plot", ...).
+    wait : bool
+        Wait for another process's lock instead of refusing.
+    lock : Path, optional
+        The lock file, when ``<final>.lock`` is not where it belongs (inside a folder ``final``).
+    """
+
+    def __init__(self, final, writer: str, wait: bool = False, lock=None):
+        self.final = Path(final)
+        self.path = self.final.with_name(self.final.name + ".lock") if lock is None else Path(lock)
+        self.writer = writer
+        self.wait = wait
+        #: The owner record of a stale lock this process took over, else None.
+        self.previous: dict | None = None
+        self._fd: int | None = None
+
+    def __enter__(self) -> OutputLock:
+        import fcntl
+
+        deadline = time.monotonic() + ORPHAN_WAIT
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise OutputError(f"{self.path}: cannot create it ({storage_reason(exc)}); use another --out") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                owner = _owner(os.pread(fd, 4096, 0))
+                if self.wait:
+                    self._wait_for(fd, owner)
+                    continue
+                os.close(fd)
+                if _orphaned(owner) and time.monotonic() < deadline:
+                    time.sleep(0.05)  # its client died; its workers end within a moment and release the lock
+                    continue
+                gone = " (its client is gone, its workers still run)" if _orphaned(owner) else ""
+                raise OutputBusy(
+                    f"{self.final}: another {self.writer} is writing it ({_owner_text(owner)}{gone}); "
+                    "wait for it to end, or use another --out"
+                ) from None
+            except OSError as exc:
+                os.close(fd)
+                raise OutputError(f"{self.path}: cannot lock it ({storage_reason(exc)}); use another --out") from None
+            try:
+                current = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                current = False
+            if current:
+                break
+            os.close(fd)  # its owner removed it between our open and our lock: claim the new one
+        self._fd = fd
+        try:
+            previous = os.pread(fd, 4096, 0)
+            record = {
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "started_utc": datetime.now(UTC).isoformat(),
+                "argv": sys.argv,
+            }
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps(record).encode(), 0)
+        except OSError as exc:
+            self.__exit__()
+            raise OutputError(f"{self.path}: cannot write it ({storage_reason(exc)}); use another --out") from None
+        self.previous = _owner(previous)
+        return self
+
+    def _wait_for(self, fd: int, owner: dict | None) -> None:
+        """Say whom this process waits for (a warning), wait until it ends, then let go of ``fd``.
+
+        The lock is then taken again from the start: its owner removes the file it held.
+        """
+        import fcntl
+
+        warnings.warn(
+            f"{self.final}: another {self.writer} is writing it ({_owner_text(owner)}); waiting for it to end",
+            stacklevel=3,
+        )
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot lock it ({storage_reason(exc)}); use another --out") from None
+        finally:
+            os.close(fd)  # a stop signal while waiting ends the wait too
+
+    def __exit__(self, *exc_info) -> None:
+        if self._fd is None:
+            return
+        try:
+            if os.path.samestat(os.fstat(self._fd), os.stat(self.path)):
+                os.unlink(self.path)  # before unlocking: a process waiting on this file sees it is gone
+        except FileNotFoundError:
+            pass
+        os.close(self._fd)
+        self._fd = None
+
+    def took_over(self) -> str | None:
+        """A note on the stale lock this process took over, if it did."""
+        if self.previous is None:
+            return None
+        return (
+            f"took over the lock {self.path} of a {self.writer} that is no longer running "
+            f"({_owner_text(self.previous)})"
+        )
+
+
+def _orphaned(owner: dict | None) -> bool:
+    """Whether the lock's recorded owner was a process of this host that no longer runs."""
+    if owner is None or owner.get("host") != socket.gethostname() or not isinstance(owner.get("pid"), int):
+        return False
+    try:
+        os.kill(owner["pid"], 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False
+
+
+def _owner(data: bytes) -> dict | None:
+    try:
+        owner = json.loads(data) if data else None
+    except ValueError:
+        return None
+    return owner if isinstance(owner, dict) else None
+
+
+def _owner_text(data) -> str:
+    owner = _owner(data) if isinstance(data, bytes) else data
+    if owner is None:
+        return "a process that is starting up"
+    return f"pid {owner.get('pid')} on {owner.get('host')}, since {owner.get('started_utc')}"

@@ -6,21 +6,31 @@
 ``worker``     what runs in a worker process: a batch of designs, metrics only
 ``executors``  a local process pool or a Dask cluster
 ``store``      the sweep file: create, write rows in place, check before resuming
-``lock``       exclusive ownership of a sweep's outputs (a lock file held with flock)
 ``runner``     batches to the executor, rows into the file as they arrive
 ``query``      reading the file: a metric's column, the best designs, one design
 =============  ================================================================
 """
 
 from .executors import WorkersLost, available_cores, make_executor
-from .query import experiment_from_row, metric_column, poles_text, ranked_rows, text, top_designs
+from .query import (
+    SweepColumns,
+    experiment_from_row,
+    metric_column,
+    poles_text,
+    ranked_rows,
+    read_columns,
+    text,
+    top_designs,
+)
 from .runner import SweepSummary, run_sweep
 from .spec import Axis, SweepError, SweepPlan, load_spec, plan_from_data
-from .store import KIND, open_sweep, output_paths
+from .store import KIND, MODES, open_sweep, output_paths
 
 __all__ = [
     "KIND",
+    "MODES",
     "Axis",
+    "SweepColumns",
     "SweepError",
     "SweepPlan",
     "SweepSummary",
@@ -35,6 +45,7 @@ __all__ = [
     "plan_from_data",
     "poles_text",
     "ranked_rows",
+    "read_columns",
     "run_sweep",
     "text",
     "top_designs",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +11,11 @@ import yaml
 from .. import __version__
 from ..config import Experiment
 from ..design import format_poles
-from ..metrics import RANKING_METRIC, parse_metric_key, select
+from ..metrics import METRICS, RANKING_METRIC, parse_metric_key, select
 from ..status import LINKS, MOTORS, RunStatus
+from ..stored import StoredFile
 from .spec import SweepError, plan_from_data
-from .store import open_sweep
+from .store import STATUS_CODES, open_sweep
 
 
 def text(value) -> str:
@@ -22,17 +23,77 @@ def text(value) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
-def metric_column(f, metric: str, source) -> tuple[np.ndarray, str, bool, str]:
-    """``(values, label, lower_is_better, units)`` of a metric in an open sweep file.
+@dataclass(frozen=True)
+class SweepColumns:
+    """Every column of a sweep file, read and checked (:func:`read_columns`).
+
+    Attributes
+    ----------
+    rows : int
+        The number of designs.
+    axes : list of str
+        The swept keys, in the spec's order (root attribute ``axes``).
+    columns : dict of str to ndarray
+        ``name`` and ``message`` (str), ``status`` (codes of :class:`mlflc.status.RunStatus`),
+        ``poles_re``, ``poles_im`` (rows, 5), every metric (rows,) or (rows, 3), ``rk4_steps``,
+        ``t_end``, and each axis (numbers, or text as str).
+    """
+
+    rows: int
+    axes: list
+    columns: dict
+
+
+def _axis_column(sweep: StoredFile, key: str, n: int) -> np.ndarray:
+    stored_as_text = getattr(sweep.f.get(key), "dtype", np.dtype(float)).kind in "OSU"
+    return sweep.array(key, (n,), "text" if stored_as_text else "number", nan=True)
+
+
+def read_columns(f, path) -> SweepColumns:
+    """Read every column of an open sweep file (from :func:`mlflc.sweep.open_sweep`), each checked
+    against the layout of :mod:`mlflc.sweep.store`.
+
+    Raises
+    ------
+    SweepError
+        A missing or misshapen column, a dtype the writer does not write, a status that is not
+        one of the legend's codes, or a root attribute ``axes`` that is not a JSON list of the
+        axes' dataset names; the message names the file and the dataset.
+    """
+    sweep = StoredFile(f, path, SweepError, "sweep")
+    n = int(sweep.array("design", (None,), "integer").size)
+    axes = sweep.json("axes")
+    if not isinstance(axes, list) or not all(isinstance(key, str) for key in axes):
+        sweep.fail("root attribute 'axes' is not a JSON list of dataset names")
+    columns = {
+        "name": sweep.array("name", (n,), "text"),
+        "message": sweep.array("message", (n,), "text"),
+        "status": sweep.array("status", (n,), "integer", codes=STATUS_CODES),
+        "rk4_steps": sweep.array("rk4_steps", (n,), "integer"),
+        "t_end": sweep.array("t_end", (n,), nan=True),
+    }
+    for name in ("poles_re", "poles_im"):
+        columns[name] = sweep.array(name, (n, 5), nan=True)
+    for metric in METRICS:
+        # NaN where a row has no result; a design that diverged may have any value.
+        shape = (n, 3) if metric.is_vector else (n,)
+        columns[metric.name] = sweep.array(metric.name, shape, nan=True, inf=True, bounded=False)
+    columns |= {key: _axis_column(sweep, key, n) for key in axes}
+    return SweepColumns(n, axes, columns)
+
+
+def metric_column(sweep: SweepColumns, metric: str, source) -> tuple[np.ndarray, str, bool, str]:
+    """``(values, label, lower_is_better, units)`` of a metric of a sweep file's columns.
 
     ``metric`` is a scalar metric, ``NAME[i]`` for one joint of a vector metric, or a vector
-    metric's ``NAME`` for its worst joint (:func:`mlflc.metrics.select`).
+    metric's ``NAME`` for its worst joint (:func:`mlflc.metrics.select`). Values are NaN where
+    a row has none (pending, failed).
     """
     try:
         known, index = parse_metric_key(metric)
     except ValueError as exc:
         raise SweepError(f"{source}: {exc}") from None
-    values = select(f[known.name][:], known, index)
+    values = select(sweep.columns[known.name], known, index)
     if not known.is_vector:
         label = known.name
     elif index is None:
@@ -72,30 +133,28 @@ def top_designs(path, k: int, by: str = RANKING_METRIC) -> list[dict]:
         and ``poles`` (text), best first.
     """
     with open_sweep(path) as f:
-        values, label, lower, _ = metric_column(f, by, path)
-        status = f["status"][:]
-        walked = (status == RunStatus.COMPLETED) & np.isfinite(values)
-        order = ranked_rows(values, walked, lower)[: min(k, int(walked.sum()))]
-        axes = json.loads(f.attrs["axes"])
-        columns = {key: f[key][:] for key in axes}
-        names = f["name"][:]
-        poles_re, poles_im = f["poles_re"][:], f["poles_im"][:]
-        return [
-            {
-                "rank": rank,
-                "row": int(row),
-                "name": text(names[row]),
-                "status": RunStatus(int(status[row])).label,
-                "value": float(values[row]),
-                "metric": label,
-                "axes": {
-                    key: (text(columns[key][row]) if columns[key].dtype.kind in "OS" else float(columns[key][row]))
-                    for key in axes
-                },
-                "poles": poles_text(poles_re[row], poles_im[row]),
-            }
-            for rank, row in enumerate(order, start=1)
-        ]
+        sweep = read_columns(f, path)
+    values, label, lower, _ = metric_column(sweep, by, path)
+    columns = sweep.columns
+    status = columns["status"]
+    walked = (status == RunStatus.COMPLETED) & np.isfinite(values)
+    order = ranked_rows(values, walked, lower)[: min(k, int(walked.sum()))]
+    return [
+        {
+            "rank": rank,
+            "row": int(row),
+            "name": columns["name"][row],
+            "status": RunStatus(int(status[row])).label,
+            "value": float(values[row]),
+            "metric": label,
+            "axes": {
+                key: columns[key][row] if columns[key].dtype == object else float(columns[key][row])
+                for key in sweep.axes
+            },
+            "poles": poles_text(columns["poles_re"][row], columns["poles_im"][row]),
+        }
+        for rank, row in enumerate(order, start=1)
+    ]
 
 
 def experiment_from_row(path, row: int) -> Experiment:
@@ -123,21 +182,28 @@ def experiment_from_row(path, row: int) -> Experiment:
     """
     path = Path(path)
     with open_sweep(path) as f:
-        n = int(f["design"].shape[0])
+        sweep = read_columns(f, path)
+        n = sweep.rows
         if isinstance(row, bool) or not isinstance(row, (int, np.integer)) or not 0 <= row < n:
             raise SweepError(f"{path}: row {row} does not exist (the sweep has rows 0-{n - 1})")
-        spec = yaml.safe_load(f.attrs["spec_yaml"])
-        stored_base = f.attrs["base_config_sha256"]
-        values = {key: f[key][row] for key in json.loads(f.attrs["axes"])}
+        stored = StoredFile(f, path, SweepError, "sweep")
+        try:
+            spec = yaml.safe_load(stored.text("spec_yaml"))
+        except yaml.YAMLError:
+            stored.fail("root attribute 'spec_yaml' is not YAML")
+        if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
+            stored.fail("root attribute 'spec_yaml' is not a sweep spec with a name")
+        stored_base = stored.text("base_config_sha256")
+    values = {key: sweep.columns[key][row] for key in sweep.axes}
     plan = plan_from_data(spec, str(path), None, spec["name"])
     if plan.base.sha256() != stored_base:
         raise SweepError(
             f"{path}: the sweep's base experiment resolves differently in mlflc {__version__}; "
             "its designs cannot be rebuilt exactly"
         )
+    if sorted(values) != sorted(a.key for a in plan.axes):
+        raise SweepError(f"{path}: damaged sweep file (root attribute 'axes' does not name the spec's axes)")
     row = int(row)
     if row < len(plan.named):
         return plan.experiment(row)
-    return plan.experiment(
-        row, [(a.key, a.python(text(values[a.key]) if a.text else values[a.key])) for a in plan.axes]
-    )
+    return plan.experiment(row, [(a.key, a.python(values[a.key])) for a in plan.axes])

@@ -5,7 +5,7 @@ started once with the kernel loaded, single-threaded numerics; see :mod:`mlflc.s
 to a Dask cluster (``scheduler`` = ``tcp://HOST:PORT``, or ``local-dask`` for a LocalCluster on
 127.0.0.1). Workers return arrays; only the client writes the file, and at most two batches
 per worker are in flight.
-The outputs are claimed first (:class:`mlflc.sweep.lock.OutputLock`: a second sweep into
+The outputs are claimed first (:class:`mlflc.storage.OutputLock`: a second sweep into
 them is refused). Finished rows are written into the ``.partial`` file in place, batch by
 batch, the status last, so a sweep stopped in any way (Ctrl-C, SIGTERM, a killed client, a
 lost worker, a full disk) continues with ``resume=True`` without redoing them; resuming is
@@ -31,10 +31,9 @@ import numpy as np
 from ..metrics import RANKING_METRIC
 from ..results import utc_now
 from ..status import FAILED_STATUSES, RunStatus
-from ..storage import StorageError, check_output_folder, close_hdf5, raise_if_stopped, storage_reason
+from ..storage import OutputLock, StorageError, check_output_folder, close_hdf5, raise_if_stopped, storage_reason
 from . import worker
 from .executors import make_executor
-from .lock import OutputLock
 from .query import poles_text, text
 from .spec import SweepError, SweepPlan
 from .store import (
@@ -205,10 +204,11 @@ def run_sweep(
     ------
     ConfigError
         The output exists (a sweep never overwrites a file: use ``resume``, another
-        ``out_dir`` or delete it), another process is writing it, the partial file belongs to
-        another spec or is inconsistent, or the executor cannot start.
+        ``out_dir`` or delete it), the partial file belongs to another spec or is
+        inconsistent, or the executor cannot start.
     OutputError
-        ``out_dir`` cannot be used (a file, not writable).
+        ``out_dir`` cannot be used (a file, not writable), or another process is writing the
+        outputs (:class:`~mlflc.storage.OutputBusy`).
     StorageError
         A write failed (a full disk); the partial file keeps every finished row.
     WorkersLost
@@ -220,7 +220,7 @@ def run_sweep(
     started = utc_now()
     final, partial = output_paths(plan, out_dir)
     check_output_folder(final.parent)
-    with OutputLock(final) as lock:
+    with OutputLock(final, "sweep") as lock:
         if final.exists():
             if not resume:
                 raise SweepError(
@@ -291,10 +291,12 @@ def _run_session(
         close_hdf5(f)
         complete = not np.any(status == RunStatus.PENDING)
     finally:
-        if showing:
-            progress.close()
-        if own_executor:
-            executor.close(cancel=True)
+        try:
+            if showing:
+                progress.close()  # raises BrokenPipeError when stderr's reader is gone
+        finally:
+            if own_executor:
+                executor.close(cancel=True)
     if complete:
         finish_file(partial, final)
     return _summarize(

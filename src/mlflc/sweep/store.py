@@ -31,7 +31,7 @@ series are stored (``simulation.record_every`` does not apply); :func:`experimen
 rebuilds one design for ``mlflc run --from-sweep`` to re-run with its series.
 
 What survives what. A session (one ``mlflc sweep-poles`` call) first claims the outputs
-(:class:`mlflc.sweep.lock.OutputLock`), then writes a complete partial file under a temporary name: a new one,
+(:class:`mlflc.storage.OutputLock`), then writes a complete partial file under a temporary name: a new one,
 or a copy of the old one with the session added. Every column is allocated then, and during
 the session rows are only overwritten in place, the status last, so the file never grows: a
 full disk, a kill or a power cut leave every row that says it is done complete, and resuming
@@ -60,6 +60,8 @@ from .spec import SweepError, SweepPlan
 
 #: Root attribute ``kind`` of a sweep file.
 KIND = "mlflc-sweep"
+#: Root attribute ``mode``: how the rows after the named designs were made.
+MODES = ("grid", "random", "designs")
 #: 2: fixed-length messages and sessions, so that writing a row never grows the file.
 FORMAT_VERSION = 2
 #: Bytes of a row's message (UTF-8, longer ones are cut): a fixed length keeps each write in place.
@@ -68,6 +70,8 @@ MESSAGE_BYTES = 256
 SESSION_SLACK = 128
 #: Rows whose results must be finite (a status written without its row would show NaN or 0 here).
 DONE_STATUSES = (RunStatus.COMPLETED, RunStatus.FELL, RunStatus.DIVERGED)
+#: Every code a row's ``/status`` can hold.
+STATUS_CODES = tuple(int(s) for s in RunStatus)
 #: The ``legend`` attribute of ``/status``.
 STATUS_LEGEND = ", ".join(f"{int(s)} {s.label} ({STATUS_MEANINGS[s]})" for s in RunStatus)
 
@@ -139,7 +143,7 @@ def _columns(plan: SweepPlan) -> list:
             {
                 "long_name": "run status",
                 "legend": STATUS_LEGEND,
-                "flag_values": np.array([int(s) for s in RunStatus], dtype=np.int8),
+                "flag_values": np.array(STATUS_CODES, dtype=np.int8),
                 "flag_meanings": " ".join(s.label for s in RunStatus),
             },
         ),
@@ -350,7 +354,7 @@ def consistency_problems(f, plan: SweepPlan) -> list[str]:
     if problems:
         return problems
     status = f["status"][:]
-    unknown = np.flatnonzero(~np.isin(status, [int(s) for s in RunStatus]))
+    unknown = np.flatnonzero(~np.isin(status, STATUS_CODES))
     if unknown.size:
         problems.append(f"row {int(unknown[0])} has status {int(status[unknown[0]])}, which is not one of the legend")
     done = np.isin(status, DONE_STATUSES)

@@ -18,6 +18,7 @@ from .. import __version__
 from ..config import ConfigError, Experiment, experiment_from_data
 from ..metrics import METRICS
 from ..status import RunStatus
+from ..storage import remove_unfinished
 from .spec import apply_assignment
 
 
@@ -39,18 +40,24 @@ def init_local_worker(client_pid: int) -> None:
     # forked worker inherits the client's SIGTERM handler; a worker just ends.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    threading.Thread(target=_exit_with_client, args=(client_pid,), daemon=True, name="mlflc-client-watch").start()
+    watch_client(client_pid)
     warm()
 
 
-def _exit_with_client(client_pid: int) -> None:
-    """End this worker once its client is gone, however the client ended (SIGKILL included).
+def watch_client(client_pid: int) -> None:
+    """End this worker process once its client ``client_pid`` is gone, however the client ended (SIGKILL included).
 
-    A worker outliving its client would hold its memory and the client's stdout for good
-    (``mlflc sweep-poles ... | cat`` would never end). The parent of an orphan changes.
+    The initializer of every pool of workers (a sweep's, a plot's). A worker outliving its
+    client would hold its memory and the client's stdout for good (``mlflc sweep-poles ... |
+    cat`` would never end). The files the worker had not finished are removed first.
     """
-    while os.getppid() == client_pid:
+    threading.Thread(target=_exit_with_client, args=(client_pid,), daemon=True, name="mlflc-client-watch").start()
+
+
+def _exit_with_client(client_pid: int) -> None:
+    while os.getppid() == client_pid:  # the parent of an orphan changes
         time.sleep(PARENT_CHECK_SECONDS)
+    remove_unfinished()
     os._exit(1)
 
 
