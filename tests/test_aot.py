@@ -1,6 +1,10 @@
 """The kernel built ahead of time (mlflc.aot): it is the kernel, runs start without numba's compiler,
 and wherever it cannot serve, numba's dispatcher does."""
 
+import hashlib
+import importlib.util
+import io
+import json
 import os
 import shutil
 import subprocess
@@ -9,11 +13,13 @@ import sysconfig
 import warnings
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
 from conftest import CONFIGS, FIG09, VARYING
-from mlflc import aot, kernel, simulation
+from mlflc import aot, kernel, progress, simulation
+from mlflc._jit import FASTMATH_FLAGS
 from mlflc.config import load_config
 
 #: The C compiler that builds Python's extensions here (pycc's, through setuptools), and their header.
@@ -129,27 +135,56 @@ def test_numbers_are_kinds_not_types():
     assert aot.argument_kinds(np.zeros(3)) != aot.argument_kinds(np.zeros(6)[::2])
 
 
-def test_a_failed_build_warns_once_and_runs_on_the_dispatcher(monkeypatch, tmp_path):
+def built_module(arguments) -> Path:
+    """The extension module for ``arguments`` in this machine's cache folder, built if it was not yet."""
+    aot.segment_runner(arguments)
+    return aot.extension_path(aot.argument_kinds(arguments))
+
+
+def copying(module: Path, calls: list):
+    """A stand-in for :func:`mlflc.aot.build` that copies ``module`` (a build done already) and its record."""
+
+    def build(arguments, path, progress=None):
+        calls.append(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(module.parent / aot.BUILT_NOTE, path.parent / aot.BUILT_NOTE)
+        shutil.copy(module, path)
+        return aot._intact(path)
+
+    return build
+
+
+def test_a_failed_build_warns_in_every_process_and_is_tried_again_later(monkeypatch, tmp_path):
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    module = built_module(arguments)
     calls = []
 
-    def failing(arguments, path):
+    def failing(arguments, path, progress=None):
         calls.append(path)
-        raise OSError("no C compiler")
+        raise OSError("No space left on device")
 
     monkeypatch.setattr(aot, "CACHE_FOLDER", str(tmp_path))
     monkeypatch.setattr(aot, "build", failing)
     monkeypatch.setattr(aot, "_runners", {})
-    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
-    with pytest.warns(RuntimeWarning, match="no C compiler"):
+    with pytest.warns(RuntimeWarning, match="No space left on device.*tried again after"):
         assert aot.segment_runner(arguments) is kernel.run_segment
     note = aot.extension_path(aot.argument_kinds(arguments)).parent / aot.FAILED_NOTE
-    assert "OSError: no C compiler" in note.read_text()
-    # Another process (a new table of runners) does not try again, and says nothing.
+    assert "OSError: No space left on device" in note.read_text()
+    # Another process (a new table of runners) says so again, and does not try again yet.
+    monkeypatch.setattr(aot, "_runners", {})
+    with pytest.warns(RuntimeWarning, match="No space left on device.*delete .*build-failed.txt"):
+        assert aot.segment_runner(arguments) is kernel.run_segment
+    assert len(calls) == 1
+    # Once the note is RETRY_AFTER old, a process builds again (the space is back), and the note goes.
+    old = note.stat().st_mtime - aot.RETRY_AFTER
+    os.utime(note, (old, old))
+    monkeypatch.setattr(aot, "build", copying(module, calls))
     monkeypatch.setattr(aot, "_runners", {})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert aot.segment_runner(arguments) is kernel.run_segment
-    assert len(calls) == 1
+        runner = aot.segment_runner(arguments)
+    assert runner is not kernel.run_segment and aot.build_of(runner)["kind"] == "ahead-of-time"
+    assert len(calls) == 2 and not note.exists()
 
 
 def test_a_run_through_the_dispatcher_is_the_same_walk(tmp_path):
@@ -168,12 +203,82 @@ def test_a_run_through_the_dispatcher_is_the_same_walk(tmp_path):
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=AGREEMENT_TOLERANCE)
 
 
-def test_a_module_that_does_not_load_warns_and_runs_on_the_dispatcher(monkeypatch, tmp_path):
+def test_a_failed_build_without_a_note_is_tried_again_at_the_next_run(monkeypatch, tmp_path):
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    not_a_folder = tmp_path / "cache"
+    not_a_folder.write_text("")
+    monkeypatch.setattr(aot, "CACHE_FOLDER", str(not_a_folder))
+    monkeypatch.setattr(aot, "_runners", {})
+    with pytest.warns(RuntimeWarning) as caught:
+        assert aot.segment_runner(arguments) is kernel.run_segment
+    (message,) = [str(w.message) for w in caught]
+    assert "NotADirectoryError" in message and message.endswith("the next run tries again")
+    assert aot.FAILED_NOTE not in message
+
+
+@pytest.mark.parametrize("damage", ["truncated", "foreign"])
+def test_a_damaged_or_foreign_module_is_built_again(monkeypatch, tmp_path, damage):
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    module = built_module(arguments)
+    calls = []
     monkeypatch.setattr(aot, "CACHE_FOLDER", str(tmp_path))
     monkeypatch.setattr(aot, "_runners", {})
-    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    monkeypatch.setattr(aot, "build", copying(module, calls))
     path = aot.extension_path(aot.argument_kinds(arguments))
     path.parent.mkdir(parents=True)
-    path.write_bytes(b"not a shared library")
-    with pytest.warns(RuntimeWarning, match="ImportError"):
-        assert aot.segment_runner(arguments) is kernel.run_segment
+    shutil.copy(module.parent / aot.BUILT_NOTE, path.parent / aot.BUILT_NOTE)
+    if damage == "truncated":
+        path.write_bytes(module.read_bytes()[:4096])
+    else:  # another extension module, a loadable one
+        shutil.copy(importlib.util.find_spec("_ctypes").origin, path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        runner = aot.segment_runner(arguments)
+    assert calls == [path]
+    assert runner is not kernel.run_segment
+    assert path.read_bytes() == module.read_bytes()
+
+
+def test_a_run_records_the_build_it_used(tmp_path):
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    key = built_module(arguments).parent.name.removeprefix("aot-")
+    script = (
+        "import sys; from mlflc.cli import main; "
+        f"sys.argv = ['mlflc', '-q', 'run', {str(FIG09)!r}, 'simulation.duration=0.01', '--out', sys.argv[1]]; main()"
+    )
+    builds = {}
+    for value in ("1", "0"):
+        out = tmp_path / value
+        env = {**os.environ, "MLFLC_AOT": value}
+        subprocess.run([sys.executable, "-c", script, out], env=env, check=True, capture_output=True)
+        (run,) = [path for path in out.iterdir() if not path.is_symlink()]  # not its latest- link
+        builds[value] = json.loads((run / "meta.json").read_text())["kernel_build"]
+        with h5py.File(run / "result.h5") as f:
+            assert json.loads(f.attrs["kernel_build"]) == builds[value]
+    assert builds["1"]["kind"] == "ahead-of-time" and builds["1"]["key"] == key
+    assert builds["1"]["fastmath"] == builds["0"]["fastmath"] == sorted(FASTMATH_FLAGS)
+    assert builds["0"] == {"kind": "jit", "cached": True, "fastmath": sorted(FASTMATH_FLAGS)}
+
+
+def test_a_build_says_what_it_does_and_how_long_it_took(monkeypatch, tmp_path):
+    from numba.core.errors import NumbaPendingDeprecationWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumbaPendingDeprecationWarning)
+        from numba.pycc import CC
+    arguments = kernel_arguments(FIG09, "simulation.duration=0.01")
+    module = built_module(arguments)
+
+    def compile_by_copying(self):  # pycc's part (a minute or two on a first run), done already
+        shutil.copy(module, Path(self.output_dir) / self.output_file)
+
+    monkeypatch.setattr(CC, "compile", compile_by_copying)
+    stream = io.StringIO()
+    path = tmp_path / "aot-key" / module.name
+    record = aot.build(arguments, path, progress.RunProgress("fig09", 0.01, stream))
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("fig09: kernel ready after ") and "building it ahead of time" in lines[0]
+    assert lines[1].startswith("fig09: kernel built ahead of time in ") and lines[1].endswith(" s")
+    assert record == aot._intact(path)
+    assert record["key"] == "key" and record["sha256"] == hashlib.sha256(module.read_bytes()).hexdigest()

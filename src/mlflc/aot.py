@@ -5,15 +5,18 @@ loads numba's typing and lowering registries: about 0.14 s here, a quarter of wh
 ``mlflc run`` costs (README, "Speed"). ``numba.pycc`` links :func:`mlflc.kernel.run_segment`,
 as numba compiles it with mlflc's options (:mod:`mlflc._jit`), into an extension module that
 a process imports in a millisecond. :func:`segment_runner` gives a call's arguments the
-function that runs the kernel on them:
+function that runs the kernel on them, and :func:`build_of` says which build that is:
 
 ====================  ====================================================================
-the extension module  built on a machine's first run, a few seconds after numba's compile
-                      of the kernel, into the cache folder (:data:`mlflc._jit.CACHE_FOLDER`):
-                      one for each numba version, CPU and kind of arguments
+the extension module  built on a machine's first run, after numba's compile of the kernel,
+                      into the cache folder (:data:`mlflc._jit.CACHE_FOLDER`): one for each
+                      version of the kernel's sources (:func:`kernel_sources`), numba version,
+                      CPU and kind of arguments. A module whose bytes are not those its build
+                      recorded (:data:`BUILT_NOTE`: damaged, or another's) is built again.
 numba's dispatcher    with ``MLFLC_FASTMATH=0`` (the exact comparisons), with
-                      ``MLFLC_AOT=0``, or where the build failed (no C compiler, or a numba
-                      without pycc: a warning says why, once)
+                      ``MLFLC_AOT=0``, or where the build failed (no C compiler, a full disk,
+                      or a numba without pycc): a warning in every such process says why, and
+                      the build is tried again :data:`RETRY_AFTER` s after it failed
 ====================  ====================================================================
 
 The module and the dispatcher are two builds of the same code, and they may round differently
@@ -25,26 +28,41 @@ kinds (from a script's own arrays, say) get a build of their own. numba has mark
 deprecation since 0.57, and its wrapper is made to release the GIL through a private part of it
 (:func:`_exports_releasing_the_gil`): should either go, the build fails and runs use the
 dispatcher.
+
+numba's own cache of the compiled functions is guarded here too, through its dispatchers'
+private ``_cache`` (numba has no public way): where the cache folder cannot be written, numba
+would silently cache in another folder keyed on each function's own file alone, and run the
+old machine code after a change to another of the kernel's sources; those functions are not
+cached then (:data:`UNCACHED`). A cache file that cannot be read (truncated, damaged) counts
+as a miss: the function is compiled again and its cache rewritten (:class:`_CheckedCache`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import importlib.machinery
 import importlib.util
+import json
 import os
+import re
 import tempfile
+import time
 import warnings
 from contextlib import contextmanager, suppress
+from datetime import UTC, datetime
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba import config as numba_config
+from numba.core.caching import NullCache
+from numba.core.dispatcher import Dispatcher
 
 from . import kernel
 from ._jit import CACHE_FOLDER, FASTMATH
+from .storage import OutputError, check_output_folder, storage_reason
 
 #: The extension module's name (its file is ``MODULE_NAME`` + Python's extension suffix).
 MODULE_NAME = "mlflc_kernel"
@@ -52,12 +70,166 @@ MODULE_NAME = "mlflc_kernel"
 #: Whether runs use the extension module (``MLFLC_AOT=0`` or ``MLFLC_FASTMATH=0`` turns it off).
 ENABLED = FASTMATH and os.environ.get("MLFLC_AOT", "1") != "0"
 
-#: Written beside a build that failed, with the reason: later processes use the dispatcher
-#: without trying again (delete the folder to try again).
+#: Written beside a build that failed, with the reason (its time is the file's): until
+#: :data:`RETRY_AFTER` s later, processes use the dispatcher without trying again (delete it to
+#: try at once).
 FAILED_NOTE = "build-failed.txt"
+
+#: How long after a failed build it is tried again, s: the cause (a full disk, a missing
+#: compiler) may have gone, and a build that fails again costs a run about a minute.
+RETRY_AFTER = 3600.0
+
+#: Written beside a module when it is built: its key, the SHA-256 of its bytes, when and how
+#: fast it was built.
+BUILT_NOTE = "build.json"
+
+#: The package whose modules the kernel is compiled from.
+PACKAGE = Path(__file__).parent
 
 #: The function that runs a segment, for each kind of arguments this process has seen.
 _runners: dict = {}
+
+#: Which build each of :data:`_runners` is (:func:`build_of`).
+_builds: dict = {}
+
+
+#: An import statement: ``from <dots><module> import <names>`` (names in parentheses may span
+#: lines) or ``import <modules>``.
+_IMPORT = re.compile(
+    r"^[ \t]*(?:from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)|import[ \t]+([^\n]*))", re.M
+)
+
+
+@cache
+def kernel_sources(module: str = "kernel", package: Path = PACKAGE) -> dict[str, Path]:
+    """The source files the kernel is compiled from, by module name: ``module`` and every module
+    of ``package`` it imports, directly or through another (read from their import statements).
+
+    A name imported from the package itself (``from . import x``) is a module where ``x.py``
+    exists, else something ``__init__.py`` defines; a subpackage counts with all its files.
+    Statements are found by their text, not parsed (a tenth of a second for every import of
+    mlflc): one quoted in a docstring adds a file, which can only make the key stricter.
+    """
+    found: dict[str, Path] = {}
+    pending = [module]
+    while pending:
+        name = pending.pop()
+        if name in found:
+            continue
+        path = package / f"{name}.py"
+        if not path.is_file():
+            found[name] = package / name if (package / name).is_dir() else package / "__init__.py"
+            continue
+        found[name] = path
+        for dots, source, names, modules in _IMPORT.findall(path.read_text(encoding="utf-8")):
+            if dots == ".":
+                pending.extend([source.split(".")[0]] if source else _names(names))
+            elif not dots and source:
+                pending.extend(_in_package(source, package))
+            elif modules:
+                for dotted in _names(modules):
+                    pending.extend(_in_package(dotted, package))
+    return dict(sorted(found.items()))
+
+
+def _names(listed: str) -> list[str]:
+    # "a, b as c" or "(a,\n b)" -> ["a", "b"], with a trailing comment dropped.
+    text = listed.split("#")[0] if not listed.startswith("(") else listed
+    return [part.split()[0] for part in text.strip("()").replace("\n", " ").split(",") if part.split()]
+
+
+def _in_package(dotted: str, package: Path) -> list[str]:
+    # An absolute import names a module of the package as "<package>.<module>...".
+    head, _, rest = dotted.partition(".")
+    return [rest.split(".")[0]] if head == package.name and rest else []
+
+
+def sources_digest(package: Path = PACKAGE) -> str:
+    """SHA-256 of :func:`kernel_sources` in ``package``, names and bytes (16 hex digits)."""
+    digest = hashlib.sha256()
+    for name, path in kernel_sources(package=package).items():
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for file in files:
+            digest.update(f"{name}:{file.relative_to(package)}\0".encode())
+            digest.update(file.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+class _CheckedCache:
+    """numba's cache of one function, where a file that cannot be read is a miss, not an error,
+    and one that cannot be written is not cached.
+
+    numba unpickles its cache files unchecked, so a truncated one (a full disk, a killed
+    process) raises on every later load. Here the function's index is emptied, one warning says
+    so, and numba compiles the function again and saves it over the damaged file. A save that
+    fails (a full disk) would fail the call after its compile; here a warning says so and the
+    call goes on with the code compiled in this process.
+    """
+
+    def __init__(self, cache, name: str):
+        self._cache, self._name = cache, name
+
+    def __getattr__(self, attribute):
+        return getattr(self._cache, attribute)
+
+    def load_overload(self, sig, target_context):
+        try:
+            return self._cache.load_overload(sig, target_context)
+        except Exception as exc:  # whatever unpickling or rebuilding damaged bytes raises
+            self._cache.flush()
+            warnings.warn(
+                f"numba's cache of {self._name} in {self._cache.cache_path} could not be read "
+                f"({_one_line(exc)}); it is compiled again",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return None
+
+    def save_overload(self, sig, data):
+        try:
+            self._cache.save_overload(sig, data)
+        except OSError as exc:
+            warnings.warn(
+                f"numba could not cache {self._name} in {self._cache.cache_path} ({storage_reason(exc)}); "
+                "it is compiled again in the next process",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+
+
+def _cached_dispatchers() -> list:
+    """The numba functions of :func:`kernel_sources` that have an on-disk cache."""
+    found: dict[int, Any] = {}
+    for name in kernel_sources():
+        module = importlib.import_module(f"{__package__}.{name}")
+        for value in vars(module).values():
+            if isinstance(value, Dispatcher) and value._cache.cache_path is not None:  # type: ignore[attr-defined]
+                found[id(value)] = value
+    return list(found.values())
+
+
+def _guard_numba_cache() -> str | None:
+    """Check every cached function of the kernel's sources (see the module docstring); return why
+    they are not cached, if they are not."""
+    astray = False
+    for dispatcher in _cached_dispatchers():
+        if Path(dispatcher._cache.cache_path).is_relative_to(CACHE_FOLDER):
+            if not isinstance(dispatcher._cache, _CheckedCache):
+                dispatcher._cache = _CheckedCache(dispatcher._cache, dispatcher.py_func.__qualname__)
+        else:
+            astray = True
+            dispatcher._cache = NullCache()
+    if not astray:
+        return None
+    try:
+        check_output_folder(CACHE_FOLDER, "numba's cache folder")
+    except OutputError as exc:
+        return str(exc)
+    return f"numba's cache folder {CACHE_FOLDER} could not be written when mlflc was imported"
+
+
+#: Why numba does not cache the kernel in this process (None: it does).
+UNCACHED = _guard_numba_cache()
 
 
 def argument_kinds(value):
@@ -80,19 +252,30 @@ def argument_kinds(value):
     return type(value).__name__
 
 
-def segment_runner(arguments: tuple):
+def segment_runner(arguments: tuple, progress=None):
     """The function that runs the kernel on ``arguments``, those of :func:`mlflc.kernel.run_segment`.
 
     The extension module's, built first if this machine has none for their kinds, or numba's
     dispatcher (see the module docstring), which loads its machine code on its first call.
+    ``progress`` is told about a build (:func:`build`).
     """
-    if not ENABLED:
-        return kernel.run_segment
     kinds = argument_kinds(arguments)
     runner = _runners.get(kinds)
     if runner is None:
-        runner = _runners[kinds] = _extension_runner(arguments, kinds)
+        runner, build = _extension_runner(arguments, kinds, progress) if ENABLED else _dispatcher(None)
+        _runners[kinds], _builds[runner] = runner, build
     return runner
+
+
+def build_of(runner) -> dict:
+    """Which build ``runner`` (one of :func:`segment_runner`'s) is, for a result's record.
+
+    ``kind`` ``"ahead-of-time"`` with the module's ``key`` (its folder's), ``sha256`` and when
+    and how fast it was built, or ``"jit"`` (numba's dispatcher) with ``cached`` (whether numba
+    caches it on disk); and ``fastmath``, the LLVM fast-math flags it was compiled with (none:
+    IEEE arithmetic).
+    """
+    return _builds[runner]
 
 
 def extension_path(kinds) -> Path:
@@ -103,15 +286,14 @@ def extension_path(kinds) -> Path:
 
 @cache
 def _build_key() -> tuple:
-    """What a build depends on besides the kernel's sources (which key :data:`CACHE_FOLDER`).
-
-    numba's version, the CPU the module is compiled for (as numba's own cache keys it), and this
-    module's source: the exported function and how it is built.
-    """
+    """What a build depends on: the kernel's sources, numba's version, the CPU the module is
+    compiled for (as numba's own cache keys it), and this module's source (the exported function
+    and how it is built)."""
     import llvmlite.binding as llvm
     import numba
 
     return (
+        sources_digest(),
         numba.__version__,
         _cpu_name() or llvm.get_host_cpu_name(),
         getattr(numba_config, "CPU_FEATURES", None) or llvm.get_host_cpu_features().flatten(),
@@ -124,27 +306,78 @@ def _cpu_name() -> str | None:
     return getattr(numba_config, "CPU_NAME", None)
 
 
-def _extension_runner(arguments: tuple, kinds):
+def _fastmath() -> list[str]:
+    from ._jit import FASTMATH_FLAGS
+
+    return sorted(FASTMATH_FLAGS) if FASTMATH else []
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
+
+
+def _dispatcher(why: str | None) -> tuple:
+    """numba's dispatcher and its record, after one warning that says ``why`` runs do not use the
+    extension module (where they should) and why numba does not cache the kernel (where it does not)."""
+    problems = [why] if why else []
+    if UNCACHED:
+        problems.append(
+            f"{UNCACHED}: the kernel is compiled anew in each process, not cached "
+            "(set NUMBA_CACHE_DIR to a folder you can write)"
+        )
+    if problems:
+        warnings.warn("; ".join(problems), RuntimeWarning, stacklevel=4)
+    return kernel.run_segment, {"kind": "jit", "cached": FASTMATH and UNCACHED is None, "fastmath": _fastmath()}
+
+
+def _intact(path: Path) -> dict | None:
+    """The record of the module at ``path`` (:data:`BUILT_NOTE`) if its bytes are those it records."""
+    try:
+        record = json.loads((path.parent / BUILT_NOTE).read_text(encoding="utf-8"))
+        intact = record["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return record if intact else None
+
+
+def _extension_runner(arguments: tuple, kinds, progress) -> tuple:
     path = extension_path(kinds)
     failed = path.parent / FAILED_NOTE
     try:
-        if not path.exists():
-            if failed.exists():
-                return kernel.run_segment
-            build(arguments, path)
-        return load(path).run_segment
+        record = _intact(path)
+        if record is None:
+            with suppress(OSError):
+                since = failed.stat().st_mtime
+                if time.time() - since < RETRY_AFTER:
+                    reason = failed.read_text(encoding="utf-8").strip()
+                    return _dispatcher(_failed_message(reason, failed, since))
+            record = build(arguments, path, progress)
+            failed.unlink(missing_ok=True)
+        return load(path).run_segment, record
     except Exception as exc:  # whatever the toolchain or the loader raises: the dispatcher runs the same code
-        reason = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
-        with suppress(OSError):
+        reason = _one_line(exc)
+        try:
             path.parent.mkdir(parents=True, exist_ok=True)
             failed.write_text(reason + "\n", encoding="utf-8")
-        warnings.warn(
-            f"mlflc could not build its kernel ahead of time ({reason}); runs use numba's JIT, "
-            f"which adds about 0.15 s to each process's start (see {failed})",
-            RuntimeWarning,
-            stacklevel=3,
-        )
-        return kernel.run_segment
+            return _dispatcher(_failed_message(reason, failed, failed.stat().st_mtime))
+        except OSError:  # no note: the next process tries again
+            return _dispatcher(_failed_message(reason))
+
+
+def _failed_message(reason: str, note: Path | None = None, since: float | None = None) -> str:
+    """The warning for a build that failed: ``reason``, and when it is tried again (``note`` written at ``since``)."""
+
+    def utc(moment: float) -> str:
+        return datetime.fromtimestamp(moment, UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+    again = "the next run tries again"
+    if note is not None and since is not None:
+        again = f"it is tried again after {utc(since + RETRY_AFTER)}, or at the next run if you delete {note}"
+    when = f" at {utc(since)}" if since is not None else ""
+    return (
+        f"mlflc could not build its kernel ahead of time{when} ({reason}); runs use numba's JIT, "
+        f"which adds about 0.15 s to each process's start; {again}"
+    )
 
 
 def load(path: Path):
@@ -158,10 +391,13 @@ def load(path: Path):
     return module
 
 
-def build(arguments: tuple, path: Path) -> None:
-    """Compile the extension module for arguments of the types of ``arguments`` into ``path``.
+def build(arguments: tuple, path: Path, progress=None) -> dict:
+    """Compile the extension module for arguments of the types of ``arguments`` into ``path``; return its record.
 
-    The module appears at ``path`` whole or not at all (another process may be building it too).
+    The module appears at ``path`` whole or not at all (another process may be building it
+    too), and then its record (:data:`BUILT_NOTE`). ``progress``, if it has them, is told when
+    numba's compile of the kernel is done and pycc's build starts (``building(seconds)``), and
+    when the build is done (``built(seconds)``).
     """
     import numba
     from numba.core.errors import NumbaPendingDeprecationWarning
@@ -172,9 +408,12 @@ def build(arguments: tuple, path: Path) -> None:
         from numba.pycc import CC
         from numba.pycc import compiler as pycc_compiler
 
+    started = time.monotonic()
     types = tuple(numba.typeof(a) for a in arguments)
     kernel.run_segment.compile(types)
     signature = next(s for s in kernel.run_segment.nopython_signatures if s.args == types)
+    compiled = time.monotonic()
+    _tell(progress, "building", compiled - started)
     with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
         module = CC(MODULE_NAME)
         module.output_dir = scratch
@@ -182,7 +421,26 @@ def build(arguments: tuple, path: Path) -> None:
         module.export("run_segment", signature)(_run_segment)
         with _exports_releasing_the_gil(pycc_compiler):
             module.compile()
-        os.replace(Path(scratch) / module.output_file, path)
+        built = Path(scratch) / module.output_file
+        record = {
+            "kind": "ahead-of-time",
+            "key": path.parent.name.removeprefix("aot-"),
+            "sha256": hashlib.sha256(built.read_bytes()).hexdigest(),
+            "fastmath": _fastmath(),
+            "built_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+            "build_seconds": round(time.monotonic() - compiled, 1),
+        }
+        (Path(scratch) / BUILT_NOTE).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+        os.replace(built, path)
+        os.replace(Path(scratch) / BUILT_NOTE, path.parent / BUILT_NOTE)
+    _tell(progress, "built", time.monotonic() - compiled)
+    return record
+
+
+def _tell(progress, event: str, seconds: float) -> None:
+    notice = getattr(progress, event, None)
+    if notice is not None:
+        notice(seconds)
 
 
 def _run_segment(
