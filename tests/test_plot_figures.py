@@ -5,6 +5,7 @@ Runs are short walks (the 10 s varying-speed walk simulates in a fraction of a s
 the sweeps 2 × 2 designs of 0.2 s, written with the real writers.
 """
 
+import dataclasses
 import re
 import shutil
 from collections import Counter
@@ -15,11 +16,13 @@ import numpy as np
 import pytest
 import yaml
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import QuadMesh
 from matplotlib.text import Text
 
 from conftest import PAPER, VARYING
 from mlflc import fuzzy, plots
 from mlflc.plots.sweep import axis_title
+from mlflc.status import RunStatus
 from plot_helpers import DPI, make_run, make_sweep, speed_change_config
 
 
@@ -325,3 +328,41 @@ def test_the_stability_kind_draws_the_stored_margin_and_occupancy(loaded):
     texts = [t.get_text() for t in fig.texts] + [t.get_text() for ax in fig.axes for t in ax.texts]
     held = [t for t in texts if t.startswith("holds ")]
     assert held == [f"holds {np.mean(margin[:, l] > 0):.0%} of the samples" for l in range(3)]
+
+
+# ----------------------------------------------------------------------------- sweep colours
+
+
+def made_up_grid(plot, values: np.ndarray, lower: bool):
+    """``plot`` (a grid sweep over two pole axes) with an n × n grid of made-up values, every design walked."""
+    n = int(np.sqrt(values.size))
+    x, y = np.meshgrid(np.linspace(-10, -1, n), np.linspace(1, 10, n), indexing="ij")
+    columns = {plot.keys[0]: x.ravel(), plot.keys[1]: y.ravel()}
+    status = np.full(values.size, RunStatus.COMPLETED, dtype=np.int8)
+    sweep = type(plot.sweep)(values, status, [""] * values.size, columns, 0, lower)
+    return dataclasses.replace(plot, grid_shape=(n, n), sweep=sweep)
+
+
+@pytest.mark.parametrize("lower", [True, False])
+def test_the_heat_map_tells_the_good_designs_apart_and_stars_the_best(sweeps, lower):
+    # Walks crowd at the good end, as in the shipped sweep (three quarters of its cells between
+    # 6.5 and 12.8, the rest up to 167).
+    u = np.random.default_rng(3).uniform(size=144) ** 4
+    values = 6.5 * (165 / 6.5) ** (u if lower else 1 - u)
+    plot = made_up_grid(plots.read_sweep(sweeps["grid"]), values, lower)
+    fig = plots.sweep_figure(plot)
+    (mesh,) = [c for c in fig.axes[0].collections if isinstance(c, QuadMesh)]
+    cells = np.ma.compressed(mesh.get_array())
+    colours = np.asarray(mesh.norm(cells), dtype=float)
+    # Better values never get a colour of worse ones ...
+    order = np.argsort(cells)
+    assert np.all(np.diff(colours[order]) >= 0)
+    # ... and the better half of the cells spans a good part of the colour range, not one colour.
+    better = cells <= np.median(cells) if lower else cells >= np.median(cells)
+    assert np.ptp(colours[better]) >= 0.4 * np.ptp(colours)
+    # The best design is starred where it is, and named in the legend with its value.
+    best = int(np.argmin(values) if lower else np.argmax(values))
+    (star,) = fig.findobj(lambda a: a.get_gid() == "best-design")
+    np.testing.assert_allclose(star.get_offsets(), [[x[best] for x in plot.sweep.columns.values()]])
+    assert f"{values[best]:.4g}" in star.get_label() and f"row {best}" in star.get_label()
+    assert star.get_label() in [t.get_text() for legend in fig.legends for t in legend.texts]

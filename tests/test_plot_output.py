@@ -20,6 +20,7 @@ from PIL import Image
 
 from conftest import PAPER, invoke
 from mlflc import plots
+from mlflc.plots import stick
 from plot_helpers import DPI, files_under, make_run, make_sweep, one_line_error, speed_change_config
 
 
@@ -283,9 +284,47 @@ def damage_metric_shape(f):
     f["metrics/rise_time"] = np.zeros(2)
 
 
+def damage_q_nan(f):
+    f["q"][3, 0] = np.nan
+
+
+def damage_hip_huge(f):
+    f["hip"][3, 1] = 1e308
+
+
+def damage_q_int8(f):
+    q = f["q"][()]
+    del f["q"]
+    f["q"] = q.astype(np.int8)
+
+
+def damage_time_empty(f):
+    samples = f["time"].size
+    for group in (f, f["stability"]):
+        for ds in group.values():
+            if isinstance(ds, h5py.Dataset) and ds.maxshape and ds.maxshape[0] is None and ds.shape[0] == samples:
+                ds.resize(0, axis=0)
+
+
+def damage_stability_two_columns(f):
+    margin = f["stability/margin"][()]
+    del f["stability/margin"]
+    f["stability/margin"] = margin[:, :2]
+
+
+def damage_boundary_layer_not_a_flag(f):
+    f["stability/in_boundary_layer"][0, 0] = 0.5
+
+
 @pytest.mark.parametrize(
     "damage, names",
     [
+        (damage_q_nan, "/q holds NaN"),
+        (damage_hip_huge, "/hip holds 1e+308"),
+        (damage_q_int8, "/q is int8"),
+        (damage_time_empty, "/time has 0 samples"),
+        (damage_stability_two_columns, "/stability/margin"),
+        (damage_boundary_layer_not_a_flag, "/stability/in_boundary_layer"),
         (damage_qd_missing, "/qd"),
         (damage_torque_two_columns, "/torque"),
         (damage_steps_length_short, "/steps/length"),
@@ -308,3 +347,40 @@ def test_a_damaged_run_file_is_refused_before_anything_is_written(runs, tmp_path
         assert files_under(tmp_path) == before
         assert not (damaged / "plots").exists() and not (good / "plots").exists()
         assert not (tmp_path / "out").exists()
+
+
+def test_a_stick_interval_that_draws_too_many_figures_is_refused_before_anything_is_written(tmp_path):
+    run = make_run(tmp_path, PAPER / "fig09_small_error.yaml", "simulation.duration=0.2", "expect=[]")
+    out = tmp_path / "out"
+    # Every 10 µs of the 0.2 s walk: 20,001 stick figures.
+    args = [run, "--kind", "trajectories", "--kind", "stick", "--stick-interval", "1e-5", "--out", out]
+    line = one_line_error(invoke("plot", *args, "--dpi", DPI))
+    assert "--stick-interval 1e-05 s draws 2e+04 stick figures over its 0.2 s walk" in line, line
+    assert f"more than {plots.MAX_STICK_FIGURES}" in line and str(run) in line
+    assert not out.exists()
+
+
+def test_a_movie_of_more_frames_than_the_limit_is_refused_before_anything_is_written(tmp_path, monkeypatch):
+    run = make_run(tmp_path, PAPER / "fig09_small_error.yaml", "simulation.duration=0.5", "expect=[]")
+    # 0.5 s at 20 frames a second is 11 frames; the limit of a 150 s walk's 3,000 scaled down to 10.
+    monkeypatch.setattr(stick, "MAX_MOVIE_FRAMES", 10)
+    out = tmp_path / "out"
+    line = one_line_error(
+        invoke("plot", run, "--kind", "trajectories", "--kind", "animate", "--out", out, "--dpi", DPI)
+    )
+    assert f"{run}" in line and "--kind animate makes 11 frames of its 0.5 s walk (20 a second), more than 10" in line
+    assert not out.exists()
+    monkeypatch.setattr(stick, "MAX_MOVIE_FRAMES", 11)
+    assert invoke("plot", run, "--kind", "animate", "--out", out, "--dpi", DPI).exit_code == 0
+
+
+def test_a_run_that_diverged_towards_overflow_draws_every_kind(tmp_path):
+    # Gains near the largest float are valid input: the run diverges, its last stored states are
+    # on their way to overflow, and its saturation lines lie beyond any drawable axis.
+    run = make_run(tmp_path, PAPER / "fig09_small_error.yaml", "controller.gains=[1e308,1e308,1e308]")
+    with h5py.File(run / "result.h5") as f:
+        assert f.attrs["status"] == "diverged"
+    result = invoke("plot", run, "--kind", "all", "--dpi", DPI, "--out", tmp_path / "plots")
+    assert result.exit_code == 0, result.output
+    drawn = {p.name for p in (tmp_path / "plots").iterdir()}
+    assert {f"{kind}.png" for kind in plots.RUN_KINDS if kind != "animate"} <= drawn

@@ -38,18 +38,30 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
 from ..results import atomic_write
-from ..stability import is_stability_file
+from ..stability import is_stability_file, read_stability
+from ..storage import OutputLock
 from ..sweep import available_cores
-from .basin import plot_stability, stability_figure
+from ..sweep.worker import watch_client
+from .basin import plot_stability, stability_figure, write_stability_plot
 from .compare import TABLE_COLUMNS, compare_figure, table_rows
 from .data import RunData, is_sweep_file, load_run
 from .fsc_surface import fsc_figure
 from .phase import default_phase_step, phase_figure, step_window
 from .report import write_index, write_shared_index
-from .stick import DEFAULT_ROW_LENGTH, DEFAULT_STICK_INTERVAL, animate, movie_suffix, stick_figure
+from .stick import (
+    DEFAULT_ROW_LENGTH,
+    DEFAULT_STICK_INTERVAL,
+    MAX_STICK_FIGURES,
+    animate,
+    check_movie_length,
+    check_stick_interval,
+    movie_suffix,
+    stick_figure,
+)
 from .style import RC
 from .sweep import SweepPlot, plot_sweep, read_sweep, sweep_figure, write_sweep_plot
 from .time_series import lemma3_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
@@ -62,12 +74,14 @@ FORMATS = ("png", "pdf", "svg")
 __all__ = [
     "FORMATS",
     "KINDS",
+    "MAX_STICK_FIGURES",
     "RUN_KINDS",
     "TABLE_COLUMNS",
     "RunData",
     "SweepPlot",
     "animate",
     "check_options",
+    "check_render",
     "compare_figure",
     "default_phase_step",
     "draw",
@@ -80,6 +94,7 @@ __all__ = [
     "phase_figure",
     "plot_stability",
     "plot_sweep",
+    "read_stability",
     "read_sweep",
     "render",
     "save_figure",
@@ -93,6 +108,7 @@ __all__ = [
     "table_rows",
     "torques_figure",
     "trajectories_figure",
+    "write_stability_plot",
     "write_sweep_plot",
 ]
 
@@ -207,6 +223,25 @@ def check_runs(runs, phase_step: int | None = None) -> None:
             step_window(run, phase_step)
 
 
+def check_render(runs, kinds, fmt="png", dpi=150, stick_interval=DEFAULT_STICK_INTERVAL, video="gif", phase_step=None):
+    """Check what :func:`render` is asked to draw before anything is written; returns the kinds and the movie's suffix.
+
+    Raises ValueError (a message for the user) as :func:`render` does.
+    """
+    check_options(fmt, dpi, stick_interval)
+    resolved = resolve_kinds(kinds, len(runs))
+    suffix = movie_suffix(video) if "animate" in resolved else None
+    check_runs(runs, phase_step if "phase" in resolved else None)
+    for run in runs:  # what a figure's size follows from the run, within bounds
+        if "stick" in resolved:
+            check_stick_interval(run, stick_interval)
+        if "animate" in resolved:
+            check_movie_length(run)
+    return resolved, suffix
+
+
+#: The lock file of a folder of figures, held while one plot writes into it (:class:`mlflc.storage.OutputLock`).
+PLOT_LOCK = ".mlflc-plot.lock"
 #: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
 PNG_COMPRESS_LEVEL = 3
 
@@ -230,12 +265,14 @@ def _draw_and_save(task) -> Path:
         return save_figure(figure(kind, run, stick_interval, phase_step=phase_step), path, dpi)
 
 
-def _draw_all(tasks, jobs: int) -> list[Path]:
-    """Draw and save (kind, run, path, dpi, interval, phase step) tasks, in worker processes where that pays.
+def _draw_all(tasks, jobs: int, done) -> list[Path]:
+    """Draw and save (kind, run, path, dpi, interval, phase step) tasks, in worker processes where that pays;
+    ``done()`` is called after each file.
 
     Drawing is single-threaded matplotlib work, so a 10 s run's seven figures take about
     half the time on two cores. Workers are forked (cheap: matplotlib is already imported),
-    so only on Linux; elsewhere, or for one task, everything is drawn here.
+    so only on Linux; elsewhere, or for one task, everything is drawn here. Workers end when
+    this process does, however it ends.
     """
     import multiprocessing
 
@@ -243,10 +280,18 @@ def _draw_all(tasks, jobs: int) -> list[Path]:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(
-            max_workers=min(jobs, len(tasks)), mp_context=multiprocessing.get_context("fork")
+            max_workers=min(jobs, len(tasks)),
+            mp_context=multiprocessing.get_context("fork"),
+            initializer=watch_client,
+            initargs=(os.getpid(),),
         ) as pool:
-            return list(pool.map(_draw_and_save, tasks))
-    return [_draw_and_save(task) for task in tasks]
+            return [_counted(path, done) for path in pool.map(_draw_and_save, tasks)]
+    return [_counted(_draw_and_save(task), done) for task in tasks]
+
+
+def _counted(path: Path, done) -> Path:
+    done()
+    return path
 
 
 def default_jobs() -> int:
@@ -264,6 +309,7 @@ def render(
     video: str = "gif",
     jobs: int | None = None,
     phase_step: int | None = None,
+    progress=None,
 ) -> list[Path]:
     """Draw ``kinds`` for ``runs`` and write the files.
 
@@ -287,6 +333,8 @@ def render(
     phase_step : int, optional
         The step of ``phase``'s one-cycle view, from 1 (default: a settled step in the
         middle of each run, :func:`default_phase_step`).
+    progress : optional
+        Told of every figure and movie written (:mod:`mlflc.progress`: ``start``, ``advance``, ``close``).
 
     Returns
     -------
@@ -298,20 +346,47 @@ def render(
     ValueError
         Bad kind, format, dpi, interval, video option or phase step, or a run given twice
         (the message is for the user); raised before anything is written.
+
+    Notes
+    -----
+    One plot at a time writes into a folder: another plot into any of the same folders is
+    waited for, so every file is one plot's, whole.
     """
+    resolved, suffix = check_render(runs, kinds, fmt, dpi, stick_interval, video, phase_step)
+    folders = {output_dir(run, out, len(runs)) for run in runs}
+    if len(runs) > 1 and ("compare" in resolved or "all" in kinds):
+        folders.add(shared_dir(runs, out))
+    with ExitStack() as owned:
+        for folder in sorted(folders):  # in one order, so that two plots never wait for each other
+            folder.mkdir(parents=True, exist_ok=True)
+            owned.enter_context(OutputLock(folder, "plot", wait=True, lock=folder / PLOT_LOCK))
+        tasks, per_run = [], []
+        for run in runs:
+            directory = output_dir(run, out, len(runs))
+            files = {kind: directory / f"{kind}.{fmt}" for kind in resolved if kind in RUN_KINDS}
+            tasks += [(kind, run, path, dpi, stick_interval, phase_step) for kind, path in files.items()]
+            per_run.append(files)
+        jobs = default_jobs() if jobs is None else jobs
+        movies = len(runs) if "animate" in resolved else 0
+
+        def done() -> None:
+            if progress is not None:
+                progress.advance(1, None)
+
+        if progress is not None:
+            progress.start(len(tasks) + movies + ("compare" in resolved), 0, None, f"{jobs} processes")
+        try:
+            written = _draw_all(tasks, jobs, done)
+            return _write_files(runs, kinds, resolved, per_run, written, out, fmt, dpi, suffix, done)
+        finally:
+            if progress is not None:
+                progress.close()
+
+
+def _write_files(runs, kinds, resolved, per_run, written, out, fmt, dpi, suffix, done) -> list[Path]:
+    """What :func:`render` writes after the per-run figures (``written``): movies, the comparison, pages."""
     import matplotlib
 
-    check_options(fmt, dpi, stick_interval)
-    resolved = resolve_kinds(kinds, len(runs))
-    suffix = movie_suffix(video) if "animate" in resolved else None
-    check_runs(runs, phase_step if "phase" in resolved else None)
-    tasks, per_run = [], []
-    for run in runs:
-        directory = output_dir(run, out, len(runs))
-        files = {kind: directory / f"{kind}.{fmt}" for kind in resolved if kind in RUN_KINDS}
-        tasks += [(kind, run, path, dpi, stick_interval, phase_step) for kind, path in files.items()]
-        per_run.append(files)
-    written = _draw_all(tasks, default_jobs() if jobs is None else jobs)
     shared_files: dict[str, Path] = {}
     # Saving reads rc settings too (font embedding), so the style covers it.
     with matplotlib.rc_context(RC):
@@ -321,9 +396,11 @@ def render(
                 directory.mkdir(parents=True, exist_ok=True)
                 files["animate"] = animate(run, directory / f"animate{suffix}", dpi=min(dpi, 100))
                 written.append(files["animate"])
+                done()
         if "compare" in resolved:
             shared_files["compare"] = save_figure(compare_figure(runs), shared_dir(runs, out) / f"compare.{fmt}", dpi)
             written.append(shared_files["compare"])
+            done()
     if "all" in kinds:
         shared_index = shared_dir(runs, out) / "index.html" if len(runs) > 1 else None
         pages = [

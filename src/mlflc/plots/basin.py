@@ -148,12 +148,17 @@ def plot_stability(path, out_dir: Path | None = None, fmt: str = "png", dpi: int
     Raises
     ------
     StabilityError
-        Not a stability file, or a format matplotlib cannot write.
+        Not a stability file, a damaged one, or a format matplotlib cannot write.
     """
+    path = Path(path)
+    return write_stability_plot(read_stability(path), path, out_dir, fmt, dpi)
+
+
+def write_stability_plot(data: dict, path: Path, out_dir: Path | None = None, fmt: str = "png", dpi: int = 150):
+    """Draw the numbers of the stability file ``path`` (:func:`mlflc.stability.read_stability`), as
+    :func:`plot_stability` does."""
     import matplotlib
 
-    path = Path(path)
-    data = read_stability(path)
     with matplotlib.rc_context(RC):
         fig = stability_figure(data)
         supported = fig.canvas.get_supported_filetypes()

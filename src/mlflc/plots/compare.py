@@ -13,6 +13,7 @@ from .style import (
     JOINT_NAMES,
     JOINT_SYMBOLS,
     RUN_LINESTYLES,
+    figure_legend,
     format_poles,
     legend_handles,
     new_figure,
@@ -115,12 +116,7 @@ def compare_figure(runs):
         for k, (label, run) in enumerate(zip(labels, runs))
     ]
     entries.append(("desired (dotted)", "line", DESIRED_STYLE))
-    fig.legend(
-        handles=legend_handles(entries),
-        loc="outside lower center",
-        ncols=len(entries) if len(entries) <= 3 else 2,
-        frameon=False,
-    )
+    figure_legend(fig, legend_handles(entries))
     statuses = ", ".join(f"{label}: {run.status}" for label, run in zip(labels, runs))
     fig.suptitle(
         f"Comparison of time responses (Fig. 6) — {' vs '.join(labels)}\n{statuses}",

@@ -12,28 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import BY_NAME as METRICS_BY_NAME
-from ..results import (
-    COORDINATES,
-    DESIGN,
-    SERIES,
-    STABILITY,
-    STEPS,
-    ResultFileError,
-    file_kind,
-    open_result,
-    read_metrics,
-    result_path,
-)
+from ..results import ResultFileError, file_kind, open_result, result_path
+from ..runfile import GAIN_TERMS, checked, read_header, read_series
 from ..status import RunStatus
 from ..sweep import KIND as SWEEP_KIND
 
-#: Statuses a finished run file can hold (a sweep row's pending, error and invalid cannot).
-RUN_STATUSES = tuple(s.label for s in (RunStatus.COMPLETED, RunStatus.FELL, RunStatus.DIVERGED))
-#: Steps columns every figure reads; ``state_after`` is optional (older files lack it).
-REQUIRED_STEPS = ("time", "duration", "length", "stance_angle", "hip_height")
 #: Metrics the figures and tables cannot do without.
 REQUIRED_METRICS = ("performance_index",)
+#: A diverged run is drawn up to its last sample whose every stored value is finite and within
+#: this magnitude: past it the state is on its way to overflow, and neither an axis nor what the
+#: figures derive from it (energies, positions) can be drawn.
+DRAWABLE_LIMIT = 1e6
 
 
 @dataclass(frozen=True)
@@ -89,8 +78,8 @@ class RunData:
 
     @property
     def label(self) -> str:
-        """Short name for legends: the run directory's name (unique per run)."""
-        return self.run_dir.name
+        """Short name for legends: the run directory's name (unique per run; a ``latest-`` link's target's)."""
+        return self.run_dir.resolve().name
 
     @property
     def time(self) -> np.ndarray:
@@ -120,59 +109,33 @@ def is_sweep_file(path) -> bool:
     return file_kind(path) == SWEEP_KIND
 
 
-def _read(f, name: str) -> np.ndarray:
-    """A dataset as a float array, or a KeyError naming it (so the message says which one)."""
-    if name not in f:
-        raise KeyError(f"no /{name}")
-    return np.asarray(f[name][()], dtype=float)
+def drawable_rows(series: dict, stability: dict) -> int:
+    """How many leading samples of a run can be drawn: all values finite and within :data:`DRAWABLE_LIMIT`.
 
-
-def _shape_text(dims, sizes: dict) -> str:
-    return "(" + ", ".join(f"{d}={sizes[d]}" if d in sizes else d for d in dims) + ")"
-
-
-def layout_problems(status: str, series: dict, steps: dict, design: dict, metrics: dict) -> list[str]:
-    """Everything in a run file's contents that does not match the layout of :mod:`mlflc.results`.
-
-    Checked before any figure is drawn, so that a damaged file is refused as a whole
-    instead of failing half-way through the figures. Shapes come from the dimensions of
-    :data:`~mlflc.results.SERIES`, :data:`~mlflc.results.STEPS` and
-    :data:`~mlflc.results.DESIGN` with the sizes of :data:`~mlflc.results.COORDINATES`.
+    Parameters
+    ----------
+    series, stability : dict of str to ndarray
+        A run's stored series and Lemma 3 series, samples along the first axis. The Lemma 3
+        gain terms are left out: an unbounded needed gain is a value of its own, drawn as such.
 
     Returns
     -------
-    list of str
-        One phrase per problem, naming the dataset; empty for a sound file.
+    int
+        At least 1 (the start).
+
+    Examples
+    --------
+    >>> drawable_rows({"q": np.array([[0.1], [2e7], [0.2]])}, {})
+    1
     """
-    problems = []
-    if status not in RUN_STATUSES:
-        problems.append(f"status {status!r} is none of {', '.join(RUN_STATUSES)}")
-    sizes = {name: len(values) for name, values in COORDINATES.items()}
-    sizes["time"] = series["time"].shape[0] if series["time"].ndim == 1 else -1
-    sizes["step"] = steps["time"].shape[0] if steps.get("time", np.zeros((0, 0))).ndim == 1 else -1
-    expected = {"time": ("time",)}
-    expected |= {name: dims for name, (dims, _units, _long) in SERIES.items()}
-    groups = [("", series, expected)]
-    groups.append(("steps/", steps, {name: ("step", *STEPS[name][0]) for name in STEPS}))
-    groups.append(("design/", design, {name: DESIGN[name][0] for name in DESIGN}))
-    for prefix, data, shapes in groups:
-        for name, dims in shapes.items():
-            if name not in data:
-                if not (prefix == "steps/" and name not in REQUIRED_STEPS):
-                    problems.append(f"no /{prefix}{name}")
-                continue
-            want = tuple(sizes.get(d, -1) for d in dims)
-            if data[name].shape != want:
-                problems.append(f"/{prefix}{name} has shape {data[name].shape}, expected {_shape_text(dims, sizes)}")
-    for name in REQUIRED_METRICS:
-        if name not in metrics:
-            problems.append(f"no /metrics/{name}")
-    for name, value in metrics.items():
-        metric = METRICS_BY_NAME[name]
-        want = (len(COORDINATES[metric.shape]),) if metric.is_vector else ()
-        if np.shape(value) != want:
-            problems.append(f"/metrics/{name} has shape {np.shape(value)}, expected {want or 'a scalar'}")
-    return problems
+    arrays = [*series.values(), *(v for name, v in stability.items() if name not in GAIN_TERMS)]
+    rows = min(len(values) for values in arrays)
+    for values in arrays:
+        flat = np.asarray(values, dtype=float).reshape(len(values), -1)[:rows]
+        bad = ~(np.abs(flat) <= DRAWABLE_LIMIT).all(axis=1)
+        if bad.any():
+            rows = int(np.argmax(bad))
+    return max(rows, 1)
 
 
 def load_run(path) -> RunData:
@@ -191,46 +154,32 @@ def load_run(path) -> RunData:
     ------
     mlflc.results.ResultFileError
         Missing, partial, damaged or not a run file (every dataset the figures read is
-        checked against the layout first, :func:`layout_problems`); the message names the
+        checked against the layout first, :mod:`mlflc.runfile`); the message names the
         file and the dataset.
     """
-    import yaml
-
-    from ..config import ConfigError, experiment_from_data
-
     file = result_path(path)
-    f = open_result(path)
     try:
-        with f:
-            status = str(f.attrs["status"])
-            config_yaml = str(f.attrs["config_yaml"])
-            series = {"time": _read(f, "time")}
-            for name in SERIES:
-                series[name] = _read(f, name)
-            steps = {name: _read(f, f"steps/{name}") for name in STEPS if name in f["steps"]}
-            design = {name: _read(f, f"design/{name}") for name in DESIGN}
-            metrics = read_metrics(f["metrics"])
-            group = f.get("stability")
-            stability = {name: _read(f, f"stability/{name}") for name in STABILITY if name in group} if group else {}
-    except (KeyError, OSError, ValueError, TypeError) as exc:
-        # A file cut short can open yet fail on reading a dataset.
-        detail = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        raise ResultFileError(f"{file}: damaged or incomplete run file ({detail})") from None
-    problems = layout_problems(status, series, steps, design, metrics)
-    if problems:
-        raise ResultFileError(f"{file}: damaged run file ({'; '.join(problems)})")
-    try:
-        experiment = experiment_from_data(yaml.safe_load(config_yaml), str(file), file.parent.name)
-    except (ConfigError, yaml.YAMLError) as exc:
-        raise ResultFileError(f"{file}: its stored experiment cannot be read ({exc})") from None
+        with open_result(path) as f:
+            run = checked(f, file)
+            header = read_header(run)
+            missing = [name for name in REQUIRED_METRICS if name not in header.metrics]
+            if missing:
+                run.fail(f"no /metrics/{missing[0]}")
+            series, steps, design, stability = read_series(run, header.status)
+    except (OSError, RuntimeError) as exc:  # HDF5 cannot read a damaged block
+        raise ResultFileError(f"{file}: damaged or incomplete run file ({exc})") from None
+    if header.status == RunStatus.DIVERGED.label:
+        rows = drawable_rows(series, stability)
+        series = {name: values[:rows] for name, values in series.items()}
+        stability = {name: values[:rows] for name, values in stability.items()}
     return RunData(
         source=file,
-        status=status,
-        experiment=experiment,
-        config_yaml=config_yaml,
+        status=header.status,
+        experiment=header.experiment,
+        config_yaml=header.config_yaml,
         series=series,
         steps=steps,
         design=design,
-        metrics=metrics,
+        metrics=header.metrics,
         stability=stability,
     )

@@ -47,9 +47,11 @@ def fsc_figure(run):
     # grid) and the middle level is the switching line, drawn on its own.
     inner = np.unique(levels)[1:-1]
     inner = inner[~np.isclose(inner, 0.5 * (levels.min() + levels.max()))]
-    if inner.size:
-        contours = ax_map.contour(axis, axis, u, levels=inner, colors="0.15", linewidths=0.6, linestyles="solid")
-        ax_map.clabel(contours, fmt="%.2g", fontsize=7, inline_spacing=2)
+    contours = (
+        ax_map.contour(axis, axis, u, levels=inner, colors="0.15", linewidths=0.6, linestyles="solid")
+        if inner.size
+        else None
+    )
     ax_map.plot([-1, 1], [1, -1], color="black", linewidth=2.0, linestyle="--", gid="switching-line")
     centres = np.linspace(-1.0, 1.0, n)
     for i, ce in enumerate(centres):
@@ -108,4 +110,43 @@ def fsc_figure(run):
     ax_cut.set_xlim(-2, 2)
     fig.get_layout_engine().set(wspace=0.06)
     set_title(fig, "Fuzzy Suction Controller surface", run)
+    if contours is not None:
+        # Labelled last: where a label fits depends on the laid-out figure.
+        ax_map.clabel(
+            contours, fmt="%.2g", fontsize=7, inline_spacing=2, manual=_contour_label_places(ax_map, contours)
+        )
     return fig
+
+
+def _contour_label_places(ax, contours) -> list[tuple[float, float]]:
+    """One point per contour, in data coordinates, where its label covers no rule label.
+
+    The output levels' contours run through the rule centres, so labels placed by matplotlib
+    land on the rule labels. Each level's label goes instead to the point of its contour
+    farthest from every rule label's box, rule centre, label already placed and the frame,
+    measured in pixels of the laid-out figure.
+    """
+    ax.get_figure(root=True).draw_without_rendering()
+    boxes = np.array(
+        [
+            text.get_bbox_patch().get_window_extent().extents
+            for text in ax.texts
+            if (text.get_gid() or "").startswith("rule-label")
+        ]
+    )
+    dots = ax.transData.transform(np.concatenate([line.get_xydata() for line in ax.lines if line.get_marker() == "o"]))
+    frame = ax.get_window_extent()
+    places = []
+    for segments in contours.allsegs:
+        points = ax.transData.transform(np.concatenate(segments))
+        x, y = points[:, :1], points[:, 1:]
+        # Distance to each box: zero inside it, else to its nearest edge or corner.
+        dx = np.maximum(np.maximum(boxes[:, 0] - x, x - boxes[:, 2]), 0.0)
+        dy = np.maximum(np.maximum(boxes[:, 1] - y, y - boxes[:, 3]), 0.0)
+        to_box = np.hypot(dx, dy).min(axis=1)
+        to_dot = np.linalg.norm(points[:, None, :] - dots[None, :, :], axis=2).min(axis=1)
+        to_frame = np.minimum.reduce([x - frame.x0, frame.x1 - x, y - frame.y0, frame.y1 - y])[:, 0]
+        best = points[np.argmax(np.minimum.reduce([to_box, to_dot, to_frame]))]
+        dots = np.vstack([dots, best])
+        places.append(tuple(ax.transData.inverted().transform(best)))
+    return places

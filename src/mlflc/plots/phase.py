@@ -17,6 +17,7 @@ from .style import (
     JOINT_COLORS,
     JOINT_NAMES,
     RATE_SYMBOLS,
+    figure_legend,
     legend_handles,
     new_figure,
     segment_text,
@@ -198,12 +199,5 @@ def phase_figure(run, step: int | None = None):
         ("start (of the run, of the step)", "line", START_STYLE),
         ("end of the step", "line", END_STYLE),
     ]
-    fig.legend(
-        handles=legend_handles(entries),
-        loc="outside lower center",
-        ncols=3,
-        frameon=False,
-        title="angles in the current support frame",
-        title_fontsize=8.5,
-    )
+    figure_legend(fig, legend_handles(entries), title="angles in the current support frame", title_fontsize=8.5)
     return fig

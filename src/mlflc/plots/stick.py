@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..results import atomic_write
-from .style import JOINT_COLORS, legend_handles, new_figure, set_title
+from .style import JOINT_COLORS, figure_legend, legend_handles, new_figure, set_title
 
 STANCE_STYLE = {"color": JOINT_COLORS[0], "linewidth": 1.3}
 TORSO_STYLE = {"color": JOINT_COLORS[1], "linewidth": 1.6}
@@ -26,6 +26,44 @@ FOOTHOLD_STYLE = {"marker": "^", "color": "black", "markersize": 6, "linestyle":
 DEFAULT_STICK_INTERVAL = 0.1
 #: Default walking distance per row of the stick diagram, m.
 DEFAULT_ROW_LENGTH = 4.0
+#: Most figures of one stick diagram: each is drawn as its own lines (a 10 s walk at the default
+#: interval has 101).
+MAX_STICK_FIGURES = 2000
+#: Frames per second of the movie (``animate``).
+MOVIE_FPS = 20.0
+#: Most frames of one movie: a GIF holds every frame in memory until it is written (about 0.4 MB
+#: each); 150 s of walk at :data:`MOVIE_FPS`.
+MAX_MOVIE_FRAMES = 3000
+
+
+def _count_over(run, interval: float) -> tuple[float, float]:
+    """The duration of ``run``'s walk, s, and how many times ``interval`` s fit in it, plus one."""
+    duration = float(run.time[-1] - run.time[0]) if run.time.size else 0.0
+    return duration, duration / interval + 1
+
+
+def check_stick_interval(run, interval: float) -> None:
+    """Raise ValueError (a message for the user) when ``interval`` draws more than :data:`MAX_STICK_FIGURES` of ``run``.
+
+    Checked before anything is drawn: the figures' times alone would take duration / interval floats.
+    """
+    duration, figures = _count_over(run, interval)
+    if figures > MAX_STICK_FIGURES:
+        raise ValueError(
+            f"{run.source}: --stick-interval {interval:g} s draws {figures:.3g} stick figures over its "
+            f"{duration:g} s walk, more than {MAX_STICK_FIGURES}; give at least "
+            f"{duration / (MAX_STICK_FIGURES - 1):.3g} s"
+        )
+
+
+def check_movie_length(run, fps: float = MOVIE_FPS, speed: float = 1.0) -> None:
+    """Raise ValueError (a message for the user) when the movie of ``run`` has more than :data:`MAX_MOVIE_FRAMES`."""
+    duration, frames = _count_over(run, speed / fps)
+    if frames > MAX_MOVIE_FRAMES:
+        raise ValueError(
+            f"{run.source}: --kind animate makes {frames:.3g} frames of its {duration:g} s walk ({fps:g} a second), "
+            f"more than {MAX_MOVIE_FRAMES}: animate a shorter run"
+        )
 
 
 def stick_sample_indices(time: np.ndarray, interval: float) -> np.ndarray:
@@ -164,14 +202,7 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
         ("hip path", "line", HIP_PATH_STYLE),
         ("foothold (touchdown time below)", "line", FOOTHOLD_STYLE),
     ]
-    fig.legend(
-        handles=legend_handles(entries),
-        loc="outside lower center",
-        ncols=len(entries),
-        frameon=False,
-        title=f"one figure every {interval:g} s",
-        title_fontsize=8.5,
-    )
+    figure_legend(fig, legend_handles(entries), title=f"one figure every {interval:g} s", title_fontsize=8.5)
     return fig
 
 
@@ -180,15 +211,20 @@ def animation_frames(time: np.ndarray, fps: float, speed: float) -> np.ndarray:
     return stick_sample_indices(time, speed / fps)
 
 
-def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0):
-    """Render the movie's frames: yields (index of the sample shown, RGB ndarray (h, w, 3) uint8).
+def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0):
+    """The movie's figure and a function that shows one sample in it.
 
     The view follows the hip: the x axis is the distance from the hip, x − x_hip, and the
-    world (ground, footholds, hip path) moves under the biped. With fixed axes everything
-    but the moving artists is drawn once and restored for each frame (blitting).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    world (ground, footholds, hip path) moves under the biped.
 
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        Everything but the moving artists, which are animated (left out of a plain draw).
+    show : callable
+        ``show(k)`` puts the biped, the world and the clock at sample ``k`` and returns the
+        moving artists, to be drawn over the figure.
+    """
     s = run.series
     robot = run.experiment.robot
     top = max(robot.l1 + robot.l2, float(np.nanmax(s["torso_com"][:, 1])) if run.time.size else 0.0) + 0.15
@@ -218,12 +254,8 @@ def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, win
     }
     for artist in moving.values():
         artist.set_animated(True)
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    # Lay out once: the frames differ only in their moving artists.
-    fig.set_layout_engine("none")
-    background = canvas.copy_from_bbox(fig.bbox)
-    for k in animation_frames(run.time, fps, speed):
+
+    def show(k: int) -> list:
         foot, hip, com, swing_foot = (s[n][k] for n in ("stance_foot", "hip", "torso_com", "swing_foot"))
         x0 = hip[0]
         moving["footholds"].set_data(holds - x0, np.zeros_like(holds))
@@ -233,13 +265,34 @@ def movie_frames(run, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, win
         moving["mass"].set_data([com[0] - x0], [com[1]])
         moving["swing"].set_data([0.0, swing_foot[0] - x0], [hip[1], swing_foot[1]])
         moving["clock"].set_text(rf"$t$ = {run.time[k]:5.2f} s    hip at $x$ = {x0:5.2f} m")
+        return list(moving.values())
+
+    return fig, show
+
+
+def movie_frames(run, fps: float = MOVIE_FPS, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0):
+    """Render the movie's frames: yields (index of the sample shown, RGB ndarray (h, w, 3) uint8).
+
+    The figure is :func:`movie_figure`'s; with fixed axes everything but the moving artists is
+    drawn once and restored for each frame (blitting).
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig, show = movie_figure(run, speed, dpi, window_m)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    # Lay out once: the frames differ only in their moving artists.
+    fig.set_layout_engine("none")
+    background = canvas.copy_from_bbox(fig.bbox)
+    for k in animation_frames(run.time, fps, speed):
+        moving = show(k)
         canvas.restore_region(background)
-        for artist in moving.values():
-            ax.draw_artist(artist)
+        for artist in moving:
+            artist.axes.draw_artist(artist)
         yield k, np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
-def animate(run, path: Path, fps: float = 20.0, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0) -> Path:
+def animate(run, path: Path, fps: float = MOVIE_FPS, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0) -> Path:
     """Write the walking stick figure as a movie: GIF through Pillow, or MP4 through ffmpeg.
 
     Parameters

@@ -8,6 +8,8 @@ The desired trajectory is dotted and dark, the actual one solid in the joint's c
 
 from __future__ import annotations
 
+import math
+
 from matplotlib import patheffects
 
 from .. import design
@@ -87,6 +89,20 @@ def set_title(fig, what: str, run) -> None:
     )
 
 
+#: Points between a top panel's frame and the bottom of its title: room for the labels of
+#: :func:`shade_schedule` (8 pt text just above the frame) and a gap.
+PANEL_TITLE_PAD = 16
+
+
+def set_panel_title(ax, text: str) -> None:
+    """Title a panel of the top row above its speed-segment labels.
+
+    The title's bottom, not its baseline, is placed :data:`PANEL_TITLE_PAD` points above the
+    frame, so that what hangs below the baseline (the subscript under a Σ) stays clear of them.
+    """
+    ax.set_title(text, fontsize=9.5, pad=PANEL_TITLE_PAD, va="bottom")
+
+
 def segment_text(theta_m_deg: float, period: float) -> str:
     """A gait-speed segment as figure text, e.g. ``θm = 35°, T_m = 1 s`` in mathtext."""
     return rf"$\theta_m$ = {theta_m_deg:g}°, $T_m$ = {period:g} s"
@@ -152,6 +168,31 @@ def legend_handles(entries):
     for label, kind, style in entries:
         handles.append(Line2D([], [], label=label, **style) if kind == "line" else Patch(label=label, **style))
     return handles
+
+
+#: Share of the figure's width a legend under it may take (the layout's margins take the rest).
+LEGEND_WIDTH_SHARE = 0.96
+
+
+def figure_legend(fig, handles, **options):
+    """A legend under the figure, in the fewest rows of equal length that fit its width.
+
+    One row of many entries can be wider than the figure and is then cut at both edges;
+    each row count is tried from one up until the legend fits. ``options`` go to
+    :meth:`matplotlib.figure.Figure.legend` (a title, a font size).
+    """
+    for rows in range(1, len(handles) + 1):
+        legend = fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncols=math.ceil(len(handles) / rows),
+            frameon=False,
+            **options,
+        )
+        if rows == len(handles) or legend.get_window_extent().width <= LEGEND_WIDTH_SHARE * fig.bbox.width:
+            return legend
+        legend.remove()
+    return None
 
 
 def time_legend_entries(run, actual_label="actual (solid, joint colour)", desired=True):

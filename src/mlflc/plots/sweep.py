@@ -8,12 +8,12 @@ invalid). A design that did not walk is never drawn at its metric's value, which
 among the walks (a walk that falls early has a small tracking index): on the line its × sits in
 a strip at the bad end of the axis, and bars list the walks first, best first, then the others
 without a bar. Named designs (the paper's four in the shipped sweep) are drawn as labelled circles
-at their own values of the two axes.
+at their own values of the two axes, and the best walk as a star. Colours go by rank
+(:func:`colour_norm`).
 """
 
 from __future__ import annotations
 
-import json
 import re
 import warnings
 from dataclasses import dataclass
@@ -24,11 +24,24 @@ import numpy as np
 from ..metrics import RANKING_METRIC
 from ..results import atomic_write
 from ..status import FAILED_STATUSES, RunStatus
-from ..sweep import SweepError, metric_column, open_sweep, ranked_rows, text
+from ..stored import StoredFile
+from ..sweep import MODES as SWEEP_MODES
+from ..sweep import SweepError, metric_column, open_sweep, ranked_rows, read_columns, text
+from .style import figure_legend
 
 _FELL_STYLE = {"marker": "x", "color": "crimson", "s": 36, "linewidths": 1.4, "zorder": 4}
 _FAILED_STYLE = {"marker": "D", "facecolors": "none", "edgecolors": "black", "s": 30, "linewidths": 1.0, "zorder": 4}
 _NAMED_STYLE = {"marker": "o", "facecolors": "white", "edgecolors": "black", "s": 46, "linewidths": 1.3, "zorder": 5}
+#: The best walk, drawn whole where it sits on the frame (a corner of the grid).
+_BEST_STYLE = {
+    "marker": "*",
+    "facecolors": "white",
+    "edgecolors": "black",
+    "s": 240,
+    "linewidths": 1.2,
+    "zorder": 6,
+    "clip_on": False,
+}
 #: Height (axes fraction) of the strip of designs that fell, at the bad end of a line plot.
 BAD_END_STRIP = 0.97
 
@@ -115,28 +128,20 @@ def read_sweep(path: Path, metric: str | None = None) -> SweepPlot:
     path = Path(path)
     metric = metric or RANKING_METRIC
     with open_sweep(path) as f:
-        try:
-            values, label, lower, units = metric_column(f, metric, path)
-            status = f["status"][:]
-            names = [text(v) for v in f["name"][:]]
-            keys = json.loads(f.attrs["axes"])
-            mode = text(f.attrs["mode"])
-            grid_shape = tuple(int(v) for v in f.attrs["grid_shape"])
-            n_named = int(f.attrs["n_named"])
-            title = f"{text(f.attrs['name'])}: {label}"
-            columns, titles = {}, {}
-            for key in keys:
-                data = f[key][:]
-                columns[key] = np.array([text(v) for v in data], dtype=object) if data.dtype.kind in "OS" else data
-                titles[key] = axis_title(
-                    key, text(f[key].attrs.get("long_name", "")), text(f[key].attrs.get("units", ""))
-                )
-        except SweepError:
-            raise
-        except (KeyError, OSError, ValueError, TypeError) as exc:
-            raise SweepError(f"{path}: damaged sweep file ({exc})") from None
-    if any(column.shape[0] != values.shape[0] for column in (status, *columns.values())):
-        raise SweepError(f"{path}: damaged sweep file (columns of unequal length)")
+        sweep = read_columns(f, path)
+        stored = StoredFile(f, path, SweepError, "sweep")
+        mode = stored.text("mode", SWEEP_MODES)
+        grid_shape = stored.integers("grid_shape")
+        n_named = stored.integer("n_named")
+        title = f"{stored.text('name')}: "
+        titles = {}
+        for key in sweep.axes:
+            attrs = f[key].attrs
+            titles[key] = axis_title(key, text(attrs.get("long_name", "")), text(attrs.get("units", "")))
+    values, label, lower, units = metric_column(sweep, metric, path)
+    title += label
+    keys, columns, status = sweep.axes, {key: sweep.columns[key] for key in sweep.axes}, sweep.columns["status"]
+    names = list(sweep.columns["name"])
     if mode == "grid" and int(np.prod(grid_shape)) != values.shape[0] - n_named:
         raise SweepError(f"{path}: damaged sweep file (grid_shape {grid_shape} does not match the rows)")
     shown_units = "" if units == "1" else f" ({readable_units(units)})"
@@ -182,7 +187,7 @@ def sweep_figure(plot: SweepPlot):
     ax.set_title(title)
     handles, _ = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+        figure_legend(fig, handles, fontsize=8)
     return fig
 
 
@@ -266,6 +271,18 @@ class _Sweep:
         categories = list(dict.fromkeys(column[self.n_named :].tolist()))
         return np.array([categories.index(v) if v in categories else np.nan for v in column]), categories
 
+    def mark_best(self, ax, x, y) -> None:
+        """A star at the best walk among the rows drawn at (x, y), named in the legend with its value.
+
+        Its name is the design's, or its row for ``mlflc run --from-sweep --row``.
+        """
+        shown = self.good & np.isfinite(x) & np.isfinite(y)
+        if not shown.any():
+            return
+        row = int(ranked_rows(self.values, shown, self.lower)[0])
+        name = self.names[row] or f"row {row}"
+        ax.scatter([x[row]], [y[row]], label=f"best: {name}, {self.values[row]:.4g}", gid="best-design", **_BEST_STYLE)
+
     def label_named(self, ax, x, y) -> None:
         """Circles with the names of the named designs at (x, y); designs at the same place share a label."""
         places: dict = {}
@@ -305,9 +322,8 @@ def _edges(centres: np.ndarray) -> np.ndarray:
 
 
 #: A positive axis spanning this ratio or more, more evenly spaced in its logarithm than in
-#: itself (100, 200, 500, 1000, ...), is drawn on a log scale; so is a colour scale.
+#: itself (100, 200, 500, 1000, ...), is drawn on a log scale.
 LOG_SPAN = 10.0
-LOG_COLOUR_SPAN = 100.0
 
 
 def is_geometric(values: np.ndarray) -> bool:
@@ -331,14 +347,42 @@ def _axis_edges(ax, which: str, centres: np.ndarray) -> np.ndarray:
     return _edges(centres) if centres.size > 1 else np.array([centres[0] - 0.5, centres[0] + 0.5])
 
 
+#: Colour steps of the rank scale, and the shares of the values drawn at which its colour bar gives the value.
+RANK_COLOURS = 64
+RANK_TICKS = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
+
+
 def colour_norm(values: np.ndarray):
-    """A logarithmic colour scale for positive values spanning :data:`LOG_COLOUR_SPAN` or more, else linear."""
-    from matplotlib.colors import LogNorm, Normalize
+    """A colour scale by rank: each of :data:`RANK_COLOURS` colours holds an equal share of the values.
+
+    A metric's walks crowd at its good end (the heat map of the shipped sweep's absolute index:
+    three quarters of its cells between 6.5 and 12.8, the rest up to 167), so a linear scale,
+    and even a logarithmic one, gives the region that matters one or two colours. Fewer than
+    three distinct values get a linear scale.
+    """
+    from matplotlib.colors import BoundaryNorm, Normalize
 
     finite = values[np.isfinite(values)]
-    if finite.size and finite.min() > 0 and finite.max() / finite.min() >= LOG_COLOUR_SPAN:
-        return LogNorm(finite.min(), finite.max())
-    return Normalize()
+    bounds = np.unique(np.quantile(finite, np.linspace(0.0, 1.0, RANK_COLOURS + 1))) if finite.size else finite
+    if bounds.size < 3:
+        return Normalize()
+    return BoundaryNorm(bounds, ncolors=256)
+
+
+def _colour_bar(fig, mappable, ax, label: str) -> None:
+    """The colour bar of :func:`colour_norm`'s scale; a rank scale is ticked with the values at
+    the shares :data:`RANK_TICKS` of the values drawn."""
+    from matplotlib.colors import BoundaryNorm
+
+    norm = mappable.norm
+    if not isinstance(norm, BoundaryNorm):
+        fig.colorbar(mappable, ax=ax, label=label)
+        return
+    bar = fig.colorbar(mappable, ax=ax, label=f"{label}\n(colour by rank)")
+    values = np.ma.compressed(mappable.get_array())
+    ticks = np.unique(np.quantile(values[np.isfinite(values)], RANK_TICKS))
+    bar.set_ticks(ticks, labels=[f"{v:.3g}" for v in ticks])
+    bar.minorticks_off()
 
 
 def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_label) -> None:
@@ -368,7 +412,7 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     x_edges = _axis_edges(ax, "x", xs) if x_categories is None else _edges(xs)
     y_edges = _axis_edges(ax, "y", ys) if y_categories is None else _edges(ys)
     mesh = ax.pcolormesh(x_edges, y_edges, best.T, cmap="viridis", shading="flat", norm=colour_norm(best))
-    fig.colorbar(mesh, ax=ax, label=colour_label)
+    _colour_bar(fig, mesh, ax, colour_label)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     if fell.any():
         ax.scatter(gx[fell], gy[fell], label=f"all fell ({_count(fell, 'cell')})", **_FELL_STYLE)
@@ -389,6 +433,7 @@ def _heat_map(fig, ax, sweep: _Sweep, axes, grid_shape, x_key, y_key, colour_lab
     _ticks(ax, "x", x_categories)
     _ticks(ax, "y", y_categories)
     sweep.label_named(ax, x_all, y_all)
+    sweep.mark_best(ax, x_all, y_all)
 
 
 def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
@@ -396,9 +441,11 @@ def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
     y, y_categories = sweep.positions(y_key)
     swept = np.arange(x.size) >= sweep.n_named
     good = swept & sweep.good
-    points = ax.scatter(x[good], y[good], c=sweep.values[good], cmap="viridis", s=22, zorder=3)
+    points = ax.scatter(
+        x[good], y[good], c=sweep.values[good], cmap="viridis", norm=colour_norm(sweep.values[good]), s=22, zorder=3
+    )
     if good.any():
-        fig.colorbar(points, ax=ax, label=colour_label)
+        _colour_bar(fig, points, ax, colour_label)
     fell = swept & (sweep.status == RunStatus.FELL)
     failed = swept & np.isin(sweep.status, FAILED_STATUSES)
     if fell.any():
@@ -411,6 +458,7 @@ def _scatter(fig, ax, sweep: _Sweep, x_key, y_key, colour_label) -> None:
     _ticks(ax, "x", x_categories)
     _ticks(ax, "y", y_categories)
     sweep.label_named(ax, x, y)
+    sweep.mark_best(ax, x, y)
 
 
 def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
@@ -439,7 +487,9 @@ def _line(ax, sweep: _Sweep, x_key, colour_label) -> None:
     ax.set_facecolor("white")
     ax.set_ylabel(colour_label)
     _ticks(ax, "x", categories)
-    sweep.label_named(ax, x, np.where(sweep.good, sweep.values, np.nan))
+    walks = np.where(sweep.good, sweep.values, np.nan)
+    sweep.label_named(ax, x, walks)
+    sweep.mark_best(ax, x, walks)
 
 
 def _bars(ax, sweep: _Sweep, colour_label) -> None:

@@ -7,10 +7,9 @@ so that tests can compare what is drawn against the file.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from ..stored import LARGEST_VALUE
 from .style import (
     ACTUAL_WIDTH,
     DARK_EDGE,
@@ -19,11 +18,13 @@ from .style import (
     JOINT_NAMES,
     MOTOR_NAMES,
     color_ylabel,
+    figure_legend,
     legend_handles,
     mark_changes,
     mark_touchdowns,
     new_figure,
     schedule_legend_entries,
+    set_panel_title,
     set_title,
     shade_schedule,
     time_legend_entries,
@@ -107,15 +108,6 @@ def _plot_band(ax, time, values, color, gid: str, mean: bool) -> bool:
     return True
 
 
-#: Legend entries per row under a figure (more wrap to a second row).
-LEGEND_COLUMNS = 4
-
-
-def _figure_legend(fig, entries) -> None:
-    columns = len(entries) if len(entries) <= LEGEND_COLUMNS + 1 else math.ceil(len(entries) / 2)
-    fig.legend(handles=legend_handles(entries), loc="outside lower center", ncols=columns, frameon=False)
-
-
 def trajectories_figure(run):
     """θ1, θ2, θ3 in degrees against time: desired dotted, actual solid (Figs. 7, 9, 11, 13).
 
@@ -129,7 +121,8 @@ def trajectories_figure(run):
         ax.plot(t, np.degrees(run.series["q"][:, i]), color=JOINT_COLORS[i], linewidth=ACTUAL_WIDTH, gid=f"actual-{i}")
         color_ylabel(ax, f"{JOINT_NAMES[i]} (deg)", i)
     set_title(fig, "Joint trajectories", run)
-    _figure_legend(fig, time_legend_entries(run, actual_label=r"actual $\theta_i$ (solid, joint colour)"))
+    entries = time_legend_entries(run, actual_label=r"actual $\theta_i$ (solid, joint colour)")
+    figure_legend(fig, legend_handles(entries))
     return fig
 
 
@@ -148,9 +141,18 @@ def torque_bounds(run) -> tuple[np.ndarray, np.ndarray]:
     return gains, gains
 
 
-def _bound_lines(ax, level: float, label: str) -> None:
+def _saturation(ax, level: float, label: str) -> None:
+    """Dashed lines at ±level and the y range just beyond them; nothing where that range overflows.
+
+    A gain near the largest float (the experiment may give any finite one) saturates nothing
+    drawable, and an axis that spans its lines overflows.
+    """
+    top = 1.12 * level
+    if not top <= LARGEST_VALUE:
+        return
     for sign in (1, -1):
         ax.axhline(sign * level, color="#B00020", linestyle="--", linewidth=0.9, label=label if sign > 0 else None)
+    ax.set_ylim(-top, top)
 
 
 def torques_figure(run):
@@ -169,19 +171,17 @@ def torques_figure(run):
     for i in range(3):
         ax = axes[i, 0]
         banded = _plot_band(ax, t, torque[:, i], JOINT_COLORS[i], f"torque-{i}", mean=True)
-        _bound_lines(ax, motor_bound[i], "saturation")
+        _saturation(ax, motor_bound[i], "saturation")
         color_ylabel(ax, f"{MOTOR_NAMES[i]} (N·m)", i)
-        ax.set_ylim(-1.12 * motor_bound[i], 1.12 * motor_bound[i])
     if decoupled:
         control = torque @ INPUT_MATRIX.T
         for l in range(3):
             ax = axes[l, 1]
             _plot_band(ax, t, control[:, l], JOINT_COLORS[l], f"control-{l}", mean=True)
-            _bound_lines(ax, control_bound[l], r"$\pm G_u$")
+            _saturation(ax, control_bound[l], r"$\pm G_u$")
             color_ylabel(ax, rf"$u_{l + 1} = -G_{{{l + 1},u}}\Gamma_{l + 1}$ (N·m)", l)
-            ax.set_ylim(-1.12 * control_bound[l], 1.12 * control_bound[l])
-        axes[0, 0].set_title(r"motor torques $T = B^{-1}u$  (saturation $\pm|B^{-1}|\,G_u$)", fontsize=9.5, pad=16)
-        axes[0, 1].set_title(r"controller outputs $u = BT$  (saturation $\pm G_u$)", fontsize=9.5, pad=16)
+        set_panel_title(axes[0, 0], r"motor torques $T = B^{-1}u$  (saturation $\pm|B^{-1}|\,G_u$)")
+        set_panel_title(axes[0, 1], r"controller outputs $u = BT$  (saturation $\pm G_u$)")
     set_title(fig, "Motor torques", run)
     if banded:
         entries = [
@@ -196,7 +196,7 @@ def torques_figure(run):
         entries = [("torque (held between controller updates)", "line", {"color": "0.4", "linewidth": 1.0})]
     entries.append(("saturation level", "line", {"color": "#B00020", "linestyle": "--", "linewidth": 0.9}))
     entries += time_legend_entries(run, desired=False)[1:]
-    _figure_legend(fig, entries)
+    figure_legend(fig, legend_handles(entries))
     return fig
 
 
@@ -214,13 +214,14 @@ def surfaces_figure(run):
         ax.axhline(0.0, color="0.2", linewidth=0.8)
         ax.plot(t, error_deg[:, i], color=JOINT_COLORS[i], linewidth=1.0, gid=f"error-{i}")
         color_ylabel(ax, rf"$x_{i + 1} = \theta_{i + 1} - \theta_{i + 1}^*$ (deg)", i)
-    axes[0, 0].set_title(r"switching surfaces $S_l = \sum_j G_{l,j}\,x_j$ (normalized, 1)", fontsize=9.5, pad=16)
-    axes[0, 1].set_title("tracking errors", fontsize=9.5, pad=16)
+    # {\sum}_j sets the j beside the Σ, not under it: a title one line high.
+    set_panel_title(axes[0, 0], r"switching surfaces $S_l = {\sum}_j G_{l,j}\,x_j$ (normalized, 1)")
+    set_panel_title(axes[0, 1], "tracking errors")
     set_title(fig, "Switching surfaces and tracking errors", run)
-    _figure_legend(
-        fig,
-        time_legend_entries(run, actual_label="value (joint colour; a dense $S_l$ as its min–max band)", desired=False),
+    entries = time_legend_entries(
+        run, actual_label="value (joint colour; a dense $S_l$ as its min–max band)", desired=False
     )
+    figure_legend(fig, legend_handles(entries))
     return fig
 
 
@@ -254,15 +255,15 @@ def lemma3_figure(run):
         ax.plot(t, running_mean(t, inside[:, l], OCCUPANCY_WINDOW), color=JOINT_COLORS[l], gid=f"inside-{l}")
         ax.set_ylim(-0.05, 1.05)
         color_ylabel(ax, rf"$\Gamma_{l + 1}$ inside (fraction)", l)
-    axes[0, 0].set_title(r"Lemma 3 margin: holds where positive (Eq. 20)", fontsize=9.5, pad=16)
-    axes[0, 1].set_title(
+    set_panel_title(axes[0, 0], r"Lemma 3 margin: holds where positive (Eq. 20)")
+    set_panel_title(
+        axes[0, 1],
         f"time inside the boundary layer ($|u_l| < G_{{l,u}}$), {OCCUPANCY_WINDOW * 1000:g} ms running mean",
-        fontsize=9.5,
-        pad=16,
     )
     set_title(fig, "Lemma 3 and the boundary layer", run)
     entries = [("margin 0: the condition's edge", "line", {"color": "#B00020", "linestyle": "--", "linewidth": 0.9})]
-    _figure_legend(fig, entries + time_legend_entries(run, actual_label="value (joint colour)", desired=False))
+    entries += time_legend_entries(run, actual_label="value (joint colour)", desired=False)
+    figure_legend(fig, legend_handles(entries))
     return fig
 
 
@@ -298,10 +299,18 @@ def scheduled_steps(run) -> tuple[np.ndarray, np.ndarray]:
 TRANSITION_MARKER = {"marker": "D", "markersize": 8, "markerfacecolor": "none", "markeredgecolor": "#CC79A7"}
 
 
+#: Time added before the start and after the end of the steps figure, as a fraction of the run.
+STEPS_TIME_MARGIN = 0.02
+
+
 def steps_figure(run):
     """Step length, step duration and hip height at each touchdown, with the scheduled values."""
     # Every point is a touchdown already, so no touchdown lines.
     fig, axes = _time_panels(run, 3, width=11.0, height=7.0, touchdowns=False)
+    if run.time.size:
+        # A touchdown at either end of the run is drawn whole, not cut by the frame.
+        margin = STEPS_TIME_MARGIN * float(run.time[-1] - run.time[0])
+        axes[0, 0].set_xlim(run.time[0] - margin, run.time[-1] + margin)
     steps = run.steps
     robot = run.experiment.robot
     t = steps["time"]
@@ -349,5 +358,5 @@ def steps_figure(run):
     if transition.any():
         entries.append(("transition step (E17)", "line", {"linestyle": "none", **TRANSITION_MARKER}))
     entries += schedule_legend_entries(run)
-    _figure_legend(fig, entries)
+    figure_legend(fig, legend_handles(entries))
     return fig
