@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from importlib import metadata
@@ -161,7 +162,23 @@ BAD_CASES = {
         "gait:\n  schedule:\n    - {from: 0, theta_m_deg: 30, T_m: 0.5}\n    - {from: 4, theta_m_deg: 15, T_m: 0}\n",
         "gait.schedule[1].T_m: must be > 0",
     ),
-    "unknown key": ("controller: {gainz: [1, 2, 3]}\n", "controller.gainz: unknown key"),
+    "unknown key": (
+        "controller: {gainz: [1, 2, 3]}\n",
+        "line 1: controller.gainz: unknown key (did you mean 'gains'?)",
+    ),
+    "unknown nested key": (
+        "simulation:\n  dt: 1.0e-4\n  durration: 2\n",
+        "line 3: simulation.durration: unknown key (did you mean 'duration'?)",
+    ),
+    "unknown key of a segment": (
+        "gait:\n  schedule:\n    - {frm: 0, theta_m_deg: 30, T_m: 0.5}\n",
+        "line 3: gait.schedule[0].frm: unknown key (did you mean 'from'?)",
+    ),
+    "unknown key of a disturbance": (
+        "disturbances:\n  - {type: payload, mass_kg: 2}\n  - {type: push, start: 1, force: 3, durtion: 0.1}\n",
+        "line 3: disturbances[1].durtion: unknown key (did you mean 'duration'?)",
+    ),
+    "unknown key like none": ("robot: {zzz: 1}\n", "line 1: robot.zzz: unknown key\n"),
     "yaml syntax": ("controller:\n  gains: [1, 2\nsimulation: {}\n", "YAML syntax error at line"),
     "not conjugate": (
         'controller: {poles: [-1, "-6+5j", "-6-4j", "6+5j", "6-5j"]}\n',
@@ -203,7 +220,10 @@ def test_bad_files_give_one_clear_message_and_exit_2(case, tmp_path):
 @pytest.mark.parametrize(
     "override, expected",
     [
-        ("controller.gainz=[1,2,3]", "override 'controller.gainz=[1,2,3]': controller.gainz: unknown key"),
+        (
+            "controller.gainz=[1,2,3]",
+            "override 'controller.gainz=[1,2,3]': controller.gainz: unknown key (did you mean 'gains'?)",
+        ),
         ("simulation.duration=[1,", "override 'simulation.duration=[1,': value is not valid YAML"),
         ("simulation..duration=1", "malformed key"),
         ("disturbances[3].mass_kg=2", "index [3] does not exist"),
@@ -216,6 +236,36 @@ def test_bad_overrides_exit_2(override, expected, tmp_path):
     assert result.exit_code == 2
     assert expected in result.stderr and FIG09 in result.stderr, result.stderr
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_file_whose_name_has_an_equals_sign_is_a_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(FIG09, "speed=fast.yaml")
+    absolute = str(tmp_path / "speed=fast.yaml")
+    for args in (
+        [absolute],
+        ["./speed=fast.yaml"],
+        ["speed=fast.yaml"],
+        ["--", "speed=fast.yaml"],
+        [absolute, "simulation.duration=1"],
+    ):
+        result = invoke("validate", "--json", *args)
+        assert result.exit_code == 0, (args, result.output)
+        assert json.loads(result.stdout)["file"].endswith("speed=fast.yaml"), args
+    both = invoke("validate", FIG09, absolute, "--json")
+    assert both.exit_code == 0 and [report["valid"] for report in json.loads(both.stdout)] == [True, True]
+    # Missing: a path (its key would have a /) or after --, never an override.
+    for args, missing in (([str(tmp_path / "nope=x.yaml")], tmp_path / "nope=x.yaml"), (["--", "a.b=1"], "a.b=1")):
+        result = invoke("validate", *args)
+        assert result.exit_code == 2 and result.stderr == f"{missing}: no such file\n", result.stderr
+    # Overrides before --, the file after it; the other commands that take experiment files.
+    ran = invoke("run", "simulation.duration=0.05", "expect=[]", "--out", "runs", "--json", "--", "speed=fast.yaml")
+    assert ran.exit_code == 0, ran.output
+    assert json.loads(ran.stdout)["metrics"]["wall_time"] > 0
+    exported = invoke("export", absolute, "--out", "exported")
+    assert exported.exit_code == 0, exported.output
+    stability = invoke("stability", "./speed=fast.yaml", "--members", 1, "--out", "stability")
+    assert stability.exit_code == 2 and "--members must be a whole number >= 24" in stability.output
 
 
 def test_missing_file_and_empty_folder(tmp_path):
@@ -233,6 +283,33 @@ def test_one_bad_file_in_a_batch_runs_nothing(tmp_path):
     (batch / "bad.yaml").write_text("simulation: {duration: -1}\n")
     result = invoke("run", batch, "--out", tmp_path / "runs")
     assert result.exit_code == 2 and "bad.yaml: simulation.duration: must be > 0" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", FIG09, "simulation.duration=0.05", "expect=[]"],
+        ["sweep-poles", PAPER.parent / "sweeps" / "poles_grid.yaml"],
+        ["reproduce"],
+        ["stability", FIG09],
+    ],
+    ids=lambda command: command[0],
+)
+def test_a_worker_count_beyond_the_limit_is_refused_before_any_work(command, tmp_path):
+    result = invoke(*command, "--workers", 100_000, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "--workers" in result.output and "256" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("junit", ["folder", ""])
+def test_a_junit_path_that_is_a_folder_is_refused_before_the_run(junit, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "folder").mkdir()
+    result = invoke("run", FIG09, "simulation.duration=0.05", "expect=[]", "--junit", junit, "--out", "runs")
+    assert result.exit_code == 2, result.output
+    assert result.stderr == f"run: --junit {Path(junit)}: is a folder, not a file\n"
     assert not (tmp_path / "runs").exists()
 
 
@@ -290,3 +367,67 @@ def test_an_interrupted_write_leaves_nothing_that_looks_finished(tmp_path, monke
     result = runner.invoke(app, ["run", FIG09, "simulation.duration=0.05", "--out", str(out)])
     assert result.exit_code != 0  # click reports the interrupt as "Aborted!"
     assert out.exists() and list(out.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- several runs of one experiment
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    """Two runs of the same short Fig. 9 walk into one folder, one after the other."""
+    out = tmp_path_factory.mktemp("two-runs")
+    run_dirs = []
+    for _ in range(2):
+        result = invoke("-q", "run", FIG09, "simulation.duration=0.05", "expect=[]", "--out", out)
+        assert result.exit_code == 0, result.output
+        run_dirs.append(Path(result.stdout.strip()))
+    return out, run_dirs
+
+
+def test_run_points_latest_at_the_newest_run_where_the_runs_glob_does_not_see_it(two_runs):
+    out, run_dirs = two_runs
+    link = out / "latest-fig09_small_error"
+    assert link.is_symlink() and os.readlink(link) == run_dirs[1].name  # relative: the folder can be moved
+    assert link.resolve() == run_dirs[1].resolve()
+    assert sorted(out.glob("fig09_small_error-*")) == sorted(run_dirs)
+    assert not list(out.glob(".*"))  # no temporary link left behind
+
+
+def test_a_latest_name_that_is_not_a_link_is_left_alone(tmp_path):
+    keep = tmp_path / "latest-fig09_small_error"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    result = invoke("run", FIG09, "simulation.duration=0.05", "expect=[]", "--out", tmp_path)
+    assert result.exit_code == 0, result.output
+    assert "warning: run:" in result.stderr and str(keep) in result.stderr
+    assert keep.is_dir() and not keep.is_symlink() and (keep / "notes.txt").read_text() == "mine"
+    assert Path(result.stdout.strip()).is_dir()
+
+
+def test_check_takes_several_runs_and_the_latest_link(two_runs):
+    out, run_dirs = two_runs
+    several = invoke("check", *run_dirs, "--json")
+    assert several.exit_code == 0, several.output
+    reports = json.loads(several.stdout)
+    assert [r["run"] for r in reports] == [str(d) for d in run_dirs]
+    one = invoke("check", out / "latest-fig09_small_error", "--json")
+    assert one.exit_code == 0, one.output
+    assert json.loads(one.stdout) == {**reports[1], "run": str(out / "latest-fig09_small_error")}
+    table = invoke("check", *run_dirs)
+    assert table.exit_code == 0 and table.stdout.count("condition holds") == 2
+    assert all(str(d) in table.stdout for d in run_dirs)
+
+
+def test_plotting_several_runs_shows_progress_on_stderr_in_a_pipe(two_runs, tmp_path):
+    out, run_dirs = two_runs
+    drawn = invoke("plot", *run_dirs, "--kind", "steps", "--dpi", 30, "--out", tmp_path / "a")
+    assert drawn.exit_code == 0, drawn.output
+    lines = drawn.stderr.splitlines()
+    assert lines[0].startswith("plot: 2 files on "), drawn.stderr
+    assert any(line.startswith("plot: 2/2 files (100%)") for line in lines), drawn.stderr
+    assert (
+        "files" not in invoke("-q", "plot", *run_dirs, "--kind", "steps", "--dpi", 30, "--out", tmp_path / "b").stderr
+    )
+    # A link and the run it points at are one run.
+    twice = invoke("plot", run_dirs[1], out / "latest-fig09_small_error", "--out", tmp_path / "c")
+    assert twice.exit_code == 2 and "the same run is given twice" in twice.stderr

@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 
 import mlflc
 from conftest import FIG09, PAPER, ROOT, VARYING, invoke
+from mlflc import plots
 from mlflc.cli import app
 from mlflc.config import load_config
 from plot_helpers import make_run, make_sweep
@@ -106,7 +107,58 @@ def test_shell_completion_is_installed_and_shown():
     assert zsh.returncode == 0 and zsh.stdout.startswith("#compdef mlflc")
 
 
+def test_kind_completes_the_plot_kinds():
+    env = {**os.environ, "_MLFLC_COMPLETE": "complete_bash", "COMP_WORDS": "mlflc plot RUN --kind ", "COMP_CWORD": "4"}
+    listed = mlflc_process(env=env)
+    assert listed.returncode == 0 and listed.stdout.split() == list(plots.KINDS), listed.stderr
+    started = mlflc_process(env={**env, "COMP_WORDS": "mlflc plot RUN --kind st"})
+    assert started.stdout.split() == ["stick", "stability", "steps"]
+
+
 # ----------------------------------------------------------------------------- help texts
+
+
+#: How typer's help names a value's Python type where no metavar is given.
+TYPE_PLACEHOLDER = re.compile(r"<(?:list\[\w+\]|bool|int|float|str|text|path|file|dir|\w+ range)>")
+
+
+@pytest.mark.parametrize("command", ["", *COMMANDS])
+def test_help_names_values_by_their_metavars_not_python_types(command):
+    shown = mlflc_process(*([command] if command else []), "--help", env={**os.environ, **WIDE}).stdout
+    assert TYPE_PLACEHOLDER.findall(shown) == []
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_paragraphs_are_not_broken_mid_sentence(command):
+    """On a terminal wide enough, every paragraph of the docstring and of the epilog is one line
+    (but for an example's shell continuations)."""
+    click_command = typer.main.get_command(app).commands[command]
+    shown = [line.strip() for line in mlflc_process(command, "--help", env={**os.environ, **WIDE}).stdout.splitlines()]
+    for text in (click_command.help, click_command.epilog):
+        for paragraph in re.split(r"\n\s*\n", text or ""):
+            for piece in re.split(r"\\\n", paragraph.strip()):
+                one_line = " ".join(piece.split()).replace("\\[", "[")
+                assert any(one_line in line for line in shown), one_line
+
+
+def test_the_readme_names_the_system_packages_that_ci_installs_and_make_test_does_not():
+    packages = re.findall(r"packages\+=\((\S+)\)", (ROOT / ".ci" / "run").read_text(encoding="utf-8"))
+    makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    development = readme[readme.index("## Development") :]
+    assert packages and "apt-get" not in makefile
+    assert [p for p in packages if f"`{p}`" not in development] == []
+    assert "`make test` installs no system package" in flat(development)
+
+
+def test_every_plot_kind_is_in_plot_help_and_in_the_readme():
+    command = typer.main.get_command(app).commands["plot"]
+    kind_help = next(p.help for p in command.params if "--kind" in p.opts)
+    assert [kind for kind in plots.KINDS if not re.search(rf"\b{kind}\b", kind_help)] == []
+    assert flat(kind_help) in flat(help_output("plot", "--help"))
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Plotting runs") : readme.index("## Sweeps")]
+    assert re.findall(r"^\| `(\w+)` \|", section, re.MULTILINE) == list(plots.KINDS)
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -274,6 +326,18 @@ def test_human_messages_go_to_stderr_and_quiet_keeps_the_errors(tmp_path):
         assert result.stdout == ""
     both = invoke("--quiet", "--verbose", "validate", FIG09)
     assert both.exit_code == 2 and "not both" in both.stderr
+
+
+def test_the_global_options_may_follow_the_command(tmp_path):
+    quiet = invoke("run", "-q", FIG09, "simulation.duration=0.05", "expect=[]", "--out", tmp_path / "runs")
+    assert quiet.exit_code == 0 and quiet.stderr == "" and quiet.stdout.strip(), quiet.output
+    assert invoke("design", "--poles", FIG09_POLES, "--quiet").stderr == ""
+    verbose = invoke("validate", FIG09, "--verbose")
+    assert verbose.exit_code == 0 and "config_sha256" in verbose.stderr
+    both = invoke("-q", "validate", FIG09, "-v")
+    assert both.exit_code == 2 and "not both" in both.stderr
+    # After --, a -q is a file like any other argument there.
+    assert invoke("validate", FIG09, "--", "-q").stderr.endswith("-q: no such file\n")
 
 
 def test_validate_json_reports_each_file(tmp_path):

@@ -6,6 +6,7 @@ claims file as it is).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import xml.etree.ElementTree as ET
 
@@ -48,6 +49,24 @@ def ensemble(name, values: dict, status=None, steps=None) -> EnsembleResult:
 
 def check(kind: str, **fields) -> Check:
     return Check(kind=kind, fields=fields, fraction=fields.pop("fraction", 1.0))
+
+
+def test_a_stability_check_holds_for_a_stable_gait_and_not_for_an_undetermined_one():
+    from types import SimpleNamespace
+
+    from mlflc.stability import verdict
+    from mlflc.stability.estimators import Multipliers
+
+    stable = Multipliers(np.array([0.3, 0.0]), 0.3, (0.1, 0.5), 0j, 0.4)
+    rough = dataclasses.replace(stable, undetermined="its sub-ensembles' estimates vary 9 times as much")
+    for fd, held in ((stable, 1), (rough, 0)):
+        result = SimpleNamespace(
+            multipliers_fit=stable, multipliers_fd=fd, fit=SimpleNamespace(runs=1200), verdict=verdict(fd, stable)
+        )
+        done = evaluate_check(check("stability", experiment="a"), {}, {"a": result})
+        assert done.held == held
+        assert fd.describe() in done.observed and done.observed.endswith(result.verdict)
+    assert rough.describe() == "undetermined (its sub-ensembles' estimates vary 9 times as much)"
 
 
 def test_a_comparison_pairs_member_m_with_member_m():
@@ -243,6 +262,16 @@ def test_a_bad_claims_file_is_refused_before_anything_runs(tmp_path, case):
     assert result.exit_code == 2, result.output
     assert path in result.output and words in result.output
     assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_a_claims_file_that_is_not_yaml_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("claims:\n  - {id: fig09-walks\n")
+    out = tmp_path / "out"
+    result = invoke("reproduce", path, "--out", out)
+    assert result.exit_code == 2, result.output
+    assert result.stderr == f"{path}: YAML syntax error at line 3, column 1: did not find expected ',' or '}}'\n"
     assert not out.exists()
 
 

@@ -22,6 +22,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import InvalidStateError
 from contextlib import suppress
 
 from .. import storage
@@ -61,9 +62,11 @@ def main() -> None:
     the kernel runs in short calls (:data:`mlflc.simulation.SEGMENT_STEPS`).
     """
     gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, *gc.get_threshold()[1:])
+    _fill_closed_streams()
     for signum in STOP_SIGNALS:
         signal.signal(signum, _on_stop_signal)
     sys.unraisablehook = _unraisable
+    threading.excepthook = _thread_exception
     os.register_at_fork(after_in_child=_in_forked_child)
     try:
         app()
@@ -78,6 +81,24 @@ def main() -> None:
     if _received:  # the command lost the KeyboardInterrupt (see mlflc.storage.raise_if_stopped)
         _leave_stopped()
     leave(ExitCode.OK)
+
+
+def _fill_closed_streams() -> None:
+    """Give a standard stream the command was started without (``2>&-``) to /dev/null.
+
+    A closed descriptor 0, 1 or 2 would be the number of the next file opened, and whatever
+    is written to that stream (messages, progress, HDF5's and numba's own) would go into a
+    result file. Writing to /dev/null instead drops it, as ``2>/dev/null`` would: a closed
+    stderr costs no result.
+    """
+    for fd, name in enumerate(("stdin", "stdout", "stderr")):
+        try:
+            os.fstat(fd)
+        except OSError:
+            # The lowest free number, which is ``fd``: the ones below it are open by now.
+            os.open(os.devnull, os.O_RDONLY if fd == 0 else os.O_WRONLY)
+            if getattr(sys, name) is None:  # Python found it closed at start-up
+                setattr(sys, name, open(fd, "r" if fd == 0 else "w", closefd=False))  # noqa: SIM115 (lives as long as the process)
 
 
 def _on_stop_signal(signum, frame) -> None:
@@ -97,6 +118,18 @@ def _unraisable(unraisable) -> None:
     """
     if not (_received and isinstance(unraisable.exc_value, KeyboardInterrupt)):
         sys.__unraisablehook__(unraisable)
+
+
+def _thread_exception(args) -> None:
+    """A thread's uncaught exception, except a process pool's complaint that its workers ended on a stop.
+
+    The stop ends the workers (SIGTERM) while the pool's futures are being cancelled; Python 3.11's
+    pool then sets an exception on a cancelled future from its management thread, which raises
+    ``InvalidStateError`` there (fixed in later Pythons). The stop is what was asked for; the
+    traceback would only alarm.
+    """
+    if not (_received and isinstance(args.exc_value, InvalidStateError)):
+        threading.__excepthook__(args)
 
 
 def _in_forked_child() -> None:

@@ -24,14 +24,18 @@ Heavy modules are imported inside the commands so that ``mlflc --help`` answers 
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
+import re
 import sys
 import warnings
 from contextlib import contextmanager
 from enum import IntEnum
+from pathlib import Path
 
 import typer
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
 from .. import __version__
 
@@ -49,6 +53,10 @@ class ExitCode(IntEnum):
     TERMINATED = 143
 
 
+#: Most worker processes of one command (``--workers``): each is a Python process with the kernel
+#: loaded, about 200 MB.
+MAX_WORKERS = 256
+
 #: For a batch of runs, the worst code by this order wins.
 SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.EXPECTATION: 2, ExitCode.ERROR: 3}
 
@@ -58,12 +66,119 @@ EXIT_CODES_HELP = (
     "130 interrupted (Ctrl-C), 143 terminated (SIGTERM)."
 )
 
+#: The options of ``mlflc`` itself that may also follow the command (``mlflc run -q ...``).
+GLOBAL_FLAGS = ("--quiet", "-q", "--verbose", "-v")
+
+
+class Application(TyperGroup):
+    """The ``mlflc`` group: its :data:`GLOBAL_FLAGS` may come after the command's name too."""
+
+    def parse_args(self, ctx, args):
+        return super().parse_args(ctx, lift_global_flags(args, self.commands))
+
+    def get_params(self, ctx):
+        return without_type_names(super().get_params(ctx))
+
+
+def lift_global_flags(args: list[str], commands) -> list[str]:
+    """``args`` with the :data:`GLOBAL_FLAGS` given after the command (before any ``--``) moved before it.
+
+    The command is the first argument that is not an option, if it is one of ``commands``; no
+    command has an option of those names, so each of them after it is the global one.
+    """
+    at = next((k for k, arg in enumerate(args) if not arg.startswith("-")), None)
+    if at is None or args[at] not in commands:
+        return args
+    end = args.index("--", at) if "--" in args[at:] else len(args)
+    tail = args[at + 1 : end]
+    lifted = [arg for arg in tail if arg in GLOBAL_FLAGS]
+    return [*args[:at], *lifted, args[at], *(arg for arg in tail if arg not in GLOBAL_FLAGS), *args[end:]]
+
+
 app = typer.Typer(
+    cls=Application,
     context_settings={"help_option_names": ["-h", "--help"]},
     help="Multi-Layer Fuzzy Logic Controller (Tu & Lee 2004) for a three-link biped: run, design, "
     "validate, plot and sweep experiments, and export the controller.",
     epilog=EXIT_CODES_HELP,
 )
+
+
+#: Key of ``ctx.meta``: how many of a command's arguments came after ``--`` (see :class:`Command`).
+AFTER_SEPARATOR = "mlflc.after_separator"
+
+
+class Command(TyperCommand):
+    """Every ``mlflc`` command.
+
+    Its help shows each paragraph of its docstring and epilog as one line (typer's rich rendering
+    keeps their line breaks; a line that ends in a shell's continuation, ``\\``, stays) and each
+    value by its metavar alone (:func:`without_type_names`). It records how many of its arguments
+    came after ``--``: a command of experiment files takes those as files whatever they look like
+    (see :func:`split_items`).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.help = unwrap(self.help)
+        self.epilog = unwrap(self.epilog)
+
+    def get_params(self, ctx):
+        return without_type_names(super().get_params(ctx))
+
+    def parse_args(self, ctx, args):
+        ctx.meta[AFTER_SEPARATOR] = len(args) - 1 - args.index("--") if "--" in args else 0
+        return super().parse_args(ctx, args)
+
+
+class _Argument(TyperArgument):
+    """An argument whose help shows its metavar alone (typer adds its Python type, ``<list[str]>``)."""
+
+    def display_type_rich(self, ctx):
+        return None
+
+
+class _Option(TyperOption):
+    """An option whose help shows its metavar, and nothing for a flag (typer shows ``<bool>``)."""
+
+    def display_type_rich(self, ctx):
+        return None if self.is_flag else super().display_type_rich(ctx)
+
+
+def without_type_names(params: list) -> list:
+    """``params``, each made to leave typer's Python type names out of the help."""
+    for param in params:
+        if type(param) is TyperArgument:
+            param.__class__ = _Argument
+        elif type(param) is TyperOption:
+            param.__class__ = _Option
+    return params
+
+
+def unwrap(text: str | None) -> str | None:
+    """``text`` with the line breaks inside each paragraph made spaces, except after a ``\\``."""
+    if not text:
+        return text
+    paragraphs = inspect.cleandoc(text).split("\n\n")
+    return "\n\n".join(re.sub(r"(?<!\\)\n", " ", paragraph) for paragraph in paragraphs)
+
+
+def split_items(items: list[str], after_separator: int = 0) -> tuple[list[str], list[str]]:
+    """The (paths, overrides) among a command's ``CONFIG... [KEY=VALUE]...`` arguments.
+
+    An item is a path when it names an existing file or folder, is one of the last
+    ``after_separator`` items (those after ``--``), has no ``=``, or has a ``/`` before its first
+    ``=`` (a key never does: ``./speed=fast.yaml`` is a file); every other item is an override.
+    """
+    first_after = len(items) - after_separator
+    paths, overrides = [], []
+    for k, item in enumerate(items):
+        key, is_pair, _ = item.partition("=")
+        if k >= first_after or not is_pair or "/" in key or os.sep in key or os.path.exists(item):
+            paths.append(item)
+        else:
+            overrides.append(item)
+    return paths, overrides
 
 
 class UserError(Exception):
@@ -74,6 +189,23 @@ def fail(message: str, code: int) -> None:
     """Print ``message`` on stderr and exit with ``code``."""
     typer.echo(message, err=True)
     raise typer.Exit(code)
+
+
+def check_output_file(path, option: str) -> None:
+    """Refuse, before any work, a file option (``--junit FILE``) that names a folder or whose folder
+    cannot be written (that folder is created if missing).
+
+    Raises
+    ------
+    mlflc.storage.OutputError
+        With one line naming the option and the path.
+    """
+    from ..storage import OutputError, check_output_folder
+
+    path = Path(path)
+    if path.name in ("", "..") or path.is_dir():  # Path("") is "."
+        raise OutputError(f"{option} {path}: is a folder, not a file")
+    check_output_folder(path.parent, f"the folder of {option}")
 
 
 @contextmanager

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from ..paper import NORMALIZATION
-from .app import ExitCode, UserError, Verbosity, app, fail, say, show, text_table
+from .app import Command, ExitCode, UserError, Verbosity, app, fail, say, show, text_table
 
 JOINTS = ("θ1 stance", "θ2 torso", "θ3 swing")
 
@@ -21,12 +21,14 @@ mlflc design --poles "-0.1794,-6+5j,-6-5j,6+5j,6-5j" --json
 """
 
 
-@app.command("design", epilog=_EXAMPLE)
+@app.command("design", cls=Command, epilog=_EXAMPLE)
 def design_command(
     poles: str | None = typer.Option(
-        None, "--poles", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
+        None, "--poles", metavar="P1,...,P5", help='Comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
     ),
-    normalization: float = typer.Option(NORMALIZATION, "--normalization", help="Divisor of the coefficients (Eq. 30)."),
+    normalization: float = typer.Option(
+        NORMALIZATION, "--normalization", metavar="N", help="Divisor of the coefficients (Eq. 30)."
+    ),
     config: Path | None = typer.Option(
         None,
         "--config",

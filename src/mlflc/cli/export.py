@@ -6,7 +6,18 @@ from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, Verbosity, app, fail, print_written, say
+from .app import (
+    AFTER_SEPARATOR,
+    Command,
+    ExitCode,
+    UserError,
+    Verbosity,
+    app,
+    fail,
+    print_written,
+    say,
+    split_items,
+)
 
 #: ``--format`` values and the node formats each writes.
 FORMAT_CHOICES = {"fll": ("fll",), "fis": ("fis",), "both": ("fll", "fis")}
@@ -55,40 +66,46 @@ def controller_from_options(poles: str, normalization, gains, labels, levels):
         raise UserError(format_validation_error("export: options", exc)) from None
 
 
-def controller_from_items(items: list[str]):
+def controller_from_items(paths: list[str], overrides: list[str]):
     """The controller section of one experiment file with dotted overrides."""
     from ..config import ConfigError, load_config
 
-    paths = [i for i in items if "=" not in i]
     if len(paths) != 1:
         raise UserError(f"export: give one experiment file (CONFIG), got {len(paths)}")
     try:
-        return load_config(paths[0], [i for i in items if "=" in i]).controller
+        return load_config(paths[0], overrides).controller
     except ConfigError as exc:
         raise UserError(str(exc)) from None
 
 
-@app.command("export", epilog=_EXAMPLE)
+@app.command("export", cls=Command, epilog=_EXAMPLE)
 def export_command(
+    ctx: typer.Context,
     items: list[str] | None = typer.Argument(
         None,
         metavar="[CONFIG] [KEY=VALUE]...",
         help="An experiment file (its controller section is exported), then dotted overrides.",
     ),
     poles: str | None = typer.Option(
-        None, "--poles", help='Instead of CONFIG: five comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".'
+        None,
+        "--poles",
+        metavar="P1,...,P5",
+        help='Instead of CONFIG: five comma-separated poles, e.g. "-0.1794,-6+5j,-6-5j,6+5j,6-5j".',
     ),
     normalization: float | None = typer.Option(
-        None, "--normalization", help="With --poles: divisor of the coefficients (Eq. 30, default 62.8)."
+        None, "--normalization", metavar="N", help="With --poles: divisor of the coefficients (Eq. 30, default 62.8)."
     ),
     gains: str | None = typer.Option(
-        None, "--gains", help='With --poles: G_u per output, N·m (default "1500,1000,1500").'
+        None, "--gains", metavar="G1,G2,G3", help='With --poles: G_u per output, N·m (default "1500,1000,1500").'
     ),
     labels: int | None = typer.Option(
-        None, "--labels", help="With --poles: fuzzy sets per FSC input (odd, default 7)."
+        None, "--labels", metavar="N", help="With --poles: fuzzy sets per FSC input (odd, default 7)."
     ),
     levels: str | None = typer.Option(
-        None, "--levels", help="With --poles: the output levels U_-h … U_h, comma-separated (default linear)."
+        None,
+        "--levels",
+        metavar="U1,...",
+        help="With --poles: the output levels U_-h … U_h, comma-separated (default linear).",
     ),
     fmt: str = typer.Option("both", "--format", metavar="fll|fis|both", help="Node file format(s)."),
     out: Path = typer.Option(..., "--out", metavar="DIR", help="Folder for the files (created if missing)."),
@@ -104,6 +121,7 @@ def export_command(
     Nothing is overwritten without --force.
     """
     items = items or []
+    paths, overrides = split_items(items, ctx.meta[AFTER_SEPARATOR])
     pole_options = {"--normalization": normalization, "--gains": gains, "--labels": labels, "--levels": levels}
     options_given = [name for name, value in pole_options.items() if value is not None]
     try:
@@ -120,10 +138,10 @@ def export_command(
                 raise UserError(f"export: {options_given[0]} goes with --poles; with CONFIG use controller.* overrides")
             if not items:
                 raise UserError("export: give an experiment file (CONFIG) or --poles")
-            controller = controller_from_items(items)
+            controller = controller_from_items(paths, overrides)
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
-    source = f"poles {poles}" if poles is not None else Path(next(i for i in items if "=" not in i)).resolve()
+    source = f"poles {poles}" if poles is not None else Path(paths[0]).resolve()
     say(f"export: the controller of {source} into {out.resolve()}", Verbosity.VERBOSE)
 
     from ..export import export_controller

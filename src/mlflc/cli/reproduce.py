@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 import json
+from contextlib import ExitStack
 from pathlib import Path
 
 import typer
 
-from .app import ExitCode, UserError, Verbosity, app, executor_for, fail, say, text_table
+from .app import (
+    MAX_WORKERS,
+    Command,
+    ExitCode,
+    UserError,
+    Verbosity,
+    app,
+    check_output_file,
+    executor_for,
+    fail,
+    say,
+    text_table,
+)
 
 DEFAULT_CLAIMS = Path("configs/paper/claims.yaml")
 REPORT_FILES = ("report.json", "report.md", "report.html")
@@ -27,7 +40,7 @@ stdout: the files written, one a line (--json: the report as JSON); progress and
 """
 
 
-@app.command("reproduce", epilog=_EXAMPLE)
+@app.command("reproduce", cls=Command, epilog=_EXAMPLE)
 def reproduce_command(
     claims_file: Path = typer.Argument(DEFAULT_CLAIMS, metavar="[CLAIMS.yaml]", help="The claims file."),
     members: int | None = typer.Option(
@@ -41,7 +54,9 @@ def reproduce_command(
     ),
     junit: Path | None = typer.Option(None, "--junit", metavar="FILE", help="JUnit XML: one test case per claim."),
     as_json: bool = typer.Option(False, "--json", help="Print the report's JSON on stdout."),
-    workers: int | None = typer.Option(None, "--workers", min=1, help="Worker processes (default: one per core)."),
+    workers: int | None = typer.Option(
+        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
+    ),
     scheduler: str | None = typer.Option(
         None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
     ),
@@ -56,15 +71,20 @@ def reproduce_command(
     from ..reproduce import ClaimsError, UnknownClaim, load_claims
     from ..reproduce.runner import select_claims
 
-    try:
-        if not claims_file.is_file():
-            raise UserError(f"reproduce: no claims file {claims_file}")
-        claims, _ = load_claims(claims_file, members)
-        select_claims(claims, only or [])
-        _check_outputs(out, markdown_copy, junit, replace)
-    except (UserError, ClaimsError, UnknownClaim) as exc:
-        fail(str(exc), ExitCode.INVALID)
+    with ExitStack() as session:
+        try:
+            if not claims_file.is_file():
+                raise UserError(f"reproduce: no claims file {claims_file}")
+            claims, _ = load_claims(claims_file, members)
+            select_claims(claims, only or [])
+            _check_outputs(out, markdown_copy, junit, replace, session)
+        except (UserError, ClaimsError, UnknownClaim) as exc:
+            fail(str(exc), ExitCode.INVALID)
+        _reproduce(claims_file, members, only or [], out, markdown_copy, junit, as_json, workers, scheduler)
 
+
+def _reproduce(claims_file, members, only, out, markdown_copy, junit, as_json, workers, scheduler) -> None:
+    """Run the claims, write the report and say how it went (the outputs are this process's)."""
     from ..expectations import junit_xml
     from ..reproduce import report_json, reproduce, write_report
     from ..results import utc_now, write_text
@@ -72,9 +92,7 @@ def reproduce_command(
     started = utc_now().isoformat(timespec="seconds")
     with executor_for("reproduce", workers, scheduler) as executor:
         say(f"reproduce: {claims_file.resolve()} on {executor.label}, report into {out.resolve()}", Verbosity.VERBOSE)
-        done = reproduce(
-            claims_file, members, only or [], out, executor, progress=lambda text: say(f"reproduce: {text}")
-        )
+        done = reproduce(claims_file, members, only, out, executor, progress=lambda text: say(f"reproduce: {text}"))
     report = report_json(done, started)
     _remove_stale_figures(out, report)
     written = write_report(report, out, markdown_copy) + [out / figure["file"] for figure in report["figures"]]
@@ -100,16 +118,18 @@ def reproduce_command(
     raise typer.Exit(ExitCode.EXPECTATION if done.differing else ExitCode.OK)
 
 
-def _check_outputs(out: Path, markdown_copy: Path | None, junit: Path | None, replace: bool) -> None:
-    """Refuse, before anything runs, to write where a report is and --replace was not given, or
-    into a folder that cannot be written (each is created if missing)."""
-    from ..storage import OutputError, check_output_folder
+def _check_outputs(out: Path, markdown_copy: Path | None, junit: Path | None, replace: bool, session) -> None:
+    """Refuse, before anything runs, to write where a report is and --replace was not given, into a
+    folder that cannot be written (each is created if missing), or where another reproduce writes;
+    the report's outputs are then this process's until ``session`` (an ExitStack) ends."""
+    from ..storage import OutputError, OutputLock, check_output_folder
 
     try:
         check_output_folder(out)
         for option, path in (("--markdown", markdown_copy), ("--junit", junit)):
-            if path is not None and not path.is_dir():
-                check_output_folder(path.parent, f"the folder of {option}")
+            if path is not None:
+                check_output_file(path, option)
+        session.enter_context(OutputLock(out / "report.json", "reproduce"))
     except OutputError as exc:
         raise UserError(f"reproduce: {exc}") from None
     existing = [out / name for name in REPORT_FILES if (out / name).exists()]
@@ -117,9 +137,6 @@ def _check_outputs(out: Path, markdown_copy: Path | None, junit: Path | None, re
         existing.append(markdown_copy)
     if existing and not replace:
         raise UserError(f"reproduce: {existing[0]} exists; give --replace to replace the report, or another --out")
-    for path in [p for p in (markdown_copy, junit) if p is not None]:
-        if path.exists() and path.is_dir():
-            raise UserError(f"reproduce: {path} is a folder, not a file")
 
 
 def _remove_stale_figures(out: Path, report: dict) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import sys
@@ -10,7 +11,22 @@ from pathlib import Path
 
 import typer
 
-from .app import SEVERITY, ExitCode, UserError, Verbosity, app, fail, say, says, text_table
+from .app import (
+    AFTER_SEPARATOR,
+    MAX_WORKERS,
+    SEVERITY,
+    Command,
+    ExitCode,
+    UserError,
+    Verbosity,
+    app,
+    check_output_file,
+    fail,
+    say,
+    says,
+    split_items,
+    text_table,
+)
 
 #: A folder's claims of the paper (``mlflc reproduce``) are not an experiment.
 CLAIMS_FILE = "claims.yaml"
@@ -50,6 +66,27 @@ def experiment_files(paths: list[str]) -> list[Path]:
         else:
             files.append(path)
     return files
+
+
+def link_latest(run_dir: Path, name: str) -> Path:
+    """Point ``<out>/latest-<name>`` at ``run_dir`` (a relative link), replacing the old link atomically.
+
+    The link names the newest run of the experiment ``name``; ``<out>/<name>-*`` does not match it,
+    so a glob over the runs never sees a run twice.
+
+    Raises
+    ------
+    FileExistsError
+        Something that is not a link has the link's name; it is left as it is.
+    """
+    link = run_dir.parent / f"latest-{name}"
+    if link.exists() and not link.is_symlink():
+        raise FileExistsError(errno.EEXIST, "exists and is not a link, so it was left as it is", str(link))
+    tmp = link.with_name(f".{link.name}.{os.getpid()}.tmp")
+    tmp.unlink(missing_ok=True)
+    os.symlink(run_dir.name, tmp)
+    os.replace(tmp, link)  # a reader sees the old run or the new one, never no link
+    return link
 
 
 def format_vector(v) -> str:
@@ -97,15 +134,14 @@ def summary_table(rows):
     return table
 
 
-def experiments_from_items(command: str, items: list[str]):
-    """Split CLI items into files and overrides, load every file; (experiments, errors, single_file).
+def experiments_from_items(command: str, paths: list[str], overrides: list[str]):
+    """Load every experiment file of ``paths`` (folders: their files) with ``overrides``;
+    (experiments, errors, single_file).
 
     Raises ``UserError`` when no file or folder is given or a folder holds no experiment.
     """
     from ..config import ConfigError, load_config
 
-    overrides = [i for i in items if "=" in i]
-    paths = [i for i in items if "=" not in i]
     if not paths:
         raise UserError(f"{command}: give at least one experiment file or folder")
     files = experiment_files(paths)
@@ -132,12 +168,13 @@ def experiment_from_sweep(path: Path, row: int | None, overrides: list[str]):
     return experiment_from_data(experiment.to_dict(), f"{path}[row {row}]", experiment.name, overrides)
 
 
-@app.command("run", epilog=_RUN_EXAMPLE)
+@app.command("run", cls=Command, epilog=_RUN_EXAMPLE)
 def run_command(
+    ctx: typer.Context,
     items: list[str] | None = typer.Argument(
         None, metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
     ),
-    out: Path = typer.Option(Path("runs"), "--out", help="Folder for the run directories."),
+    out: Path = typer.Option(Path("runs"), "--out", metavar="DIR", help="Folder for the run directories."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON on stdout instead of the run directories."),
     from_sweep: Path | None = typer.Option(
         None, "--from-sweep", metavar="SWEEP.h5", help="Re-run one design of a sweep file, with its full time series."
@@ -158,7 +195,7 @@ def run_command(
         None, "--junit", metavar="FILE", help="Write JUnit XML: one case per experiment and per expectation."
     ),
     workers: int | None = typer.Option(
-        None, "--workers", min=1, help="Processes for ensemble members (default: cores)."
+        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Processes for ensemble members (default: cores)."
     ),
 ):
     """Simulate experiments and write runs/<name>-<UTC time>-<hash>/ with result.h5, config.yaml, meta.json.
@@ -167,13 +204,14 @@ def run_command(
     """
     from ..config import ConfigError
 
-    items = [*(items or []), *([f"ensemble.members={members}"] if members is not None else [])]
+    paths, overrides = split_items(items or [], ctx.meta[AFTER_SEPARATOR])
+    overrides += [f"ensemble.members={members}"] if members is not None else []
     try:
         if from_sweep is not None:
-            if any("=" not in i for i in items):
+            if paths:
                 raise UserError("run: give either experiment files or --from-sweep, not both")
             try:
-                experiments = [experiment_from_sweep(from_sweep, row, items)]
+                experiments = [experiment_from_sweep(from_sweep, row, overrides)]
             except ConfigError as exc:
                 raise UserError(str(exc)) from None
             sources = [f"{from_sweep} row {row}"]
@@ -181,7 +219,7 @@ def run_command(
         else:
             if row is not None:
                 raise UserError("run: --row goes with --from-sweep")
-            loaded, errors, single_file = experiments_from_items("run", items)
+            loaded, errors, single_file = experiments_from_items("run", paths, overrides)
             single_file = single_file and len(loaded) + len(errors) == 1
             if errors:
                 raise UserError("\n".join(message for _, message in errors))
@@ -197,9 +235,9 @@ def run_command(
     from ..storage import OutputError, StorageError, check_output_folder
 
     try:  # before any simulation: a run that cannot be stored is refused now
-        check_output_folder(out)
         if junit is not None:
-            check_output_folder(junit.parent, "the folder of --junit")
+            check_output_file(junit, "--junit")
+        check_output_folder(out)
     except OutputError as exc:
         fail(f"run: {exc}", ExitCode.INVALID)
     executor = None
@@ -234,6 +272,10 @@ def run_command(
             finally:
                 if progress is not None:
                     progress.close()
+            try:
+                link_latest(run_dir, experiment.name)
+            except OSError as exc:  # the run is kept either way
+                say(f"warning: run: {exc.filename}: not pointed at {run_dir.name} ({exc.strerror})")
             status = raw["status"]
             outcomes = evaluate(experiment.expect, ensemble)
             failed = [o for o in outcomes if not o.passed]
@@ -307,8 +349,9 @@ def summary_ensemble(ensemble):
     )
 
 
-@app.command("validate", epilog=_VALIDATE_EXAMPLE)
+@app.command("validate", cls=Command, epilog=_VALIDATE_EXAMPLE)
 def validate_command(
+    ctx: typer.Context,
     items: list[str] = typer.Argument(
         ..., metavar="CONFIG... [KEY=VALUE]...", help="Experiment files or folders, then dotted overrides."
     ),
@@ -317,12 +360,13 @@ def validate_command(
     ),
 ):
     """Check experiment files without running them (exit 0 if all are valid, 2 otherwise)."""
+    paths, overrides = split_items(items, ctx.meta[AFTER_SEPARATOR])
     try:
-        loaded, errors, single_file = experiments_from_items("validate", items)
+        loaded, errors, single_file = experiments_from_items("validate", paths, overrides)
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
     if as_json:
-        order = experiment_files([i for i in items if "=" not in i])
+        order = experiment_files(paths)
         entries = sorted(
             [(file, {"file": str(file), "name": e.name, "valid": True, "error": None}) for file, e in loaded]
             + [(file, {"file": str(file), "name": None, "valid": False, "error": message}) for file, message in errors],

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import typer
 
-from .app import ExitCode, Verbosity, app, fail, say, says, show, text_table
+from .app import MAX_WORKERS, Command, ExitCode, Verbosity, app, fail, say, says, show, text_table
 
 _EXAMPLE = """
 Example: the pole grid around the Fig. 9 design (1,448 designs, about a minute on two cores);
@@ -49,7 +49,7 @@ def top_table(rows: list[dict]):
     return table
 
 
-@app.command("sweep-poles", epilog=_EXAMPLE)
+@app.command("sweep-poles", cls=Command, epilog=_EXAMPLE)
 def sweep_poles_command(
     source: Path = typer.Argument(
         ..., metavar="SWEEP.yaml|SWEEP.h5", help="A sweep spec to run, or (with --top) a sweep file to read."
@@ -62,7 +62,12 @@ def sweep_poles_command(
         "'poles.pairs[0].im=[3,5,7]', 'controller.gains[0]=range(500,2001,500)'.",
     ),
     workers: int | None = typer.Option(
-        None, "--workers", min=1, help="Worker processes (default: one per core); with local-dask, its workers."
+        None,
+        "--workers",
+        min=1,
+        max=MAX_WORKERS,
+        metavar="N",
+        help="Worker processes (default: one per core); with local-dask, its workers.",
     ),
     scheduler: str | None = typer.Option(
         None,
@@ -80,7 +85,7 @@ def sweep_poles_command(
     fail_fast: bool = typer.Option(
         False, "--fail-fast", help="Stop at the first design that diverges, raises or is invalid."
     ),
-    out: Path = typer.Option(Path("sweeps"), "--out", help="Folder of the sweep file <name>.h5."),
+    out: Path = typer.Option(Path("sweeps"), "--out", metavar="DIR", help="Folder of the sweep file <name>.h5."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout (with --top: the rows)."),
     top: int | None = typer.Option(
         None, "--top", min=1, metavar="K", help="Print the best K completed designs of SWEEP.h5 (ties in row order)."
@@ -131,6 +136,12 @@ def sweep_poles_command(
         if not rows:
             say(f"sweep-poles: {source} has no completed designs")
         return
+    if by is not None:
+        fail(
+            f"sweep-poles: --by ranks the designs --top K lists; give --top K and a sweep file, "
+            f"or run {source} without --by",
+            ExitCode.INVALID,
+        )
     if source.suffix in (".h5", ".partial"):
         fail(
             f"sweep-poles: {source} is a sweep file: list its best designs with --top K, draw it with mlflc plot",

@@ -68,6 +68,7 @@ from .sections import (
 )
 from .types import (
     MAX_LABELS,
+    MAX_MEMBERS,
     MAX_MESSAGE_LINES,
     MAX_STEPS,
     MAX_STORED_SAMPLES,
@@ -90,6 +91,7 @@ from .types import (
 __all__ = [
     "DISTURBANCE_TYPES",
     "MAX_LABELS",
+    "MAX_MEMBERS",
     "MAX_MESSAGE_LINES",
     "MAX_STEPS",
     "MAX_STORED_SAMPLES",

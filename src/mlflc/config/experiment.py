@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from .. import rawdata
 from ..rawdata import clip, key_text, parse_key, set_path, short_repr
@@ -77,25 +78,71 @@ class Experiment(Section):
 _TAGS = set(DISTURBANCE_TYPES)
 
 
-def _location(loc, error=None) -> str:
-    out = ""
+def _data_path(loc) -> list:
+    """The keys and indices of a pydantic error location as a file writes them: no disturbance
+    type tags, and ``from`` for a schedule segment's start."""
+    path: list = []
     previous_index = False
     for part in loc:
         if isinstance(part, int):
-            out += f"[{part}]"
+            path.append(part)
             previous_index = True
             continue
         if previous_index and part in _TAGS:
             previous_index = False
             continue
         previous_index = False
-        if part == "start" and "schedule" in out and out.endswith("]"):
+        if part == "start" and "schedule" in path and isinstance(path[-1], int):
             part = "from"
-        part = key_text(part)
-        out += f".{part}" if out else part
+        path.append(part)
+    return path
+
+
+def _location(loc, error=None) -> str:
+    out = ""
+    for part in _data_path(loc):
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{key_text(part)}" if out else key_text(part)
     if isinstance(error, FieldError):
         out += f".{error.path}" if out else error.path
     return out or "(top level)"
+
+
+def _section_models(annotation) -> list[type[BaseModel]]:
+    """The section models a field's annotation holds, through lists, unions and ``Annotated``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [model for arg in get_args(annotation) for model in _section_models(arg)]
+
+
+def _known_keys(loc) -> list[str]:
+    """The keys the mapping that holds the last key of ``loc`` takes, as files write them."""
+    models: list[type[BaseModel]] = [Experiment]
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        tagged = [
+            m for m in models if "type" in m.model_fields and get_args(m.model_fields["type"].annotation) == (part,)
+        ]
+        if tagged:  # the disturbance type pydantic chose
+            models = tagged
+            continue
+        models = [
+            sub
+            for m in models
+            for name, f in m.model_fields.items()
+            if part in (name, f.alias)
+            for sub in _section_models(f.annotation)
+        ]
+    return list(dict.fromkeys(f.alias or name for m in models for name, f in m.model_fields.items()))
+
+
+def _unknown_key(loc) -> str:
+    """``unknown key``, with the known key it is most like, if one is."""
+    close = difflib.get_close_matches(str(loc[-1]), _known_keys(loc), n=1)
+    return f"unknown key (did you mean {close[0]!r}?)" if close else "unknown key"
 
 
 def _expectation(err) -> str:
@@ -112,7 +159,7 @@ def _expectation(err) -> str:
         sign, key = bounds[kind]
         return f"must be {sign} {ctx[key]:g}" if isinstance(ctx[key], float) else f"must be {sign} {ctx[key]}"
     if kind == "extra_forbidden":
-        return "unknown key"
+        return _unknown_key(err["loc"])
     if kind == "missing":
         return "required"
     if kind in ("float_parsing", "float_type", "int_parsing", "int_type", "int_from_float"):
@@ -138,17 +185,22 @@ def _expectation(err) -> str:
     return clip(err["msg"])
 
 
-def format_validation_error(source: str, exc: ValidationError, overrides=()) -> str:
+def format_validation_error(source: str, exc: ValidationError, overrides=(), text: str | None = None) -> str:
     """One message naming the file (and override, if one is to blame), field paths and expectations.
 
-    At most :data:`MAX_MESSAGE_LINES` lines: the first errors, then how many more there are.
+    ``text`` is the file's YAML: an unknown key it writes is named with its line. At most
+    :data:`MAX_MESSAGE_LINES` lines: the first errors, then how many more there are.
     """
     keys = [(o, o.split("=", 1)[0].strip()) for o in overrides]
     lines: dict[str, None] = {}
     for err in exc.errors():
         where = _location(err["loc"], err.get("ctx", {}).get("error"))
         blame = next((o for o, key in keys if where == key or where.startswith((key + ".", key + "["))), None)
+        line = None
+        if err["type"] == "extra_forbidden" and text is not None and not blame:
+            line = rawdata.key_line(text, _data_path(err["loc"]))
         prefix = f"{source}: override {short_repr(blame)}: " if blame else f"{source}: "
+        prefix += f"line {line}: " if line else ""
         lines[f"{prefix}{where}: {_expectation(err)}"] = None
     shown = list(lines)
     if len(shown) > MAX_MESSAGE_LINES:
@@ -179,13 +231,25 @@ def apply_overrides(data: dict, overrides, source: str) -> dict:
 def read_yaml(path: Path) -> Any:
     """Parse a YAML file within :mod:`mlflc.rawdata`'s limits; every failure is a :class:`ConfigError` naming it."""
     try:
-        return rawdata.parse(rawdata.read_text(path))
+        text = rawdata.read_text(path)
+    except rawdata.YAMLInputError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    return _parse_yaml(text, path)
+
+
+def _parse_yaml(text: str, path: Path) -> Any:
+    """Parse the YAML ``text`` of the file ``path``; a failure is a :class:`ConfigError` naming it."""
+    try:
+        return rawdata.parse(text)
     except rawdata.YAMLInputError as exc:
         raise ConfigError(f"{path}: {exc}") from None
 
 
-def experiment_from_data(data: Any, source: str, default_name: str, overrides=()) -> Experiment:
-    """Validate raw data (after overrides) into an :class:`Experiment`."""
+def experiment_from_data(
+    data: Any, source: str, default_name: str, overrides=(), text: str | None = None
+) -> Experiment:
+    """Validate raw data (after overrides) into an :class:`Experiment`; ``text``, the YAML the data
+    was read from, gives errors their lines."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -195,7 +259,7 @@ def experiment_from_data(data: Any, source: str, default_name: str, overrides=()
     try:
         return Experiment.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(source, exc, overrides)) from None
+        raise ConfigError(format_validation_error(source, exc, overrides, text)) from None
 
 
 def load_config(path, overrides=()) -> Experiment:
@@ -219,4 +283,8 @@ def load_config(path, overrides=()) -> Experiment:
         With one readable message naming the file, the field path and what was expected.
     """
     path = Path(path)
-    return experiment_from_data(read_yaml(path), str(path), path.stem, list(overrides))
+    try:
+        text = rawdata.read_text(path)
+    except rawdata.YAMLInputError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    return experiment_from_data(_parse_yaml(text, path), str(path), path.stem, list(overrides), text)

@@ -18,6 +18,7 @@ from ..rawdata import short_repr
 from ..status import MOTORS
 from .types import (
     MAX_LABELS,
+    MAX_MEMBERS,
     MAX_STEPS,
     MAX_STORED_SAMPLES,
     MIN_DT,
@@ -339,7 +340,7 @@ class Metrics(Section):
 class Ensemble(Section):
     """Several runs of the experiment from perturbed starts (E14, :mod:`mlflc.ensemble`)."""
 
-    members: Integer = Field(1, ge=1, le=100_000, description="runs; 1 is a single run")
+    members: Integer = Field(1, ge=1, le=MAX_MEMBERS, description="runs; 1 is a single run")
     initial_offset_std_deg: list[NonNegativeFinite] = Field(
         [1e-6, 1e-6, 1e-6], min_length=3, max_length=3, description="std of the start's angle perturbation, deg"
     )

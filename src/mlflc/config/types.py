@@ -26,6 +26,8 @@ MAX_LABELS = 1001
 MAX_TEXT_LENGTH = 10_000
 #: Most lines of one error message.
 MAX_MESSAGE_LINES = 5
+#: Most runs of one ensemble, or perturbed starts of one stability estimate: each is a walk.
+MAX_MEMBERS = 100_000
 
 
 class ConfigError(Exception):

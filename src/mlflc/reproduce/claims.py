@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..config import ConfigError, format_validation_error, load_config, read_yaml
+from ..config import MAX_MEMBERS, ConfigError, format_validation_error, load_config, read_yaml
 from ..metrics import parse_metric_key
 
 #: The verdicts a claim can get.
@@ -190,7 +190,7 @@ class FigureSpec(_Model):
 
 class ClaimsFile(_Model):
     members: int = Field(16, ge=1, le=10_000)
-    stability_members: int = Field(1200, ge=24, le=100_000)
+    stability_members: int = Field(1200, ge=24, le=MAX_MEMBERS)
     experiments: dict[str, ExperimentSpec]
     claims: list[Claim] = Field(min_length=1)
     figures: list[FigureSpec] = Field(default_factory=list)
@@ -233,7 +233,10 @@ def load_claims(path, members: int | None = None) -> tuple[ClaimsFile, dict]:
         One message naming the file, and the claim or experiment at fault.
     """
     path = Path(path)
-    data = read_yaml(path)
+    try:
+        data = read_yaml(path)
+    except ConfigError as exc:  # not YAML, or beyond the reader's limits
+        raise ClaimsError(str(exc)) from None
     if not isinstance(data, dict):
         raise ClaimsError(f"{path}: a claims file is a mapping with experiments and claims")
     try:

@@ -214,9 +214,8 @@ def evaluate_check(check: Check, ensembles: dict, stability: dict) -> CheckResul
         result = stability[f["experiment"]]
         fit, fd = result.multipliers_fit, result.multipliers_fd
         observed = (
-            f"max |λ| {fit.max_modulus:.3f} (95 % interval {fit.interval[0]:.3f}–{fit.interval[1]:.3f}) by least "
-            f"squares over {result.fit.runs} starts, {fd.max_modulus:.3f} ({fd.interval[0]:.3f}–{fd.interval[1]:.3f}) "
-            f"by finite differences: {result.verdict}"
+            f"max |λ| {fit.describe()} by least squares over {result.fit.runs} starts, "
+            f"{fd.describe()} by finite differences: {result.verdict}"
         )
         held = int(result.verdict == "orbitally stable")
         return CheckResult(text, held, 1, check.fraction, observed, [fit.max_modulus, fd.max_modulus])
