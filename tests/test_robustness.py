@@ -27,8 +27,8 @@ from mlflc import simulation, stability
 from mlflc import sweep as sweeps
 from mlflc.cli.app import EXIT_CODES_HELP, ExitCode
 from mlflc.config import ConfigError, load_config
-from mlflc.results import atomic_write, utc_now
 from mlflc.status import RunStatus
+from mlflc.storage import atomic_write, utc_now
 from mlflc.sweep import store
 
 MLFLC = str(Path(sys.executable).with_name("mlflc"))

@@ -434,7 +434,7 @@ def test_the_file_is_netcdf_with_units_and_the_numbers_of_the_summary(tmp_path):
 
 
 def test_a_new_file_never_replaces_an_existing_one(tmp_path):
-    from mlflc.results import utc_now
+    from mlflc.storage import utc_now
 
     experiment = load_config(FIG09)
     options = stability.StabilityOptions()

@@ -26,8 +26,8 @@ from mlflc import sweep as sweeps
 from mlflc.cli import app
 from mlflc.config import ConfigError
 from mlflc.design import PAPER_DESIGNS
-from mlflc.results import utc_now
 from mlflc.status import RunStatus
+from mlflc.storage import utc_now
 from mlflc.sweep import store, worker
 
 FIG09 = str(FIG09_PATH)

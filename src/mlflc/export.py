@@ -47,8 +47,8 @@ from typing import Any
 import numpy as np
 
 from . import __version__, design, fuzzy
-from .results import COORDINATES, atomic_write
-from .storage import OutputLock
+from .results import COORDINATES
+from .storage import OutputLock, atomic_write
 
 #: The node formats, by file suffix.
 FORMATS = ("fll", "fis")
@@ -356,7 +356,7 @@ def export_controller(
 ) -> list[Path]:
     """Write the shared FSC node in each format and ``cascade.json`` into ``out_dir``.
 
-    All files are written under temporary names (:func:`mlflc.results.atomic_write`) and
+    All files are written under temporary names (:func:`mlflc.storage.atomic_write`) and
     renamed only when every one is complete, so a failure while writing leaves none of them;
     an existing file is an error unless ``force``. An export into the same folder by another
     process is waited for (:class:`mlflc.storage.OutputLock`).

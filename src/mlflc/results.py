@@ -38,11 +38,9 @@ from __future__ import annotations
 import errno
 import json
 import os
-import secrets
 import shutil
 import time
-from contextlib import contextmanager
-from datetime import UTC, datetime
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -55,14 +53,14 @@ from .storage import (
     StorageError,
     close_hdf5,
     discard_hdf5,
+    partial_path,
     raise_if_stopped,
-    rename_into_place,
     storage_reason,
     unfinished,
+    utc_now,
+    utc_stamp,
+    write_text,
 )
-
-#: Suffix of a file being written; readers recognise it as "not finished".
-PARTIAL_SUFFIX = ".partial"
 
 #: Stored series: dimensions, units, long name.
 SERIES = {
@@ -133,70 +131,7 @@ class ResultFileError(Exception):
     """A path that is not a complete run file; the message is meant for the user as is."""
 
 
-# ----------------------------------------------------------------------------- atomic writes
-
-
-def partial_path(path: Path) -> Path:
-    """Where ``path`` is written before it is complete: ``<name>.partial`` beside it."""
-    return path.with_name(path.name + PARTIAL_SUFFIX)
-
-
-def file_kind(path) -> str | None:
-    """The root attribute ``kind`` of an HDF5 file (``mlflc-sweep``, ``mlflc-stability``), or None
-    when ``path`` is not a readable HDF5 file or has none."""
-    import h5py
-
-    path = Path(path)
-    if not path.is_file():
-        return None
-    try:
-        with h5py.File(path, "r") as f:
-            kind = f.attrs.get("kind")
-    except OSError:
-        return None
-    return kind.decode() if isinstance(kind, bytes) else kind
-
-
-@contextmanager
-def atomic_write(path, tmp=None, replace: bool = True):
-    """Write a file under ``tmp`` (default: a name no other writer uses), renamed to ``path`` when the block succeeds.
-
-    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
-    was requested meanwhile, the temporary file is removed and ``path`` is untouched. With
-    ``replace`` false an existing ``path`` is never replaced, whatever another process does
-    meanwhile: FileExistsError is raised instead.
-    """
-    path = Path(path)
-    own = f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}{PARTIAL_SUFFIX}"  # <name>.<pid>-<random>.partial
-    tmp = path.with_name(own) if tmp is None else Path(tmp)
-    unfinished.add(tmp)
-    try:
-        yield tmp
-        raise_if_stopped()
-        rename_into_place(tmp, path, replace)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        unfinished.discard(tmp)
-
-
-def write_text(path, text: str) -> Path:
-    """Write a text file atomically (UTF-8)."""
-    with atomic_write(path) as tmp:
-        Path(tmp).write_text(text, encoding="utf-8")
-    return Path(path)
-
-
 # ----------------------------------------------------------------------------- the run file
-
-
-def utc_now() -> datetime:
-    return datetime.now(UTC)
-
-
-def utc_stamp(moment: datetime) -> str:
-    return moment.strftime("%Y%m%dT%H%M%SZ")
 
 
 def _coordinate(f, name, values, long_name):

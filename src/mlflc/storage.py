@@ -8,6 +8,8 @@
   continue is registered in advance (:func:`note_when_stopped`), so that such an exit says it too.
 * A second process: :class:`OutputLock` gives one process at a time the outputs it writes
   (a sweep's file, a report, a folder of figures or exported files), whatever the timing.
+* Atomic files: :func:`atomic_write` (and :func:`write_text`) write under a temporary name
+  (:func:`partial_path` is the one a reader recognises as unfinished) and rename into place.
 * HDF5 after a failed write: :func:`close_hdf5` and :func:`discard_hdf5` close a file without
   the error flood or the crash that h5py gives when a full disk broke HDF5's cache.
 
@@ -20,12 +22,13 @@ import errno
 import json
 import os
 import re
+import secrets
 import shutil
 import socket
 import sys
 import time
 import warnings
-from contextlib import suppress
+from contextlib import contextmanager, suppress
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -337,3 +340,71 @@ def _owner_text(data) -> str:
     if owner is None:
         return "a process that is starting up"
     return f"pid {owner.get('pid')} on {owner.get('host')}, since {owner.get('started_utc')}"
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+#: Suffix of a file being written; readers recognise it as "not finished".
+PARTIAL_SUFFIX = ".partial"
+
+
+def partial_path(path: Path) -> Path:
+    """Where ``path`` is written before it is complete: ``<name>.partial`` beside it."""
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def file_kind(path) -> str | None:
+    """The root attribute ``kind`` of an HDF5 file (``mlflc-sweep``, ``mlflc-stability``), or None
+    when ``path`` is not a readable HDF5 file or has none."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            kind = f.attrs.get("kind")
+    except OSError:
+        return None
+    return kind.decode() if isinstance(kind, bytes) else kind
+
+
+@contextmanager
+def atomic_write(path, tmp=None, replace: bool = True):
+    """Write a file under ``tmp`` (default: a name no other writer uses), renamed to ``path`` when the block succeeds.
+
+    Yields the temporary path. If the block raises (an error, a full disk, Ctrl-C), or a stop
+    was requested meanwhile, the temporary file is removed and ``path`` is untouched. With
+    ``replace`` false an existing ``path`` is never replaced, whatever another process does
+    meanwhile: FileExistsError is raised instead.
+    """
+    path = Path(path)
+    own = f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}{PARTIAL_SUFFIX}"  # <name>.<pid>-<random>.partial
+    tmp = path.with_name(own) if tmp is None else Path(tmp)
+    unfinished.add(tmp)
+    try:
+        yield tmp
+        raise_if_stopped()
+        rename_into_place(tmp, path, replace)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        unfinished.discard(tmp)
+
+
+def write_text(path, text: str) -> Path:
+    """Write a text file atomically (UTF-8)."""
+    with atomic_write(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def utc_now() -> datetime:
+    """The current time, in UTC (what every stored timestamp uses)."""
+    return datetime.now(UTC)
+
+
+def utc_stamp(moment: datetime) -> str:
+    """``moment`` as a compact ISO 8601 basic stamp (``20261222T061000Z``), for file and folder names."""
+    return moment.strftime("%Y%m%dT%H%M%SZ")

@@ -87,7 +87,7 @@ def _reproduce(claims_file, members, only, out, markdown_copy, junit, as_json, w
     """Run the claims, write the report and say how it went (the outputs are this process's)."""
     from ..expectations import junit_xml
     from ..reproduce import report_json, reproduce, write_report
-    from ..results import utc_now, write_text
+    from ..storage import utc_now, write_text
 
     started = utc_now().isoformat(timespec="seconds")
     with executor_for("reproduce", workers, scheduler) as executor:

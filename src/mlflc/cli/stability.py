@@ -116,8 +116,7 @@ def stability_command(
     """
     from .. import stability
     from ..config import ConfigError
-    from ..results import utc_now
-    from ..storage import OutputError, check_output_folder, storage_reason
+    from ..storage import OutputError, check_output_folder, storage_reason, utc_now
     from .run import experiments_from_items
 
     started = utc_now()

@@ -41,9 +41,8 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
-from ..results import atomic_write
 from ..stability import is_stability_file, read_stability
-from ..storage import OutputLock
+from ..storage import OutputLock, atomic_write
 from ..sweep import available_cores
 from ..sweep.worker import watch_client
 from .basin import plot_stability, stability_figure, write_stability_plot

@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..results import atomic_write
 from ..stability import OUTCOMES, StabilityError, read_stability
 from ..stability.options import COMPONENTS
+from ..storage import atomic_write
 from .style import JOINT_COLORS, RC
 
 #: Colours of the basin outcomes (converges, walks off the cycle, falls), Okabe–Ito.

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import ResultFileError, file_kind, open_result, result_path
+from ..results import ResultFileError, open_result, result_path
 from ..runfile import GAIN_TERMS, checked, read_header, read_series
 from ..status import RunStatus
+from ..storage import file_kind
 from ..sweep import KIND as SWEEP_KIND
 
 #: Metrics the figures and tables cannot do without.

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..results import write_text
+from ..storage import write_text
 from .compare import TABLE_COLUMNS, table_rows
 from .style import format_poles
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import atomic_write
+from ..storage import atomic_write
 from .style import JOINT_COLORS, figure_legend, legend_handles, new_figure, set_title
 
 STANCE_STYLE = {"color": JOINT_COLORS[0], "linewidth": 1.3}

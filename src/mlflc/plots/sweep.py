@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ..metrics import RANKING_METRIC
-from ..results import atomic_write
 from ..status import FAILED_STATUSES, RunStatus
+from ..storage import atomic_write
 from ..stored import StoredFile
 from ..sweep import MODES as SWEEP_MODES
 from ..sweep import SweepError, metric_column, open_sweep, ranked_rows, read_columns, text

@@ -272,7 +272,7 @@ def write_report(report: dict, out: Path, markdown_copy: Path | None = None) -> 
     again at ``markdown_copy``, its figure links relative to that file)."""
     import json
 
-    from ..results import write_text
+    from ..storage import write_text
 
     out.mkdir(parents=True, exist_ok=True)
     written = [

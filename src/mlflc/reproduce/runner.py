@@ -112,8 +112,9 @@ def reproduce(
         A bad claims file (nothing has run).
     UnknownClaim
     """
-    from ..results import run_simulation_into, utc_now
+    from ..results import run_simulation_into
     from ..stability import StabilityOptions, analyze
+    from ..storage import utc_now
 
     say = progress or (lambda text: None)
     started = time.perf_counter()

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from ..config import load_config
-from ..results import atomic_write
+from ..storage import atomic_write
 from .analysis import StabilityResult, analyze, complex_text, threshold_text, vector_text
 from .options import PushOptions, StabilityOptions, parse_basin
 

@@ -2,7 +2,7 @@
 
 ``<out>/<name>-stability-<UTC time>-<hash>.h5`` (the hash is of the resolved experiment and
 the options), written under a temporary name and renamed when complete
-(:func:`mlflc.results.atomic_write`). Every variable has a dimension scale on each axis,
+(:func:`mlflc.storage.atomic_write`). Every variable has a dimension scale on each axis,
 ``units`` and ``long_name``, so ``xarray.open_dataset(path, engine="h5netcdf")`` reads it::
 
     /                          attrs: kind = "mlflc-stability", format_version, Conventions,
@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import __version__
 from ..provenance import git_commit, package_versions
-from ..results import PARTIAL_SUFFIX, atomic_write, file_kind, utc_stamp
+from ..storage import PARTIAL_SUFFIX, atomic_write, file_kind, utc_stamp
 from ..stored import StoredFile
 from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
 from .options import COMPONENTS, StabilityError, component_offset_key
@@ -61,7 +61,7 @@ def output_path(out_dir, experiment, options, moment) -> Path:
 
 
 def _being_written(path: Path) -> bool:
-    """Whether a temporary file of ``path`` exists (:func:`mlflc.results.atomic_write` names them)."""
+    """Whether a temporary file of ``path`` exists (:func:`mlflc.storage.atomic_write` names them)."""
     return any(path.parent.glob(f"{glob.escape(path.name)}*{PARTIAL_SUFFIX}"))
 
 

@@ -29,9 +29,16 @@ from typing import Any
 import numpy as np
 
 from ..metrics import RANKING_METRIC
-from ..results import utc_now
 from ..status import FAILED_STATUSES, RunStatus
-from ..storage import OutputLock, StorageError, check_output_folder, close_hdf5, raise_if_stopped, storage_reason
+from ..storage import (
+    OutputLock,
+    StorageError,
+    check_output_folder,
+    close_hdf5,
+    raise_if_stopped,
+    storage_reason,
+    utc_now,
+)
 from . import worker
 from .executors import make_executor
 from .query import poles_text, text

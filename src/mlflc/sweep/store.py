@@ -53,9 +53,8 @@ from .. import __version__
 from ..config import ConfigError
 from ..metrics import METRICS
 from ..provenance import git_commit, package_versions
-from ..results import atomic_write, partial_path, utc_now
 from ..status import LINKS, MOTORS, STATUS_MEANINGS, RunStatus
-from ..storage import storage_reason
+from ..storage import atomic_write, partial_path, storage_reason, utc_now
 from .spec import SweepError, SweepPlan
 
 #: Root attribute ``kind`` of a sweep file.
