@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 import mlflc
-from mlflc import aot, kernel
+from mlflc import _jit, aot, kernel
 
 PACKAGE = Path(mlflc.__file__).parent
 
@@ -40,19 +40,13 @@ def test_the_kernel_sources_are_found_from_its_imports(tmp_path):
     (package / "b.py").write_text("from . import VERSION\n")
     for name in ("c", "d", "e", "unused"):
         (package / f"{name}.py").write_text("CONSTANT = 1\n")
-    assert set(aot.kernel_sources(package=package)) == {"kernel", "a", "b", "c", "d", "e", "VERSION"}
-    assert aot.kernel_sources(package=package)["VERSION"] == package / "__init__.py"
-    before = aot.sources_digest(package)
+    assert set(_jit.kernel_sources(package=package)) == {"kernel", "a", "b", "c", "d", "e", "VERSION"}
+    assert _jit.kernel_sources(package=package)["VERSION"] == package / "__init__.py"
+    before = _jit.sources_digest(package)
     (package / "unused.py").write_text("CONSTANT = 2\n")
-    assert aot.sources_digest(package) == before
+    assert _jit.sources_digest(package) == before
     (package / "e.py").write_text("CONSTANT = 2\n")  # two imports away
-    assert aot.sources_digest(package) != before
-
-
-def test_the_shipped_kernel_sources_are_its_compiled_modules():
-    from mlflc._jit import COMPILED_MODULES
-
-    assert set(aot.kernel_sources()) == set(COMPILED_MODULES)
+    assert _jit.sources_digest(package) != before
 
 
 def test_numba_caches_nothing_elsewhere_when_the_cache_folder_is_unusable(tmp_path):

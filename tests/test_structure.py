@@ -164,7 +164,8 @@ def _is_jit(decorator) -> bool:
 
 def test_the_compiled_modules_are_all_in_the_cache_key():
     """numba re-keys a cached function only on its own file; mlflc keys its cache folder on the sources of
-    ``_jit.COMPILED_MODULES``, which must hold every module with compiled code and all they import from mlflc."""
+    ``_jit.COMPILED_MODULES`` (found from the kernel's import statements), which must hold every module with
+    compiled code and all they import from mlflc (found here from the decorators and the parsed imports)."""
     from mlflc._jit import COMPILED_MODULES
 
     listed = {f"mlflc.{name}" for name in COMPILED_MODULES}
@@ -182,16 +183,16 @@ def test_the_compiled_modules_are_all_in_the_cache_key():
 
 
 def test_a_change_to_any_compiled_module_moves_the_cache(tmp_path):
-    from mlflc._jit import COMPILED_MODULES, source_digest
+    from mlflc._jit import COMPILED_MODULES, sources_digest
 
     for name in COMPILED_MODULES:
         (tmp_path / f"{name}.py").write_bytes((PACKAGE / f"{name}.py").read_bytes())
-    before = source_digest(tmp_path)
-    assert before == source_digest(PACKAGE)
+    before = sources_digest(tmp_path)
+    assert before == sources_digest(PACKAGE)
     for name in COMPILED_MODULES:
         path = tmp_path / f"{name}.py"
         original = path.read_bytes()
         path.write_bytes(original + b"\n")
-        assert source_digest(tmp_path) != before, name
+        assert sources_digest(tmp_path) != before, name
         path.write_bytes(original)
-    assert source_digest(tmp_path) == before
+    assert sources_digest(tmp_path) == before

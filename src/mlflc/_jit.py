@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import types
 from contextlib import contextmanager
+from functools import cache
 from pathlib import Path
 
 from numba import config as numba_config
@@ -36,30 +38,75 @@ FASTMATH_FLAGS = frozenset({"contract", "arcp", "nsz"})
 #: Whether this process compiles with :data:`FASTMATH_FLAGS` (``MLFLC_FASTMATH=0`` turns it off).
 FASTMATH = os.environ.get("MLFLC_FASTMATH", "1") != "0"
 
-#: The modules the compiled code is made of: its functions, and the constants it freezes when it
-#: compiles (tests/test_structure.py checks that every module they import from mlflc is here).
-COMPILED_MODULES = (
-    "_jit",
-    "control",
-    "elementary",
-    "fuzzy",
-    "gait",
-    "integration",
-    "kernel",
-    "lemma3",
-    "metrics",
-    "model",
-    "paper",
-    "status",
+#: The package whose modules the kernel is compiled from.
+PACKAGE = Path(__file__).parent
+
+
+#: An import statement: ``from <dots><module> import <names>`` (names in parentheses may span
+#: lines) or ``import <modules>``.
+_IMPORT = re.compile(
+    r"^[ \t]*(?:from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)|import[ \t]+([^\n]*))", re.M
 )
 
 
-def source_digest(package: Path = Path(__file__).parent) -> str:
-    """SHA-256 of the sources of :data:`COMPILED_MODULES` in ``package`` (16 hex digits)."""
+@cache
+def kernel_sources(module: str = "kernel", package: Path = PACKAGE) -> dict[str, Path]:
+    """The source files the kernel is compiled from, by module name: ``module`` and every module
+    of ``package`` it imports, directly or through another (read from their import statements).
+
+    A name imported from the package itself (``from . import x``) is a module where ``x.py``
+    exists, else something ``__init__.py`` defines; a subpackage counts with all its files.
+    Statements are found by their text, not parsed (a tenth of a second for every import of
+    mlflc): one quoted in a docstring adds a file, which can only make the key stricter.
+    """
+    found: dict[str, Path] = {}
+    pending = [module]
+    while pending:
+        name = pending.pop()
+        if name in found:
+            continue
+        path = package / f"{name}.py"
+        if not path.is_file():
+            found[name] = package / name if (package / name).is_dir() else package / "__init__.py"
+            continue
+        found[name] = path
+        for dots, source, names, modules in _IMPORT.findall(path.read_text(encoding="utf-8")):
+            if dots == ".":
+                pending.extend([source.split(".")[0]] if source else _names(names))
+            elif not dots and source:
+                pending.extend(_in_package(source, package))
+            elif modules:
+                for dotted in _names(modules):
+                    pending.extend(_in_package(dotted, package))
+    return dict(sorted(found.items()))
+
+
+def _names(listed: str) -> list[str]:
+    # "a, b as c" or "(a,\n b)" -> ["a", "b"], with a trailing comment dropped.
+    text = listed.split("#")[0] if not listed.startswith("(") else listed
+    return [part.split()[0] for part in text.strip("()").replace("\n", " ").split(",") if part.split()]
+
+
+def _in_package(dotted: str, package: Path) -> list[str]:
+    # An absolute import names a module of the package as "<package>.<module>...".
+    head, _, rest = dotted.partition(".")
+    return [rest.split(".")[0]] if head == package.name and rest else []
+
+
+def sources_digest(package: Path = PACKAGE) -> str:
+    """SHA-256 of :func:`kernel_sources` in ``package``, names and bytes (16 hex digits)."""
     digest = hashlib.sha256()
-    for name in COMPILED_MODULES:
-        digest.update((package / f"{name}.py").read_bytes())
+    for name, path in kernel_sources(package=package).items():
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for file in files:
+            digest.update(f"{name}:{file.relative_to(package)}\0".encode())
+            digest.update(file.read_bytes())
     return digest.hexdigest()[:16]
+
+
+#: The modules the compiled code is made of, found from the kernel's imports: its functions, and the
+#: constants it freezes when it compiles (tests/test_structure.py checks the list from the decorators).
+COMPILED_MODULES = tuple(kernel_sources())
 
 
 def cache_folder() -> str:
@@ -70,7 +117,7 @@ def cache_folder() -> str:
     compiles again (about a minute); the folders of older sources can be deleted.
     """
     base = os.environ.get("NUMBA_CACHE_DIR") or str(Path(__file__).parent / "__pycache__")
-    return os.path.join(base, f"mlflc-{source_digest()}")
+    return os.path.join(base, f"mlflc-{sources_digest()}")
 
 
 #: Where this process's entry points are cached.

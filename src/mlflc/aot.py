@@ -10,7 +10,7 @@ function that runs the kernel on them, and :func:`build_of` says which build tha
 ====================  ====================================================================
 the extension module  built on a machine's first run, after numba's compile of the kernel,
                       into the cache folder (:data:`mlflc._jit.CACHE_FOLDER`): one for each
-                      version of the kernel's sources (:func:`kernel_sources`), numba version,
+                      version of the kernel's sources (:func:`mlflc._jit.kernel_sources`), numba version,
                       CPU and kind of arguments. A module whose bytes are not those its build
                       recorded (:data:`BUILT_NOTE`: damaged, or another's) is built again.
 numba's dispatcher    with ``MLFLC_FASTMATH=0`` (the exact comparisons), with
@@ -45,7 +45,6 @@ import importlib.machinery
 import importlib.util
 import json
 import os
-import re
 import tempfile
 import time
 import warnings
@@ -61,7 +60,7 @@ from numba.core.caching import NullCache
 from numba.core.dispatcher import Dispatcher
 
 from . import kernel
-from ._jit import CACHE_FOLDER, FASTMATH
+from ._jit import CACHE_FOLDER, FASTMATH, kernel_sources, sources_digest
 from .storage import OutputError, check_output_folder, storage_reason
 
 #: The extension module's name (its file is ``MODULE_NAME`` + Python's extension suffix).
@@ -83,76 +82,12 @@ RETRY_AFTER = 3600.0
 #: fast it was built.
 BUILT_NOTE = "build.json"
 
-#: The package whose modules the kernel is compiled from.
-PACKAGE = Path(__file__).parent
 
 #: The function that runs a segment, for each kind of arguments this process has seen.
 _runners: dict = {}
 
 #: Which build each of :data:`_runners` is (:func:`build_of`).
 _builds: dict = {}
-
-
-#: An import statement: ``from <dots><module> import <names>`` (names in parentheses may span
-#: lines) or ``import <modules>``.
-_IMPORT = re.compile(
-    r"^[ \t]*(?:from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)|import[ \t]+([^\n]*))", re.M
-)
-
-
-@cache
-def kernel_sources(module: str = "kernel", package: Path = PACKAGE) -> dict[str, Path]:
-    """The source files the kernel is compiled from, by module name: ``module`` and every module
-    of ``package`` it imports, directly or through another (read from their import statements).
-
-    A name imported from the package itself (``from . import x``) is a module where ``x.py``
-    exists, else something ``__init__.py`` defines; a subpackage counts with all its files.
-    Statements are found by their text, not parsed (a tenth of a second for every import of
-    mlflc): one quoted in a docstring adds a file, which can only make the key stricter.
-    """
-    found: dict[str, Path] = {}
-    pending = [module]
-    while pending:
-        name = pending.pop()
-        if name in found:
-            continue
-        path = package / f"{name}.py"
-        if not path.is_file():
-            found[name] = package / name if (package / name).is_dir() else package / "__init__.py"
-            continue
-        found[name] = path
-        for dots, source, names, modules in _IMPORT.findall(path.read_text(encoding="utf-8")):
-            if dots == ".":
-                pending.extend([source.split(".")[0]] if source else _names(names))
-            elif not dots and source:
-                pending.extend(_in_package(source, package))
-            elif modules:
-                for dotted in _names(modules):
-                    pending.extend(_in_package(dotted, package))
-    return dict(sorted(found.items()))
-
-
-def _names(listed: str) -> list[str]:
-    # "a, b as c" or "(a,\n b)" -> ["a", "b"], with a trailing comment dropped.
-    text = listed.split("#")[0] if not listed.startswith("(") else listed
-    return [part.split()[0] for part in text.strip("()").replace("\n", " ").split(",") if part.split()]
-
-
-def _in_package(dotted: str, package: Path) -> list[str]:
-    # An absolute import names a module of the package as "<package>.<module>...".
-    head, _, rest = dotted.partition(".")
-    return [rest.split(".")[0]] if head == package.name and rest else []
-
-
-def sources_digest(package: Path = PACKAGE) -> str:
-    """SHA-256 of :func:`kernel_sources` in ``package``, names and bytes (16 hex digits)."""
-    digest = hashlib.sha256()
-    for name, path in kernel_sources(package=package).items():
-        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
-        for file in files:
-            digest.update(f"{name}:{file.relative_to(package)}\0".encode())
-            digest.update(file.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 class _CheckedCache:
