@@ -238,7 +238,8 @@ def kernel_rates(versions, rounds: int, walk: Path, calls: int = 10) -> dict:
 
 def reference_rate(n_steps: int = 2000) -> float:
     """The same closed loop with the plain-NumPy reference (this process, the current version)."""
-    from mlflc import reference, simulation
+    import reference
+    from mlflc import simulation
     from mlflc.config import load_config
 
     inputs = simulation.kernel_inputs(load_config(FIG09))

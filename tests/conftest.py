@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +13,6 @@ CONFIGS = ROOT / "configs"
 PAPER = CONFIGS / "paper"
 FIG09 = PAPER / "fig09_small_error.yaml"
 VARYING = CONFIGS / "varying_speed.yaml"
-# The recording scripts of benchmarks/ are imported by the regression tests.
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
 def paper_config(name: str) -> Path:

@@ -1,7 +1,7 @@
 """Lemma 3 (E18) along runs, the absolute index (E13) and what a design places (E19).
 
 The Lemma 3 quantities are checked against an independent computation at random states: the
-mass matrix and bias forces of the NumPy reference (``mlflc.reference``, written from the
+mass matrix and bias forces of the NumPy reference (``benchmarks/reference.py``, written from the
 Lagrangian, not the kernel's code), G = [0; M⁻¹] or [0; M⁻¹B] built row by row, Ẏ_d by central
 differences of the reference gait, and ``numpy.linalg.eigvalsh`` of the symmetric part.
 """
@@ -12,8 +12,9 @@ import h5py
 import numpy as np
 import pytest
 
+import reference
 from conftest import FIG09, invoke, paper_config, perturbed_offsets, run_paper
-from mlflc import design, model, paper, reference, simulation
+from mlflc import design, model, paper, simulation
 from mlflc.config import load_config
 
 

@@ -1,8 +1,8 @@
 """Plain-NumPy reference of one derivative evaluation and one controller update.
 
 This module exists to test and benchmark the compiled kernel (:mod:`mlflc.simulation`),
-not as a second code path for users. It is written independently of the kernel, from the
-equations directly:
+not as a second code path for users, so it is not part of the package. It is written
+independently of the kernel, from the equations directly:
 
 * the dynamics in matrix form, ``M q̈ = B T + Q_ext − h`` with M and h assembled as the
   matrices of E1 and solved with ``numpy.linalg.solve``;
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import INPUT_MATRIX, P_G, P_I1, P_I2, P_I3, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
+from mlflc.model import INPUT_MATRIX, P_G, P_I1, P_I2, P_I3, P_L1, P_L2, P_LA1, P_LA3, P_M1, P_M2, P_M3
 
 
 def mass_matrix_and_bias(q, qd, plant):
