@@ -196,3 +196,25 @@ def test_a_change_to_any_compiled_module_moves_the_cache(tmp_path):
         assert sources_digest(tmp_path) != before, name
         path.write_bytes(original)
     assert sources_digest(tmp_path) == before
+
+
+def test_the_pre_commit_hooks_pin_the_lint_extras_versions():
+    """The hooks install their tools themselves (a fresh clone has no .venv); they must be the
+    versions ``make lint`` installs, or a commit hook and CI would judge the code differently."""
+    import tomllib
+
+    import yaml
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]["lint"]
+    pinned = dict(item.split("==") for item in extras if "==" in item)
+    assert {"ruff", "mypy"} <= pinned.keys(), extras
+    hooks = yaml.safe_load((ROOT / ".pre-commit-config.yaml").read_text())["repos"][0]["hooks"]
+    assert hooks, "no hooks read"
+    for hook in hooks:
+        assert hook["language"] == "python", hook["id"]  # not .venv/bin: installed by pre-commit
+        for requirement in hook["additional_dependencies"]:
+            name, version = requirement.split("==")
+            if name in pinned:
+                assert version == pinned[name], (hook["id"], name, version, pinned[name])
+        tool = hook["entry"].split()[0]
+        assert any(r.startswith(f"{tool}==") for r in hook["additional_dependencies"]), hook["id"]

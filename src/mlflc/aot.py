@@ -133,7 +133,7 @@ class _CheckedCache:
 
 
 def _cached_dispatchers() -> list:
-    """The numba functions of :func:`kernel_sources` that have an on-disk cache."""
+    """The numba functions of :func:`mlflc._jit.kernel_sources` that have an on-disk cache."""
     found: dict[int, Any] = {}
     for name in kernel_sources():
         module = importlib.import_module(f"{__package__}.{name}")
