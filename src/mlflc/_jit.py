@@ -22,6 +22,7 @@ import types
 from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 from numba import config as numba_config
 from numba import njit
@@ -127,12 +128,13 @@ CACHE_FOLDER = cache_folder()
 @contextmanager
 def _caching_into(folder: str):
     # numba's locator reads config.CACHE_DIR when a function is decorated, and keeps the path.
-    previous = numba_config.CACHE_DIR
-    numba_config.CACHE_DIR = folder
+    # numba.config makes its settings at import, from the environment: its stubs do not declare them.
+    previous = numba_config.CACHE_DIR  # type: ignore[attr-defined]
+    numba_config.CACHE_DIR = folder  # type: ignore[attr-defined]
     try:
         yield
     finally:
-        numba_config.CACHE_DIR = previous
+        numba_config.CACHE_DIR = previous  # type: ignore[attr-defined]
 
 
 def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool = False):
@@ -154,7 +156,7 @@ def jit(function=None, *, entry: bool = False, inline: bool = False, nogil: bool
     nogil : bool, optional
         Release the GIL while the compiled code runs.
     """
-    options = {
+    options: dict[str, Any] = {
         "cache": FASTMATH and entry,
         "error_model": "numpy",
         "fastmath": set(FASTMATH_FLAGS) if FASTMATH else False,

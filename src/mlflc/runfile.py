@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from .metrics import BY_NAME as METRICS_BY_NAME
 from .results import COORDINATES, DESIGN, SERIES, STABILITY, STEPS, ResultFileError, open_result, result_path
 from .status import RunStatus
 from .stored import StoredFile
+
+if TYPE_CHECKING:
+    from .config import Experiment
 
 #: Statuses a finished run file can hold (a sweep row's pending, error and invalid cannot).
 RUN_STATUSES = tuple(s.label for s in (RunStatus.COMPLETED, RunStatus.FELL, RunStatus.DIVERGED))
@@ -41,7 +45,7 @@ class RunSummary:
 
     source: Path
     status: str
-    experiment: object
+    experiment: Experiment
     config_yaml: str
     metrics: dict
 

@@ -107,7 +107,7 @@ def compare_figure(runs):
     table.set_gid("table2")
     table_ax.set_title("Table 2: performance index (Eq. 4, E6) and rise time (E7, |error| 90 % → 10 %)", fontsize=9.5)
 
-    entries = [
+    entries: list[tuple[str, str, dict[str, object]]] = [
         (
             f"{label}  (poles {format_poles(run.poles)})",
             "line",

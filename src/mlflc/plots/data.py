@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from ..runfile import GAIN_TERMS, checked, read_header, read_series
 from ..status import RunStatus
 from ..storage import file_kind
 from ..sweep import KIND as SWEEP_KIND
+
+if TYPE_CHECKING:
+    from ..config import Experiment
 
 #: Metrics the figures and tables cannot do without.
 REQUIRED_METRICS = ("performance_index",)
@@ -61,7 +65,7 @@ class RunData:
 
     source: Path
     status: str
-    experiment: object
+    experiment: Experiment
     config_yaml: str
     series: dict
     steps: dict

@@ -102,8 +102,9 @@ def footholds(run) -> np.ndarray:
     return x[0] + np.concatenate([[0.0], np.cumsum(run.steps["length"])])
 
 
-def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.stack([a, b], axis=1)
+def _segments(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    """The line segments from each point of ``a`` to the point of ``b`` at the same index, each (2, 2)."""
+    return list(np.stack([a, b], axis=1))
 
 
 def stick_rows(run, indices: np.ndarray, row_length: float) -> list[np.ndarray]:
@@ -380,6 +381,7 @@ def _write_mp4(frames, path: Path, fps: float) -> None:
                     stdin=subprocess.PIPE,
                     stderr=subprocess.PIPE,
                 )
+            assert process.stdin is not None, "ffmpeg was started with stdin=subprocess.PIPE"
             process.stdin.write(rgb.tobytes())
     finally:
         if process is not None:

@@ -9,10 +9,14 @@ The desired trajectory is dotted and dark, the actual one solid in the joint's c
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 from matplotlib import patheffects
 
 from .. import design
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 #: Colour of joint i (θ1 stance, θ2 torso, θ3 swing) in every figure.
 JOINT_COLORS = ("#0072B2", "#E69F00", "#009E73")
@@ -36,7 +40,7 @@ FAILED_STATUS_COLOR = "#B00020"
 DARK_EDGE = [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.55), patheffects.Normal()]
 
 #: Matplotlib settings applied to every figure.
-RC = {
+RC: dict[RcKeyType, Any] = {
     "font.size": 9.5,
     "axes.titlesize": 10,
     "axes.labelsize": 9.5,
