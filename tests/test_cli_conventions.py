@@ -3,6 +3,7 @@ examples that run, and one stream policy for every command (data on stdout, mess
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import re
@@ -193,6 +194,47 @@ def test_help_shows_its_bracketed_text_literally(command):
         assert bracketed.replace("\\[", "[") in shown, bracketed
     if command == "sweep-poles":
         assert "NAME[i] for one joint" in shown
+
+
+def option(command: str, name: str):
+    """The click parameter ``name`` (its Python name) of ``mlflc COMMAND``."""
+    return next(p for p in typer.main.get_command(app).commands[command].params if p.name == name)
+
+
+def test_cli_defaults_are_those_of_the_library():
+    """The CLI starts without importing the library, so its defaults are written out: each must be the
+    library's own, as the option's default or as the value its help text names."""
+    from mlflc.reproduce.claims import ClaimsFile
+    from mlflc.results import SERIES_COMPRESSION
+    from mlflc.stability import BasinOptions, PushOptions, StabilityOptions
+    from mlflc.stability.options import DEFAULT_ANGLE_RANGE, DEFAULT_COUNT, DEFAULT_RATE_RANGE
+
+    stability = StabilityOptions()
+    fields = {"load_tol": "load_tolerance"}
+    for name in ("members", "fd_scale", "fit_scale", "decay_steps", "survive_steps", "repeats", "load_tol", "seed"):
+        assert option("stability", name).default == getattr(stability, fields.get(name, name)), name
+    push = PushOptions()
+    named = {
+        "push_step": f"(default {push.step})",
+        "push_phase": f"({push.phase:g})",
+        "push_duration": f"({push.duration:g})",
+        "push_tol": f"({push.tolerance:g})",
+        "basin_steps": f"({BasinOptions.__dataclass_fields__['steps'].default})",
+        "basin_range": f"(default ±{DEFAULT_ANGLE_RANGE[1]:g} deg, ±{DEFAULT_RATE_RANGE[1]:g} deg/s, "
+        f"{DEFAULT_COUNT} each)",
+    }
+    for name, text in named.items():
+        assert option("stability", name).default is None and text in option("stability", name).help, name
+    assert DEFAULT_ANGLE_RANGE[0] == -DEFAULT_ANGLE_RANGE[1] and DEFAULT_RATE_RANGE[0] == -DEFAULT_RATE_RANGE[1]
+
+    render = inspect.signature(plots.render).parameters
+    for name in ("fmt", "dpi", "stick_interval", "video"):
+        assert option("plot", name).default == render[name].default, name
+
+    assert option("run", "compress").default == SERIES_COMPRESSION
+
+    members = ClaimsFile.model_fields["members"].default
+    assert f"(default: the file's, {members})" in option("reproduce", "members").help
 
 
 @pytest.mark.parametrize("command", ["", *COMMANDS])
