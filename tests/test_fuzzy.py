@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import RegularGridInterpolator
 
-from mlflc import fuzzy, reference
+import reference
+from mlflc import fuzzy
 
 
 def paper_rule_table(labels, levels):

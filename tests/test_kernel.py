@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from mlflc import control, design, fuzzy, gait, integration, model, reference
+import reference
+from mlflc import control, design, fuzzy, gait, integration, model
 from mlflc.config import RobotParameters
 
 PLANT = RobotParameters().to_array()

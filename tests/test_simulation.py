@@ -9,9 +9,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+import reference
 from conftest import ROOT, VARYING, paper_config, perturbed_offsets
 from conftest import run_paper as run
-from mlflc import model, reference, simulate, simulation
+from mlflc import model, simulate, simulation
 from mlflc.config import load_config
 
 
