@@ -21,10 +21,8 @@ import numpy as np
 from mlflc import simulate
 from mlflc.config import load_config
 from mlflc.metrics import TIMING_METRICS
-from mlflc.simulation import SERIES, STABILITY_SERIES, STEP_FIELDS
+from mlflc.schema import SERIES, STABILITY, STEPS
 from shipped import CONFIGS, ROOT
-
-WORLD = ("hip", "torso_com", "swing_foot")
 
 
 def fingerprint(values) -> str:
@@ -36,11 +34,11 @@ def record(overrides=()) -> dict:
     for path in CONFIGS:
         result = simulate(load_config(path, list(overrides)))
         entry = {"status": result.status, "touchdowns": [float(t) for t in result.steps["time"]]}
-        for name in [name for name, _ in SERIES if name not in STABILITY_SERIES] + list(WORLD):
+        for name in ("time", *SERIES):
             entry[name] = fingerprint(getattr(result, name))
-        for name in STABILITY_SERIES:
+        for name in STABILITY:
             entry[f"stability.{name}"] = fingerprint(result.stability[name])
-        for name, _ in STEP_FIELDS:
+        for name in STEPS:
             entry[f"steps.{name}"] = fingerprint(result.steps[name])
         for name, value in result.metrics.items():
             if name not in TIMING_METRICS:

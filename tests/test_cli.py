@@ -21,7 +21,7 @@ from mlflc.cli import app
 from mlflc.config import load_config
 from mlflc.metrics import METRICS
 from mlflc.provenance import PACKAGES, package_versions
-from mlflc.results import COORDINATES, DESIGN, SERIES, STEPS
+from mlflc.schema import COORDINATES, DESIGN, SERIES, STEPS
 
 FIG09 = str(FIG09_PATH)
 runner = CliRunner()
@@ -46,16 +46,21 @@ def test_run_writes_the_documented_layout(short_run):
         assert f.attrs["status"] == "completed"
         n = f["time"].shape[0]
         assert f["time"].attrs["units"] == "s" and f["time"].is_scale
-        for name, (dims, units, _) in SERIES.items():
+        for name, variable in SERIES.items():
+            dims, units = variable.dims, variable.units
             ds = f[name]
             assert ds.attrs["units"] == units and ds.attrs["long_name"]
             assert ds.shape == (n, len(COORDINATES[dims[1]]))
             assert ds.dims[0][0] == f["time"] and ds.dims[1][0] == f[dims[1]]
-        for name, (dims, units, _) in STEPS.items():
-            assert f["steps"][name].attrs["units"] == units
-            assert f["steps"][name].shape == (summary["metrics"]["steps"], *(len(COORDINATES[d]) for d in dims))
+        for name, variable in STEPS.items():
+            assert f["steps"][name].attrs["units"] == variable.units
+            assert f["steps"][name].shape == (
+                summary["metrics"]["steps"],
+                *(len(COORDINATES[d]) for d in variable.dims[1:]),
+            )
             assert f["steps"][name].dims[0][0] == f["steps/step"]
-        for name, (dims, units, _) in DESIGN.items():
+        for name, variable in DESIGN.items():
+            dims, units = variable.dims, variable.units
             assert f["design"][name].attrs["units"] == units
             assert [f["design"][name].dims[axis][0].name.rsplit("/", 1)[-1] for axis in range(len(dims))] == list(dims)
         assert f["design/scaling_factors"].shape == (3, 6)

@@ -17,7 +17,7 @@ import pytest
 
 from conftest import FIG09
 from mlflc.metrics import METRICS
-from mlflc.results import COORDINATES, SERIES, STABILITY, STEPS
+from mlflc.schema import COORDINATES, SERIES, STABILITY, STEPS
 from plot_helpers import make_run, make_sweep
 
 xr = pytest.importorskip("xarray")
@@ -77,7 +77,8 @@ def test_xarray_reads_the_series_as_a_tidy_dataset(run_file):
     assert set(ds.coords) == {"time", "link", "motor", "xy"}
     assert set(ds.indexes) == {"time", "link", "motor", "xy"}
     assert set(ds.data_vars) == set(SERIES)
-    for name, (dims, _, long_name) in SERIES.items():
+    for name, variable in SERIES.items():
+        dims, long_name = variable.dims, variable.long_name
         assert ds[name].dims == dims and ds[name].attrs["long_name"] == long_name, name
     with h5py.File(run_file) as f:
         assert_same_variables(ds, f, SERIES)
@@ -110,8 +111,8 @@ def test_xarray_reads_the_steps_and_stability_groups(run_file):
         assert "stability" in f
         stability = open_quietly(run_file, group="stability")
         assert set(stability.data_vars) == set(STABILITY)
-        for name, (dims, _, _) in STABILITY.items():
-            assert stability[name].dims == dims, name
+        for name, variable in STABILITY.items():
+            assert stability[name].dims == variable.dims, name
         assert stability.sizes["time"] == f["time"].shape[0]
         assert_same_variables(stability, f["stability"], STABILITY)
     # As a tree, the group inherits the root's coordinates.
@@ -212,7 +213,8 @@ def test_netcdf4_reads_the_run_file(run_file):
         nc.set_auto_mask(False)
         assert {"steps", "design", "metrics", "stability"} <= set(nc.groups)
         assert nc.dimensions["time"].isunlimited() and len(nc.dimensions["time"]) == f["time"].shape[0]
-        for name, (dims, units, _) in SERIES.items():
+        for name, variable in SERIES.items():
+            dims, units = variable.dims, variable.units
             assert nc[name].dimensions == dims and nc[name].units == units, name
             np.testing.assert_array_equal(nc[name][:], f[name][()], err_msg=name)
         assert list(nc["link"][:]) == strings(f["link"][()])
@@ -261,12 +263,9 @@ def declared(header: str, name: str, dims) -> bool:
 def test_ncdump_lists_the_run_file(run_file):
     header = ncdump_header(run_file)
     assert "time = UNLIMITED ;" in header
-    for name, (dims, _, _) in SERIES.items():
-        assert declared(header, name, dims), name
-    for name, (dims, _, _) in STABILITY.items():
-        assert declared(header, name, dims), name
-    for name, (dims, _, _) in STEPS.items():
-        assert declared(header, name, ("step", *dims)), name
+    for layout in (SERIES, STABILITY, STEPS):
+        for name, variable in layout.items():
+            assert declared(header, name, variable.dims), name
     for group in ("design", "metrics", "stability", "steps"):
         assert re.search(rf"^group: {group} {{$", header, re.MULTILINE), group
 

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__, design, fuzzy
-from .results import COORDINATES
+from .schema import COORDINATES
 from .storage import OutputLock, atomic_write
 
 #: The node formats, by file suffix.

@@ -16,68 +16,93 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from . import control, elementary, gait, integration, lemma3, model
 from ._jit import jit
+from .gait import PLAN_SIZE
+from .lemma3 import L_DRIFT, L_G_LOWER, L_INSIDE, L_MARGIN, L_NEEDED, LEMMA
 from .metrics import accumulate, accumulate_control, start_accumulators
 from .model import P_L1, P_L3
+from .schema import Slots, record_index, step_index
 from .status import RunStatus
 
 COMPLETED = int(RunStatus.COMPLETED)
 FELL = int(RunStatus.FELL)
 DIVERGED = int(RunStatus.DIVERGED)
 
-# Layout of the kernel's state vector: what a segment leaves for the next one.
-ST_Y = 0  # [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3], rad and rad/s, current support frame
-ST_TIME = 6  # t, s
-ST_STEPS_TAKEN = 7  # integration steps taken
-ST_STEP_START = 8  # time the current single-support step began, s
-ST_LAST_TOUCHDOWN = 9  # time of the last touchdown, s (−1: none yet)
-ST_FOOT_X = 10  # world x of the stance foot, m
-ST_EVENT = 11  # touchdown function at the current state
-ST_FORCE = 12  # held generalized control forces of ideal motors, (3,) N·m
-ST_TARGET = 15  # motor torques the motors are driven towards (after limit and delay), (3,) N·m
-ST_APPLIED = 18  # motor torques applied (after the lag), (3,) N·m
-ST_SURFACE = 21  # held switching-surface values, (3,)
-ST_LEMMA = 24  # held Lemma 3 quantities: g_ℓ, |F_l| (3), needed gain (3), margin (3), inside (3)
-ST_SEGMENT = 37  # index of the schedule segment of the current step
-ST_DELAY_HEAD = 38  # position of the oldest command in the delay line
-ST_TOUCHDOWNS = 39  # support exchanges so far
-ST_STATUS = 40  # RunStatus value
-ST_STARTED = 41  # 1 once the initial control update and sample are done
-ST_STOPPED = 42  # 1 once the run stopped at its last asked-for touchdown
-ST_FALL = 43  # why the run fell: FALL_* below (0: it did not)
-ST_PLAN = 44  # the current step's reference plan, (gait.PLAN_SIZE,)
-N_STATE = ST_PLAN + gait.PLAN_SIZE
-N_LEMMA = 13
+#: Layout of the kernel's state vector: what a segment leaves for the next one.
+STATE = Slots(
+    y=6,  # [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3], rad and rad/s, current support frame
+    time=1,  # t, s
+    steps_taken=1,  # integration steps taken
+    step_start=1,  # time the current single-support step began, s
+    last_touchdown=1,  # time of the last touchdown, s (−1: none yet)
+    foot_x=1,  # world x of the stance foot, m
+    event=1,  # touchdown function at the current state
+    force=3,  # held generalized control forces of ideal motors, N·m
+    target=3,  # motor torques the motors are driven towards (after limit and delay), N·m
+    applied=3,  # motor torques applied (after the lag), N·m
+    surface=3,  # held switching-surface values
+    lemma=LEMMA.size,  # held Lemma 3 quantities (layout LEMMA)
+    segment=1,  # index of the schedule segment of the current step
+    delay_head=1,  # position of the oldest command in the delay line
+    touchdowns=1,  # support exchanges so far
+    status=1,  # RunStatus value
+    started=1,  # 1 once the initial control update and sample are done
+    stopped=1,  # 1 once the run stopped at its last asked-for touchdown
+    fall=1,  # why the run fell: FALL_* below (0: it did not)
+    plan=PLAN_SIZE,  # the current step's reference plan
+)
+(
+    ST_Y,
+    ST_TIME,
+    ST_STEPS_TAKEN,
+    ST_STEP_START,
+    ST_LAST_TOUCHDOWN,
+    ST_FOOT_X,
+    ST_EVENT,
+    ST_FORCE,
+    ST_TARGET,
+    ST_APPLIED,
+    ST_SURFACE,
+    ST_LEMMA,
+    ST_SEGMENT,
+    ST_DELAY_HEAD,
+    ST_TOUCHDOWNS,
+    ST_STATUS,
+    ST_STARTED,
+    ST_STOPPED,
+    ST_FALL,
+    ST_PLAN,
+) = STATE.offsets()
+N_STATE = STATE.size
+#: Length of the held Lemma 3 tuple: a global of this module, which numba reads as a constant.
+LEMMA_SIZE = LEMMA.size
 
-#: Stored series, in the order of the kernel's record tuple, and their widths.
-SERIES = (
-    ("time", 0),
-    ("q", 3),
-    ("qd", 3),
-    ("q_ref", 3),
-    ("qd_ref", 3),
-    ("torque", 3),
-    ("surface", 3),
-    ("stance_foot", 2),
-    ("g_lower", 0),
-    ("drift", 3),
-    ("needed_gain", 3),
-    ("margin", 3),
-    ("in_boundary_layer", 3),
-)
-#: Per-touchdown rows, in the order of the kernel's steps tuple, and their widths.
-STEP_FIELDS = (
-    ("time", 0),
-    ("duration", 0),
-    ("length", 0),
-    ("stance_angle", 0),
-    ("hip_height", 0),
-    ("state_after", 6),
-    ("segment", 0),
-    ("transition", 0),
-)
+# Positions of the stored series among the record buffers, and of the touchdown columns among
+# the step buffers (the order of mlflc.schema.RECORDED and STEP_RECORDED).
+R_TIME = record_index("time")
+R_Q = record_index("q")
+R_QD = record_index("qd")
+R_Q_REF = record_index("q_ref")
+R_QD_REF = record_index("qd_ref")
+R_TORQUE = record_index("torque")
+R_SURFACE = record_index("surface")
+R_STANCE_FOOT = record_index("stance_foot")
+R_G_LOWER = record_index("g_lower", "stability")
+R_DRIFT = record_index("drift", "stability")
+R_NEEDED_GAIN = record_index("needed_gain", "stability")
+R_MARGIN = record_index("margin", "stability")
+R_IN_BOUNDARY_LAYER = record_index("in_boundary_layer", "stability")
+S_TIME = step_index("time")
+S_DURATION = step_index("duration")
+S_LENGTH = step_index("length")
+S_STANCE_ANGLE = step_index("stance_angle")
+S_HIP_HEIGHT = step_index("hip_height")
+S_STATE_AFTER = step_index("state_after")
+S_SEGMENT = step_index("segment")
+S_TRANSITION = step_index("transition")
 
 
 class KernelOptions(NamedTuple):
@@ -138,27 +163,26 @@ def all_finite(y):
 @jit(inline=True)
 def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
     """Store sample n: state, its reference, the applied torque, surfaces, stance foot, Lemma 3."""
-    r_time, r_q, r_qd, r_qref, r_qdref, r_torque, r_surface, r_foot, r_g, r_drift, r_needed, r_margin, r_inside = record
-    r_time[n] = t
+    record[R_TIME][n] = t
     for i in range(3):
-        r_q[n, i] = y[i]
-        r_qd[n, i] = y[3 + i]
-        r_qref[n, i] = yref[2 * i]
-        r_qdref[n, i] = yref[2 * i + 1]
-        r_torque[n, i] = torque[i]
-        r_surface[n, i] = surface[i]
-        r_drift[n, i] = lemma[1 + i]
-        r_needed[n, i] = lemma[4 + i]
-        r_margin[n, i] = lemma[7 + i]
-        r_inside[n, i] = lemma[10 + i]
-    r_foot[n, 0] = foot_x
-    r_foot[n, 1] = 0.0
-    r_g[n] = lemma[0]
+        record[R_Q][n, i] = y[i]
+        record[R_QD][n, i] = y[3 + i]
+        record[R_Q_REF][n, i] = yref[2 * i]
+        record[R_QD_REF][n, i] = yref[2 * i + 1]
+        record[R_TORQUE][n, i] = torque[i]
+        record[R_SURFACE][n, i] = surface[i]
+        record[R_DRIFT][n, i] = lemma[L_DRIFT + i]
+        record[R_NEEDED_GAIN][n, i] = lemma[L_NEEDED + i]
+        record[R_MARGIN][n, i] = lemma[L_MARGIN + i]
+        record[R_IN_BOUNDARY_LAYER][n, i] = lemma[L_INSIDE + i]
+    record[R_STANCE_FOOT][n, 0] = foot_x
+    record[R_STANCE_FOOT][n, 1] = 0.0
+    record[R_G_LOWER][n] = lemma[L_G_LOWER]
 
 
 @jit(inline=True)
 def lemma_record(g_lower, drift, needed, margin, inside):
-    """The held Lemma 3 quantities as one tuple: g_ℓ, |F_l| (3), needed gain (3), margin (3), inside (3)."""
+    """The held Lemma 3 quantities as one tuple, in the order of :data:`mlflc.lemma3.LEMMA`."""
     return (
         g_lower,
         drift[0],
@@ -180,16 +204,15 @@ def lemma_record(g_lower, drift, needed, margin, inside):
 def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition):
     """Store touchdown n: its time, the step's duration and length, the posture, the state just
     after, the schedule segment of the step it starts and whether that step is a transition."""
-    s_time, s_duration, s_length, s_stance, s_hip, s_state, s_segment, s_transition = steps
-    s_time[n] = t_event
-    s_duration[n] = t_event - step_start
-    s_length[n] = length
-    s_stance[n] = stance_angle
-    s_hip[n] = hip_height
+    steps[S_TIME][n] = t_event
+    steps[S_DURATION][n] = t_event - step_start
+    steps[S_LENGTH][n] = length
+    steps[S_STANCE_ANGLE][n] = stance_angle
+    steps[S_HIP_HEIGHT][n] = hip_height
     for i in range(6):
-        s_state[n, i] = state_after[i]
-    s_segment[n] = segment
-    s_transition[n] = transition
+        steps[S_STATE_AFTER][n, i] = state_after[i]
+    steps[S_SEGMENT][n] = segment
+    steps[S_TRANSITION][n] = transition
 
 
 @jit(inline=True)
@@ -285,7 +308,8 @@ def run_segment(
 
     Parameters
     ----------
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
+        Plant parameters (:data:`mlflc.model.N_PLANT`, layout ``P_*``).
     controller : tuple
         (scaling factors (3, 6), gains G_u (3,), FSC rule table (N, N)).
     schedule : ndarray, shape (k, 3)
@@ -296,15 +320,16 @@ def run_segment(
     disturbances : tuple of 3 ndarray
         See :func:`mlflc.integration.add_disturbance_forces`.
     state, acc : ndarray
-        The run's state (``ST_*`` layout) and metric accumulators; updated in place.
+        The run's state (layout :data:`STATE`) and metric accumulators (layout
+        :data:`mlflc.metrics.ACCUMULATORS`); updated in place.
     delay_line : ndarray, shape (max(1, delay), 3)
         Motor commands in flight; updated in place.
     rng : ndarray of uint64, shape (1,)
         State of the sensors' random generator; updated in place.
     record : tuple of ndarray
-        Buffers of the stored series (:data:`SERIES`), filled from row 0.
+        Buffers of the stored series (:data:`mlflc.schema.RECORDED`), filled from row 0.
     steps : tuple of ndarray
-        Buffers of the touchdown rows (:data:`STEP_FIELDS`), filled from row 0.
+        Buffers of the touchdown rows (:data:`mlflc.schema.STEP_RECORDED`), filled from row 0.
     k_stop : int
         Stop before this integration step (or earlier: a fall, a divergence, or a full buffer).
 
@@ -333,44 +358,9 @@ def run_segment(
     target = _load(state, ST_TARGET, 3)
     applied = _load(state, ST_APPLIED, 3)
     surface = _load(state, ST_SURFACE, 3)
-    lemma = (
-        state[ST_LEMMA],
-        state[ST_LEMMA + 1],
-        state[ST_LEMMA + 2],
-        state[ST_LEMMA + 3],
-        state[ST_LEMMA + 4],
-        state[ST_LEMMA + 5],
-        state[ST_LEMMA + 6],
-        state[ST_LEMMA + 7],
-        state[ST_LEMMA + 8],
-        state[ST_LEMMA + 9],
-        state[ST_LEMMA + 10],
-        state[ST_LEMMA + 11],
-        state[ST_LEMMA + 12],
-    )
-    plan = (
-        state[ST_PLAN],
-        state[ST_PLAN + 1],
-        state[ST_PLAN + 2],
-        state[ST_PLAN + 3],
-        state[ST_PLAN + 4],
-        state[ST_PLAN + 5],
-        state[ST_PLAN + 6],
-        state[ST_PLAN + 7],
-        state[ST_PLAN + 8],
-        state[ST_PLAN + 9],
-        state[ST_PLAN + 10],
-        state[ST_PLAN + 11],
-        state[ST_PLAN + 12],
-        state[ST_PLAN + 13],
-        state[ST_PLAN + 14],
-        state[ST_PLAN + 15],
-        state[ST_PLAN + 16],
-        state[ST_PLAN + 17],
-        state[ST_PLAN + 18],
-        state[ST_PLAN + 19],
-        state[ST_PLAN + 20],
-    )
+    # numba's stubs give an intrinsic's __call__ the typing context it gets when it compiles.
+    lemma = to_fixed_tuple(state[ST_LEMMA : ST_LEMMA + LEMMA_SIZE], LEMMA_SIZE)  # type: ignore[call-arg, var-annotated]
+    plan = to_fixed_tuple(state[ST_PLAN : ST_PLAN + PLAN_SIZE], PLAN_SIZE)
     segment = int(state[ST_SEGMENT])
     head = int(state[ST_DELAY_HEAD])
     touchdowns = int(state[ST_TOUCHDOWNS])

@@ -31,6 +31,12 @@ import numpy as np
 from . import gait, model
 from ._jit import jit
 from .elementary import acos, cos, log10
+from .schema import Slots
+
+#: The Lemma 3 quantities of one control update, as the kernel holds them between updates and
+#: stores them: g_ℓ, then per surface |F_l|, the gain it needs, the margin, and 1 inside the layer.
+LEMMA = Slots(g_lower=1, drift=3, needed=3, margin=3, inside=3)
+L_G_LOWER, L_DRIFT, L_NEEDED, L_MARGIN, L_INSIDE = LEMMA.offsets()
 
 #: Histogram of the needed gain: this many log-spaced bins from 10^GAIN_LOG_LOW to
 #: 10^GAIN_LOG_HIGH N·m, plus one below (index 0) and one above (index GAIN_BINS + 1, also

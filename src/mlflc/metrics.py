@@ -54,6 +54,7 @@ import numpy as np
 from ._jit import jit
 from .lemma3 import GAIN_BINS, gain_bin, gain_percentile
 from .model import P_G, P_M1, P_M2, P_M3
+from .schema import Slots
 
 
 @dataclass(frozen=True)
@@ -158,26 +159,48 @@ def select(values, metric: Metric, index: int | None) -> np.ndarray:
 #: Metrics that measure the machine, not the design (excluded from exact comparisons).
 TIMING_METRICS = ("wall_time", "steps_per_second")
 
-# Layout of the accumulator vector the kernel updates (one float array).
-ACC_X_SQ = 0  # ∫ x_i² dt, (6,) in the paper's ordering of Y
-ACC_T_SQ = 6  # ∫ T_i² dt, (3,)
-ACC_X_MAX = 9  # max |x_i|, (6,)
-ACC_T_MAX = 15  # max |T_i|, (3,)
-ACC_ENERGY = 18  # ∫ |T · ω_rel| dt
-ACC_RISE90 = 19  # time |error_i| first reached 90 % of its initial value, (3,)
-ACC_RISE10 = 22  # ... 10 %, (3,)
-ACC_E0 = 25  # initial |error_i|, (3,)
-ACC_PREV_ABS = 28  # |error_i| at the previous step, (3,)
-ACC_AT_LIMIT = 31  # time at the torque limit, (3,) s
-ACC_VARIATION = 34  # Σ |ΔT_i| over integration steps, (3,) N·m
-ACC_PREV_TORQUE = 37  # T_i at the previous step, (3,)
-ACC_UPDATES = 40  # control updates evaluated for Lemma 3
-ACC_HOLDS = 41  # updates where Lemma 3's condition holds, (3,)
-ACC_MIN_MARGIN = 44  # smallest margin, (3,) N·m
-ACC_INSIDE = 47  # updates inside the boundary layer, (3,)
-ACC_G_MIN = 50  # smallest g_ℓ
-ACC_HISTOGRAM = 51  # needed-gain histograms, 3 × (GAIN_BINS + 2)
-N_ACC = ACC_HISTOGRAM + 3 * (GAIN_BINS + 2)
+#: Layout of the accumulator vector the kernel updates (one float array).
+ACCUMULATORS = Slots(
+    x_sq=6,  # ∫ x_i² dt, in the paper's ordering of Y
+    t_sq=3,  # ∫ T_i² dt
+    x_max=6,  # max |x_i|
+    t_max=3,  # max |T_i|
+    energy=1,  # ∫ |T · ω_rel| dt
+    rise90=3,  # time |error_i| first reached 90 % of its initial value
+    rise10=3,  # ... 10 %
+    e0=3,  # initial |error_i|
+    prev_abs=3,  # |error_i| at the previous step
+    at_limit=3,  # time at the torque limit, s
+    variation=3,  # Σ |ΔT_i| over integration steps, N·m
+    prev_torque=3,  # T_i at the previous step
+    updates=1,  # control updates evaluated for Lemma 3
+    holds=3,  # updates where Lemma 3's condition holds
+    min_margin=3,  # smallest margin, N·m
+    inside=3,  # updates inside the boundary layer
+    g_min=1,  # smallest g_ℓ
+    histogram=3 * (GAIN_BINS + 2),  # needed-gain histograms, 3 × (GAIN_BINS + 2)
+)
+(
+    ACC_X_SQ,
+    ACC_T_SQ,
+    ACC_X_MAX,
+    ACC_T_MAX,
+    ACC_ENERGY,
+    ACC_RISE90,
+    ACC_RISE10,
+    ACC_E0,
+    ACC_PREV_ABS,
+    ACC_AT_LIMIT,
+    ACC_VARIATION,
+    ACC_PREV_TORQUE,
+    ACC_UPDATES,
+    ACC_HOLDS,
+    ACC_MIN_MARGIN,
+    ACC_INSIDE,
+    ACC_G_MIN,
+    ACC_HISTOGRAM,
+) = ACCUMULATORS.offsets()
+N_ACC = ACCUMULATORS.size
 
 #: A torque within this relative distance of its limit counts as at the limit.
 LIMIT_TOLERANCE = 1e-9

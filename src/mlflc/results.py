@@ -48,7 +48,7 @@ import numpy as np
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .provenance import git_commit, package_versions
-from .status import LINKS, MOTORS
+from .schema import COORDINATES, DESIGN, SERIES, STABILITY, STEPS
 from .storage import (
     StorageError,
     close_hdf5,
@@ -62,55 +62,6 @@ from .storage import (
     write_text,
 )
 
-#: Stored series: dimensions, units, long name.
-SERIES = {
-    "q": (("time", "link"), "rad", "joint angles, current support frame"),
-    "qd": (("time", "link"), "rad/s", "joint rates"),
-    "q_ref": (("time", "link"), "rad", "reference joint angles (Eqs. 5-7)"),
-    "qd_ref": (("time", "link"), "rad/s", "reference joint rates"),
-    "torque": (("time", "motor"), "N*m", "motor torques (held by the zero-order hold)"),
-    "surface": (("time", "link"), "1", "switching-surface values S_l (Eq. 14)"),
-    "stance_foot": (("time", "xy"), "m", "stance foot, world frame"),
-    "hip": (("time", "xy"), "m", "hip, world frame"),
-    "torso_com": (("time", "xy"), "m", "torso centre of mass, world frame"),
-    "swing_foot": (("time", "xy"), "m", "swing foot, world frame"),
-}
-#: Lemma 3 along the run (group ``/stability``, E18): dimensions, units, long name.
-STABILITY = {
-    "g_lower": (("time",), "s/(kg*m^2)", "g_l = smallest eigenvalue of the symmetric part of C0^T G (Eq. 19)"),
-    "drift": (("time", "link"), "1/s", "|F_l|: drift of surface l, C0^T (F - dY_d/dt)"),
-    "needed_gain": (("time", "link"), "N*m", "gain surface l needs, |F_l| / g_l (inf where g_l <= 0)"),
-    "margin": (("time", "link"), "N*m", "G_l,u - |F_l| / g_l: Lemma 3 holds where positive"),
-    "in_boundary_layer": (("time", "link"), "1", "1 where Gamma_l is unsaturated (inside its boundary layer)"),
-}
-#: One row per touchdown: units, long name.
-STEPS = {
-    "time": ((), "s", "touchdown time"),
-    "duration": ((), "s", "duration of the step that ended"),
-    "length": ((), "m", "step length (new stance foot ahead of the old)"),
-    "stance_angle": ((), "rad", "stance-leg angle at touchdown"),
-    "hip_height": ((), "m", "hip height at touchdown"),
-    "state_after": (("state",), "rad, rad/s", "state just after the support exchange, new support frame"),
-    "segment": ((), "1", "schedule segment of the step that starts here"),
-    "transition": ((), "1", "1 where the step that starts here is a transition step (E17)"),
-}
-DESIGN = {
-    "poles_re": (("pole",), "1/s", "real parts of the switching-surface poles"),
-    "poles_im": (("pole",), "1/s", "imaginary parts of the switching-surface poles"),
-    "char_poly": (("power",), "1", "characteristic polynomial, highest power first (Eq. 26)"),
-    "scaling_factors": (("link", "error"), "1", "normalized scaling factors G_l,j"),
-    "gains": (("link",), "N*m", "de-normalized scaling factors G_l,u"),
-}
-#: Coordinates of the fixed dimensions.
-COORDINATES = {
-    "link": LINKS,
-    "motor": MOTORS,
-    "xy": ("x", "y"),
-    "pole": tuple(range(5)),
-    "power": (5, 4, 3, 2, 1, 0),
-    "error": ("theta1", "theta1_rate", "theta2", "theta2_rate", "theta3", "theta3_rate"),
-    "state": ("theta1", "theta2", "theta3", "theta1_rate", "theta2_rate", "theta3_rate"),
-}
 #: Rows per HDF5 chunk of the series (and per write: the writer buffers this many), or fewer for
 #: a run that stores fewer: HDF5 writes whole chunks (a 0.01 s walk's file would be 5.3 MB).
 CHUNK_ROWS = 16384
@@ -256,18 +207,18 @@ class RunWriter:
         self._series = {"time": time_ds}
         stability = f.create_group("stability")
         for group, layout in ((f, SERIES), (stability, STABILITY)):
-            for name, (dims, units, long_name) in layout.items():
-                width = tuple(len(COORDINATES[d]) for d in dims[1:])
+            for name, variable in layout.items():
+                width = variable.trailing_shape
                 ds = group.create_dataset(
                     name,
                     shape=(0, *width),
                     maxshape=(None, *width),
                     chunks=(chunk_rows, *width),
-                    dtype=float,
+                    dtype=variable.dtype,
                     **self._filters(compression),
                 )
-                _attach(ds, self._scales, dims)
-                _describe(ds, units, long_name)
+                _attach(ds, self._scales, variable.dims)
+                _describe(ds, variable.units, variable.long_name)
                 self._series[name] = ds
         steps = f.create_group("steps")
         step_ds = steps.create_dataset("step", shape=(0,), maxshape=(None,), chunks=(STEP_CHUNK_ROWS,), dtype=np.int64)
@@ -275,20 +226,18 @@ class RunWriter:
         step_ds.attrs["long_name"] = "touchdown number"
         self._steps = {"step": step_ds}
         state_ds = _coordinate(steps, "state", COORDINATES["state"], "state component")
-        for name, (step_dims, units, long_name) in STEPS.items():
-            extra = tuple(len(COORDINATES[d]) for d in step_dims)
+        for name, variable in STEPS.items():
+            extra = variable.trailing_shape
             ds = steps.create_dataset(
                 name,
                 shape=(0, *extra),
                 maxshape=(None, *extra),
                 chunks=(STEP_CHUNK_ROWS, *extra),
-                dtype=float,
+                dtype=variable.dtype,
                 **self._filters(SMALL_COMPRESSION),
             )
-            ds.dims[0].attach_scale(step_ds)
-            if step_dims:
-                ds.dims[1].attach_scale(state_ds)
-            _describe(ds, units, long_name)
+            _attach(ds, {"step": step_ds, "state": state_ds}, variable.dims)
+            _describe(ds, variable.units, variable.long_name)
             self._steps[name] = ds
         self._series_rows = BlockAppender(self._series, chunk_rows, self._check_space)
         self._step_rows = BlockAppender(self._steps, STEP_CHUNK_ROWS, self._check_space)
@@ -336,12 +285,12 @@ class RunWriter:
         scales = dict(self._scales)
         for name in ("pole", "power", "error"):
             scales[name] = _coordinate(group, name, COORDINATES[name], name)
-        for name, (dims, units, long_name) in DESIGN.items():
+        for name, variable in DESIGN.items():
             ds = group.create_dataset(
-                name, data=np.asarray(design[name], dtype=float), **self._filters(SMALL_COMPRESSION)
+                name, data=np.asarray(design[name], dtype=variable.dtype), **self._filters(SMALL_COMPRESSION)
             )
-            _attach(ds, scales, dims)
-            _describe(ds, units, long_name)
+            _attach(ds, scales, variable.dims)
+            _describe(ds, variable.units, variable.long_name)
         write_metrics(f.create_group("metrics"), metrics, self._scales)
         if ensemble is not None and ensemble.members > 1:
             write_ensemble(f.create_group("ensemble"), ensemble, self._scales)

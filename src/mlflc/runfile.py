@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .metrics import BY_NAME as METRICS_BY_NAME
-from .results import COORDINATES, DESIGN, SERIES, STABILITY, STEPS, ResultFileError, open_result, result_path
+from .results import ResultFileError, open_result, result_path
+from .schema import COORDINATES, DESIGN, SERIES, STABILITY, STEPS
 from .status import RunStatus
 from .stored import StoredFile
 
@@ -100,8 +101,8 @@ def read_series(run: StoredFile, status: str) -> tuple[dict, dict, dict, dict]:
 
     Series are finite (but the last sample of a diverged run, the state that ended it), a completed
     run's within :data:`mlflc.stored.LARGEST_VALUE`; ``/time`` increases. ``steps`` holds the
-    columns present of :data:`~mlflc.results.STEPS` (:data:`REQUIRED_STEPS` at least), ``stability``
-    those of :data:`~mlflc.results.STABILITY` (none for files written before that group existed).
+    columns present of :data:`~mlflc.schema.STEPS` (:data:`REQUIRED_STEPS` at least), ``stability``
+    those of :data:`~mlflc.schema.STABILITY` (none for files written before that group existed).
     """
     # A walk that completes stays physical; one that falls or diverges may start or end anywhere the
     # experiment allows (any finite offset), and the state a divergence ends on is not finite.
@@ -115,14 +116,14 @@ def read_series(run: StoredFile, status: str) -> tuple[dict, dict, dict, dict]:
     sizes = {"time": time.size}
     series = {"time": time}
     for name in SERIES:
-        series[name] = run.array(name, _shape(SERIES[name][0], sizes), bounded=bounded, unchecked_last_row=diverged)
+        series[name] = run.array(name, _shape(SERIES[name].dims, sizes), bounded=bounded, unchecked_last_row=diverged)
     stability = {}
     for name in STABILITY:
         path = f"stability/{name}"
         if run.has(path):
             stability[name] = run.array(
                 path,
-                _shape(STABILITY[name][0], sizes),
+                _shape(STABILITY[name].dims, sizes),
                 nan=diverged,  # computed from states on their way to overflow
                 inf=diverged or name in GAIN_TERMS,
                 bounded=bounded and name not in GAIN_TERMS,
@@ -135,11 +136,11 @@ def read_series(run: StoredFile, status: str) -> tuple[dict, dict, dict, dict]:
         path = f"steps/{name}"
         if name in REQUIRED_STEPS or run.has(path):
             steps[name] = run.array(
-                path, (step_rows, *_shape(STEPS[name][0], sizes)), codes=(0, 1) if path in FLAGS else None
+                path, (step_rows, *_shape(STEPS[name].dims[1:], sizes)), codes=(0, 1) if path in FLAGS else None
             )
     design = {
         # Gains are the experiment's, which may be any finite number.
-        name: run.array(f"design/{name}", _shape(DESIGN[name][0], sizes), nan=name in POLE_DESIGN, bounded=False)
+        name: run.array(f"design/{name}", _shape(DESIGN[name].dims, sizes), nan=name in POLE_DESIGN, bounded=False)
         for name in DESIGN
     }
     return series, steps, design, stability

@@ -42,7 +42,6 @@ from .kernel import (
     COMPLETED,
     FALL_REASONS,
     N_STATE,
-    SERIES,
     ST_FALL,
     ST_FOOT_X,
     ST_LAST_TOUCHDOWN,
@@ -54,10 +53,10 @@ from .kernel import (
     ST_TIME,
     ST_TOUCHDOWNS,
     ST_Y,
-    STEP_FIELDS,
     KernelOptions,
 )
 from .progress import COMPILE_NOTICE_AFTER
+from .schema import RECORDED, SERIES, STABILITY, STEP_RECORDED
 from .status import MOTORS, RunStatus
 
 #: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
@@ -237,13 +236,13 @@ def initial_state(inputs: KernelInputs) -> np.ndarray:
 
 
 def record_buffers(rows: int) -> tuple:
-    """Empty buffers for ``rows`` stored samples, in the order of :data:`SERIES`."""
-    return tuple(np.zeros(rows) if width == 0 else np.zeros((rows, width)) for _, width in SERIES)
+    """Empty buffers for ``rows`` stored samples, in the order of :data:`mlflc.schema.RECORDED`."""
+    return tuple(np.zeros((rows, *v.trailing_shape)) for v in RECORDED)
 
 
 def step_buffers(rows: int) -> tuple:
-    """Empty buffers for ``rows`` touchdowns, in the order of :data:`STEP_FIELDS`."""
-    return tuple(np.zeros(rows) if width == 0 else np.zeros((rows, width)) for _, width in STEP_FIELDS)
+    """Empty buffers for ``rows`` touchdowns, in the order of :data:`mlflc.schema.STEP_RECORDED`."""
+    return tuple(np.zeros((rows, *v.trailing_shape)) for v in STEP_RECORDED)
 
 
 class GrowingRows:
@@ -287,8 +286,8 @@ class MemorySink:
 
     def __init__(self, series: bool = True):
         self.records_series = series
-        self._series = GrowingRows(dict(SERIES) | dict.fromkeys(WORLD_POINTS, 2))
-        self._steps = GrowingRows(dict(STEP_FIELDS))
+        self._series = GrowingRows({v.name: v.width for v in (*RECORDED, *(SERIES[name] for name in WORLD_POINTS))})
+        self._steps = GrowingRows({v.name: v.width for v in STEP_RECORDED})
 
     def append_series(self, chunk: dict) -> None:
         self._series.append(chunk)
@@ -303,10 +302,8 @@ class MemorySink:
         return self._steps.arrays()
 
 
-#: World positions computed from each stored chunk (m).
-WORLD_POINTS = ("hip", "torso_com", "swing_foot")
-#: The stored series of Lemma 3 (the rest of :data:`SERIES` describe the walk).
-STABILITY_SERIES = ("g_lower", "drift", "needed_gain", "margin", "in_boundary_layer")
+#: World positions computed from each stored chunk (m), in the order :func:`mlflc.model.world_points` returns them.
+WORLD_POINTS = tuple(name for name, v in SERIES.items() if v.source == "sink")
 
 
 def kernel_arguments(inputs: KernelInputs, options: KernelOptions, record_rows: int, step_rows: int) -> tuple:
@@ -401,11 +398,11 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         wall += time.perf_counter() - start
         k = int(state[ST_STEPS_TAKEN])
         if recording and n_rec:
-            chunk = {name: buffer[:n_rec] for (name, _), buffer in zip(SERIES, record)}
+            chunk = {v.name: buffer[:n_rec] for v, buffer in zip(RECORDED, record)}
             chunk.update(zip(WORLD_POINTS, model.world_points(chunk["q"], chunk["stance_foot"], inputs.plant)))
             sink.append_series(chunk)
         if sink is not None and n_steps:
-            sink.append_steps({name: buffer[:n_steps] for (name, _), buffer in zip(STEP_FIELDS, steps)})
+            sink.append_steps({v.name: buffer[:n_steps] for v, buffer in zip(STEP_RECORDED, steps)})
         finished = k >= options.n_total or state[ST_STATUS] != COMPLETED or state[ST_STOPPED] != 0.0
         if progress is not None:
             progress(state[ST_TIME])
@@ -512,7 +509,7 @@ def simulate(experiment, record=True) -> SimulationResult:
         hip=s["hip"],
         torso_com=s["torso_com"],
         swing_foot=s["swing_foot"],
-        stability={name: s[name] for name in STABILITY_SERIES},
+        stability={name: s[name] for name in STABILITY},
         steps=sink.steps() if sink is not None else MemorySink().steps(),
         design=design_record(experiment),
         metrics=values,

@@ -45,7 +45,7 @@ class RunData:
     config_yaml : str
         Its YAML text, as stored.
     series : dict of str to ndarray
-        ``time`` (n,) s and every series of :data:`mlflc.results.SERIES`: ``q``,
+        ``time`` (n,) s and every series of :data:`mlflc.schema.SERIES`: ``q``,
         ``q_ref`` (n, 3) rad in the current support frame, ``qd``, ``qd_ref`` rad/s,
         ``torque`` N·m, ``surface`` 1, ``stance_foot``, ``hip``, ``torso_com``,
         ``swing_foot`` (n, 2) m in the world frame.
@@ -58,7 +58,7 @@ class RunData:
     metrics : dict
         Metric name to value, as in :mod:`mlflc.metrics`.
     stability : dict of str to ndarray
-        Lemma 3 at the stored samples (:data:`mlflc.results.STABILITY`: ``g_lower``, ``drift``,
+        Lemma 3 at the stored samples (:data:`mlflc.schema.STABILITY`: ``g_lower``, ``drift``,
         ``needed_gain``, ``margin``, ``in_boundary_layer``); empty for files written before
         the ``/stability`` group existed.
     """

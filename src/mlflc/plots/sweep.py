@@ -65,7 +65,7 @@ def axis_title(key: str, long_name: str = "", units: str = "") -> str:
     it says more than the key, else the key. ``units`` is the axis dataset's attribute
     (pole axes are 1/s and gains N·m when the file does not say).
     """
-    from ..results import DESIGN
+    from ..schema import DESIGN
 
     pole, gain = _POLE_KEY.fullmatch(key), _GAIN_KEY.fullmatch(key)
     if pole and pole["pair"] is not None:
@@ -75,7 +75,7 @@ def axis_title(key: str, long_name: str = "", units: str = "") -> str:
         units = units or "1/s"
     elif gain:
         link = int(gain["link"]) + 1
-        name, units = rf"saturation level $G_{{{link},u}}$", units or DESIGN["gains"][1]
+        name, units = rf"saturation level $G_{{{link},u}}$", units or DESIGN["gains"].units
     else:
         name = long_name if long_name and long_name != key else key
     return f"{name} ({readable_units(units)})" if units else name

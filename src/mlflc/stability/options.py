@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..config import MAX_MEMBERS, ConfigError
-from ..results import COORDINATES
+from ..schema import COORDINATES
 from .estimators import FD_SCALE, FIT_SCALE
 
 #: The six state components, in the kernel's order (as in ``/steps/state_after``).
