@@ -3,12 +3,13 @@
 # make lint  - ruff (lint and format check) and mypy
 # make bench - kernel, start-up, memory and sweep throughput
 # make reproduce - measure every claim of the paper; writes docs/reproduction.md and docs/reproduction/
-# make stability - the gait stability of both paper designs (the README's figures); writes docs/stability.md
+# make stability - the gait stability of both paper designs (the guide's figures); writes docs/stability.md
+# make docs  - the documentation site (guide, examples gallery, API reference) into docs/_build/html; warnings are errors
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test lint bench reproduce stability install clean
+.PHONY: run test lint bench reproduce stability docs install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +27,10 @@ $(VENV)/.installed-lint: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test,lint]'
 	touch $@ $(VENV)/.installed $(VENV)/.installed-test
 
+$(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $@ $(VENV)/.installed
+
 install: $(VENV)/.installed
 
 run: $(VENV)/.installed
@@ -35,8 +40,8 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
 
 lint: $(VENV)/.installed-lint
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples docs/conf.py
+	$(BIN)/ruff format --check src tests benchmarks examples docs/conf.py
 	$(BIN)/mypy
 
 bench: $(VENV)/.installed-test
@@ -48,5 +53,9 @@ reproduce: $(VENV)/.installed
 stability: $(VENV)/.installed
 	$(BIN)/python -m mlflc.stability.figures docs/stability.md
 
+# sphinx-gallery runs every examples/plot_*.py at each build, so the figures are those of this tree.
+docs: $(VENV)/.installed-docs
+	$(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+
 clean:
-	rm -rf $(VENV) build src/*.egg-info src/mlflc/__pycache__/mlflc-*
+	rm -rf $(VENV) build src/*.egg-info src/mlflc/__pycache__/mlflc-* docs/_build docs/generated docs/auto_examples docs/sg_execution_times.rst
