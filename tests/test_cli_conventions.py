@@ -142,23 +142,21 @@ def test_help_paragraphs_are_not_broken_mid_sentence(command):
                 assert any(one_line in line for line in shown), one_line
 
 
-def test_the_readme_names_the_system_packages_that_ci_installs_and_make_test_does_not():
+def test_the_guide_names_the_system_packages_that_ci_installs_and_make_test_does_not():
     packages = re.findall(r"packages\+=\((\S+)\)", (ROOT / ".ci" / "run").read_text(encoding="utf-8"))
     makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    development = readme[readme.index("## Development") :]
+    development = (ROOT / "docs" / "guide" / "development.md").read_text(encoding="utf-8")
     assert packages and "apt-get" not in makefile
     assert [p for p in packages if f"`{p}`" not in development] == []
     assert "`make test` installs no system package" in flat(development)
 
 
-def test_every_plot_kind_is_in_plot_help_and_in_the_readme():
+def test_every_plot_kind_is_in_plot_help_and_in_the_guide():
     command = typer.main.get_command(app).commands["plot"]
     kind_help = next(p.help for p in command.params if "--kind" in p.opts)
     assert [kind for kind in plots.KINDS if not re.search(rf"\b{kind}\b", kind_help)] == []
     assert flat(kind_help) in flat(help_output("plot", "--help"))
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme[readme.index("## Plotting runs") : readme.index("## Sweeps")]
+    section = (ROOT / "docs" / "guide" / "plotting.md").read_text(encoding="utf-8")
     assert re.findall(r"^\| `(\w+)` \|", section, re.MULTILINE) == list(plots.KINDS)
 
 

@@ -321,7 +321,7 @@ def test_a_pools_complaint_about_workers_ended_on_a_stop_is_not_shown(monkeypatc
 
 
 #: The most integration steps one kernel call may take: about 20 ms at the kernel's 5 million steps a
-#: second (README, "Speed"), so a stop signal, which acts between calls, ends a walk within 0.5 s
+#: second (docs/guide/speed.md), so a stop signal, which acts between calls, ends a walk within 0.5 s
 #: even on a machine ten times slower.
 MAX_CALL_STEPS = 100_000
 
@@ -728,9 +728,9 @@ def test_resume_refuses_a_damaged_partial_file_and_says_how_to_start_over(tmp_pa
 # ----------------------------------------------------------------------------- the documented codes
 
 
-def test_every_exit_code_is_documented_in_help_and_readme():
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    table = readme[readme.index("### Exit codes") :]
+def test_every_exit_code_is_documented_in_help_and_the_guide():
+    results_page = (ROOT / "docs" / "guide" / "results.md").read_text(encoding="utf-8")
+    table = results_page[results_page.index("## Exit codes") :]
     documented = {int(code) for code in re.findall(r"^\| (\d+) \|", table, flags=re.MULTILINE)}
     assert documented == {int(code) for code in ExitCode}
     for code in ExitCode:

@@ -471,12 +471,12 @@ def quoted_intervals(text: str) -> list[tuple[float, float, float]]:
     return [(float(a), float(b), float(c)) for a, b, c in re.findall(pattern, text)]
 
 
-def test_the_readme_quotes_the_generated_page_and_it_agrees_with_the_report_within_the_intervals():
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("### What it measures on the paper's designs") :]
-    section = section[: section.index("\n## ")]
-    assert "[docs/stability.md](docs/stability.md)" in section and "make stability" in section
-    assert not re.search(r"\|λ\\?\|[^|\n]*\d\.\d", section), "max |λ| typed into the README"
+def test_the_guide_quotes_the_generated_page_and_it_agrees_with_the_report_within_the_intervals():
+    guide_page = (ROOT / "docs" / "guide" / "gait-stability.md").read_text()
+    section = guide_page[guide_page.index("## What it measures on the paper's designs") :]
+    section = re.split(r"\n#{1,2} ", section)[0]  # up to the next heading of its level or above
+    assert "[docs/stability.md](../stability.md)" in section and "make stability" in section
+    assert not re.search(r"\|λ\\?\|[^|\n]*\d\.\d", section), "max |λ| typed into the guide"
     page = (ROOT / "docs" / "stability.md").read_text()
     assert "Written by `make stability`" in page
     rows = page_rows(page)

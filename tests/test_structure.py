@@ -138,7 +138,8 @@ def cited_notes(text: str) -> set[str]:
 def test_every_cited_paper_note_exists():
     notes = (ROOT / "docs" / "paper-notes.md").read_text(encoding="utf-8")
     defined = set(re.findall(r"^## E(\d{1,2})\b", notes, flags=re.MULTILINE))
-    sources = [*PACKAGE.rglob("*.py"), ROOT / "README.md", *(ROOT / "configs").rglob("*.yaml")]
+    documents = [ROOT / "README.md", *(ROOT / "docs" / "guide").glob("*.md"), *(ROOT / "examples").glob("*.py")]
+    sources = [*PACKAGE.rglob("*.py"), *documents, *(ROOT / "configs").rglob("*.yaml")]
     missing = {}
     for path in sources:
         for number in cited_notes(path.read_text(encoding="utf-8")) - defined:
