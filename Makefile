@@ -1,5 +1,6 @@
 # make run   - create .venv, install mlflc, walk configs/varying_speed.yaml
 # make test  - install mlflc with its test extras and run the test suite
+# make test-fast - the unit tests alone (not marked end_to_end): no whole walk, no subprocess
 # make lint  - ruff (lint and format check) and mypy
 # make bench - kernel, start-up, memory and sweep throughput
 # make reproduce - measure every claim of the paper; writes docs/reproduction.md and docs/reproduction/
@@ -9,7 +10,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test lint bench reproduce stability docs install clean
+.PHONY: run test test-fast lint bench reproduce stability docs install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +39,9 @@ run: $(VENV)/.installed
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
+
+test-fast: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -m 'not end_to_end'
 
 lint: $(VENV)/.installed-lint
 	$(BIN)/ruff check src tests benchmarks examples docs/conf.py

@@ -27,6 +27,7 @@ COMPILER = (sysconfig.get_config_var("CC") or "cc").split()[0]
 PYTHON_H = Path(sysconfig.get_paths()["include"]) / "Python.h"
 
 pytestmark = [
+    pytest.mark.end_to_end,
     pytest.mark.skipif(not aot.ENABLED, reason="MLFLC_AOT=0 or MLFLC_FASTMATH=0: runs use the dispatcher"),
     pytest.mark.skipif(shutil.which(COMPILER) is None, reason=f"no {COMPILER}: runs use the dispatcher"),
     pytest.mark.skipif(not PYTHON_H.exists(), reason=f"no {PYTHON_H}: runs use the dispatcher"),

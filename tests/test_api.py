@@ -5,9 +5,12 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import mlflc
 from conftest import FIG09
+
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
 
 
 def test_api_entry_points():

@@ -23,6 +23,8 @@ from mlflc.metrics import METRICS
 from mlflc.provenance import PACKAGES, package_versions
 from mlflc.schema import COORDINATES, DESIGN, SERIES, STEPS
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 FIG09 = str(FIG09_PATH)
 runner = CliRunner()
 

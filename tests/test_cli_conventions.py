@@ -24,6 +24,8 @@ from mlflc.cli import app
 from mlflc.config import load_config
 from plot_helpers import make_run, make_sweep
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 EXE = Path(sys.executable).with_name("mlflc")
 COMMANDS = sorted(typer.main.get_command(app).commands)
 FIG09_POLES = "-0.1794,-6+5j,-6-5j,6+5j,6-5j"

@@ -15,6 +15,8 @@ import pytest
 from conftest import FIG09, invoke
 from plot_helpers import DPI, files_under, make_run, make_sweep
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):

@@ -13,6 +13,8 @@ from mlflc.config import load_config
 from mlflc.ensemble import STATISTICS
 from mlflc.metrics import METRICS
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def sixteen(tmp_path_factory):

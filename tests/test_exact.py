@@ -27,6 +27,8 @@ import pytest
 
 from conftest import ROOT
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 RECORDED = ROOT / "tests" / "data" / "exact_runs.json"
 
 

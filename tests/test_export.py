@@ -17,6 +17,8 @@ from conftest import FIG09, invoke
 from mlflc import design, fuzzy
 from mlflc.config import load_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 FUZZYLITE = shutil.which("fuzzylite")
 needs_fuzzylite = pytest.mark.skipif(
     FUZZYLITE is None, reason="the fuzzylite command-line tool is not installed (apt-get install -y fuzzylite)"

@@ -32,6 +32,9 @@ from mlflc.status import RunStatus
 from mlflc.sweep import SweepError
 from mlflc.sweep.axes import MAX_DESIGNS, parse_axis
 
+# Hypothesis draws hundreds of experiments and files, and the kernel runs each accepted one.
+pytestmark = pytest.mark.end_to_end
+
 #: Characters of one message line, at most (a file path, a field path, a quoted value).
 MAX_LINE_LENGTH = 400
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -14,6 +14,8 @@ import pytest
 import mlflc
 from mlflc import _jit, aot, kernel
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 PACKAGE = Path(mlflc.__file__).parent
 
 # A small cached function of the kernel's sources (it compiles in a second or two), called after

@@ -17,6 +17,8 @@ from conftest import FIG09, invoke, paper_config, perturbed_offsets, run_paper
 from mlflc import design, model, paper, simulation
 from mlflc.config import load_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 def independent_lemma3(experiment, y, tau):
     inputs = simulation.kernel_inputs(experiment)

@@ -6,6 +6,8 @@ import pytest
 from conftest import run_paper
 from mlflc import control, kernel
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 SHORT = "simulation.duration=1.5"
 
 

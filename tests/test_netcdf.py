@@ -20,6 +20,8 @@ from mlflc.metrics import METRICS
 from mlflc.schema import COORDINATES, SERIES, STABILITY, STEPS
 from plot_helpers import make_run, make_sweep
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 xr = pytest.importorskip("xarray")
 netCDF4 = pytest.importorskip("netCDF4")
 

@@ -25,9 +25,12 @@ from conftest import PAPER, invoke
 from plot_helpers import DPI, make_run
 
 CHROMIUM = next((path for name in ("chromium", "chromium-browser") if (path := shutil.which(name))), None)
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium on the PATH (Debian: apt-get install -y chromium; .ci/run installs it)"
-)
+pytestmark = [
+    pytest.mark.end_to_end,
+    pytest.mark.skipif(
+        CHROMIUM is None, reason="no chromium on the PATH (Debian: apt-get install -y chromium; .ci/run installs it)"
+    ),
+]
 
 #: Opens each page in turn and reports, per page, every image's decoded size and every link's fetch.
 CHECKER = """<!DOCTYPE html>

@@ -25,6 +25,8 @@ from mlflc.plots.sweep import axis_title
 from mlflc.status import RunStatus
 from plot_helpers import DPI, make_run, make_sweep, speed_change_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

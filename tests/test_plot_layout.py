@@ -22,6 +22,8 @@ from mlflc.plots import stick
 from mlflc.plots.style import RC
 from plot_helpers import make_run, make_sweep, speed_change_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 #: Overlaps and overhangs below this many pixels are rounding, not a collision.
 TOLERANCE_PX = 0.5
 

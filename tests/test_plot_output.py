@@ -23,6 +23,8 @@ from mlflc import plots
 from mlflc.plots import stick
 from plot_helpers import DPI, files_under, make_run, make_sweep, one_line_error, speed_change_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

@@ -22,6 +22,8 @@ from mlflc.plots.stick import footholds, stick_sample_indices
 from mlflc.plots.time_series import min_max_band, running_mean, torque_bounds
 from plot_helpers import DPI, image_size, lines_by_gid, make_run, one_line_error, speed_change_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

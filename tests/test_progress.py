@@ -2,9 +2,13 @@
 
 import io
 
+import pytest
+
 from conftest import FIG09
 from mlflc import aot, progress, simulation
 from mlflc.config import load_config
+
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
 
 
 class Terminal(io.StringIO):

@@ -17,6 +17,8 @@ from mlflc import sweep as sweeps
 from mlflc.metrics import RANKING_METRIC
 from mlflc.status import RunStatus
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 LIMITS = [50, 100, 200, 400, 800, 1600]
 
 

@@ -22,6 +22,8 @@ from mlflc.reproduce.claims import Check
 from mlflc.reproduce.evaluate import CheckResult, ClaimResult, evaluate_check, step_statistic
 from mlflc.status import RunStatus
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 CLAIMS = PAPER / "claims.yaml"
 DOCS = ROOT / "docs"
 

@@ -31,6 +31,8 @@ from mlflc.status import RunStatus
 from mlflc.storage import atomic_write, utc_now
 from mlflc.sweep import store
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 MLFLC = str(Path(sys.executable).with_name("mlflc"))
 #: Long enough for any of these commands to end after a signal; a process still running then never ends.
 PATIENCE = 60

@@ -110,6 +110,7 @@ def written(tmp_path_factory):
         yield f, set(found)
 
 
+@pytest.mark.end_to_end
 def test_a_run_file_holds_exactly_the_registrys_variables(written):
     f, found = written
     declared = {v.path: v for v in schema.VARIABLES}
@@ -135,6 +136,7 @@ def test_a_run_file_holds_exactly_the_registrys_variables(written):
         assert ds.shape[1 if variable.group != "design" else 0 :] == variable.trailing_shape, path
 
 
+@pytest.mark.end_to_end
 def test_the_run_in_memory_has_every_series_of_the_registry():
     result = simulation.simulate(load_config(FIG09, ["simulation.duration=0.3"]))
     n = result.time.shape[0]

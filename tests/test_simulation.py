@@ -15,6 +15,8 @@ from conftest import run_paper as run
 from mlflc import model, simulate, simulation
 from mlflc.config import load_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 
 @pytest.fixture(scope="module")
 def varying():

@@ -21,6 +21,8 @@ from mlflc.stability import estimators as est
 from mlflc.stability import fixed_point, intervals
 from mlflc.stability.search import find_threshold
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 # ----------------------------------------------------------------------------- synthetic maps
 
 

@@ -17,6 +17,8 @@ import pytest
 
 from conftest import ROOT
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 RECORDED = json.loads((ROOT / "tests" / "data" / "first_version_ensembles.json").read_text())
 
 

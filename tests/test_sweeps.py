@@ -30,6 +30,8 @@ from mlflc.status import RunStatus
 from mlflc.storage import utc_now
 from mlflc.sweep import store, worker
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 FIG09 = str(FIG09_PATH)
 # Columns that depend on the machine's speed, not on the design.
 TIMING = {"wall_time", "steps_per_second"}

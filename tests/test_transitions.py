@@ -7,6 +7,8 @@ from conftest import VARYING
 from mlflc import gait, simulate
 from mlflc.config import load_config
 
+pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
+
 LEGACY = ["gait.switching=step_start", "gait.transition=jump"]
 FIVE_SEGMENTS = (
     "gait.schedule=[{from: 0, theta_m_deg: 35, T_m: 1.0}, {from: 3, theta_m_deg: 15, T_m: 0.5}, "
