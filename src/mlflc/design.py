@@ -57,11 +57,25 @@ def characteristic_polynomial(poles):
     Returns
     -------
     ndarray, shape (len(poles) + 1,)
+        The coefficients, a0 = 1 first; the imaginary parts, zero up to rounding for conjugate
+        pairs, are dropped.
 
     Raises
     ------
     ValueError
         If complex poles do not come in conjugate pairs.
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (26)–(27); docs/paper-notes.md E4 (the coefficients are those of
+    ``numpy.poly(poles)``, without Eq. 27's (−1)^k).
+
+    Examples
+    --------
+    The poles of the paper's first design give the coefficients of Eq. (30), unrounded (E4):
+
+    >>> [round(float(a), 3) for a in characteristic_polynomial([-0.2, -5+5j, -5-5j, 4.8+5j, 4.8-5j])]
+    [1.0, 0.6, 2.12, 0.808, 2402.08, 480.4]
     """
     p = np.asarray(poles, dtype=complex)
     check_conjugate_pairs(p)
@@ -79,6 +93,7 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
     Parameters
     ----------
     poles : sequence of complex
+        The poles, in any order.
     tol : float, optional
         A pole is real when |Im p| ≤ tol·max(1, |p|); two poles are conjugate when they
         differ from each other's conjugate by at most that much.
@@ -95,6 +110,11 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
     ------
     ValueError
         A complex pole without its conjugate.
+
+    Examples
+    --------
+    >>> conjugate_layout([-0.2, -5-5j, -5+5j, 3])
+    ([0, 3], [(2, 1)])
     """
     p = [complex(z) for z in poles]
     reals, pairs, used = [], [], set()
@@ -122,7 +142,20 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
 
 
 def check_conjugate_pairs(poles, tol=CONJUGATE_TOLERANCE):
-    """Raise ``ValueError`` unless every complex pole has its conjugate in the list."""
+    """Raise ``ValueError`` unless every complex pole has its conjugate in the list.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+        The poles to check.
+    tol : float, optional
+        Relative tolerance of "real" and of "conjugate", as in :func:`conjugate_layout`.
+
+    Raises
+    ------
+    ValueError
+        A complex pole without its conjugate.
+    """
     conjugate_layout(poles, tol)
 
 
@@ -143,6 +176,16 @@ def scaling_factors(poles, normalization=PAPER_NORMALIZATION, outputs=3):
     ndarray, shape (outputs, 2·outputs)
         Row l multiplies [x1, ẋ1, x2, ẋ2, x3, ẋ3] in Γ_l.
 
+    Raises
+    ------
+    ValueError
+        If the normalization is zero, the number of poles is not 2·outputs − 1, or a complex
+        pole lacks its conjugate.
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (28)–(31); docs/paper-notes.md E4 (assignment pattern) and E11.
+
     Examples
     --------
     >>> s = scaling_factors([-0.2, -5+5j, -5-5j, 4.8+5j, 4.8-5j])
@@ -159,12 +202,50 @@ def scaling_factors(poles, normalization=PAPER_NORMALIZATION, outputs=3):
 
 
 def rhp_poles(poles):
-    """Poles with a positive real part (listed in the paper's designs; E4)."""
+    """Poles with a positive real part (listed in the paper's designs; E4).
+
+    Parameters
+    ----------
+    poles : sequence of complex
+        The poles of a design.
+
+    Returns
+    -------
+    list of complex
+        The poles with Re p > 0, in their order in ``poles``.
+
+    Examples
+    --------
+    >>> rhp_poles([-0.2, -5+5j, -5-5j, 4.8+5j, 4.8-5j])
+    [(4.8+5j), (4.8-5j)]
+    """
     return [complex(p) for p in poles if complex(p).real > 0]
 
 
 def parse_pole(value):
-    """A pole from a number, a string such as ``"-6+5j"`` / ``"-6+5i"``, or an [re, im] pair."""
+    """A pole from a number, a string such as ``"-6+5j"`` / ``"-6+5i"``, or an [re, im] pair.
+
+    Parameters
+    ----------
+    value : int, float, complex, str or sequence of two numbers
+        The pole as a config file or the command line writes it; spaces in a string are
+        ignored and ``i`` reads as ``j``.
+
+    Returns
+    -------
+    complex
+        The pole.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is a bool or none of the forms above.
+
+    Examples
+    --------
+    >>> parse_pole("-6 + 5i"), parse_pole([4.8, -5]), parse_pole(-0.2)
+    ((-6+5j), (4.8-5j), (-0.2+0j))
+    """
     if isinstance(value, bool):
         raise ValueError("a pole must be a number, a string like '-6+5j' or an [re, im] pair")
     if isinstance(value, (int, float, complex)):
@@ -185,12 +266,46 @@ def parse_pole(value):
 
 
 def parse_poles(text):
-    """Poles from comma-separated text, as ``--poles`` takes them: ``"-0.1794,-6+5j,-6-5j"``."""
+    """Poles from comma-separated text, as ``--poles`` takes them: ``"-0.1794,-6+5j,-6-5j"``.
+
+    Parameters
+    ----------
+    text : str
+        Poles in the forms :func:`parse_pole` reads from a string, separated by commas; empty
+        items are ignored.
+
+    Returns
+    -------
+    list of complex
+        The poles, in order.
+
+    Examples
+    --------
+    >>> parse_poles("-0.1794, -6+5j, -6-5j,")
+    [(-0.1794+0j), (-6+5j), (-6-5j)]
+    """
     return [parse_pole(p) for p in text.split(",") if p.strip()]
 
 
 def pole_text(z):
-    """A pole as YAML-able data that reads back exactly: a float, or text like ``'-6.0+5.0j'``."""
+    """A pole as YAML-able data that reads back exactly: a float, or text like ``'-6.0+5.0j'``.
+
+    Parameters
+    ----------
+    z : complex
+        The pole.
+
+    Returns
+    -------
+    float or str
+        The real part for a real pole, else text that :func:`parse_pole` reads back to the
+        same complex number (the parts are written with ``repr``).
+
+    Examples
+    --------
+    >>> pole_text(-0.2), pole_text(-6+5j)
+    (-0.2, '-6.0+5.0j')
+    """
     z = complex(z)
     if z.imag == 0:
         return z.real
@@ -198,7 +313,18 @@ def pole_text(z):
 
 
 def format_pole(z):
-    """Short text of a pole: ``-6+5j``, ``-0.1794``."""
+    """Short text of a pole: ``-6+5j``, ``-0.1794``.
+
+    Parameters
+    ----------
+    z : complex
+        The pole.
+
+    Returns
+    -------
+    str
+        Its parts in ``%g`` format, the imaginary one with its sign and a ``j``.
+    """
     z = complex(z)
     if z.imag == 0:
         return f"{z.real:g}"
@@ -211,8 +337,19 @@ def format_poles(poles, digits=None):
     Parameters
     ----------
     poles : sequence of complex
+        The poles; if a complex one lacks its conjugate, each pole is written alone.
     digits : int, optional
         Significant digits (default: ``%g``'s six).
+
+    Returns
+    -------
+    str
+        The poles separated by commas, each pair at the place of its first member.
+
+    Examples
+    --------
+    >>> format_poles([-0.1794, -6+5j, -6-5j, 6-5j, 6+5j])
+    '-0.1794, -6±5j, 6±5j'
     """
     spec = "g" if digits is None else f".{digits}g"
     p = [complex(z) for z in poles]
@@ -252,6 +389,18 @@ def sliding_motion(scaling):
         |Λ_jj|; ``shared_rate``: r when Λ = −r I to within :data:`SHARED_RATE_TOLERANCE`
         (eigenvalues and coupling), else None; ``rate_spread``: the eigenvalues' range over
         their mean's magnitude.
+
+    References
+    ----------
+    docs/paper-notes.md E19.
+
+    Examples
+    --------
+    The Fig. 9 design (poles −0.1794, −6±5i, 6±5i) slides at one shared rate:
+
+    >>> motion = sliding_motion(scaling_factors([-0.1794, -6+5j, -6-5j, 6+5j, 6-5j]))
+    >>> round(motion["shared_rate"], 4)
+    0.1794
     """
     s = np.asarray(scaling, dtype=float)
     angle, rate = s[:, 0::2], s[:, 1::2]

@@ -42,6 +42,21 @@ def output_levels(labels=7, levels=None):
     Returns
     -------
     ndarray, shape (N,)
+        The levels, U_−h first.
+
+    Raises
+    ------
+    ValueError
+        If ``labels`` is not an odd integer ≥ 3 or ``levels`` does not have N entries.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3; docs/paper-notes.md E10.
+
+    Examples
+    --------
+    >>> output_levels(5)
+    array([-1. , -0.5,  0. ,  0.5,  1. ])
     """
     if labels < 3 or labels % 2 == 0:
         raise ValueError(f"labels must be an odd integer >= 3, got {labels}")
@@ -65,6 +80,21 @@ def rule_table(levels):
     -------
     ndarray, shape (N, N)
         Row i is the label of E_e (−h … h from index 0), column j that of E_c.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3; docs/paper-notes.md E10.
+
+    Examples
+    --------
+    The diagonal of zeros is the switching line E_e + E_c = 0 (Lemma 1):
+
+    >>> rule_table(output_levels(5))
+    array([[-1. , -1. , -1. , -0.5,  0. ],
+           [-1. , -1. , -0.5,  0. ,  0.5],
+           [-1. , -0.5,  0. ,  0.5,  1. ],
+           [-0.5,  0. ,  0.5,  1. ,  1. ],
+           [ 0. ,  0.5,  1. ,  1. ,  1. ]])
     """
     n = len(levels)
     h = (n - 1) // 2
@@ -78,6 +108,24 @@ def fsc_scalar(e, ec, table):
 
     Only the (at most) four rules whose both premises have non-zero grade contribute, and
     their product grades sum to one, so centre-average reduces to the weighted sum below.
+
+    Parameters
+    ----------
+    e : float
+        E_e, the first normalized input; clipped to [−1, 1].
+    ec : float
+        E_c, the second normalized input; clipped to [−1, 1].
+    table : ndarray, shape (N, N)
+        FSC rule table (:func:`rule_table`).
+
+    Returns
+    -------
+    float
+        The FSC output: the bilinear interpolation of ``table`` at (E_e, E_c).
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3 and Lemma 1; docs/paper-notes.md E10.
     """
     n = table.shape[0]
     span = 0.5 * (n - 1)
@@ -94,7 +142,26 @@ def fsc_scalar(e, ec, table):
 
 @jit
 def cascade_scalar(scaled, table, work):
-    """Γ of Fig. 4 on already-scaled inputs G_j x_j; ``work`` is scratch of the same size."""
+    """Γ of Fig. 4 on already-scaled inputs G_j x_j; ``work`` is scratch of the same size.
+
+    Parameters
+    ----------
+    scaled : ndarray, shape (n,)
+        The normalized inputs G_j x_j; with n odd, the last one of a layer passes on to the next.
+    table : ndarray, shape (N, N)
+        FSC rule table (:func:`rule_table`).
+    work : ndarray, shape (n,)
+        Scratch space, overwritten.
+
+    Returns
+    -------
+    float
+        Γ before de-normalization; 0.0 for no inputs.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 4 and Eqs. (11)–(13).
+    """
     n = scaled.shape[0]
     for k in range(n):
         work[k] = scaled[k]
@@ -119,6 +186,22 @@ def gamma_six(x1, x2, x3, x4, x5, x6, table):
     Layer 1 pairs (x1, x2), (x3, x4), (x5, x6); layer 2 pairs the first two outputs and
     passes the third on; layer 3 pairs what is left. Equal to :func:`cascade_scalar` on six
     inputs, without its scratch array (the kernel's controller, every control period).
+
+    Parameters
+    ----------
+    x1, x2, x3, x4, x5, x6 : float
+        The normalized inputs G_l,j x_j, j = 1 … 6.
+    table : ndarray, shape (N, N)
+        FSC rule table (:func:`rule_table`).
+
+    Returns
+    -------
+    float
+        Γ_l before de-normalization.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 4 and Eqs. (11)–(13).
     """
     a = fsc_scalar(x1, x2, table)
     b = fsc_scalar(x3, x4, table)
@@ -208,7 +291,16 @@ def fsc(e, ec, labels=7, levels=None):
 
     References
     ----------
-    Tu & Lee (2004), Fig. 3 and Lemma 1; ERRATA E10.
+    Tu & Lee (2004), Fig. 3 and Lemma 1; docs/paper-notes.md E10.
+
+    Examples
+    --------
+    In label units (E × 3 for seven sets) the output is E_e + E_c while that sum is at most 2;
+    between 2 and 4 it is not clip(E_e + E_c) (E10); past the universe it saturates:
+
+    >>> import numpy as np
+    >>> np.round(fsc([0.2, 0.5, 1.5], [0.1, 0.5, 0.0]), 4)
+    array([0.3   , 0.9167, 1.    ])
     """
     e_b, ec_b = np.broadcast_arrays(np.asarray(e, dtype=float), np.asarray(ec, dtype=float))
     out = np.empty(e_b.size)
@@ -231,6 +323,18 @@ def cascade(scaled_inputs, labels=7, levels=None):
     -------
     ndarray, shape (...)
         Γ before de-normalization (multiply by −G_u for the torque, Eq. 16).
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 4 and Eqs. (11)–(13).
+
+    Examples
+    --------
+    Six inputs of 0.1: layer 1 gives three 0.2, layer 2 gives 0.4 and passes 0.2 on, layer 3
+    gives 0.6 (all within the linear part of the FSC):
+
+    >>> cascade([[0.1, 0.1, 0.1, 0.1, 0.1, 0.1]]).round(4)
+    array([0.6])
     """
     arr = np.asarray(scaled_inputs, dtype=float)
     flat = np.ascontiguousarray(arr.reshape(-1, arr.shape[-1]))
@@ -257,6 +361,10 @@ def mlflc(errors, scaling_factors, gains, labels=7, levels=None):
     -------
     control, surface : ndarray, shape (..., 3)
         u_l = −G_l,u Γ_l(x) (N·m) and S_l = Σ_j G_l,j x_j.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 5 and Eqs. (14)–(16).
     """
     x = np.asarray(errors, dtype=float)
     flat = np.ascontiguousarray(x.reshape(-1, 6))

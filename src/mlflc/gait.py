@@ -53,6 +53,10 @@ def step_plan(theta_m, step_period, omega):
     -------
     tuple of PLAN_SIZE float
         (NOMINAL, θm, T_m, ω, D1, D2, P1, P2, P3, 0, …).
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (5)–(7); docs/paper-notes.md E3.
     """
     d1 = -theta_m
     d2 = theta_m / hyperbolic(0.5 * omega * step_period)[2]
@@ -82,10 +86,26 @@ def blend_plan(theta_m, step_period, omega, start):
     and, at τ = T_m, the state in which the new gait (θm, T_m) ends its steps: θ1 = θm,
     θ2 = 0, θ3 = −θm with the rates θ̇1 = θ̇3 = ω D2, θ̇2 = 0. The next step is the new gait's.
 
+    Parameters
+    ----------
+    theta_m : float
+        θm of the new gait, rad.
+    step_period : float
+        T_m of the new gait, s: the transition step lasts as long.
+    omega : float
+        Gait constant ω, 1/s.
+    start : tuple of 6 float
+        The measured state just after the support exchange, (θ1, θ2, θ3) in rad then
+        (θ̇1, θ̇2, θ̇3) in rad/s (the kernel's ordering).
+
     Returns
     -------
     tuple of PLAN_SIZE float
         (BLEND, θm, T_m, ω, D1, D2, P1, P2, P3 of the new gait, cubic of θ1, of θ2, of θ3).
+
+    References
+    ----------
+    docs/paper-notes.md E17.
     """
     nominal = step_plan(theta_m, step_period, omega)
     end_rate = omega * nominal[5]
@@ -137,7 +157,12 @@ def reference_state(tau, plan):
     Returns
     -------
     tuple of 6 float
-        rad and rad/s, in the paper's ordering of Y.
+        rad and rad/s, in the paper's ordering of Y; past τ = T_m the end position at zero
+        rate.
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (5)–(7); docs/paper-notes.md E3 and E17.
     """
     theta_m, period, omega = plan[1], plan[2], plan[3]
     if tau >= period:
@@ -161,7 +186,20 @@ def reference_state(tau, plan):
 
 @jit(inline=True)
 def reference_acceleration(tau, plan):
-    """Desired accelerations (θ̈1*, θ̈2*, θ̈3*) at time τ into the step, rad/s² (zero past T_m)."""
+    """Desired accelerations (θ̈1*, θ̈2*, θ̈3*) at time τ into the step, rad/s² (zero past T_m).
+
+    Parameters
+    ----------
+    tau : float
+        Time since the step began, s.
+    plan : tuple of PLAN_SIZE float
+        From :func:`step_plan` or :func:`blend_plan`.
+
+    Returns
+    -------
+    tuple of 3 float
+        The second derivatives of :func:`reference_state`'s angles, rad/s².
+    """
     period, omega = plan[2], plan[3]
     if tau >= period:
         return (0.0, 0.0, 0.0)
@@ -174,7 +212,27 @@ def reference_acceleration(tau, plan):
 
 @jit(inline=True)
 def segment_at(schedule, t):
-    """Index of the schedule segment in force at time t (rows sorted by start time)."""
+    """Index of the schedule segment in force at time t (rows sorted by start time).
+
+    Parameters
+    ----------
+    schedule : ndarray, shape (k, 3)
+        One row per segment: its start time (s), θm (rad) and T_m (s).
+    t : float
+        Time, s.
+
+    Returns
+    -------
+    int
+        The last row whose start time is at most t (0 before the first start).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> schedule = np.array([[0.0, 0.61, 1.0], [4.0, 0.26, 0.5], [6.0, 0.61, 1.0]])
+    >>> segment_at(schedule, 3.99), segment_at(schedule, 4.0)
+    (0, 1)
+    """
     k = 0
     for i in range(schedule.shape[0]):
         if schedule[i, 0] <= t:
@@ -190,6 +248,33 @@ def segment_of_step(schedule, t_touchdown, ending_period, nearest):
     force at t + T/2, T the period of the step that ends (so a change asked for at 4.0 s is
     made at a touchdown at 3.993 s, not one step later). Without, the segment in force at t
     (a step keeps the gait in force when it started).
+
+    Parameters
+    ----------
+    schedule : ndarray, shape (k, 3)
+        One row per segment: its start time (s), θm (rad) and T_m (s).
+    t_touchdown : float
+        Time of the touchdown that starts the step, s.
+    ending_period : float
+        T_m of the step that ends at the touchdown, s.
+    nearest : bool
+        ``gait.switching: nearest_touchdown`` (True) or ``step_start`` (False).
+
+    Returns
+    -------
+    int
+        The row of ``schedule`` whose gait the new step follows.
+
+    References
+    ----------
+    docs/paper-notes.md E17.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> schedule = np.array([[0.0, 0.61, 1.0], [4.0, 0.26, 0.5], [6.0, 0.61, 1.0]])
+    >>> segment_of_step(schedule, 3.993, 1.0, True), segment_of_step(schedule, 3.993, 1.0, False)
+    (1, 0)
     """
     return segment_at(schedule, t_touchdown + 0.5 * ending_period if nearest else t_touchdown)
 
@@ -220,6 +305,25 @@ def reference(t, theta_m, step_period, omega=PAPER_OMEGA):
     -------
     q_ref, qd_ref : ndarray, shape (n, 3)
         [θ1*, θ2*, θ3*] in rad and their rates in rad/s.
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (5)–(7); docs/paper-notes.md E3.
+
+    Examples
+    --------
+    The step of θm = 15°, T_m = 0.5 s starts and ends with the legs at ∓θm and the torso
+    upright; the stance leg leaves at the rate the swing leg arrives with (E3):
+
+    >>> import math
+    >>> import numpy as np
+    >>> q_ref, qd_ref = reference([0.0, 0.25, 0.4999999], math.radians(15), 0.5)
+    >>> np.degrees(q_ref).round(2)
+    array([[-15.,   0.,  15.],
+           [  0.,   0.,   0.],
+           [ 15.,   0., -15.]])
+    >>> float(qd_ref[0, 0].round(4)), float(qd_ref[2, 2].round(4))
+    (1.2482, 1.2482)
     """
     times = np.atleast_1d(np.asarray(t, dtype=float))
     q_ref = np.empty((times.size, 3))
@@ -245,6 +349,7 @@ def start_of_walk(theta_m, step_period, omega):
     Returns
     -------
     plan : tuple of PLAN_SIZE float
+        :func:`step_plan` of the first segment.
     y_ref : tuple of 6 float
         Y_d at τ = 0, as :func:`reference_state` orders it.
     """
@@ -258,6 +363,26 @@ def stance_frequency(plant):
     ω² = g (m_tot ℓ1 − m1 ℓa1) / [I1 + m1(ℓ1 − ℓa1)² + m2 ℓ1(ℓ1 + ℓ2) + m3 ℓ1(ℓ1 − ℓa3)],
     the linearized stance leg with the torso upright and the swing leg translating.
     3.0950 for the default parameters (the paper prints 3.094).
+
+    Parameters
+    ----------
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout of :mod:`mlflc.model`).
+
+    Returns
+    -------
+    float
+        ω, 1/s.
+
+    References
+    ----------
+    Tu & Lee (2004), Eqs. (5) and (7); docs/paper-notes.md E2.
+
+    Examples
+    --------
+    >>> from mlflc.config import RobotParameters
+    >>> round(stance_frequency(RobotParameters().to_array()), 4)
+    3.095
     """
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, la1, la3 = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3]

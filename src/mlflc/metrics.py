@@ -42,6 +42,27 @@ name                          unit   definition
 
 The per-integration-step metrics use the torque the motors apply (after any limit and lag);
 the Lemma 3 metrics are evaluated at the control rate, on the true (not the measured) state.
+
+Examples
+--------
+A vector metric without a component ranks by its worst one:
+
+>>> metric, index = parse_metric_key("rms_error_deg")
+>>> metric.unit, metric.better, index
+('deg', 'lower', None)
+>>> select([[1.0, 4.0, 2.0], [3.0, 0.5, 0.5]], metric, index)
+array([4., 3.])
+>>> select([[1.0, 4.0, 2.0], [3.0, 0.5, 0.5]], *parse_metric_key("rms_error_deg[0]"))
+array([1., 3.])
+
+Eq. (4) as read in E6 is scale-free (E13): doubling every error and torque leaves it as it is.
+
+>>> import numpy as np
+>>> x_sq, t_sq, x_max, t_max = np.full(6, 0.5), np.full(3, 2.0), np.ones(6), np.ones(3)
+>>> round(performance_index(x_sq, t_sq, x_max, t_max, np.ones(6), np.ones(3)), 6)
+2.5
+>>> round(performance_index(4 * x_sq, 4 * t_sq, 2 * x_max, 2 * t_max, np.ones(6), np.ones(3)), 6)
+2.5
 """
 
 from __future__ import annotations

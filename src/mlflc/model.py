@@ -60,10 +60,22 @@ INPUT_MATRIX_INVERSE = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1
 def dynamics_constants(plant):
     """State-independent terms of E1 as a tuple (the kernel computes them once per call, not per step).
 
+    Parameters
+    ----------
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout): masses in kg, lengths in m, inertias in kg·m²,
+        g in m/s².
+
     Returns
     -------
     tuple of float
-        (Δ1, 1/Δ2, 1/Δ3, m2 ℓ1 ℓ2, m3 ℓ1 ℓa3, g(m_tot ℓ1 − m1 ℓa1), g m2 ℓ2, g m3 ℓa3).
+        (Δ1, 1/Δ2, 1/Δ3, m2 ℓ1 ℓ2, m3 ℓ1 ℓa3, g(m_tot ℓ1 − m1 ℓa1), g m2 ℓ2, g m3 ℓa3):
+        Δ1 in kg·m², 1/Δ2 and 1/Δ3 in 1/(kg·m²), the products of masses and lengths in
+        kg·m², the gravity terms in N·m.
+
+    References
+    ----------
+    Tu & Lee (2004), Appendix A; docs/paper-notes.md E1.
     """
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
@@ -81,7 +93,18 @@ def dynamics_constants(plant):
 
 @jit(entry=True, inline=True)
 def angle_sincos(q1, q2, q3):
-    """(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3): computed once per state and shared."""
+    """(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3): computed once per state and shared.
+
+    Parameters
+    ----------
+    q1, q2, q3 : float
+        θ1, θ2, θ3 in rad.
+
+    Returns
+    -------
+    tuple of float
+        The six values, in the order above.
+    """
     s1, c1 = sincos(q1)
     s2, c2 = sincos(q2)
     s3, c3 = sincos(q3)
@@ -111,6 +134,21 @@ def advanced_sincos(sincos, q1, q2, q3, d1, d2, d3):
     An RK4 stage moves the angles by h·θ̇, a few 1e-4 rad: sin and cos of the small
     increments come from their Taylor series, and the stage's trigonometry from the angle
     addition formulas, instead of three more :func:`mlflc.elementary.sincos`.
+
+    Parameters
+    ----------
+    sincos : tuple of float
+        :func:`angle_sincos` of θ = (q1 − d1, q2 − d2, q3 − d3).
+    q1, q2, q3 : float
+        The advanced angles θ + δ, rad; an angle whose increment exceeds
+        :data:`SERIES_ANGLE_LIMIT` gets its sin and cos computed afresh.
+    d1, d2, d3 : float
+        The increments δ, rad.
+
+    Returns
+    -------
+    tuple of float
+        (sin, cos) of q1, q2 and q3, in the order of :func:`angle_sincos`.
     """
     s1, c1, s2, c2, s3, c3 = sincos
     a1, b1 = _advanced(s1, c1, q1, d1)
@@ -125,6 +163,26 @@ def accelerations_sincos(sincos, w1, w2, w3, f1, f2, f3, constants):
 
     The hot path of the kernel: the trigonometry of a state is computed once and shared with
     the touchdown test, and the plant's constants once per kernel call.
+
+    Parameters
+    ----------
+    sincos : tuple of float
+        :func:`angle_sincos` of (θ1, θ2, θ3).
+    w1, w2, w3 : float
+        θ̇1, θ̇2, θ̇3 in rad/s.
+    f1, f2, f3 : float
+        Generalized forces on θ1, θ2, θ3 in N·m.
+    constants : tuple of float
+        :func:`dynamics_constants` of the plant.
+
+    Returns
+    -------
+    tuple of float
+        (θ̈1, θ̈2, θ̈3) in rad/s².
+
+    References
+    ----------
+    docs/paper-notes.md E1.
     """
     d1, inv_d2, inv_d3, a12, a13, k1, k2, k3 = constants
     s1, c1, s2, c2, s3, c3 = sincos
@@ -171,7 +229,34 @@ def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
 
 @jit
 def mass_matrix(q, plant):
-    """Mass matrix M(q) of E1, shape (3, 3), in kg·m²."""
+    """Mass matrix M(q) of E1, shape (3, 3), in kg·m².
+
+    Parameters
+    ----------
+    q : ndarray, shape (3,)
+        θ1, θ2, θ3 in rad.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        M(q), symmetric, in kg·m²; M23 = M32 = 0.
+
+    References
+    ----------
+    Tu & Lee (2004), Appendix A, corrected in docs/paper-notes.md E1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mlflc.config import RobotParameters
+    >>> plant = RobotParameters().to_array()  # Table 1 with the defaults of E2
+    >>> np.round(mass_matrix(np.zeros(3), plant), 2)
+    array([[56.81, 12.8 , -5.31],
+           [12.8 ,  5.12,  0.  ],
+           [-5.31,  0.  ,  3.54]])
+    """
     m1, m2, m3 = plant[P_M1], plant[P_M2], plant[P_M3]
     l1, l2, la1, la3 = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3]
     c12 = cos(q[0] - q[1])
@@ -187,7 +272,28 @@ def mass_matrix(q, plant):
 
 @jit
 def bias_forces(q, qd, plant):
-    """Coriolis, centripetal and gravity terms h(q, q̇) of E1, shape (3,), in N·m."""
+    """Coriolis, centripetal and gravity terms h(q, q̇) of E1, shape (3,), in N·m.
+
+    Computed as −M q̈ for zero generalized forces, from :func:`accelerations`.
+
+    Parameters
+    ----------
+    q : ndarray, shape (3,)
+        θ1, θ2, θ3 in rad.
+    qd : ndarray, shape (3,)
+        θ̇1, θ̇2, θ̇3 in rad/s.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        h(q, q̇) in N·m, so that M q̈ + h = B T.
+
+    References
+    ----------
+    docs/paper-notes.md E1.
+    """
     f = np.zeros(3)
     acc = accelerations(q[0], q[1], q[2], qd[0], qd[1], qd[2], 0.0, 0.0, 0.0, plant)
     m = mass_matrix(q, plant)
@@ -198,7 +304,20 @@ def bias_forces(q, qd, plant):
 
 @jit
 def hip_position(q1, plant):
-    """Hip relative to the stance foot, (x, y) in m."""
+    """Hip relative to the stance foot, (x, y) in m.
+
+    Parameters
+    ----------
+    q1 : float
+        θ1, the stance leg's angle, rad.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    tuple of float
+        (ℓ1 sin θ1, ℓ1 cos θ1), m.
+    """
     l1 = plant[P_L1]
     s1, c1 = sincos(q1)
     return l1 * s1, l1 * c1
@@ -206,7 +325,32 @@ def hip_position(q1, plant):
 
 @jit
 def swing_foot_position(q1, q3, plant):
-    """Swing foot relative to the stance foot, (x, y) in m."""
+    """Swing foot relative to the stance foot, (x, y) in m.
+
+    Parameters
+    ----------
+    q1 : float
+        θ1, the stance leg's angle, rad.
+    q3 : float
+        θ3, the swing leg's angle (measured like a stance leg, foot → hip), rad.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    tuple of float
+        (ℓ1 sin θ1 − ℓ3 sin θ3, ℓ1 cos θ1 − ℓ3 cos θ3), m.
+
+    Examples
+    --------
+    At the start of a step of θm = 15° both feet are on the ground, the swing foot behind:
+
+    >>> import math
+    >>> from mlflc.config import RobotParameters
+    >>> x, y = swing_foot_position(math.radians(-15), math.radians(15), RobotParameters().to_array())
+    >>> round(x, 3), round(abs(y), 12)
+    (-0.483, 0.0)
+    """
     l1 = plant[P_L1]
     l3 = plant[P_L3]
     s1, c1 = sincos(q1)
@@ -227,10 +371,12 @@ def world_points(q, stance_foot, plant):
     stance_foot : ndarray, shape (n, 2)
         World position of the stance foot, m.
     plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
 
     Returns
     -------
     hip, torso_com, swing_foot : ndarray, shape (n, 2) each, m
+        The world positions of each sample.
     """
     q = np.asarray(q, dtype=float)
     hip = stance_foot + plant[P_L1] * _unit_vectors(q[:, 0])
@@ -246,7 +392,33 @@ def _unit_vectors(angle):
 
 @jit
 def total_energy(q, qd, plant):
-    """Kinetic plus potential energy in J, potential measured from the stance foot height."""
+    """Kinetic plus potential energy in J, potential measured from the stance foot height.
+
+    Parameters
+    ----------
+    q : ndarray, shape (3,)
+        θ1, θ2, θ3 in rad.
+    qd : ndarray, shape (3,)
+        θ̇1, θ̇2, θ̇3 in rad/s.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
+
+    Returns
+    -------
+    float
+        ½ q̇ᵀ M(q) q̇ plus g Σ m_i y_i over the three centres of mass, J.
+
+    References
+    ----------
+    docs/paper-notes.md E16 (the energy jumps at a support exchange without impact).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mlflc.config import RobotParameters
+    >>> round(float(total_energy(np.zeros(3), np.zeros(3), RobotParameters().to_array())), 2)
+    694.74
+    """
     m = mass_matrix(q, plant)
     kinetic = 0.0
     for i in range(3):
@@ -272,6 +444,7 @@ def rigid_impact(q, qd, plant):
     q, qd : ndarray, shape (3,)
         Pre-impact angles (rad) and velocities (rad/s), stance foot at rest.
     plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout).
 
     Returns
     -------
@@ -322,7 +495,9 @@ def solve_linear(a, b):
     Parameters
     ----------
     a : ndarray, shape (n, n)
+        The matrix (not modified).
     b : ndarray, shape (n,)
+        The right-hand side (not modified).
 
     Returns
     -------
