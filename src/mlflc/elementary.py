@@ -163,13 +163,35 @@ def sincos_array(x):
 
 @jit
 def sin(x):
-    """sin x (see :func:`sincos`)."""
+    """sin x (see :func:`sincos`).
+
+    Parameters
+    ----------
+    x : float
+        The angle, rad.
+
+    Returns
+    -------
+    float
+        sin x, in IEEE arithmetic alone.
+    """
     return sincos(x)[0]
 
 
 @jit
 def cos(x):
-    """cos x (see :func:`sincos`)."""
+    """cos x (see :func:`sincos`).
+
+    Parameters
+    ----------
+    x : float
+        The angle, rad.
+
+    Returns
+    -------
+    float
+        cos x, in IEEE arithmetic alone.
+    """
     return sincos(x)[1]
 
 
@@ -273,13 +295,35 @@ def acos(x):
 
 @jit
 def log10(x):
-    """log₁₀ x, from :func:`log`."""
+    """log₁₀ x, from :func:`log`.
+
+    Parameters
+    ----------
+    x : float
+        The argument.
+
+    Returns
+    -------
+    float
+        log x divided by ln 10 (−inf at 0, NaN below 0, as :func:`log`).
+    """
     return log(x) * INV_LN10
 
 
 @jit
 def expm1(x):
-    """e^x − 1, accurate also for small |x| (Kahan's correction of :func:`exp`)."""
+    """e^x − 1, accurate also for small |x| (Kahan's correction of :func:`exp`).
+
+    Parameters
+    ----------
+    x : float
+        The exponent.
+
+    Returns
+    -------
+    float
+        e^x − 1; x itself where e^x rounds to 1 or overflows, −1 where it rounds to 0.
+    """
     u = exp(x)
     if u == 1.0 or u == math.inf:
         return x

@@ -33,6 +33,31 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
     each touchdown; torque pulses (k, 4): [motor, start, duration, torque]; pushes (k, 3):
     [start, duration, Fx] at the hip). Forces enter by virtual work, Jᵀ F; a motor torque
     through the column of B (E1).
+
+    Parameters
+    ----------
+    force : tuple of 3 float
+        The generalized forces without disturbances (the control's), N·m.
+    t : float
+        Time, s.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of the state's angles.
+    lengths : tuple of 2 float
+        Leg lengths (ℓ1, ℓ3), m.
+    last_touchdown : float
+        Time of the last touchdown, s; negative before the first, when no touchdown force acts.
+    disturbances : tuple of 3 ndarray
+        (touchdown forces, torque pulses, pushes) as above; times and durations in s, forces
+        in N, torques in N·m, ``motor`` 0, 1, 2 for ankle, hip–torso, hip–swing.
+
+    Returns
+    -------
+    tuple of 3 float
+        The generalized forces on θ1, θ2, θ3 with the disturbances', N·m.
+
+    References
+    ----------
+    docs/paper-notes.md E1 (B) and E15 (the touchdown force).
     """
     touchdown_forces, pulses, pushes = disturbances
     s1, c1, _s2, _c2, s3, c3 = sincos
@@ -68,6 +93,23 @@ def stage_accelerations(t, sincos, w1, w2, w3, loop):
 
     ``loop`` is what a step holds fixed: (control force, dynamics constants, leg lengths,
     time of the last touchdown, disturbances).
+
+    Parameters
+    ----------
+    t : float
+        The stage's time, s.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of the stage's angles.
+    w1, w2, w3 : float
+        The stage's rates θ̇1, θ̇2, θ̇3, rad/s.
+    loop : tuple
+        What the step holds fixed, as above (control force in N·m, :func:`mlflc.model.dynamics_constants`,
+        (ℓ1, ℓ3) in m, last touchdown in s, the disturbances of :func:`add_disturbance_forces`).
+
+    Returns
+    -------
+    tuple of 3 float
+        (θ̈1, θ̈2, θ̈3), rad/s².
     """
     control_force, dynamics, lengths, last_touchdown, disturbances = loop
     f1, f2, f3 = add_disturbance_forces(control_force, t, sincos, lengths, last_touchdown, disturbances)
@@ -88,6 +130,24 @@ def rk4_step(t, y, sincos, h, loop):
     caller); the stages' own trigonometry follows from it by angle addition. The control
     force in ``loop`` (see :func:`stage_accelerations`) is held over the step (zero-order
     hold); disturbances are evaluated at each stage's time.
+
+    Parameters
+    ----------
+    t : float
+        Time at the start of the step, s.
+    y : tuple of 6 float
+        The state, rad and rad/s, in the kernel's ordering.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of y's angles.
+    h : float
+        Step length, s.
+    loop : tuple
+        What the step holds fixed (:func:`stage_accelerations`).
+
+    Returns
+    -------
+    tuple of 6 float
+        The state at t + h.
     """
     q1, q2, q3, w1, w2, w3 = y
     hh = 0.5 * h
@@ -118,6 +178,24 @@ def rk4_substep(t, y, sincos, h, loop):
     so the kernel holds one copy of RK4 for them beside the inlined one of every step, not one at
     each of their two call sites: a fifth smaller, it compiles in a quarter less time and loads
     faster, at no cost in steps/s (README, "Speed").
+
+    Parameters
+    ----------
+    t : float
+        Time at the start of the step, s.
+    y : tuple of 6 float
+        The state, rad and rad/s, in the kernel's ordering.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of y's angles.
+    h : float
+        Step length, s.
+    loop : tuple
+        What the step holds fixed (:func:`stage_accelerations`).
+
+    Returns
+    -------
+    tuple of 6 float
+        The state at t + h.
     """
     return rk4_step(t, y, sincos, h, loop)
 
@@ -130,6 +208,28 @@ def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
     ground counts once the stance leg has passed fraction·θm with the swing foot ahead, and
     then a foot at or below the ground is down — also one that scuffed below it while the
     ground did not count yet.
+
+    Parameters
+    ----------
+    stance_angle : float
+        θ1, rad.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of the state's angles.
+    lengths : tuple of 2 float
+        Leg lengths (ℓ1, ℓ3), m.
+    theta_m : float
+        θm of the step, rad.
+    fraction : float
+        ``simulation.touchdown_fraction``: the part of θm the stance leg must pass first.
+
+    Returns
+    -------
+    float
+        The minimum above (rad and m mixed: only its sign and zero matter).
+
+    References
+    ----------
+    docs/paper-notes.md E8 and E12.
     """
     s1, c1, _s2, _c2, s3, c3 = sincos
     l1, l3 = lengths
@@ -142,12 +242,37 @@ def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
 def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m, fraction):
     """Where inside the step (t, t + dt] the touchdown function crosses zero: Illinois iteration.
 
+    Parameters
+    ----------
+    t : float
+        Time at the start of the step, s.
+    y : tuple of 6 float
+        The state at t, rad and rad/s.
+    sincos : tuple of 6 float
+        :func:`mlflc.model.angle_sincos` of y's angles.
+    dt : float
+        The step's length, s.
+    event_before : float
+        :func:`touchdown_function` at t (negative).
+    event_after : float
+        :func:`touchdown_function` at t + dt (non-negative).
+    loop : tuple
+        What the step holds fixed (:func:`stage_accelerations`).
+    theta_m : float
+        θm of the step, rad.
+    fraction : float
+        ``simulation.touchdown_fraction``.
+
     Returns
     -------
     h : float
         Time from t to the crossing, s.
     y_event : tuple of 6 float
         The state there (integrated from y over h).
+
+    References
+    ----------
+    docs/paper-notes.md E8 and E12.
     """
     lo = 0.0
     hi = dt
@@ -180,7 +305,26 @@ def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m,
 
 @jit(inline=True)
 def exchange_support(y, plant, rigid_impact):
-    """The state in the new support frame: θ1 ↔ θ3 with their rates, after the impact map if rigid (E8)."""
+    """The state in the new support frame: θ1 ↔ θ3 with their rates, after the impact map if rigid (E8).
+
+    Parameters
+    ----------
+    y : tuple of 6 float
+        The state at touchdown, rad and rad/s, in the kernel's ordering.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout of :mod:`mlflc.model`).
+    rigid_impact : bool
+        ``simulation.impact: rigid`` (:func:`mlflc.model.rigid_impact` first) or ``none``.
+
+    Returns
+    -------
+    tuple of 6 float
+        The state just after the exchange.
+
+    References
+    ----------
+    docs/paper-notes.md E8 and E16.
+    """
     w1, w2, w3 = y[3], y[4], y[5]
     if rigid_impact:
         post = model.rigid_impact(np.array([y[0], y[1], y[2]]), np.array([w1, w2, w3]), plant)

@@ -52,6 +52,20 @@ def smallest_symmetric_eigenvalue(a00, a01, a02, a11, a12, a22):
 
     The trigonometric solution of the characteristic cubic (all three roots are real), with
     :mod:`mlflc.elementary`'s arccos and cos, whose rounding is the same on every CPU (E23).
+
+    Parameters
+    ----------
+    a00, a01, a02, a11, a12, a22 : float
+        The entries on and above the diagonal.
+
+    Returns
+    -------
+    float
+        The smallest eigenvalue (the diagonal's minimum for a diagonal matrix).
+
+    References
+    ----------
+    docs/paper-notes.md E18 (g_ℓ is that of the symmetric part of C0ᵀG).
     """
     p1 = a01 * a01 + a02 * a02 + a12 * a12
     q = (a00 + a11 + a22) / 3.0
@@ -159,7 +173,19 @@ def _surface_terms(scaling, l, v, g):
 
 @jit(inline=True)
 def gain_bin(needed):
-    """Histogram bin of a needed gain (N·m): 0 below the range, GAIN_BINS + 1 above it or infinite."""
+    """Histogram bin of a needed gain (N·m): 0 below the range, GAIN_BINS + 1 above it or infinite.
+
+    Parameters
+    ----------
+    needed : float
+        The gain |F_l|/g_ℓ Lemma 3 needs at one update, N·m (NaN falls in bin 0).
+
+    Returns
+    -------
+    int
+        The bin: 1 … GAIN_BINS over the log-spaced range from 10^GAIN_LOG_LOW to
+        10^GAIN_LOG_HIGH N·m.
+    """
     if not needed > 10.0**GAIN_LOG_LOW:
         return 0
     if not needed < 10.0**GAIN_LOG_HIGH:
@@ -172,6 +198,22 @@ def gain_percentile(histogram: np.ndarray, fraction: float) -> float:
 
     The geometric centre of the bin where the cumulative count crosses the fraction (inf when
     that is the overflow bin, NaN for an empty histogram).
+
+    Parameters
+    ----------
+    histogram : ndarray, shape (GAIN_BINS + 2,)
+        Counts per bin of :func:`gain_bin`.
+    fraction : float
+        The quantile, in [0, 1] (0.95 for ``lemma3_needed_gain_p95``).
+
+    Returns
+    -------
+    float
+        The gain, N·m: 10^GAIN_LOG_LOW when the quantile falls in the underflow bin.
+
+    References
+    ----------
+    docs/paper-notes.md E18.
     """
     total = histogram.sum()
     if total == 0:
