@@ -95,7 +95,19 @@ def _in_package(dotted: str, package: Path) -> list[str]:
 
 
 def sources_digest(package: Path = PACKAGE) -> str:
-    """SHA-256 of :func:`kernel_sources` in ``package``, names and bytes (16 hex digits)."""
+    """SHA-256 of :func:`kernel_sources` in ``package``, names and bytes (16 hex digits).
+
+    Parameters
+    ----------
+    package : pathlib.Path, optional
+        The folder of the mlflc package whose sources are digested (this one by default).
+
+    Returns
+    -------
+    str
+        The first 16 hex digits of the digest over each source file's module name, relative
+        path and bytes.
+    """
     digest = hashlib.sha256()
     for name, path in kernel_sources(package=package).items():
         files = sorted(path.rglob("*.py")) if path.is_dir() else [path]

@@ -173,6 +173,16 @@ def argument_kinds(value):
     Arrays by dtype, dimensions, C-contiguity and writeability; tuples (named ones by name)
     item by item; numbers as ``"bool"``, ``"int"`` or ``"float"`` (the module converts a number
     to the type it expects).
+
+    Parameters
+    ----------
+    value : object
+        An argument of :func:`mlflc.kernel.run_segment`, or a tuple of them.
+
+    Returns
+    -------
+    tuple or str
+        A hashable description: equal for arguments the same extension module accepts.
     """
     if isinstance(value, np.ndarray):
         return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
@@ -193,6 +203,20 @@ def segment_runner(arguments: tuple, progress=None):
     The extension module's, built first if this machine has none for their kinds, or numba's
     dispatcher (see the module docstring), which loads its machine code on its first call.
     ``progress`` is told about a build (:func:`build`).
+
+    Parameters
+    ----------
+    arguments : tuple
+        The arguments of :func:`mlflc.kernel.run_segment`.
+    progress : object, optional
+        A :class:`mlflc.progress.RunProgress` or anything with its ``building`` and ``built``
+        methods; None to say nothing.
+
+    Returns
+    -------
+    callable
+        The runner, called with ``*arguments``; the same one for every later call with
+        arguments of the same kinds.
     """
     kinds = argument_kinds(arguments)
     runner = _runners.get(kinds)
@@ -209,12 +233,34 @@ def build_of(runner) -> dict:
     and how fast it was built, or ``"jit"`` (numba's dispatcher) with ``cached`` (whether numba
     caches it on disk); and ``fastmath``, the LLVM fast-math flags it was compiled with (none:
     IEEE arithmetic).
+
+    Parameters
+    ----------
+    runner : callable
+        A runner :func:`segment_runner` returned.
+
+    Returns
+    -------
+    dict
+        The build's record, as above.
     """
     return _builds[runner]
 
 
 def extension_path(kinds) -> Path:
-    """Where the extension module for arguments of ``kinds`` is, or goes, on this machine."""
+    """Where the extension module for arguments of ``kinds`` is, or goes, on this machine.
+
+    Parameters
+    ----------
+    kinds : tuple
+        :func:`argument_kinds` of the kernel's arguments.
+
+    Returns
+    -------
+    pathlib.Path
+        The module's file, in a folder of the cache named by a digest of ``kinds`` and of
+        what the build depends on (the kernel's sources, numba's version, the CPU, the flags).
+    """
     key = hashlib.sha256(repr((_build_key(), kinds)).encode()).hexdigest()[:16]
     return Path(CACHE_FOLDER) / f"aot-{key}" / (MODULE_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
 
@@ -316,7 +362,23 @@ def _failed_message(reason: str, note: Path | None = None, since: float | None =
 
 
 def load(path: Path):
-    """Import the extension module at ``path``."""
+    """Import the extension module at ``path``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The module's file.
+
+    Returns
+    -------
+    module
+        The imported module.
+
+    Raises
+    ------
+    ImportError
+        If ``path`` is not an extension module.
+    """
     loader = importlib.machinery.ExtensionFileLoader(MODULE_NAME, str(path))
     spec = importlib.util.spec_from_file_location(MODULE_NAME, path, loader=loader)
     if spec is None:
@@ -333,6 +395,20 @@ def build(arguments: tuple, path: Path, progress=None) -> dict:
     too), and then its record (:data:`BUILT_NOTE`). ``progress``, if it has them, is told when
     numba's compile of the kernel is done and pycc's build starts (``building(seconds)``), and
     when the build is done (``built(seconds)``).
+
+    Parameters
+    ----------
+    arguments : tuple
+        The arguments of :func:`mlflc.kernel.run_segment` whose types the module is built for.
+    path : pathlib.Path
+        Where the module goes (:func:`extension_path`).
+    progress : object, optional
+        Told about the build's stages as above; None to say nothing.
+
+    Returns
+    -------
+    dict
+        The build's record (:data:`BUILT_NOTE`).
     """
     import numba
     from numba.core.errors import NumbaPendingDeprecationWarning

@@ -18,7 +18,21 @@ from .status import RunStatus
 
 @dataclass
 class Outcome:
-    """One expectation evaluated: how many members satisfied it, and whether that is enough."""
+    """One expectation evaluated: how many members satisfied it, and whether that is enough.
+
+    Attributes
+    ----------
+    text : str
+        The expectation as written (:meth:`mlflc.config.Expectation.text`).
+    satisfied : int
+        Members that satisfied it.
+    members : int
+        Members of the ensemble (1 for a single run).
+    required : float
+        The fraction of members that must satisfy it, in (0, 1].
+    values : ndarray, shape (members,)
+        The metric's value per member (empty for a status expectation).
+    """
 
     text: str
     satisfied: int
@@ -28,13 +42,17 @@ class Outcome:
 
     @property
     def fraction(self) -> float:
+        """The fraction of members that satisfied the expectation."""
         return self.satisfied / self.members
 
     @property
     def passed(self) -> bool:
+        """Whether :attr:`fraction` reaches :attr:`required` (to within rounding)."""
         return self.fraction >= self.required - 1e-12
 
     def message(self) -> str:
+        """One line for the terminal and the JUnit report: the expectation, the count and the
+        observed median and range of finite values."""
         shown = np.asarray(self.values, dtype=float)
         observed = ""
         if shown.size and np.issubdtype(shown.dtype, np.floating):
@@ -45,7 +63,21 @@ class Outcome:
 
 
 def evaluate(expectations, ensemble) -> list[Outcome]:
-    """Evaluate ``expectations`` (:class:`mlflc.config.Expectation`) on an :class:`mlflc.ensemble.EnsembleResult`."""
+    """Evaluate ``expectations`` (:class:`mlflc.config.Expectation`) on an :class:`mlflc.ensemble.EnsembleResult`.
+
+    Parameters
+    ----------
+    expectations : sequence of mlflc.config.Expectation
+        The experiment's ``expect:`` list.
+    ensemble : mlflc.ensemble.EnsembleResult
+        The run's members, their statuses and metrics.
+
+    Returns
+    -------
+    list of Outcome
+        One per expectation, in order. A metric expectation is satisfied by a finite value
+        within ``min`` and ``max``; a status expectation by that status.
+    """
     outcomes = []
     for expectation in expectations:
         if expectation.status is not None:
@@ -67,7 +99,21 @@ def evaluate(expectations, ensemble) -> list[Outcome]:
 
 
 def junit_xml(suite: str, cases: list[dict]) -> str:
-    """JUnit XML of test cases ``{name, classname, time, failure (message or None)}``."""
+    """JUnit XML of test cases ``{name, classname, time, failure (message or None)}``.
+
+    Parameters
+    ----------
+    suite : str
+        The test suite's name.
+    cases : list of dict
+        One per test case: ``name``, ``classname``, optionally ``time`` (s) and ``failure``
+        (the message of a failed case, else None or absent).
+
+    Returns
+    -------
+    str
+        The XML document, one test case per line.
+    """
     from xml.sax.saxutils import escape, quoteattr
 
     failures = sum(1 for c in cases if c.get("failure"))

@@ -27,6 +27,23 @@ class RunStatus(IntEnum):
 
     @classmethod
     def from_label(cls, label: str) -> RunStatus:
+        """The status whose label (its name in lower case, as files store it) is ``label``.
+
+        Parameters
+        ----------
+        label : str
+            A status label such as ``"completed"``; case does not matter.
+
+        Returns
+        -------
+        RunStatus
+            The status.
+
+        Raises
+        ------
+        KeyError
+            For an unknown label.
+        """
         return cls[label.upper()]
 
 
