@@ -45,7 +45,20 @@ _QUOTER.maxlist = _QUOTER.maxdict = 6
 
 
 def short_repr(value: Any, limit: int = MAX_QUOTE) -> str:
-    """``repr(value)`` cut to ``limit`` characters, without building the whole repr of a big value."""
+    """``repr(value)`` cut to ``limit`` characters, without building the whole repr of a big value.
+
+    Parameters
+    ----------
+    value : object
+        Anything.
+    limit : int, optional
+        Most characters of the result.
+
+    Returns
+    -------
+    str
+        The (abbreviated) repr, clipped as by :func:`clip`.
+    """
     return clip(_QUOTER.repr(value), limit)
 
 
@@ -53,12 +66,36 @@ _PLAIN_KEY = re.compile(rf"[A-Za-z0-9_.\[\]+-]{{1,{MAX_QUOTE}}}")
 
 
 def key_text(key: Any) -> str:
-    """A key as a message shows it: as written when plain, else quoted and escaped (a newline in a key stays in it)."""
+    """A key as a message shows it: as written when plain, else quoted and escaped (a newline in a key stays in it).
+
+    Parameters
+    ----------
+    key : object
+        A mapping key of a YAML document.
+
+    Returns
+    -------
+    str
+        The key itself, or its :func:`short_repr`.
+    """
     return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else short_repr(key)
 
 
 def clip(text: str, limit: int = 2 * MAX_QUOTE) -> str:
-    """``text`` cut to ``limit`` characters, ending in ``...`` when cut."""
+    """``text`` cut to ``limit`` characters, ending in ``...`` when cut.
+
+    Parameters
+    ----------
+    text : str
+        Any text.
+    limit : int, optional
+        Most characters of the result.
+
+    Returns
+    -------
+    str
+        ``text``, or its first ``limit`` − 3 characters and ``...``.
+    """
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
@@ -120,6 +157,16 @@ def check_expanded_size(root) -> None:
 
     Aliases make the graph a DAG (or, with an alias inside its own anchor, a cycle): each node's
     expanded size is counted once, so the check takes time linear in the text, not in its expansion.
+
+    Parameters
+    ----------
+    root : yaml.Node
+        The composed document's root node.
+
+    Raises
+    ------
+    yaml.MarkedYAMLError
+        For a document too large or too deep, marked where the limit was passed.
     """
     sizes: dict[int, tuple[int, int]] = {}  # id(node) -> (expanded values, depth)
     open_nodes: set[int] = set()
@@ -162,6 +209,16 @@ def _where(exc) -> str:
 def parse(text: str) -> Any:
     """Parse one YAML document within the limits of this module.
 
+    Parameters
+    ----------
+    text : str
+        The YAML document.
+
+    Returns
+    -------
+    object
+        The parsed data (mappings, lists, scalars).
+
     Raises
     ------
     YAMLInputError
@@ -183,6 +240,18 @@ def key_line(text: str, path: list) -> int | None:
 
     None where the text does not write it plainly: the key is not there (it came from an
     override), or the way to it goes through an alias or a merge key.
+
+    Parameters
+    ----------
+    text : str
+        A YAML document.
+    path : list of str and int
+        Mapping keys and list indices from the root, as :func:`parse_key` gives them.
+
+    Returns
+    -------
+    int or None
+        The line of the last key on the path.
     """
     try:
         node = yaml.compose(text, Loader=_BoundedLoader)
@@ -205,6 +274,16 @@ def key_line(text: str, path: list) -> int | None:
 
 def read_text(path: Path) -> str:
     """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES`, checked before reading.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    str
+        Its text.
 
     Raises
     ------
@@ -249,7 +328,18 @@ _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
 
 def parse_key(key: str) -> list:
-    """``controller.gains[0]`` → ``['controller', 'gains', 0]``; raises ``ValueError`` if malformed."""
+    """``controller.gains[0]`` → ``['controller', 'gains', 0]``; raises ``ValueError`` if malformed.
+
+    Parameters
+    ----------
+    key : str
+        A dotted key with optional list indices, as an override writes it.
+
+    Returns
+    -------
+    list of str and int
+        Its parts: names and indices.
+    """
     parts: list = []
     for chunk in key.split("."):
         pos = 0
@@ -276,6 +366,22 @@ def set_path(data: dict, parts: list, value, key: str) -> None:
 
     Only the value at the path changes: every list or mapping on the way is copied before it is
     changed, so a value the file shares through an alias keeps its other uses.
+
+    Parameters
+    ----------
+    data : dict
+        The document, changed in place.
+    parts : list of str and int
+        The path, as :func:`parse_key` gives it.
+    value : object
+        The value to set.
+    key : str
+        The key as written, for the messages.
+
+    Raises
+    ------
+    ValueError
+        An index that does not exist, or a name inside something that is not a mapping.
     """
     node = data
     for i, part in enumerate(parts):

@@ -56,7 +56,13 @@ _stop_note: list = []
 
 
 def request_stop(signum: int) -> None:
-    """Record that a signal asked this process to stop: from now on nothing is renamed into place."""
+    """Record that a signal asked this process to stop: from now on nothing is renamed into place.
+
+    Parameters
+    ----------
+    signum : int
+        The signal's number (SIGINT, SIGTERM); the first one is kept.
+    """
     global _stop_signal
     _stop_signal = _stop_signal or signum
 
@@ -76,6 +82,11 @@ def note_when_stopped(note) -> None:
     It is called when the command is stopped, possibly from another thread, so it must be quick
     and must not take locks (a sweep's: whether its partial file exists, and the command that
     continues it).
+
+    Parameters
+    ----------
+    note : callable or None
+        Called without arguments, it returns the line to print (or None).
     """
     _stop_note[:] = [note]
 
@@ -95,7 +106,18 @@ def remove_unfinished() -> None:
 
 
 def storage_reason(exc: OSError) -> str:
-    """One line for a failed write: the system's words for its errno (HDF5's own messages run over lines)."""
+    """One line for a failed write: the system's words for its errno (HDF5's own messages run over lines).
+
+    Parameters
+    ----------
+    exc : OSError
+        The failed write's error.
+
+    Returns
+    -------
+    str
+        ``os.strerror`` of its errno, else the first line of its message, else its type's name.
+    """
     return os.strerror(exc.errno) if exc.errno else (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
@@ -103,6 +125,20 @@ def rename_into_place(tmp: Path, path: Path, replace: bool) -> None:
     """Rename ``tmp`` to ``path``; without ``replace`` not over an existing ``path`` (FileExistsError instead).
 
     Without ``replace`` the rename is one step (a hard link) where the file system has them.
+
+    Parameters
+    ----------
+    tmp : pathlib.Path
+        The complete file, under its temporary name.
+    path : pathlib.Path
+        Its final name.
+    replace : bool
+        Replace an existing ``path``.
+
+    Raises
+    ------
+    FileExistsError
+        Without ``replace``, when ``path`` exists.
     """
     if replace:
         os.replace(tmp, path)
@@ -123,6 +159,18 @@ def check_output_folder(folder, option: str = "--out") -> Path:
     """Create ``folder`` if needed and write a probe file in it: an unusable output folder is found before any work.
 
     ``option`` names the folder in the message (the command-line option it came from).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        The output folder.
+    option : str, optional
+        The command-line option it came from, for the message.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder, created.
 
     Raises
     ------
@@ -154,6 +202,18 @@ def close_hdf5(file, *holders) -> None:
     """Close an h5py file now; if HDF5 cannot write what it holds, discard it (:func:`discard_hdf5`) and raise OSError.
 
     ``holders`` are objects that hold the file's datasets (see :func:`discard_hdf5`).
+
+    Parameters
+    ----------
+    file : h5py.File
+        The file to close.
+    *holders
+        Objects holding the file's datasets, kept alive with it if it cannot be closed.
+
+    Raises
+    ------
+    OSError
+        If HDF5 could not write what the file held (with the errno h5py reported, or EIO).
     """
     try:
         file.flush()
@@ -173,6 +233,13 @@ def discard_hdf5(file, *holders) -> None:
     cannot fail. If HDF5 is past closing anyway (a failed metadata flush breaks its cache),
     the file and ``holders`` are kept until the process ends: h5py would print an error for
     every object it frees, or crash.
+
+    Parameters
+    ----------
+    file : h5py.File
+        The file to give up (closing an already closed one does nothing).
+    *holders
+        Objects holding the file's datasets, kept with it if it cannot be closed.
     """
     if not file.id.valid:
         return
@@ -349,13 +416,35 @@ PARTIAL_SUFFIX = ".partial"
 
 
 def partial_path(path: Path) -> Path:
-    """Where ``path`` is written before it is complete: ``<name>.partial`` beside it."""
+    """Where ``path`` is written before it is complete: ``<name>.partial`` beside it.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The final file.
+
+    Returns
+    -------
+    pathlib.Path
+        The same folder and name plus ``.partial``.
+    """
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
 def file_kind(path) -> str | None:
     """The root attribute ``kind`` of an HDF5 file (``mlflc-sweep``, ``mlflc-stability``), or None
-    when ``path`` is not a readable HDF5 file or has none."""
+    when ``path`` is not a readable HDF5 file or has none.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    str or None
+        The ``kind`` attribute of its root group.
+    """
     import h5py
 
     path = Path(path)
@@ -377,6 +466,16 @@ def atomic_write(path, tmp=None, replace: bool = True):
     was requested meanwhile, the temporary file is removed and ``path`` is untouched. With
     ``replace`` false an existing ``path`` is never replaced, whatever another process does
     meanwhile: FileExistsError is raised instead.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file to write.
+    tmp : str or pathlib.Path, optional
+        The temporary name to write under (default: ``<name>.<pid>-<random>.partial`` beside
+        ``path``).
+    replace : bool, optional
+        Replace an existing ``path`` (default); if false, raise FileExistsError instead.
     """
     path = Path(path)
     own = f"{path.name}.{os.getpid()}-{secrets.token_hex(4)}{PARTIAL_SUFFIX}"  # <name>.<pid>-<random>.partial
@@ -394,7 +493,20 @@ def atomic_write(path, tmp=None, replace: bool = True):
 
 
 def write_text(path, text: str) -> Path:
-    """Write a text file atomically (UTF-8)."""
+    """Write a text file atomically (UTF-8).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    text : str
+        Its content.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     with atomic_write(path) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
     return Path(path)
@@ -406,5 +518,16 @@ def utc_now() -> datetime:
 
 
 def utc_stamp(moment: datetime) -> str:
-    """``moment`` as a compact ISO 8601 basic stamp (``20261222T061000Z``), for file and folder names."""
+    """``moment`` as a compact ISO 8601 basic stamp (``20261222T061000Z``), for file and folder names.
+
+    Parameters
+    ----------
+    moment : datetime.datetime
+        A time, in UTC.
+
+    Returns
+    -------
+    str
+        ``YYYYmmddTHHMMSSZ``.
+    """
     return moment.strftime("%Y%m%dT%H%M%SZ")
