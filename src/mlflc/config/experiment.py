@@ -29,16 +29,16 @@ from .types import MAX_MESSAGE_LINES, ConfigError, FieldError, Name, Section, Te
 class Experiment(Section):
     """One experiment file."""
 
-    name: Name
-    description: Text = ""
-    robot: RobotParameters = Field(default_factory=RobotParameters)
-    gait: Gait = Field(default_factory=Gait)
-    controller: Controller = Field(default_factory=Controller)
-    simulation: Simulation = Field(default_factory=Simulation)
-    metrics: Metrics = Field(default_factory=Metrics)
-    disturbances: list[Disturbance] = Field(default_factory=list)
-    ensemble: Ensemble = Field(default_factory=Ensemble)
-    expect: list[Expectation] = Field(default_factory=list)
+    name: Name = Field(description="names the run's files and rows; default the file's name")
+    description: Text = Field("", description="free text")
+    robot: RobotParameters = Field(default_factory=RobotParameters, description="the biped (Table 1, E2)")
+    gait: Gait = Field(default_factory=Gait, description="the reference gait and its speed schedule")
+    controller: Controller = Field(default_factory=Controller, description="the MLFLC")
+    simulation: Simulation = Field(default_factory=Simulation, description="integration, timing, events")
+    metrics: Metrics = Field(default_factory=Metrics, description="weights and tolerances of the indices")
+    disturbances: list[Disturbance] = Field(default_factory=list, description="forces, torques and payloads")
+    ensemble: Ensemble = Field(default_factory=Ensemble, description="several runs from perturbed starts (E14)")
+    expect: list[Expectation] = Field(default_factory=list, description="what the runs must show")
 
     @model_validator(mode="after")
     def _steps_are_controlled(self):
@@ -190,6 +190,23 @@ def format_validation_error(source: str, exc: ValidationError, overrides=(), tex
 
     ``text`` is the file's YAML: an unknown key it writes is named with its line. At most
     :data:`MAX_MESSAGE_LINES` lines: the first errors, then how many more there are.
+
+    Parameters
+    ----------
+    source : str
+        The file's name, at the start of each line.
+    exc : pydantic.ValidationError
+        The errors of validating it.
+    overrides : sequence of str, optional
+        The ``KEY=VALUE`` overrides applied to it: an error in a key one of them sets names that
+        override.
+    text : str, optional
+        The file's YAML.
+
+    Returns
+    -------
+    str
+        The message, one error per line.
     """
     keys = [(o, o.split("=", 1)[0].strip()) for o in overrides]
     lines: dict[str, None] = {}
@@ -212,7 +229,27 @@ def format_validation_error(source: str, exc: ValidationError, overrides=(), tex
 
 
 def apply_overrides(data: dict, overrides, source: str) -> dict:
-    """Apply ``KEY=VALUE`` strings (values parsed as YAML, within :mod:`mlflc.rawdata`'s limits) to raw data."""
+    """Apply ``KEY=VALUE`` strings (values parsed as YAML, within :mod:`mlflc.rawdata`'s limits) to raw data.
+
+    Parameters
+    ----------
+    data : dict
+        The file's parsed data, changed in place.
+    overrides : sequence of str
+        ``KEY=VALUE`` items, in order.
+    source : str
+        The file's name, for the messages.
+
+    Returns
+    -------
+    dict
+        ``data``.
+
+    Raises
+    ------
+    ConfigError
+        An item without ``=``, a value that is not valid YAML, or a key that cannot be set.
+    """
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"{source}: override {short_repr(item)}: expected KEY=VALUE, e.g. simulation.duration=2")
@@ -229,7 +266,23 @@ def apply_overrides(data: dict, overrides, source: str) -> dict:
 
 
 def read_yaml(path: Path) -> Any:
-    """Parse a YAML file within :mod:`mlflc.rawdata`'s limits; every failure is a :class:`ConfigError` naming it."""
+    """Parse a YAML file within :mod:`mlflc.rawdata`'s limits; every failure is a :class:`ConfigError` naming it.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The YAML file.
+
+    Returns
+    -------
+    object
+        Its parsed data.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read or parsed; the message starts with its path.
+    """
     try:
         text = rawdata.read_text(path)
     except rawdata.YAMLInputError as exc:
@@ -249,7 +302,32 @@ def experiment_from_data(
     data: Any, source: str, default_name: str, overrides=(), text: str | None = None
 ) -> Experiment:
     """Validate raw data (after overrides) into an :class:`Experiment`; ``text``, the YAML the data
-    was read from, gives errors their lines."""
+    was read from, gives errors their lines.
+
+    Parameters
+    ----------
+    data : object
+        The parsed file (a mapping; None for an empty file).
+    source : str
+        The file's name, for the messages.
+    default_name : str
+        The experiment's name where the data gives none.
+    overrides : sequence of str, optional
+        ``KEY=VALUE`` items applied first (:func:`apply_overrides`).
+    text : str, optional
+        The YAML the data was read from.
+
+    Returns
+    -------
+    Experiment
+        The validated experiment.
+
+    Raises
+    ------
+    ConfigError
+        Data that is not a mapping, a bad override, or what validation refuses
+        (:func:`format_validation_error`).
+    """
     if data is None:
         data = {}
     if not isinstance(data, dict):

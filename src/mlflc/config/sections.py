@@ -64,6 +64,7 @@ class Motors(Section):
 
     @property
     def ideal(self) -> bool:
+        """Whether the motors are ideal: no torque limit, no lag, no delay."""
         return self.torque_limit is None and self.time_constant == 0 and self.delay_periods == 0
 
 
@@ -80,6 +81,7 @@ class Sensors(Section):
 
     @property
     def ideal(self) -> bool:
+        """Whether the sensors are exact: no noise, no quantization."""
         return not (
             self.angle_noise_deg or self.rate_noise_deg_s or self.angle_resolution_deg or self.rate_resolution_deg_s
         )
@@ -91,17 +93,17 @@ class RobotParameters(Section):
     l1: PositiveFinite = Field(paper.ROBOT["l1"], description="stance leg length, m")
     l2: PositiveFinite = Field(paper.ROBOT["l2"], description="hip to torso centre of mass, m")
     l3: PositiveFinite = Field(paper.ROBOT["l3"], description="swing leg length, m")
-    m1: PositiveFinite = paper.ROBOT["m1"]
-    m2: PositiveFinite = paper.ROBOT["m2"]
-    m3: PositiveFinite = paper.ROBOT["m3"]
+    m1: PositiveFinite = Field(paper.ROBOT["m1"], description="stance leg mass, kg")
+    m2: PositiveFinite = Field(paper.ROBOT["m2"], description="torso mass, kg")
+    m3: PositiveFinite = Field(paper.ROBOT["m3"], description="swing leg mass, kg")
     la1: PositiveFinite | None = Field(None, description="hip to stance-leg CoM, m (default l1/2)")
     la3: PositiveFinite | None = Field(None, description="hip to swing-leg CoM, m (default l3/2)")
     I1: PositiveFinite | None = Field(None, description="stance-leg inertia about its CoM, kg m² (rod)")
     I2: PositiveFinite | None = Field(None, description="torso inertia about its CoM, kg m² (rod of 2 l2)")
     I3: PositiveFinite | None = Field(None, description="swing-leg inertia about its CoM, kg m² (rod)")
     g: PositiveFinite = Field(9.81, description="gravity, m/s²")
-    motors: Motors = Field(default_factory=Motors)
-    sensors: Sensors = Field(default_factory=Sensors)
+    motors: Motors = Field(default_factory=Motors, description="torque limits, lag and delay of the motors (E21)")
+    sensors: Sensors = Field(default_factory=Sensors, description="noise and quantization of the measurements (E21)")
 
     @model_validator(mode="after")
     def _defaults(self):
@@ -138,7 +140,7 @@ class ScheduleSegment(Section):
     """One gait-speed segment: from time ``from`` (s) on, steps use θm and T_m."""
 
     start: NonNegativeFinite = Field(0.0, alias="from", description="s")
-    theta_m_deg: Annotated[Finite, Field(gt=0, lt=90)]
+    theta_m_deg: Annotated[Finite, Field(gt=0, lt=90)] = Field(description="θm, the legs' angle at touchdown, deg")
     T_m: PositiveFinite = Field(description="single-support period, s; at least simulation.control_period")
 
 
@@ -149,6 +151,7 @@ class Gait(Section):
     schedule: list[ScheduleSegment] = Field(
         default_factory=lambda: [ScheduleSegment(start=0.0, theta_m_deg=paper.THETA_M_DEG, T_m=paper.STEP_PERIOD)],
         min_length=1,
+        description="the gait's segments, the first from 0 s, in increasing order of 'from'",
     )
     switching: Literal["nearest_touchdown", "step_start"] = Field(
         "nearest_touchdown",
@@ -183,14 +186,20 @@ class Controller(Section):
     """The MLFLC: normalized scaling factors (from poles), gains G_u, FSC shape, actuation."""
 
     poles: list[Pole] | None = Field(None, description="five poles of the switching surface")
-    normalization: Finite = paper.NORMALIZATION
+    normalization: Finite = Field(
+        paper.NORMALIZATION, description="divisor of the characteristic coefficients (the paper's 62.8, Eq. 30)"
+    )
     scaling_factors: list[list[Finite]] | None = Field(None, description="explicit 3 x 6; overrides poles")
     gains: list[Finite] = Field(list(paper.GAINS), min_length=3, max_length=3, description="G_u, N·m")
     labels: Annotated[Integer, Field(ge=3)] = Field(
         7, description=f"fuzzy sets per FSC input (odd, at most {MAX_LABELS}: the rule table is labels² floats)"
     )
-    output_levels: list[Finite] | None = None
-    actuation: Literal["decoupled", "paper"] = "decoupled"
+    output_levels: list[Finite] | None = Field(
+        None, description="the FSC's singleton outputs, one per label, non-decreasing; default linear in [-1, 1] (E10)"
+    )
+    actuation: Literal["decoupled", "paper"] = Field(
+        "decoupled", description="output l as the force on link l (T = B⁻¹u), or T = u through B as printed (E5)"
+    )
 
     @field_validator("normalization")
     @classmethod
@@ -266,14 +275,22 @@ class Simulation(Section):
     record_every: Annotated[Count, Field(le=MAX_STEPS)] = Field(
         10, description=f"integration steps per stored sample; at most {MAX_STORED_SAMPLES:.0e} samples per run"
     )
-    initial_offset_deg: list[Finite] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
-    initial_rate_offset_deg_s: list[Finite] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)
-    impact: Literal["none", "rigid"] = "none"
+    initial_offset_deg: list[Finite] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="start's angles minus the reference's, deg"
+    )
+    initial_rate_offset_deg_s: list[Finite] = Field(
+        [0.0, 0.0, 0.0], min_length=3, max_length=3, description="start's rates minus the reference's, deg/s"
+    )
+    impact: Literal["none", "rigid"] = Field(
+        "none", description="velocities carry over the support exchange (the paper), or a rigid impact (E8)"
+    )
     touchdown_fraction: Annotated[Finite, Field(ge=0, le=1)] = Field(
         0.5, description="of θm the stance leg must pass (E8)"
     )
     fall_hip_height: Finite = Field(0.4, description="m; a hip lower than this is a fall")
-    fall_angle_deg: Annotated[Finite, Field(gt=0, le=180)] = 90.0
+    fall_angle_deg: Annotated[Finite, Field(gt=0, le=180)] = Field(
+        90.0, description="deg; a link further than this from the vertical is a fall"
+    )
 
     @model_validator(mode="after")
     def _grid(self):
@@ -309,10 +326,12 @@ class Simulation(Section):
 
     @property
     def control_every(self) -> int:
+        """Integration steps per control period."""
         return round(self.control_period / self.dt)
 
     @property
     def n_steps(self) -> int:
+        """Integration steps of the whole duration."""
         return round(self.duration / self.dt)
 
     @property
@@ -326,8 +345,12 @@ class Metrics(Section):
     """Weights of the paper's index, Eq. (4) (Q and R diagonal, E6: Q = I6, R = I3), and the
     tolerances of the absolute index (E13)."""
 
-    state_weights: list[NonNegativeFinite] = Field([1.0] * 6, min_length=6, max_length=6)
-    torque_weights: list[NonNegativeFinite] = Field([1.0] * 3, min_length=3, max_length=3)
+    state_weights: list[NonNegativeFinite] = Field(
+        [1.0] * 6, min_length=6, max_length=6, description="diagonal of Q over [x1, ẋ1, x2, ẋ2, x3, ẋ3]"
+    )
+    torque_weights: list[NonNegativeFinite] = Field(
+        [1.0] * 3, min_length=3, max_length=3, description="diagonal of R over the three motors"
+    )
     angle_tolerance_deg: PositiveFinite = Field(1.0, description="angle error of one unit of the absolute index, deg")
     rate_tolerance_deg_s: PositiveFinite = Field(
         10.0, description="rate error of one unit of the absolute index, deg/s"
@@ -347,7 +370,7 @@ class Ensemble(Section):
     initial_rate_offset_std_deg_s: list[NonNegativeFinite] = Field(
         [0.0, 0.0, 0.0], min_length=3, max_length=3, description="std of the start's rate perturbation, deg/s"
     )
-    seed: Integer = Field(0, ge=0, lt=2**63)
+    seed: Integer = Field(0, ge=0, lt=2**63, description="seed of the perturbations")
 
 
 class Expectation(Section):
@@ -356,11 +379,11 @@ class Expectation(Section):
     ``fraction`` of the members must satisfy it (1 by default; for a single run, the run).
     """
 
-    status: Literal["completed", "fell", "diverged"] | None = None
+    status: Literal["completed", "fell", "diverged"] | None = Field(None, description="the status each run must have")
     metric: Text | None = Field(None, description="a metric, NAME[i] for one component, or a vector NAME (worst)")
-    min: Finite | None = None
-    max: Finite | None = None
-    fraction: Finite = Field(1.0, gt=0, le=1)
+    min: Finite | None = Field(None, description="smallest value the metric may take")
+    max: Finite | None = Field(None, description="largest value the metric may take")
+    fraction: Finite = Field(1.0, gt=0, le=1, description="of the members that must satisfy the expectation")
 
     @model_validator(mode="after")
     def _one_thing(self):
@@ -392,8 +415,8 @@ class Expectation(Section):
 class TouchdownForce(Section):
     """Ground reaction mass_kg·g on the trailing foot for ``duration`` after each touchdown (Figs. 11–12)."""
 
-    type: Literal["touchdown_force"]
-    mass_kg: PositiveFinite
+    type: Literal["touchdown_force"] = Field(description="the kind of disturbance")
+    mass_kg: PositiveFinite = Field(description="kg; the force is this mass times g")
     duration: PositiveFinite = Field(0.1, description="s")
     direction: list[Finite] | None = Field(None, min_length=2, max_length=2, description="[x, y]; default up")
 
@@ -408,27 +431,27 @@ class TouchdownForce(Section):
 class TorquePulse(Section):
     """Extra motor torque (N·m) on one joint from ``start`` for ``duration`` s."""
 
-    type: Literal["torque_pulse"]
-    joint: Literal[MOTORS]  # type: ignore[valid-type]
-    start: NonNegativeFinite
-    duration: PositiveFinite
-    torque: Finite
+    type: Literal["torque_pulse"] = Field(description="the kind of disturbance")
+    joint: Literal[MOTORS] = Field(description="the motor it adds to")  # type: ignore[valid-type]
+    start: NonNegativeFinite = Field(description="s")
+    duration: PositiveFinite = Field(description="s")
+    torque: Finite = Field(description="N·m")
 
 
 class Push(Section):
     """Horizontal force (N, + forward) at the hip from ``start`` for ``duration`` s."""
 
-    type: Literal["push"]
-    start: NonNegativeFinite
-    duration: PositiveFinite
-    force: Finite
+    type: Literal["push"] = Field(description="the kind of disturbance")
+    start: NonNegativeFinite = Field(description="s")
+    duration: PositiveFinite = Field(description="s")
+    force: Finite = Field(description="N, positive forward")
 
 
 class Payload(Section):
     """Extra torso mass the controller was not designed for, at ``position`` m from the hip."""
 
-    type: Literal["payload"]
-    mass_kg: PositiveFinite
+    type: Literal["payload"] = Field(description="the kind of disturbance")
+    mass_kg: PositiveFinite = Field(description="kg")
     position: NonNegativeFinite | None = Field(None, description="m from the hip along the torso; default its CoM")
 
 

@@ -35,7 +35,15 @@ class ConfigError(Exception):
 
 
 class FieldError(ValueError):
-    """An error a model validator finds in one field: ``path`` is relative to the model (``schedule[1].T_m``)."""
+    """An error a model validator finds in one field: ``path`` is relative to the model (``schedule[1].T_m``).
+
+    Parameters
+    ----------
+    path : str
+        The field, relative to the model that raises it.
+    message : str
+        What is wrong with it.
+    """
 
     def __init__(self, path: str, message: str):
         super().__init__(message)
