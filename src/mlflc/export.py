@@ -67,12 +67,36 @@ FIS_SHOULDER = sys.float_info.max
 
 
 def float_text(value: float) -> str:
-    """The shortest text that reads back as the same double (``repr``), for both formats."""
+    """The shortest text that reads back as the same double (``repr``), for both formats.
+
+    Parameters
+    ----------
+    value : float
+        A number.
+
+    Returns
+    -------
+    str
+        ``repr(float(value))``.
+    """
     return repr(float(value))
 
 
 def term_name(prefix: str, label: int) -> str:
-    """A valid fuzzylite/MATLAB name for label k ∈ {−h … h}: ``A_n3``, ``A_0``, ``A_p3``."""
+    """A valid fuzzylite/MATLAB name for label k ∈ {−h … h}: ``A_n3``, ``A_0``, ``A_p3``.
+
+    Parameters
+    ----------
+    prefix : str
+        The letter of an input's or the output's terms (:data:`TERM_PREFIXES`, :data:`OUTPUT_PREFIX`).
+    label : int
+        The label k, −h … h.
+
+    Returns
+    -------
+    str
+        ``<prefix>_0``, ``<prefix>_n<|k|>`` or ``<prefix>_p<k>``.
+    """
     if label == 0:
         return f"{prefix}_0"
     return f"{prefix}_{'n' if label < 0 else 'p'}{abs(label)}"
@@ -83,6 +107,20 @@ def input_sets(labels: int):
 
     Interior sets are triangles (c − d, c, c + d) with d = 1/h; the ends are shoulders
     ``("left", (-1, -1 + d))`` and ``("right", (1 - d, 1))``: grade 1 beyond the centre.
+
+    Parameters
+    ----------
+    labels : int
+        Fuzzy sets per input N (odd, ≥ 3).
+
+    Returns
+    -------
+    list of (int, str, tuple of float)
+        Per set its label, ``triangle``, ``left`` or ``right`` and its vertices on [−1, 1].
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3 and Appendix B; docs/paper-notes.md E10.
     """
     fuzzy.output_levels(labels)  # validates labels (odd, ≥ 3)
     h = (labels - 1) // 2
@@ -99,7 +137,22 @@ def input_sets(labels: int):
 
 
 def node_rules(labels: int):
-    """The N² rules of Fig. 3 as (label i of E_e, label j of E_c, output label clip(i + j))."""
+    """The N² rules of Fig. 3 as (label i of E_e, label j of E_c, output label clip(i + j)).
+
+    Parameters
+    ----------
+    labels : int
+        Fuzzy sets per input N (odd).
+
+    Returns
+    -------
+    list of (int, int, int)
+        One rule per pair of labels, i of E_e outermost.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3; docs/paper-notes.md E10.
+    """
     h = (labels - 1) // 2
     return [(i, j, max(-h, min(h, i + j))) for i in range(-h, h + 1) for j in range(-h, h + 1)]
 
@@ -251,12 +304,26 @@ def cascade_layers(inputs: int = 6):
     second as E_c); an odd one passes unchanged to the next layer. Signals are named
     ``s<j>`` (scaled inputs) and ``y<layer>_<node>`` (FSC outputs).
 
+    Parameters
+    ----------
+    inputs : int, optional
+        Number n ≥ 1 of scaled inputs (6 for the biped).
+
     Returns
     -------
     layers : list of dict
         Per layer ``{"nodes": [{"name", "inputs": [E_e, E_c], "output"}], "passed": [...]}``.
     output : str
         The signal that is Γ.
+
+    Raises
+    ------
+    ValueError
+        For fewer than one input.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 4 and Eqs. (11)–(13).
     """
     if inputs < 1:
         raise ValueError(f"the cascade needs at least one input, got {inputs}")
@@ -335,7 +402,25 @@ def cascade_description(
 
 
 def export_paths(out_dir, formats=FORMATS) -> list[Path]:
-    """The files :func:`export_controller` writes: one node file per format, then the JSON."""
+    """The files :func:`export_controller` writes: one node file per format, then the JSON.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The output folder.
+    formats : sequence of str, optional
+        Node file formats, from :data:`FORMATS` (all by default).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The node files in the order of ``formats``, then the cascade's JSON.
+
+    Raises
+    ------
+    ValueError
+        For a format not in :data:`FORMATS`.
+    """
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
         raise ValueError(f"unknown format {unknown[0]!r}; expected one of {', '.join(FORMATS)}")

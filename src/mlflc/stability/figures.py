@@ -32,7 +32,19 @@ OPTIONS = StabilityOptions(
 
 
 def command_options(options: StabilityOptions) -> str:
-    """The ``mlflc stability`` options of ``options``' disturbance searches and basin slice."""
+    """The ``mlflc stability`` options of ``options``' disturbance searches and basin slice.
+
+    Parameters
+    ----------
+    options : StabilityOptions
+        The options of an analysis.
+
+    Returns
+    -------
+    str
+        ``--push``, ``--payload``, ``--touchdown-force``, ``--basin`` and ``--basin-range`` as the
+        analysis used them, separated by spaces.
+    """
     words = [name for name, on in (("--push", options.push), ("--payload", options.payload)) if on]
     words += ["--touchdown-force"] if options.touchdown_force else []
     if options.basin is not None:
@@ -43,7 +55,20 @@ def command_options(options: StabilityOptions) -> str:
 
 
 def markdown(results: list[StabilityResult], seconds: float) -> str:
-    """A page with one column per design: what :meth:`StabilityResult.summary_text` prints, as a table."""
+    """A page with one column per design: what :meth:`StabilityResult.summary_text` prints, as a table.
+
+    Parameters
+    ----------
+    results : list of StabilityResult
+        One analysis per design, in the columns' order.
+    seconds : float
+        Wall time of all the analyses, s, stated on the page.
+
+    Returns
+    -------
+    str
+        The Markdown page.
+    """
     rows: list[tuple[str, list[str]]] = []
 
     def row(label: str, cell) -> None:
@@ -110,7 +135,18 @@ def markdown(results: list[StabilityResult], seconds: float) -> str:
 
 
 def main(arguments: list[str]) -> int:
-    """``python -m mlflc.stability.figures OUT.md``: analyse both designs and write the page."""
+    """``python -m mlflc.stability.figures OUT.md``: analyse both designs and write the page.
+
+    Parameters
+    ----------
+    arguments : list of str
+        The command line after the program's name: one path ending in ``.md``.
+
+    Returns
+    -------
+    int
+        The exit code: 0 when written, 2 for a wrong command line.
+    """
     from ..sweep import make_executor
 
     if len(arguments) != 1 or not arguments[0].endswith(".md"):

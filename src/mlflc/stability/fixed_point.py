@@ -104,13 +104,56 @@ class FixedPoint:
 
 
 def dithered(x: np.ndarray, count: int, rng, size: float) -> np.ndarray:
-    """``count`` copies of x, each moved by up to ±size in every component (none for size 0)."""
+    """``count`` copies of x, each moved by up to ±size in every component (none for size 0).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        The state.
+    count : int
+        Number of copies.
+    rng : numpy.random.Generator
+        Draws the moves, uniform in [−size, size].
+    size : float
+        The largest move per component.
+
+    Returns
+    -------
+    ndarray, shape (count, n)
+        The dithered copies.
+    """
     x = np.asarray(x, dtype=float)
     return x + (rng.uniform(-size, size, (count, x.size)) if size else np.zeros((count, x.size)))
 
 
 def probe(step: StepMap, x, rng, probes: int = PROBES) -> Roughness:
-    """The map's answer to :data:`DITHER`-sized changes of x: its roughness (see the module docstring)."""
+    """The map's answer to :data:`DITHER`-sized changes of x: its roughness (see the module docstring).
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states.
+    x : array_like, shape (n,)
+        Where to probe it.
+    rng : numpy.random.Generator
+        Draws the dithers.
+    probes : int, optional
+        Number of dithered starts.
+
+    Returns
+    -------
+    Roughness
+        The spread of P over the dithers, its mean step P − x, and whether the map is smooth there.
+
+    Raises
+    ------
+    MapFailure
+        When fewer than two dithered starts give a finite answer.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
+    """
     x = np.asarray(x, dtype=float)
     y = step(dithered(x, probes, rng, DITHER))
     ok = np.isfinite(y).all(axis=1)
@@ -121,12 +164,44 @@ def probe(step: StepMap, x, rng, probes: int = PROBES) -> Roughness:
 
 
 def smooth_unit(x) -> np.ndarray:
-    """The perturbation unit of a smooth map at x: :data:`SMOOTH_STEP`·(1 + |x|)."""
+    """The perturbation unit of a smooth map at x: :data:`SMOOTH_STEP`·(1 + |x|).
+
+    Parameters
+    ----------
+    x : array_like, shape (n,)
+        The state.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The unit, per component.
+    """
     return SMOOTH_STEP * (1 + np.abs(np.asarray(x, dtype=float)))
 
 
 def newton(step: StepMap, x0, iterations: int = NEWTON_ITERATIONS, tolerance: float = NEWTON_TOLERANCE):
-    """Newton on P(x) − x with a central-difference Jacobian; returns (x, iterations, converged)."""
+    """Newton on P(x) − x with a central-difference Jacobian; returns (x, iterations, converged).
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states.
+    x0 : array_like, shape (n,)
+        The first guess.
+    iterations : int, optional
+        Most Newton steps.
+    tolerance : float, optional
+        Converged when max |P(x) − x| / (1 + |x|) is below it.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        The last iterate.
+    iterations : int
+        Newton steps taken.
+    converged : bool
+        False also when P fails or the linear solve is singular.
+    """
     x = np.asarray(x0, dtype=float).copy()
     n = x.size
     for k in range(iterations + 1):
@@ -149,7 +224,22 @@ def newton(step: StepMap, x0, iterations: int = NEWTON_ITERATIONS, tolerance: fl
 
 
 def iterate(step: StepMap, starts, n_steps: int) -> np.ndarray:
-    """States after each of ``n_steps`` steps from every start: (members, n_steps, n)."""
+    """States after each of ``n_steps`` steps from every start: (members, n_steps, n).
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states.
+    starts : array_like, shape (members, n)
+        The first states.
+    n_steps : int
+        Steps to take.
+
+    Returns
+    -------
+    ndarray, shape (members, n_steps, n)
+        The state after each step.
+    """
     x = np.asarray(starts, dtype=float)
     out = np.empty((x.shape[0], n_steps, x.shape[1]))
     for k in range(n_steps):
@@ -185,10 +275,26 @@ def find_fixed_point(
     x0 : array_like (n,)
         Where the chains start (for the walk: the experiment's own start).
     rng : numpy.random.Generator
+        Draws the dithers of the probe and of the chains' starts.
     walk : callable, optional
         ``walk(starts, n_steps) -> (members, n_steps, n)`` (for the biped: continuous walks,
         so that x* and the settled spread are those of the walk itself); default
         :func:`iterate` on ``step``.
+    chains : int, optional
+        Number of dithered chains.
+    settle : int, optional
+        Steps of each chain dropped before the mean.
+    keep : int, optional
+        Steps of each chain averaged.
+
+    Returns
+    -------
+    FixedPoint
+        x*, how it was found and why, its standard error, and each chain's mean.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     x0 = np.asarray(x0, dtype=float)
     n = x0.size
@@ -225,10 +331,36 @@ def find_fixed_point(
 
 
 def scale_matrix(matrix: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """D⁻¹ J D with D = diag(unit): the Jacobian in units of ``unit`` on both sides."""
+    """D⁻¹ J D with D = diag(unit): the Jacobian in units of ``unit`` on both sides.
+
+    Parameters
+    ----------
+    matrix : ndarray, shape (n, n)
+        A Jacobian J in the state's own units.
+    unit : ndarray, shape (n,)
+        The unit of each component.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        D⁻¹ J D.
+    """
     return matrix * unit[None, :] / unit[:, None]
 
 
 def unscale_matrix(scaled: np.ndarray, unit: np.ndarray) -> np.ndarray:
-    """The inverse of :func:`scale_matrix`."""
+    """The inverse of :func:`scale_matrix`.
+
+    Parameters
+    ----------
+    scaled : ndarray, shape (n, n)
+        A Jacobian in units of ``unit``.
+    unit : ndarray, shape (n,)
+        The unit of each component.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        D scaled D⁻¹.
+    """
     return scaled * unit[:, None] / unit[None, :]

@@ -21,13 +21,41 @@ CONFIDENCE = 0.95
 
 
 def jackknife_variance(replicates) -> np.ndarray:
-    """The delete-one jackknife's variance of an estimate from its K leave-one-out replicates (axis 0)."""
+    """The delete-one jackknife's variance of an estimate from its K leave-one-out replicates (axis 0).
+
+    Parameters
+    ----------
+    replicates : array_like, shape (K, ...)
+        The estimate computed K times, each time without one sub-ensemble.
+
+    Returns
+    -------
+    ndarray
+        (K − 1) times the replicates' variance, per entry.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
+    """
     replicates = np.asarray(replicates, dtype=float)
     return (replicates.shape[0] - 1) * replicates.var(axis=0)
 
 
 def student_t_quantile(probability: float, dof: int) -> float:
-    """Student's t quantile (Cornish-Fisher expansion in 1/dof, Abramowitz & Stegun 26.7.5; to 1e-4 from 10 dof)."""
+    """Student's t quantile (Cornish-Fisher expansion in 1/dof, Abramowitz & Stegun 26.7.5; to 1e-4 from 10 dof).
+
+    Parameters
+    ----------
+    probability : float
+        The cumulative probability, in (0, 1).
+    dof : int
+        Degrees of freedom.
+
+    Returns
+    -------
+    float
+        The quantile t with P(T ≤ t) = probability.
+    """
     z = NormalDist().inv_cdf(probability)
     terms = (
         (z**3 + z) / 4,
@@ -45,6 +73,26 @@ def jackknife_interval(replicates, estimate: float, bias: float = 0.0, confidenc
     bias correction K·estimate − (K − 1)·mean(replicates), the low end ``bias`` further down
     (never below 0): the largest modulus of a noisy matrix is biased up, by up to the radius of
     the noise's own eigenvalues, more than the jackknife corrects.
+
+    Parameters
+    ----------
+    replicates : array_like, shape (K,)
+        The leave-one-out replicates of the estimate.
+    estimate : float
+        The estimate from all sub-ensembles pooled.
+    bias : float, optional
+        How much further down the low end reaches (the noise's eigenvalue radius).
+    confidence : float, optional
+        The interval's level.
+
+    Returns
+    -------
+    low, high : float
+        The interval's ends.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     replicates = np.asarray(replicates, dtype=float)
     count = replicates.size

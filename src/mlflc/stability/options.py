@@ -38,19 +38,54 @@ class StabilityError(ConfigError):
 
 
 def component_unit(component: str) -> str:
-    """Unit of a basin offset of ``component``: deg for angles, deg/s for rates."""
+    """Unit of a basin offset of ``component``: deg for angles, deg/s for rates.
+
+    Parameters
+    ----------
+    component : str
+        A state component of :data:`COMPONENTS`.
+
+    Returns
+    -------
+    str
+        ``deg/s`` for a ``_rate`` component, else ``deg``.
+    """
     return "deg/s" if component.endswith("_rate") else "deg"
 
 
 def component_offset_key(component: str) -> str:
-    """The experiment key that the basin offset of ``component`` sets."""
+    """The experiment key that the basin offset of ``component`` sets.
+
+    Parameters
+    ----------
+    component : str
+        A state component of :data:`COMPONENTS`.
+
+    Returns
+    -------
+    str
+        ``simulation.initial_offset_deg[i]`` for an angle,
+        ``simulation.initial_rate_offset_deg_s[i]`` for a rate.
+    """
     i = COMPONENTS.index(component)
     return f"simulation.initial_offset_deg[{i}]" if i < 3 else f"simulation.initial_rate_offset_deg_s[{i - 3}]"
 
 
 @dataclass(frozen=True)
 class Axis:
-    """One axis of a basin slice: offsets of one state component, ``count`` values from ``low`` to ``high``."""
+    """One axis of a basin slice: offsets of one state component, ``count`` values from ``low`` to ``high``.
+
+    Attributes
+    ----------
+    component : str
+        The state component offset (:data:`COMPONENTS`).
+    low : float
+        The first offset, deg or deg/s.
+    high : float
+        The last offset, deg or deg/s.
+    count : int
+        Number of offsets.
+    """
 
     component: str
     low: float
@@ -59,20 +94,33 @@ class Axis:
 
     @property
     def index(self) -> int:
+        """The component's index in the state (:data:`COMPONENTS`)."""
         return COMPONENTS.index(self.component)
 
     @property
     def unit(self) -> str:
+        """The offsets' unit (:func:`component_unit`)."""
         return component_unit(self.component)
 
     @property
     def values(self) -> np.ndarray:
+        """The ``count`` offsets, evenly spaced from ``low`` to ``high``."""
         return np.linspace(self.low, self.high, self.count)
 
 
 @dataclass(frozen=True)
 class BasinOptions:
-    """A 2-D slice of initial offsets, each start walked ``steps`` steps."""
+    """A 2-D slice of initial offsets, each start walked ``steps`` steps.
+
+    Attributes
+    ----------
+    x : Axis
+        The slice's horizontal axis.
+    y : Axis
+        Its vertical axis.
+    steps : int
+        Steps each start must walk to count as recovered.
+    """
 
     x: Axis
     y: Axis
@@ -84,6 +132,17 @@ class PushOptions:
     """A horizontal push at the hip: during step ``step`` (1 = the first from x*), at ``phase`` of it.
 
     ``duration`` s (the force is impulse / duration); the bisection stops at ``tolerance`` N·s.
+
+    Attributes
+    ----------
+    step : int
+        The step pushed, from 1.
+    phase : float
+        When in that step the push starts, as a fraction of T_m.
+    duration : float
+        How long the push lasts, s.
+    tolerance : float
+        Width of the impulse bracket at which the bisection stops, N·s.
     """
 
     step: int = 1
@@ -184,6 +243,7 @@ class StabilityOptions:
         return self
 
     def as_dict(self) -> dict:
+        """The options as plain data, nested options as dicts (what a stability file stores)."""
         return asdict(self)
 
 
@@ -192,6 +252,25 @@ def parse_basin(components: str, ranges: str | None = None, steps: int | None = 
 
     Offsets are in deg (angles) and deg/s (rates). Without ``ranges``: ±10 deg, ±120 deg/s,
     21 values each; without ``steps``, the default of :class:`BasinOptions`.
+
+    Parameters
+    ----------
+    components : str
+        Two different state components, comma-separated (``--basin``).
+    ranges : str, optional
+        ``LO:HI:COUNT`` per axis, comma-separated (``--basin-range``); COUNT ≥ 2, LO < HI.
+    steps : int, optional
+        Steps each start walks.
+
+    Returns
+    -------
+    BasinOptions
+        The slice.
+
+    Raises
+    ------
+    StabilityError
+        Unknown or equal components, or a malformed range.
     """
     names = [c.strip() for c in components.split(",")]
     if len(names) != 2 or not all(names):
@@ -232,7 +311,20 @@ def _parse_range(text: str, component: str) -> tuple[float, float, int]:
 
 
 def check_experiment(experiment, source: str) -> None:
-    """The analysis needs one periodic gait: one schedule segment, no disturbance at a fixed time."""
+    """The analysis needs one periodic gait: one schedule segment, no disturbance at a fixed time.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        The experiment to analyse.
+    source : str
+        Its file, for the message.
+
+    Raises
+    ------
+    StabilityError
+        Several schedule segments, or a push or torque pulse (disturbances at a fixed time).
+    """
     segments = len(experiment.gait.schedule)
     if segments != 1:
         raise StabilityError(

@@ -49,7 +49,29 @@ _JACOBIAN_UNITS = "row unit per column unit (rad, rad/s)"
 
 
 def output_path(out_dir, experiment, options, moment) -> Path:
-    """A path in ``out_dir`` that does not exist yet: ``<name>-stability-<UTC>-<hash>[-k].h5``."""
+    """A path in ``out_dir`` that does not exist yet: ``<name>-stability-<UTC>-<hash>[-k].h5``.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The output folder.
+    experiment : mlflc.config.Experiment
+        The analysed experiment: its name starts the file's, and its YAML goes into the hash.
+    options : mlflc.stability.options.StabilityOptions
+        The analysis options, also hashed.
+    moment : datetime.datetime
+        When the analysis started, UTC.
+
+    Returns
+    -------
+    pathlib.Path
+        The first free name, ``-k`` counting up from 2.
+
+    Raises
+    ------
+    StabilityError
+        When no free name is left.
+    """
     digest = hashlib.sha256((experiment.to_yaml() + json.dumps(options.as_dict(), sort_keys=True)).encode())
     base = f"{experiment.name}-stability-{utc_stamp(moment)}-{digest.hexdigest()[:8]}"
     out_dir = Path(out_dir)
@@ -92,6 +114,20 @@ class _Writer:
 
 def write_stability(result: StabilityResult, path, created) -> Path:
     """Write ``result`` to ``path`` (a name from :func:`output_path`) atomically; returns the path.
+
+    Parameters
+    ----------
+    result : StabilityResult
+        The analysis.
+    path : str or pathlib.Path
+        Where it goes.
+    created : datetime.datetime
+        When the analysis started, UTC, stored as the file's creation time.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
 
     Raises
     ------
@@ -263,7 +299,18 @@ def _write_basin(w: _Writer, b: BasinResult) -> None:
 
 
 def is_stability_file(path) -> bool:
-    """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-stability``."""
+    """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-stability``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Any path.
+
+    Returns
+    -------
+    bool
+        False also for a missing or unreadable file.
+    """
     return file_kind(path) == KIND
 
 
@@ -271,6 +318,16 @@ def read_stability(path) -> dict:
     """The numbers of a stability file for drawing: attrs, multipliers, basin (or None).
 
     Every dataset read is checked against the layout of :func:`write_stability` first.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The stability file.
+
+    Returns
+    -------
+    dict
+        The stored attributes and datasets the figures draw.
 
     Raises
     ------
