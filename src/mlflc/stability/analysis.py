@@ -41,7 +41,21 @@ SEARCH_CAP = {"push": 1000.0, "payload": 1000.0, "touchdown_force": 1000.0}
 
 @dataclass
 class PushResult:
-    """Push recovery: thresholds forward (+x) and backward, and when the push acts."""
+    """Push recovery: thresholds forward (+x) and backward, and when the push acts.
+
+    Attributes
+    ----------
+    options : PushOptions
+        The push searched.
+    start_time : float
+        When the push starts, s from x*.
+    step_duration : float
+        Duration of the pushed step of the undisturbed walk, s.
+    forward : Threshold
+        The threshold impulse forward, N·s.
+    backward : Threshold
+        The threshold impulse backward, N·s.
+    """
 
     options: PushOptions
     start_time: float
@@ -58,6 +72,19 @@ class BasinResult:
     and every component, scatter being the walk's own (``StabilityResult.scatter``); NaN where
     the walk fell or stalled. ``fixed_point_offset`` is where x* lies in the slice's offsets
     (deg, deg/s).
+
+    Attributes
+    ----------
+    options : BasinOptions
+        The slice.
+    outcome : ndarray of int8, shape (y.count, x.count)
+        Index into :data:`OUTCOMES` per start.
+    distance : ndarray, shape (y.count, x.count)
+        As above.
+    exchanges : ndarray, shape (y.count, x.count)
+        Exchanges each walk made.
+    fixed_point_offset : tuple of 2 float
+        As above.
     """
 
     options: BasinOptions
@@ -67,6 +94,7 @@ class BasinResult:
     fixed_point_offset: tuple[float, float]
 
     def counts(self) -> dict:
+        """Starts per outcome, by the names of :data:`OUTCOMES`."""
         return {name: int(np.count_nonzero(self.outcome == k)) for k, name in enumerate(OUTCOMES)}
 
 
@@ -76,6 +104,10 @@ class StabilityResult:
 
     Attributes
     ----------
+    experiment : mlflc.config.Experiment
+        The experiment analysed.
+    options : StabilityOptions
+        The analysis options.
     fixed_point : fixed_point.FixedPoint
     roughness : fixed_point.Roughness
         Of the map at x*.
@@ -99,6 +131,12 @@ class StabilityResult:
     push : PushResult or None
     payload, touchdown_force : Threshold or None
     basin : BasinResult or None
+    runs : int
+        Kernel runs the analysis made.
+    elapsed : float
+        Its wall time, s.
+    executor : str
+        Where the runs ran.
     """
 
     experiment: Experiment
@@ -136,7 +174,18 @@ class StabilityResult:
         )
 
     def summary_text(self, path=None) -> str:
-        """The numbers for a terminal: what was measured, in a few lines."""
+        """The numbers for a terminal: what was measured, in a few lines.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path, optional
+            The stability file, named on the first line.
+
+        Returns
+        -------
+        str
+            The lines, joined.
+        """
         fp, fit, fd = self.fixed_point, self.multipliers_fit, self.multipliers_fd
         how = f"mean of {fp.samples} settled steps" if fp.method == "mean" else f"Newton, {fp.samples} iterations"
         lines = [
@@ -287,18 +336,55 @@ class StabilityResult:
 
 
 def vector_text(values, digits: int = 4) -> str:
-    """A vector as ``[a, b, …]`` with ``digits`` significant digits, ``—`` for a non-finite entry."""
+    """A vector as ``[a, b, …]`` with ``digits`` significant digits, ``—`` for a non-finite entry.
+
+    Parameters
+    ----------
+    values : sequence of float
+        The vector.
+    digits : int, optional
+        Significant digits.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     return "[" + ", ".join("—" if not np.isfinite(v) else f"{v:.{digits}g}" for v in values) + "]"
 
 
 def complex_text(value) -> str:
-    """A multiplier as ``re±imi`` to three decimals (``re`` alone when it is real)."""
+    """A multiplier as ``re±imi`` to three decimals (``re`` alone when it is real).
+
+    Parameters
+    ----------
+    value : complex
+        A multiplier.
+
+    Returns
+    -------
+    str
+        The text, ``i`` for the imaginary unit.
+    """
     re, im = float(np.real(value)), float(np.imag(value))
     return f"{re:.3f}" if abs(im) < 5e-4 else f"{re:.3f}{'+' if im >= 0 else '−'}{abs(im):.3f}i"
 
 
 def threshold_text(t: Threshold, unit: str) -> str:
-    """A disturbance threshold with its bracket, tolerance and the larger values that survived."""
+    """A disturbance threshold with its bracket, tolerance and the larger values that survived.
+
+    Parameters
+    ----------
+    t : Threshold
+        A search's result.
+    unit : str
+        The disturbance's unit (N·s, kg).
+
+    Returns
+    -------
+    str
+        One line.
+    """
     if not t.bounded:
         return f"≥ {t.survived:g} {unit} (nothing up to the cap failed)"
     odd = f", {t.non_monotone} larger survived" if t.non_monotone else ""
@@ -312,6 +398,22 @@ def verdict(fd: est.Multipliers, fit: est.Multipliers) -> str:
     linearisation to mean something; :func:`estimators.multipliers` says why), else
     ``orbitally stable`` if both intervals lie below 1, ``unstable`` if both lie above,
     ``undecided`` otherwise.
+
+    Parameters
+    ----------
+    fd : estimators.Multipliers
+        The finite differences' multipliers.
+    fit : estimators.Multipliers
+        The least squares' multipliers.
+
+    Returns
+    -------
+    str
+        One of the four verdicts.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     if not (fd.determined and fit.determined):
         return "undetermined"
@@ -422,6 +524,31 @@ def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions
 
     The push acts at ``phase`` of step ``step`` of the undisturbed walk from x* (its timing
     from one undisturbed run) for ``duration`` s with force impulse / duration.
+
+    Parameters
+    ----------
+    gait : GaitMap
+        The experiment's map and walks.
+    x : array_like, shape (6,)
+        The fixed point x*, rad and rad/s.
+    push : PushOptions
+        When and how long to push.
+    options : StabilityOptions
+        ``survive_steps``, ``repeats`` (dithered starts per impulse, all must survive).
+    rng : numpy.random.Generator
+        Draws the dithers.
+    dither : float
+        Size of the dither of each start (0 for a smooth map).
+
+    Returns
+    -------
+    PushResult
+        Both thresholds and the push's timing.
+
+    Raises
+    ------
+    MapFailure
+        When the undisturbed walk from x* does not reach the pushed step.
     """
     _, times, _, _ = gait.walks([x], push.step)
     if not np.isfinite(times[0, -1]):
@@ -451,7 +578,28 @@ def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions
 
 
 def load_threshold(gait: GaitMap, x, options: StabilityOptions, kind: str, rng, dither: float) -> Threshold:
-    """The largest extra ``payload`` or ``touchdown_force`` (kg) with which the walk from x* makes ``survive_steps``."""
+    """The largest extra ``payload`` or ``touchdown_force`` (kg) with which the walk from x* makes ``survive_steps``.
+
+    Parameters
+    ----------
+    gait : GaitMap
+        The experiment's map and walks.
+    x : array_like, shape (6,)
+        The fixed point x*, rad and rad/s.
+    options : StabilityOptions
+        ``survive_steps``, ``repeats`` and ``load_tolerance`` (kg).
+    kind : str
+        ``payload`` or ``touchdown_force``.
+    rng : numpy.random.Generator
+        Draws the dithers.
+    dither : float
+        Size of the dither of each start (0 for a smooth map).
+
+    Returns
+    -------
+    Threshold
+        The largest mass survived and the smallest that failed, kg.
+    """
 
     def predicate(masses):
         variants: list = []
@@ -471,6 +619,22 @@ def basin_slice(gait: GaitMap, x, scatter, basin: BasinOptions) -> BasinResult:
     A start is the experiment's own start with two of its initial offsets
     (``simulation.initial_offset_deg[i]``, ``initial_rate_offset_deg_s[i]``) set to the grid's
     values; the other four keep the experiment's values.
+
+    Parameters
+    ----------
+    gait : GaitMap
+        The experiment's map and walks.
+    x : array_like, shape (6,)
+        The fixed point x*, rad and rad/s.
+    scatter : ndarray, shape (6,)
+        The walk's own scatter about x*, the distances' unit.
+    basin : BasinOptions
+        The slice.
+
+    Returns
+    -------
+    BasinResult
+        The outcomes and distances.
     """
     sim = gait.experiment.simulation
     configured = np.radians(np.concatenate([sim.initial_offset_deg, sim.initial_rate_offset_deg_s]))

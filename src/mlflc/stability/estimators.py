@@ -175,6 +175,25 @@ class DecayCheck:
     M = A^k from the fit, observed M = B_k, the regression of the state after k steps of the
     walk on the start's offset; both without the regression's own noise (see
     :func:`rms_gain`). ``modulus_power`` is λ_max^k.
+
+    Attributes
+    ----------
+    steps : ndarray of int
+        k = 1 … K.
+    predicted : ndarray
+        RMS gain of A^k per step.
+    predicted_sd : ndarray
+        Its standard deviation (jackknife over the fit's sub-ensembles).
+    observed : ndarray
+        RMS gain of B_k per step.
+    observed_sd : ndarray
+        Its standard deviation (bootstrap over the members).
+    modulus_power : ndarray
+        λ_max^k per step.
+    members : int
+        Starts that walked all K steps.
+    failed : int
+        Starts that fell before.
     """
 
     steps: np.ndarray
@@ -214,7 +233,35 @@ class SubEnsemble:
 def subensembles(step: StepMap, fixed: FixedPoint, rng, rough: bool, probes: int = SUBENSEMBLE_PROBES):
     """The sub-ensembles of a Jacobian estimate: one per chain of ``fixed`` (a rough map) or
     :data:`SUBENSEMBLES` around x* with the smooth unit and the nominal scale (a smooth map,
-    where nothing varies but the draw)."""
+    where nothing varies but the draw).
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states, (m, 6) → (m, 6), NaN rows where a step fell.
+    fixed : FixedPoint
+        The fixed point, with its chains' means.
+    rng : numpy.random.Generator
+        Draws the dithers and the scale factors.
+    rough : bool
+        Whether the map is rough at x*.
+    probes : int, optional
+        Dithered runs per chain that measure its roughness.
+
+    Returns
+    -------
+    list of SubEnsemble
+        Centre, unit and scale factor of each.
+
+    Raises
+    ------
+    MapFailure
+        When fewer than two runs of a chain's probe are finite.
+
+    References
+    ----------
+    docs/paper-notes.md E22 (sub-ensembles).
+    """
     if not rough:
         unit = smooth_unit(fixed.x)
         return [SubEnsemble(fixed.x, unit, 1.0) for _ in range(SUBENSEMBLES)]
@@ -251,6 +298,32 @@ def fd_jacobian(
     (P(c_k + h_j e_j + η_r) − P(c_k − h_j e_j + η'_r)) / (2 h_j), in units of ``unit`` (the
     roughness at x*). With a rough map each pair is an independent draw of its scatter, so the
     mean's error falls as ρ / (h √(2·pairs)). The replicates leave out one sub-ensemble each.
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states, (m, 6) → (m, 6), NaN rows where a step fell.
+    ensembles : list of SubEnsemble
+        The sub-ensembles (:func:`subensembles`).
+    unit : array_like, shape (n,)
+        The unit of both sides of the estimate (the roughness at x*).
+    rng : numpy.random.Generator
+        Draws the dithers.
+    scale : float, optional
+        The step h in units of each sub-ensemble's own unit, before its factor.
+    repeats : int, optional
+        Dithered pairs per component in each sub-ensemble.
+    dither : float, optional
+        Size of the dither of each start (0 for a smooth map).
+
+    Returns
+    -------
+    JacobianEstimate
+        The pooled estimate and its leave-one-out replicates.
+
+    References
+    ----------
+    docs/paper-notes.md E22 (finite differences).
     """
     unit = np.asarray(unit, dtype=float)
     n = unit.size
@@ -306,7 +379,21 @@ def fd_jacobian(
 
 @dataclass
 class Regression:
-    """W ≈ Z Aᵀ + c over rows, Z and W scaled (see :func:`regress`)."""
+    """W ≈ Z Aᵀ + c over rows, Z and W scaled (see :func:`regress`).
+
+    Attributes
+    ----------
+    slope : ndarray, shape (n_out, n)
+        A.
+    intercept : ndarray, shape (n_out,)
+        c.
+    residual : ndarray, shape (n_out,)
+        RMS residual per output.
+    explained : float
+        Fraction of the variance of w explained (R²).
+    noise_trace : float
+        Σ var(A entries), from the residuals.
+    """
 
     slope: np.ndarray
     intercept: np.ndarray
@@ -316,7 +403,20 @@ class Regression:
 
 
 def regress(z: np.ndarray, w: np.ndarray) -> Regression:
-    """Least squares w ≈ A z + c (one row per member): A, c, RMS residual per output, R², Σ var(A entries)."""
+    """Least squares w ≈ A z + c (one row per member): A, c, RMS residual per output, R², Σ var(A entries).
+
+    Parameters
+    ----------
+    z : ndarray, shape (m, n)
+        The inputs, one row per member.
+    w : ndarray, shape (m, n_out)
+        The outputs.
+
+    Returns
+    -------
+    Regression
+        The fit.
+    """
     m, n = z.shape
     design = np.hstack([z, np.ones((m, 1))])
     # Normal equations: the design (Gaussian offsets of a few units and a constant) is well
@@ -338,7 +438,22 @@ def regress(z: np.ndarray, w: np.ndarray) -> Regression:
 
 def fit_starts_each(members: int, count: int, n: int) -> int:
     """Starts of each of ``count`` sub-ensembles of a fit over ``members``: at least n + 3, so that
-    each leaves n + 2 degrees of freedom for its own scatter."""
+    each leaves n + 2 degrees of freedom for its own scatter.
+
+    Parameters
+    ----------
+    members : int
+        Starts of the fit in all.
+    count : int
+        Number of sub-ensembles.
+    n : int
+        Dimension of the state.
+
+    Returns
+    -------
+    int
+        max(n + 3, ⌈members / count⌉).
+    """
     return max(n + 3, math.ceil(members / count))
 
 
@@ -352,6 +467,32 @@ def fit_jacobian(
     on both sides, with a constant b_k per sub-ensemble that absorbs the error of its centre,
     and one slope A for all. The inputs are the exact starts, so the map's scatter biases
     nothing (it is noise on the outputs only). The replicates leave out one sub-ensemble each.
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states, (m, 6) → (m, 6), NaN rows where a step fell.
+    ensembles : list of SubEnsemble
+        The sub-ensembles (:func:`subensembles`).
+    unit : array_like, shape (n,)
+        The unit of both sides of the regression (the roughness at x*).
+    rng : numpy.random.Generator
+        Draws the starts and the dithers.
+    scale : float, optional
+        Standard deviation of δ in units of each sub-ensemble's own unit, before its factor.
+    members : int, optional
+        Starts in all (at least n + 3 per sub-ensemble).
+    dither : float, optional
+        Size of the dither of each start (0 for a smooth map).
+
+    Returns
+    -------
+    JacobianEstimate
+        The pooled slope A, its leave-one-out replicates and the fit's residuals.
+
+    References
+    ----------
+    docs/paper-notes.md E22 (least squares).
     """
     unit = np.asarray(unit, dtype=float)
     n = unit.size
@@ -407,7 +548,21 @@ def fit_jacobian(
 
 @dataclass
 class Jacobians:
-    """Both Jacobian estimates around a fixed point, and what they were measured in (see :func:`jacobians`)."""
+    """Both Jacobian estimates around a fixed point, and what they were measured in (see :func:`jacobians`).
+
+    Attributes
+    ----------
+    roughness : Roughness
+        The map's roughness at x*.
+    unit : ndarray, shape (n,)
+        The estimates' unit: the roughness, at least the smooth unit.
+    dither : float
+        The dither of each start (0 for a smooth map).
+    fd : JacobianEstimate
+        The finite-difference estimate.
+    fit : JacobianEstimate
+        The least-squares estimate.
+    """
 
     roughness: Roughness
     unit: np.ndarray
@@ -433,6 +588,32 @@ def jacobians(
     scatter can be told from its disagreement with the others (:data:`EXCESS_LIMIT`): with 24
     sub-ensembles, below 576 ``members`` the finite differences use more runs than ``members``,
     below 216 the fit does.
+
+    Parameters
+    ----------
+    step : callable
+        The map P on a batch of states, (m, 6) → (m, 6), NaN rows where a step fell.
+    fixed : FixedPoint
+        The fixed point.
+    rng : numpy.random.Generator
+        Draws every start and dither.
+    members : int
+        Runs of each estimate, as above.
+    fd_scale : float, optional
+        The finite differences' step, in units of the roughness.
+    fit_scale : float, optional
+        The fit's spread of starts, in units of the roughness.
+    say : callable, optional
+        Told a line of text at each stage.
+
+    Returns
+    -------
+    Jacobians
+        Both estimates and their unit.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     roughness = probe(step, fixed.x, rng)
     unit = np.maximum(roughness.spread, smooth_unit(fixed.x))
@@ -469,6 +650,26 @@ def multipliers(estimate: JacobianEstimate, unit, normal=None) -> Multipliers:
     down by the radius of the estimate's own noise. The multiplier is *undetermined*
     (``undetermined`` says why) when the sub-ensembles disagree more than
     :data:`EXCESS_LIMIT` times what their own scatter explains.
+
+    Parameters
+    ----------
+    estimate : JacobianEstimate
+        A Jacobian estimate, in scaled units.
+    unit : array_like, shape (n,)
+        Its unit.
+    normal : array_like, shape (n,), optional
+        The section's normal (:func:`mlflc.stability.gait_map.section_normal`); None when there is
+        no section.
+
+    Returns
+    -------
+    Multipliers
+        The eigenvalues, the largest modulus on the section, its interval, and why it is
+        undetermined (empty when it is not).
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     scaled_normal = None if normal is None else np.asarray(normal, dtype=float) * np.asarray(unit, dtype=float)
     values, normal_value = _section_eigenvalues(estimate.scaled, scaled_normal)
@@ -498,7 +699,22 @@ def multipliers(estimate: JacobianEstimate, unit, normal=None) -> Multipliers:
 
 def eigenvalue_spread(a: Multipliers, b: Multipliers, count: int) -> float:
     """Largest distance between the first ``count`` multipliers of two estimates, paired so that
-    the distances sum to the least (every pairing is tried: at most 6! = 720 of them)."""
+    the distances sum to the least (every pairing is tried: at most 6! = 720 of them).
+
+    Parameters
+    ----------
+    a : Multipliers
+        One estimate's multipliers.
+    b : Multipliers
+        The other's.
+    count : int
+        How many of the first multipliers to pair (at most 6).
+
+    Returns
+    -------
+    float
+        The largest distance of the best pairing.
+    """
     distance = np.abs(a.values[:count, None] - b.values[None, :count])
     rows = np.arange(count)
     best = min(itertools.permutations(range(count)), key=lambda cols: float(distance[rows, list(cols)].sum()))
@@ -506,7 +722,20 @@ def eigenvalue_spread(a: Multipliers, b: Multipliers, count: int) -> float:
 
 
 def rms_gain(matrix: np.ndarray, noise_trace: float = 0.0) -> float:
-    """‖M‖_F / √n without an estimate's own noise: √(max(0, ‖M̂‖_F² − Σ var(M̂ entries)) / n)."""
+    """‖M‖_F / √n without an estimate's own noise: √(max(0, ‖M̂‖_F² − Σ var(M̂ entries)) / n).
+
+    Parameters
+    ----------
+    matrix : ndarray, shape (n_out, n)
+        An estimate M̂.
+    noise_trace : float, optional
+        Σ var(M̂ entries), removed from ‖M̂‖_F².
+
+    Returns
+    -------
+    float
+        The RMS gain, n the number of columns.
+    """
     return float(np.sqrt(max(0.0, float(np.sum(matrix**2)) - noise_trace) / matrix.shape[1]))
 
 
@@ -521,6 +750,36 @@ def decay_check(
     as ‖A‖^{2(k−1)} times that and is left in); observed: of B_k, its noise removed. Their
     uncertainties are standard deviations: the jackknife's over the fit's sub-ensembles
     (predicted) and a bootstrap's over the members (observed).
+
+    Parameters
+    ----------
+    walk : callable
+        ``walk(starts, n_steps) -> (members, n_steps, n)``, NaN after a fall.
+    x : array_like, shape (n,)
+        The fixed point x*.
+    unit : array_like, shape (n,)
+        The scaled units of the fit.
+    fit : JacobianEstimate
+        The least-squares estimate A.
+    max_modulus : float
+        λ_max of the fit.
+    rng : numpy.random.Generator
+        Draws the ensemble and the bootstrap.
+    members : int
+        Starts of the ensemble.
+    n_steps : int, optional
+        Steps K to compare.
+    dither : float, optional
+        Size of the dither of each start.
+
+    Returns
+    -------
+    DecayCheck
+        Predicted and observed gains per step.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     x = np.asarray(x, dtype=float)
     unit = np.asarray(unit, dtype=float)

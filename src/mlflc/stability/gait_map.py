@@ -115,6 +115,22 @@ def section_normal(x, plant) -> np.ndarray:
 
     After an exchange the new swing foot (the old stance foot) is on the ground, so every
     post-exchange state has g = 0; for equal legs the surface is θ3 = −θ1.
+
+    Parameters
+    ----------
+    x : array_like, shape (6,)
+        A post-exchange state, rad and rad/s.
+    plant : ndarray, shape (12,)
+        Plant parameters (``P_*`` layout of :mod:`mlflc.model`).
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        ∂g/∂x: non-zero in the θ1 and θ3 entries only.
+
+    References
+    ----------
+    docs/paper-notes.md E22.
     """
     from ..model import P_L1, P_L3
 
@@ -153,10 +169,22 @@ class GaitMap:
 
     @property
     def plant(self) -> np.ndarray:
+        """The plant parameters of the experiment (``P_*`` layout of :mod:`mlflc.model`)."""
         return self.inputs.plant
 
     def run(self, tasks: list) -> list:
-        """:func:`run_starts` on every task, in order (spread over the executor's workers)."""
+        """:func:`run_starts` on every task, in order (spread over the executor's workers).
+
+        Parameters
+        ----------
+        tasks : list of (start, n_exchanges, variant)
+            As :func:`run_starts` takes them.
+
+        Returns
+        -------
+        list
+            One result of :func:`run_starts` per task, in order.
+        """
         self.runs += len(tasks)
         if self.executor is None or not tasks:
             return run_starts(self.work, tasks)
@@ -184,6 +212,26 @@ class GaitMap:
         """Walks from each start: (state_after (m, n, 6), time (m, n), status (m,), exchanges made (m,)).
 
         ``variants`` is None (the experiment as it is) or one variant per start (see :func:`run_starts`).
+
+        Parameters
+        ----------
+        starts : sequence of array_like, shape (6,)
+            States at t = 0, rad and rad/s.
+        n_exchanges : int
+            Support exchanges each walk is to make.
+        variants : sequence, optional
+            One disturbance variant per start (:func:`run_starts`).
+
+        Returns
+        -------
+        state_after : ndarray, shape (m, n_exchanges, 6)
+            The state just after each exchange, NaN past the last one made.
+        time : ndarray, shape (m, n_exchanges)
+            The exchanges' times, s.
+        status : ndarray of int8, shape (m,)
+            The :class:`mlflc.status.RunStatus` value of each walk.
+        exchanges : ndarray, shape (m,)
+            Exchanges each walk made.
         """
         starts = [np.asarray(s, dtype=float) for s in starts]
         variants = [None] * len(starts) if variants is None else list(variants)
@@ -193,16 +241,55 @@ class GaitMap:
         return states, times, np.array([r[2] for r in rows], dtype=np.int8), np.array([r[3] for r in rows])
 
     def walk(self, starts, n_steps: int) -> np.ndarray:
-        """Post-exchange states of walks of ``n_steps`` steps, NaN after a fall: (m, n_steps, 6)."""
+        """Post-exchange states of walks of ``n_steps`` steps, NaN after a fall: (m, n_steps, 6).
+
+        Parameters
+        ----------
+        starts : sequence of array_like, shape (6,)
+            States at t = 0.
+        n_steps : int
+            Steps to walk.
+
+        Returns
+        -------
+        ndarray, shape (m, n_steps, 6)
+            The state after each step.
+        """
         states, _, status, _ = self.walks(starts, n_steps)
         states[status != 0] = np.nan
         return states
 
     def step(self, starts) -> np.ndarray:
-        """The Poincaré map P on a batch of states: (m, 6), NaN rows where the step fell."""
+        """The Poincaré map P on a batch of states: (m, 6), NaN rows where the step fell.
+
+        Parameters
+        ----------
+        starts : sequence of array_like, shape (6,)
+            Post-exchange states, each the start of a step.
+
+        Returns
+        -------
+        ndarray, shape (m, 6)
+            P of each start.
+        """
         return self.walk(starts, 1)[:, 0]
 
     def survives(self, starts, n_exchanges: int, variants=None) -> np.ndarray:
-        """Whether each walk makes ``n_exchanges`` exchanges without falling, diverging or stalling."""
+        """Whether each walk makes ``n_exchanges`` exchanges without falling, diverging or stalling.
+
+        Parameters
+        ----------
+        starts : sequence of array_like, shape (6,)
+            States at t = 0.
+        n_exchanges : int
+            Exchanges each walk must make.
+        variants : sequence, optional
+            One disturbance variant per start (:func:`run_starts`).
+
+        Returns
+        -------
+        ndarray of bool, shape (m,)
+            True where the walk completed them.
+        """
         _, _, status, made = self.walks(starts, n_exchanges, variants)
         return (status == 0) & (made == n_exchanges)
