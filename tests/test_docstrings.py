@@ -89,13 +89,6 @@ PENDING = frozenset(
         "mlflc.reproduce.evaluate",
         "mlflc.reproduce.report",
         "mlflc.reproduce.runner",
-        "mlflc.sweep.axes",
-        "mlflc.sweep.executors",
-        "mlflc.sweep.query",
-        "mlflc.sweep.runner",
-        "mlflc.sweep.spec",
-        "mlflc.sweep.store",
-        "mlflc.sweep.worker",
     }
 )
 

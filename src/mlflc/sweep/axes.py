@@ -79,14 +79,27 @@ class Axis:
 
     @property
     def is_pole(self) -> bool:
+        """Whether the axis moves a pole (its key starts with ``poles.``)."""
         return self.key.startswith("poles.")
 
     @property
     def is_design(self) -> bool:
+        """Whether the axis is :data:`DESIGN_AXIS`, the paper's designs by name."""
         return self.key == DESIGN_AXIS
 
     def python(self, value):
-        """A stored value as the Python value an experiment file would hold."""
+        """A stored value as the Python value an experiment file would hold.
+
+        Parameters
+        ----------
+        value : object
+            A value as the sweep file stores it.
+
+        Returns
+        -------
+        str, int or float
+            Text for a text axis, an int for an integer one, else a float.
+        """
         if self.text:
             return str(value)
         return round(float(value)) if self.integer else float(value)
@@ -118,6 +131,20 @@ def apply_assignment(data: dict, assignment, where: str) -> None:
 
     A ``paper_design`` value (a name of :data:`mlflc.paper.DESIGNS`) sets the poles first, whatever
     the order of the keys.
+
+    Parameters
+    ----------
+    data : dict
+        Raw experiment data, changed in place.
+    assignment : sequence of (str, object)
+        Axis keys and their values.
+    where : str
+        The row, for the messages.
+
+    Raises
+    ------
+    SweepError
+        A key that cannot be set, or a pole axis on a base without that pole.
     """
     layout = None
     assignment = sorted(assignment, key=lambda item: item[0] != DESIGN_AXIS)
@@ -250,6 +277,31 @@ def _scalar(value, where: str):
 
 
 def parse_axis(key, definition, mode: str, where: str) -> Axis:
+    """One axis of a sweep spec from its key and its values or form (``linspace``, ``range``, ``uniform``…).
+
+    Parameters
+    ----------
+    key : str
+        A pole axis (``poles.real``, ``poles.real[k]``, ``poles.pairs[k].re|im``), ``paper_design``,
+        or a dotted experiment key inside one of :data:`SECTIONS`.
+    definition : object
+        A value, a list of values, or a form as text.
+    mode : str
+        ``grid`` or ``random``: the forms allowed depend on it.
+    where : str
+        The place in the spec, for the messages.
+
+    Returns
+    -------
+    Axis
+        The axis.
+
+    Raises
+    ------
+    SweepError
+        A malformed or unknown key, a whole section, no values, values mixing numbers and text, or
+        text on a pole axis.
+    """
     key = str(key).strip()
     try:
         parts = parse_key(key)
@@ -306,6 +358,24 @@ def parse_axis(key, definition, mode: str, where: str) -> Axis:
 
 
 def check_axes(axes, base: Experiment, where: str) -> None:
+    """Check that a spec's axes go together and with its base.
+
+    Parameters
+    ----------
+    axes : sequence of Axis
+        The spec's axes.
+    base : mlflc.config.Experiment
+        The base experiment.
+    where : str
+        The spec, for the messages.
+
+    Raises
+    ------
+    SweepError
+        Pole axes on a base without ``controller.poles``, two axes on the same pole, or
+        ``controller.poles`` or ``controller.scaling_factors`` swept together with pole axes or
+        ``paper_design``.
+    """
     pole_axes = [a for a in axes if a.is_pole]
     if not pole_axes and not any(a.is_design for a in axes):
         return
@@ -330,7 +400,21 @@ def check_axes(axes, base: Experiment, where: str) -> None:
 
 
 def value_at(experiment: Experiment, axis: Axis):
-    """The value a resolved experiment has for an axis (NaN or '' when it has none)."""
+    """The value a resolved experiment has for an axis (NaN or '' when it has none).
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        A resolved experiment.
+    axis : Axis
+        The axis.
+
+    Returns
+    -------
+    object
+        For ``paper_design`` the design's name, for a pole axis the pole's part, else the value at
+        the key.
+    """
     missing = "" if axis.text else math.nan
     if axis.is_design:
         poles = experiment.controller.poles
@@ -361,7 +445,20 @@ def value_at(experiment: Experiment, axis: Axis):
 
 
 def parse_set(item: str, spec_data: dict) -> None:
-    """Apply one ``--set KEY=VALUES`` to the raw spec (a grid axis, or a random one in a random sweep)."""
+    """Apply one ``--set KEY=VALUES`` to the raw spec (a grid axis, or a random one in a random sweep).
+
+    Parameters
+    ----------
+    item : str
+        ``KEY=VALUES``: a list, a value or a form such as ``linspace(-1,-0.1,10)``.
+    spec_data : dict
+        The raw spec, changed in place.
+
+    Raises
+    ------
+    SweepError
+        An item without a key or values, or values that are not valid YAML.
+    """
     where = f"--set {short_repr(item)}"
     if "=" not in item:
         raise SweepError(f"{where}: expected KEY=VALUES, e.g. 'poles.real=linspace(-1,-0.1,10)'")

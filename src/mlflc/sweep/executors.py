@@ -218,7 +218,26 @@ class _DaskExecutor:
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None):
-    """A local process pool (``scheduler`` None) or a Dask executor (``tcp://HOST:PORT`` or ``local-dask``)."""
+    """A local process pool (``scheduler`` None) or a Dask executor (``tcp://HOST:PORT`` or ``local-dask``).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes (default: the cores available to this process).
+    scheduler : str, optional
+        A Dask scheduler's address ``tcp://HOST:PORT`` (or another of Dask's protocols), or ``local-
+        dask``.
+
+    Returns
+    -------
+    executor
+        The local pool or the Dask executor.
+
+    Raises
+    ------
+    SweepError
+        For a scheduler that is neither an address nor ``local-dask``.
+    """
     workers = workers or available_cores()
     if scheduler is None:
         return _LocalExecutor(workers)

@@ -19,7 +19,18 @@ from .store import STATUS_CODES, open_sweep
 
 
 def text(value) -> str:
-    """An HDF5 string value as str."""
+    """An HDF5 string value as str.
+
+    Parameters
+    ----------
+    value : bytes or str
+        A value read from HDF5.
+
+    Returns
+    -------
+    str
+        Decoded as UTF-8 if bytes.
+    """
     return value.decode() if isinstance(value, bytes) else str(value)
 
 
@@ -52,6 +63,18 @@ def _axis_column(sweep: StoredFile, key: str, n: int) -> np.ndarray:
 def read_columns(f, path) -> SweepColumns:
     """Read every column of an open sweep file (from :func:`mlflc.sweep.open_sweep`), each checked
     against the layout of :mod:`mlflc.sweep.store`.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open sweep file.
+    path : str or pathlib.Path
+        Its path, for the messages.
+
+    Returns
+    -------
+    SweepColumns
+        The columns.
 
     Raises
     ------
@@ -88,6 +111,31 @@ def metric_column(sweep: SweepColumns, metric: str, source) -> tuple[np.ndarray,
     ``metric`` is a scalar metric, ``NAME[i]`` for one joint of a vector metric, or a vector
     metric's ``NAME`` for its worst joint (:func:`mlflc.metrics.select`). Values are NaN where
     a row has none (pending, failed).
+
+    Parameters
+    ----------
+    sweep : SweepColumns
+        The sweep file's columns.
+    metric : str
+        The metric, as above.
+    source : str or pathlib.Path
+        The sweep file, for the message.
+
+    Returns
+    -------
+    values : ndarray, shape (rows,)
+        The metric per design.
+    label : str
+        The metric's name, with the joint or motor of a component, or ``(worst joint)``.
+    lower_is_better : bool
+        Whether lower values rank better.
+    units : str
+        The metric's unit.
+
+    Raises
+    ------
+    SweepError
+        For an unknown metric or component.
     """
     try:
         known, index = parse_metric_key(metric)
@@ -105,7 +153,20 @@ def metric_column(sweep: SweepColumns, metric: str, source) -> tuple[np.ndarray,
 
 
 def poles_text(re_parts, im_parts) -> str:
-    """A design's poles as short text (conjugate pairs folded), "" when it has none."""
+    """A design's poles as short text (conjugate pairs folded), "" when it has none.
+
+    Parameters
+    ----------
+    re_parts : array_like, shape (5,)
+        Real parts of the design's poles (NaN when it has none).
+    im_parts : array_like, shape (5,)
+        Their imaginary parts.
+
+    Returns
+    -------
+    str
+        As :func:`mlflc.design.format_poles` writes them, 4 significant digits.
+    """
     if not np.all(np.isfinite(re_parts)):
         return ""
     return format_poles([complex(r, i) for r, i in zip(re_parts, im_parts)], digits=4)
@@ -116,6 +177,24 @@ def ranked_rows(values: np.ndarray, walked: np.ndarray, lower: bool) -> np.ndarr
 
     ``walked`` marks the rows that walked with a finite value; nothing that fell or failed is
     ranked among them, whatever its value.
+
+    Parameters
+    ----------
+    values : ndarray, shape (rows,)
+        The ranking metric per row.
+    walked : ndarray of bool, shape (rows,)
+        As above.
+    lower : bool
+        Whether lower values rank better.
+
+    Returns
+    -------
+    ndarray of int
+        Every row once, the ranked walks first (ties in file order).
+
+    References
+    ----------
+    docs/paper-notes.md E13 (a fall is never ranked among the walks).
     """
     good = np.flatnonzero(walked)
     good = good[np.argsort(values[good] if lower else -values[good], kind="stable")]
@@ -125,6 +204,15 @@ def ranked_rows(values: np.ndarray, walked: np.ndarray, lower: bool) -> np.ndarr
 def top_designs(path, k: int, by: str = RANKING_METRIC) -> list[dict]:
     """The best ``k`` designs that walked, by a metric (see :func:`metric_column`); designs that
     fell, diverged or failed are never ranked, whatever their value.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file.
+    k : int
+        How many designs at most.
+    by : str, optional
+        The ranking metric (:data:`mlflc.metrics.RANKING_METRIC` by default).
 
     Returns
     -------

@@ -74,6 +74,10 @@ class SweepSummary:
     ----------
     path : Path
         The finished file, or the ``.partial`` one when the sweep stopped early.
+    name : str
+        The sweep's name.
+    n_designs : int
+        Designs in the sweep file.
     complete : bool
         Every design has a result (the file was renamed).
     counts : dict
@@ -84,6 +88,10 @@ class SweepSummary:
         Integration steps of the designs run by this call.
     elapsed : float
         Wall time of this call, s.
+    executor : str
+        Where the designs ran (the executor's description).
+    workers : int
+        Worker processes.
     stopped : str or None
         Why ``fail_fast`` stopped the sweep.
     best : dict or None
@@ -110,9 +118,11 @@ class SweepSummary:
 
     @property
     def failed(self) -> int:
+        """Designs whose status is one of :data:`FAILED_STATUSES`, over the whole file."""
         return sum(self.counts.get(s.label, 0) for s in FAILED_STATUSES)
 
     def as_json(self) -> dict:
+        """The summary as JSON-able data (``mlflc sweep-poles --json``), elapsed time as ``elapsed_s``."""
         return {
             "file": str(self.path),
             "name": self.name,
@@ -369,5 +379,18 @@ def _run_batches(
 
 
 def batches(rows: np.ndarray, size: int) -> deque:
-    """Rows in consecutive batches of ``size``."""
+    """Rows in consecutive batches of ``size``.
+
+    Parameters
+    ----------
+    rows : ndarray
+        Row indices of the designs to run.
+    size : int
+        Rows per batch (the last may have fewer).
+
+    Returns
+    -------
+    collections.deque of ndarray
+        The batches, in order.
+    """
     return deque(rows[k : k + size] for k in range(0, len(rows), size))

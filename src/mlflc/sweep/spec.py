@@ -126,6 +126,35 @@ class SweepPlan:
 
     Rows ``0 … len(named) − 1`` are the named designs, the others the grid points (C order,
     the last axis fastest) or the random samples. Build one with :func:`load_spec`.
+
+    Attributes
+    ----------
+    name : str
+        The sweep's name (its file's).
+    description : str
+        Free text of the spec.
+    source : str
+        The spec file, for messages.
+    mode : str
+        ``grid``, ``random`` or ``designs`` (named designs only).
+    axes : list of Axis
+        The swept settings.
+    named : list of dict
+        The named designs, each with its ``name``.
+    base : mlflc.config.Experiment
+        The validated base experiment.
+    base_data : dict
+        Its raw data, that each row's experiment starts from.
+    spec : dict
+        The normalized spec, as the sweep file stores it.
+    spec_sha256 : str
+        Its hash.
+    grid_shape : tuple of int
+        Values per axis of a grid.
+    seed : int or None
+        Seed of a random sweep.
+    axis_values : dict of str to ndarray
+        Each axis's value per row.
     """
 
     name: str
@@ -144,6 +173,7 @@ class SweepPlan:
 
     @property
     def n_rows(self) -> int:
+        """Rows of the sweep: the named designs, then the grid's points or the random samples."""
         return len(self.named) + (
             int(np.prod(self.grid_shape))
             if self.mode == "grid"
@@ -153,16 +183,52 @@ class SweepPlan:
         )
 
     def assignment(self, row: int) -> list:
-        """``[(key, value), ...]`` that turn the base into the design of ``row``."""
+        """``[(key, value), ...]`` that turn the base into the design of ``row``.
+
+        Parameters
+        ----------
+        row : int
+            The row.
+
+        Returns
+        -------
+        list of (str, object)
+            Axis keys and values, or a named design's settings.
+        """
         if row < len(self.named):
             return _named_assignment(self.named[row])
         return [(a.key, a.python(self.axis_values[a.key][row])) for a in self.axes]
 
     def design_name(self, row: int) -> str:
+        """The name of the design of ``row``: a named design's own, else ``<sweep>-row<row>``.
+
+        Parameters
+        ----------
+        row : int
+            The row.
+
+        Returns
+        -------
+        str
+            The name.
+        """
         return self.named[row]["name"] if row < len(self.named) else f"{self.name}-row{row}"
 
     def experiment(self, row: int, assignment=None) -> Experiment:
-        """The validated experiment of one row (``assignment`` replaces the planned values)."""
+        """The validated experiment of one row (``assignment`` replaces the planned values).
+
+        Parameters
+        ----------
+        row : int
+            The row.
+        assignment : sequence of (str, object), optional
+            Keys and values to apply instead of the row's.
+
+        Returns
+        -------
+        mlflc.config.Experiment
+            The experiment, named :meth:`design_name`.
+        """
         data = copy.deepcopy(self.base_data)
         name = self.design_name(row)
         data["name"] = name
@@ -241,7 +307,31 @@ def load_spec(path, sets=()) -> SweepPlan:
 
 
 def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, sets=()) -> SweepPlan:
-    """Validate raw spec data into a :class:`SweepPlan` (``base_dir`` resolves a relative base path)."""
+    """Validate raw spec data into a :class:`SweepPlan` (``base_dir`` resolves a relative base path).
+
+    Parameters
+    ----------
+    data : dict
+        The spec as parsed from YAML.
+    source : str
+        The spec file, for the messages.
+    base_dir : pathlib.Path or None
+        The folder a relative ``base`` path is read from.
+    default_name : str
+        The sweep's name where the spec gives none.
+    sets : sequence of str, optional
+        ``--set KEY=VALUES`` items applied to the spec first (:func:`mlflc.sweep.axes.parse_set`).
+
+    Returns
+    -------
+    SweepPlan
+        The plan.
+
+    Raises
+    ------
+    SweepError
+        What the spec's validation refuses.
+    """
     if not isinstance(data, dict):
         raise SweepError(f"{source}: a sweep spec is a mapping with base and grid or random")
     data = copy.deepcopy(data)

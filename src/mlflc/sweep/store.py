@@ -76,13 +76,42 @@ STATUS_LEGEND = ", ".join(f"{int(s)} {s.label} ({STATUS_MEANINGS[s]})" for s in 
 
 
 def output_paths(plan: SweepPlan, out_dir) -> tuple[Path, Path]:
-    """``(<out>/<name>.h5, <out>/<name>.h5.partial)``."""
+    """``(<out>/<name>.h5, <out>/<name>.h5.partial)``.
+
+    Parameters
+    ----------
+    plan : SweepPlan
+        The sweep's plan.
+    out_dir : str or pathlib.Path
+        The output folder.
+
+    Returns
+    -------
+    final, partial : pathlib.Path
+        The finished file's path and the partial one's.
+    """
     final = Path(out_dir) / f"{plan.name}.h5"
     return final, partial_path(final)
 
 
 def open_sweep(path):
-    """Open a sweep file (finished or partial) for reading, or raise ConfigError with a clear message."""
+    """Open a sweep file (finished or partial) for reading, or raise ConfigError with a clear message.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The sweep file.
+
+    Returns
+    -------
+    h5py.File
+        The file, open for reading.
+
+    Raises
+    ------
+    SweepError
+        A missing file (saying whether a partial one exists), or one that is not a sweep file.
+    """
     import h5py
 
     path = Path(path)
@@ -162,7 +191,21 @@ def _sessions_value(sessions: list) -> np.bytes_:
 
 
 def new_session(started, label: str) -> dict:
-    """The ``sessions`` entry of a session that starts now (:func:`end_session` completes it)."""
+    """The ``sessions`` entry of a session that starts now (:func:`end_session` completes it).
+
+    Parameters
+    ----------
+    started : datetime.datetime
+        When the session started, UTC.
+    label : str
+        Where its designs run (the executor's description).
+
+    Returns
+    -------
+    dict
+        ``started_utc``, ``ended_utc`` (empty), ``executor``, ``designs_run`` (0) and
+        ``mlflc_version``.
+    """
     return {
         "started_utc": started.isoformat(),
         "ended_utc": "",
@@ -173,7 +216,19 @@ def new_session(started, label: str) -> dict:
 
 
 def create_file(path: Path, plan: SweepPlan, started, session: dict | None = None) -> None:
-    """Write a new partial sweep file with every row pending (built in memory, written atomically)."""
+    """Write a new partial sweep file with every row pending (built in memory, written atomically).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The partial file to write.
+    plan : SweepPlan
+        The sweep's plan.
+    started : datetime.datetime
+        When the sweep started, UTC.
+    session : dict, optional
+        The first session's entry (:func:`new_session`).
+    """
     import h5py
 
     text = h5py.string_dtype()
@@ -217,7 +272,13 @@ def create_file(path: Path, plan: SweepPlan, started, session: dict | None = Non
 
 
 class SweepWriter:
-    """Writes batches into an open sweep file in place, the status last: a row is done once all of it is written."""
+    """Writes batches into an open sweep file in place, the status last: a row is done once all of it is written.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The partial sweep file, open for writing.
+    """
 
     def __init__(self, f):
         import h5py
@@ -226,6 +287,14 @@ class SweepWriter:
         self._datasets = {name: f[name] for name in f if isinstance(f[name], h5py.Dataset)}
 
     def write(self, result: dict) -> None:
+        """Write one batch's result and flush, the status column last.
+
+        Parameters
+        ----------
+        result : dict
+            ``rows`` (their indices), ``columns`` (name → values per row), ``message`` and
+            ``status`` per row, as a worker returns them.
+        """
         rows = result["rows"]
         order = np.argsort(rows)
         rows = rows[order]
@@ -240,7 +309,18 @@ class SweepWriter:
 
 
 def fit_message(message: str) -> bytes:
-    """``message`` as UTF-8 in at most :data:`MESSAGE_BYTES` bytes (cut at a character, marked with …)."""
+    """``message`` as UTF-8 in at most :data:`MESSAGE_BYTES` bytes (cut at a character, marked with …).
+
+    Parameters
+    ----------
+    message : str
+        A design's message.
+
+    Returns
+    -------
+    bytes
+        The UTF-8 bytes.
+    """
     data = message.encode()
     if len(data) <= MESSAGE_BYTES:
         return data
@@ -248,7 +328,15 @@ def fit_message(message: str) -> bytes:
 
 
 def end_session(f, ran: int) -> None:
-    """Complete the running session's entry of an open partial file, in place (its room was kept)."""
+    """Complete the running session's entry of an open partial file, in place (its room was kept).
+
+    Parameters
+    ----------
+    f : h5py.File
+        The partial file, open for writing.
+    ran : int
+        Designs the session ran.
+    """
     sessions = json.loads(f.attrs["sessions"])
     sessions[-1].update(ended_utc=utc_now().isoformat(), designs_run=ran)
     value = json.dumps(sessions).encode()
@@ -257,7 +345,15 @@ def end_session(f, ran: int) -> None:
 
 
 def start_session(partial: Path, session: dict) -> None:
-    """Add ``session`` to a partial file's sessions: the file is replaced by a copy, since the attribute grows."""
+    """Add ``session`` to a partial file's sessions: the file is replaced by a copy, since the attribute grows.
+
+    Parameters
+    ----------
+    partial : pathlib.Path
+        The partial file.
+    session : dict
+        The new session's entry (:func:`new_session`).
+    """
     _rewrite_copy(partial, partial, {"sessions": lambda old: _sessions_value([*json.loads(old), session])})
 
 
@@ -265,6 +361,13 @@ def finish_file(partial: Path, final: Path) -> None:
     """Write the finished sweep file as a copy of the complete partial one, then remove the partial file.
 
     A disk that fills here leaves the partial file as it was: complete, and ``--resume`` finishes it.
+
+    Parameters
+    ----------
+    partial : pathlib.Path
+        The complete partial file.
+    final : pathlib.Path
+        The finished file to write.
     """
     _rewrite_copy(
         partial,
@@ -292,6 +395,18 @@ def _rewrite_copy(source: Path, target: Path, changes: dict) -> None:
 
 def check_resumable(partial: Path, plan: SweepPlan) -> np.ndarray:
     """The status column of an interrupted sweep, after checking that it is this plan's and consistent.
+
+    Parameters
+    ----------
+    partial : pathlib.Path
+        The partial file.
+    plan : SweepPlan
+        The sweep's plan.
+
+    Returns
+    -------
+    ndarray
+        The stored status per row.
 
     Raises
     ------
@@ -334,7 +449,20 @@ def check_resumable(partial: Path, plan: SweepPlan) -> np.ndarray:
 
 def consistency_problems(f, plan: SweepPlan) -> list[str]:
     """What is wrong with an open sweep file made for ``plan``: missing or misshapen datasets, rows marked
-    done without their results, stored axis values that are not the plan's. Empty when nothing is."""
+    done without their results, stored axis values that are not the plan's. Empty when nothing is.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open sweep file.
+    plan : SweepPlan
+        The sweep's plan.
+
+    Returns
+    -------
+    list of str
+        One phrase per problem.
+    """
     import h5py
 
     problems = []
@@ -378,6 +506,21 @@ def _same_values(stored: np.ndarray, planned: np.ndarray) -> bool:
 
 
 def lost_result(tasks, message: str) -> dict:
+    """A batch's result when its worker was lost: every row an error with ``message``.
+
+    Parameters
+    ----------
+    tasks : sequence
+        The batch's tasks, each starting with its row.
+    message : str
+        Why the rows have no result.
+
+    Returns
+    -------
+    dict
+        ``rows``, ``status`` (:attr:`mlflc.status.RunStatus.ERROR`), ``message`` per row and no
+        ``columns``, as a worker's result has them.
+    """
     n = len(tasks)
     return {
         "rows": np.array([t[0] for t in tasks], dtype=np.int64),

@@ -35,7 +35,13 @@ PARENT_CHECK_SECONDS = 0.1
 
 
 def init_local_worker(client_pid: int) -> None:
-    """Initializer of a local worker process of the client ``client_pid``."""
+    """Initializer of a local worker process of the client ``client_pid``.
+
+    Parameters
+    ----------
+    client_pid : int
+        The process id of the client that started the pool.
+    """
     # Ctrl-C belongs to the client: it stops the sweep cleanly and the file stays resumable. A
     # forked worker inherits the client's SIGTERM handler; a worker just ends.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -50,6 +56,11 @@ def watch_client(client_pid: int) -> None:
     The initializer of every pool of workers (a sweep's, a plot's). A worker outliving its
     client would hold its memory and the client's stdout for good (``mlflc sweep-poles ... |
     cat`` would never end). The files the worker had not finished are removed first.
+
+    Parameters
+    ----------
+    client_pid : int
+        The process id of the client.
     """
     threading.Thread(target=_exit_with_client, args=(client_pid,), daemon=True, name="mlflc-client-watch").start()
 
@@ -62,11 +73,30 @@ def _exit_with_client(client_pid: int) -> None:
 
 
 def version() -> str:
+    """mlflc's version in this worker: a trivial task, submitted once per worker to start them all.
+
+    Returns
+    -------
+    str
+        ``mlflc.__version__``.
+    """
     return __version__
 
 
 def empty_columns(n: int) -> dict:
-    """NaN metric columns (and the bookkeeping ones) for ``n`` designs."""
+    """NaN metric columns (and the bookkeeping ones) for ``n`` designs.
+
+    Parameters
+    ----------
+    n : int
+        Number of designs.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Every metric of :data:`mlflc.metrics.METRICS`, ``t_end`` and the poles NaN, ``rk4_steps``
+        zero.
+    """
     columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
     columns.update(
         t_end=np.full(n, np.nan),
