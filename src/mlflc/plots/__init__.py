@@ -123,6 +123,24 @@ def figure(
 
     ``stick_interval`` (s) and ``row_length`` (m) shape ``stick``; ``phase_step`` is the step
     of ``phase``'s one-cycle view (default :func:`default_phase_step`).
+
+    Parameters
+    ----------
+    kind : str
+        A per-run kind.
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    stick_interval : float, optional
+        Time between two drawn postures of ``stick``, s.
+    row_length : float, optional
+        Walking distance per row of ``stick``, m.
+    phase_step : int, optional
+        The step of ``phase``'s one-cycle view.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     import matplotlib
 
@@ -143,7 +161,20 @@ def figure(
 
 
 def draw(kind: str, runs) -> object:
-    """The Figure of ``kind`` for ``runs``: a per-run kind of its one run, or ``compare`` of them all."""
+    """The Figure of ``kind`` for ``runs``: a per-run kind of its one run, or ``compare`` of them all.
+
+    Parameters
+    ----------
+    kind : str
+        A kind of :data:`KINDS` other than ``animate``.
+    runs : sequence of RunData
+        One run for a per-run kind, two or more for ``compare``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     import matplotlib
 
     if kind != "compare":
@@ -154,7 +185,25 @@ def draw(kind: str, runs) -> object:
 
 
 def resolve_kinds(kinds, n_runs: int) -> list[str]:
-    """Expand ``all`` and check the kinds; raise ValueError with a message for the user."""
+    """Expand ``all`` and check the kinds; raise ValueError with a message for the user.
+
+    Parameters
+    ----------
+    kinds : sequence of str
+        ``--kind`` values; empty means ``all``.
+    n_runs : int
+        Number of runs (``all`` adds ``compare`` for two or more).
+
+    Returns
+    -------
+    list of str
+        The kinds, each once, in order.
+
+    Raises
+    ------
+    ValueError
+        An unknown kind, or ``compare`` for one run.
+    """
     unknown = [k for k in kinds if k not in KINDS]
     if unknown:
         raise ValueError(f"unknown --kind {', '.join(unknown)} (choose from {', '.join(KINDS)})")
@@ -168,12 +217,38 @@ def resolve_kinds(kinds, n_runs: int) -> list[str]:
 
 
 def short_hash(*parts) -> str:
-    """First 8 hex digits of the SHA-256 of ``parts`` (paths or text), one per line."""
+    """First 8 hex digits of the SHA-256 of ``parts`` (paths or text), one per line.
+
+    Parameters
+    ----------
+    *parts
+        Paths or text.
+
+    Returns
+    -------
+    str
+        8 hex digits.
+    """
     return hashlib.sha256("\n".join(str(p) for p in parts).encode()).hexdigest()[:8]
 
 
 def output_dir(run: RunData, out: Path | None, n_runs: int) -> Path:
-    """Where the figures of ``run`` go: ``<run>/plots``, ``OUT``, or ``OUT/<run directory name>-<hash>``."""
+    """Where the figures of ``run`` go: ``<run>/plots``, ``OUT``, or ``OUT/<run directory name>-<hash>``.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    out : pathlib.Path or None
+        ``--out``.
+    n_runs : int
+        Number of runs drawn.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+    """
     if out is None:
         return run.run_dir / "plots"
     return out if n_runs == 1 else out / f"{run.label}-{short_hash(run.run_dir.resolve())}"
@@ -185,6 +260,18 @@ def shared_dir(runs, out: Path | None) -> Path:
     The common parent of the runs' parent folders is a folder none of the runs is in, so a
     run's folder never receives another run's files. The hash depends on the order of the
     runs, as the overlay's line styles do.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs.
+    out : pathlib.Path or None
+        ``--out``.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
     """
     if out is not None:
         return out
@@ -194,14 +281,39 @@ def shared_dir(runs, out: Path | None) -> Path:
 
 
 def sweep_output_dir(sweep: SweepPlot, out: Path | None, n_sweeps: int) -> Path | None:
-    """Where a sweep's plot goes: beside the file (None), ``OUT``, or ``OUT/<stem>-<hash>`` for several sweeps."""
+    """Where a sweep's plot goes: beside the file (None), ``OUT``, or ``OUT/<stem>-<hash>`` for several sweeps.
+
+    Parameters
+    ----------
+    sweep : SweepPlot
+        The sweep's plot.
+    out : pathlib.Path or None
+        ``--out``.
+    n_sweeps : int
+        Number of sweeps drawn.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The folder; None for beside the sweep file.
+    """
     if out is None or n_sweeps == 1:
         return out
     return out / f"{sweep.source.stem}-{short_hash(sweep.source.resolve())}"
 
 
 def check_options(fmt: str, dpi: int, stick_interval: float) -> None:
-    """Raise ValueError (a message for the user) for a bad ``--format``, ``--dpi`` or ``--stick-interval``."""
+    """Raise ValueError (a message for the user) for a bad ``--format``, ``--dpi`` or ``--stick-interval``.
+
+    Parameters
+    ----------
+    fmt : str
+        ``--format``.
+    dpi : int
+        ``--dpi``, 10 to 1200.
+    stick_interval : float
+        ``--stick-interval``, s, > 0.
+    """
     if fmt not in FORMATS:
         raise ValueError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if dpi < 10 or dpi > 1200:
@@ -211,7 +323,15 @@ def check_options(fmt: str, dpi: int, stick_interval: float) -> None:
 
 
 def check_runs(runs, phase_step: int | None = None) -> None:
-    """Raise ValueError for a run given twice or a ``phase_step`` that is not a step of every run."""
+    """Raise ValueError for a run given twice or a ``phase_step`` that is not a step of every run.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs.
+    phase_step : int, optional
+        ``--phase-step``, checked against each run.
+    """
     seen: dict[Path, RunData] = {}
     for run in runs:
         source = run.source.resolve()
@@ -226,6 +346,30 @@ def check_render(runs, kinds, fmt="png", dpi=150, stick_interval=DEFAULT_STICK_I
     """Check what :func:`render` is asked to draw before anything is written; returns the kinds and the movie's suffix.
 
     Raises ValueError (a message for the user) as :func:`render` does.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs.
+    kinds : sequence of str
+        ``--kind`` values.
+    fmt : str, optional
+        The image format (``png``, ``svg``, ``pdf``, …).
+    dpi : int, optional
+        Resolution of raster formats, dots per inch.
+    stick_interval : float, optional
+        ``--stick-interval``, s.
+    video : str, optional
+        The movie's format (``gif`` or ``mp4``).
+    phase_step : int, optional
+        ``--phase-step``.
+
+    Returns
+    -------
+    kinds : list of str
+        The resolved kinds (:func:`resolve_kinds`).
+    suffix : str or None
+        The movie's file suffix, None without ``animate``.
     """
     check_options(fmt, dpi, stick_interval)
     resolved = resolve_kinds(kinds, len(runs))
@@ -246,7 +390,22 @@ PNG_COMPRESS_LEVEL = 3
 
 
 def save_figure(fig, path: Path, dpi: int) -> Path:
-    """Save under a temporary name, then rename: a reader never sees a half-written image."""
+    """Save under a temporary name, then rename: a reader never sees a half-written image.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : pathlib.Path
+        The image file; its suffix gives the format.
+    dpi : int
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix[1:]
     with atomic_write(path) as tmp:

@@ -33,7 +33,18 @@ _SYMBOLS = {
 
 
 def stability_figure(data: dict):
-    """The Figure of one stability file's numbers (:func:`mlflc.stability.read_stability`)."""
+    """The Figure of one stability file's numbers (:func:`mlflc.stability.read_stability`).
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`mlflc.stability.read_stability` returns.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The multipliers in the unit circle, and the basin slice beside them if the file has one.
+    """
     from matplotlib.figure import Figure
 
     basin = data["basin"]
@@ -145,6 +156,22 @@ def _configured_offsets(config_yaml: str) -> np.ndarray:
 def plot_stability(path, out_dir: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
     """Draw a stability file into ``<out_dir>/stability.<fmt>`` (default ``<file>.plots/``).
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The stability file.
+    out_dir : pathlib.Path, optional
+        The output folder.
+    fmt : str, optional
+        The image format (``png``, ``svg``, ``pdf``, …).
+    dpi : int, optional
+        Resolution of raster formats, dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The image written.
+
     Raises
     ------
     StabilityError
@@ -156,7 +183,31 @@ def plot_stability(path, out_dir: Path | None = None, fmt: str = "png", dpi: int
 
 def write_stability_plot(data: dict, path: Path, out_dir: Path | None = None, fmt: str = "png", dpi: int = 150):
     """Draw the numbers of the stability file ``path`` (:func:`mlflc.stability.read_stability`), as
-    :func:`plot_stability` does."""
+    :func:`plot_stability` does.
+
+    Parameters
+    ----------
+    data : dict
+        The file's numbers.
+    path : pathlib.Path
+        The stability file (names the default folder and the messages).
+    out_dir : pathlib.Path, optional
+        The output folder.
+    fmt : str, optional
+        The image format (``png``, ``svg``, ``pdf``, …).
+    dpi : int, optional
+        Resolution of raster formats, dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The image written.
+
+    Raises
+    ------
+    StabilityError
+        A format matplotlib cannot write.
+    """
     import matplotlib
 
     with matplotlib.rc_context(RC):

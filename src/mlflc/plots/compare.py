@@ -25,7 +25,18 @@ FIGURE_COLUMNS = ("run", "poles", "status", "PI", *(f"rise {symbol} (s)" for sym
 
 
 def run_labels(runs) -> list[str]:
-    """Experiment names, or run directory names where two runs share an experiment name."""
+    """Experiment names, or run directory names where two runs share an experiment name.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs.
+
+    Returns
+    -------
+    list of str
+        One label per run.
+    """
     names = [r.name for r in runs]
     return names if len(set(names)) == len(names) else [r.label for r in runs]
 
@@ -36,7 +47,22 @@ def _number(value, digits: int = 4) -> str:
 
 
 def table_rows(runs) -> list[list[str]]:
-    """Table 2 per run: label, poles, status, PI (Eq. 4, E6), rise time per joint (E7, s)."""
+    """Table 2 per run: label, poles, status, PI (Eq. 4, E6), rise time per joint (E7, s).
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        The runs.
+
+    Returns
+    -------
+    list of list of str
+        One row per run, numbers as text (``—`` for NaN).
+
+    References
+    ----------
+    Tu & Lee (2004), Table 2; docs/paper-notes.md E6 and E7.
+    """
     rows = []
     for label, run in zip(run_labels(runs), runs):
         rise = np.asarray(run.metrics.get("rise_time", [np.nan] * 3), dtype=float)
@@ -53,6 +79,21 @@ def compare_figure(runs):
     Joints keep their colours; runs are told apart by line style (the paper's Fig. 6 draws
     the pole −0.2 design dash-dotted and the −1.0 design solid). Rise times are E7's
     90 % → 10 % of the initial error, "—" where a run starts on its reference.
+
+    Parameters
+    ----------
+    runs : sequence of RunData
+        Two or more runs.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    Raises
+    ------
+    ValueError
+        For fewer than two runs.
     """
     if len(runs) < 2:
         raise ValueError("compare needs two or more runs")

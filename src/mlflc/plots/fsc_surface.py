@@ -20,6 +20,20 @@ def fsc_figure(run):
     E_e + E_c = 0 (the rule diagonal U_0 of Fig. 3) and the rule centres labelled with the
     index k of the U_k they fire. Beside it, the output along the diagonal E_e = E_c, set
     against clip(E_e + E_c, −1, 1) for linear levels, from which it differs (E10).
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    References
+    ----------
+    Tu & Lee (2004), Fig. 3 and Lemma 1; docs/paper-notes.md E10.
     """
     from .. import fuzzy
 

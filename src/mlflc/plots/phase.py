@@ -48,6 +48,16 @@ def default_phase_step(run) -> int:
     (θm, T_m), so that neither the start of the run nor a speed change falls in the step
     before it. Without a settled step it is the median complete step; without a complete
     step (a run that fell before its first touchdown) step 1, up to the run's end.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    int
+        The step, from 1.
     """
     touchdowns = run.steps["time"]
     if touchdowns.size <= 1:
@@ -61,6 +71,20 @@ def default_phase_step(run) -> int:
 
 def step_window(run, step: int) -> tuple[float, float, bool]:
     """Start and end of step ``step`` (s) and whether it ended in a touchdown.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    step : int
+        The step, from 1.
+
+    Returns
+    -------
+    start, end : float
+        s; the end of an incomplete step is the run's end.
+    complete : bool
+        Whether the step ended in a touchdown.
 
     Raises
     ------
@@ -84,6 +108,18 @@ def step_indices(run, step: int) -> np.ndarray:
 
     Samples sit on the recording grid, touchdowns between two samples; a sample at
     t ≤ touchdown is still in the old support frame.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    step : int
+        The step, from 1.
+
+    Returns
+    -------
+    ndarray of int
+        Indices into the run's samples.
     """
     start, end, _complete = step_window(run, step)
     t = run.time

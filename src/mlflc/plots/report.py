@@ -154,6 +154,16 @@ def readable_config(experiment) -> str:
     The stored YAML writes every float by its shortest round-trip ``repr``, which for a
     derived value shows the rounding of the arithmetic (``I1: 0.8849971500000001`` for
     12.2 · 0.933² / 12); the exact text stays in the run's ``config.yaml``.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        The resolved experiment.
+
+    Returns
+    -------
+    str
+        The YAML text.
     """
     return yaml.dump(experiment.to_dict(), Dumper=_ReadableDumper, sort_keys=False, allow_unicode=True)
 

@@ -46,6 +46,13 @@ def check_stick_interval(run, interval: float) -> None:
     """Raise ValueError (a message for the user) when ``interval`` draws more than :data:`MAX_STICK_FIGURES` of ``run``.
 
     Checked before anything is drawn: the figures' times alone would take duration / interval floats.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    interval : float
+        ``--stick-interval``, s.
     """
     duration, figures = _count_over(run, interval)
     if figures > MAX_STICK_FIGURES:
@@ -57,7 +64,17 @@ def check_stick_interval(run, interval: float) -> None:
 
 
 def check_movie_length(run, fps: float = MOVIE_FPS, speed: float = 1.0) -> None:
-    """Raise ValueError (a message for the user) when the movie of ``run`` has more than :data:`MAX_MOVIE_FRAMES`."""
+    """Raise ValueError (a message for the user) when the movie of ``run`` has more than :data:`MAX_MOVIE_FRAMES`.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    fps : float, optional
+        Frames per second of the movie.
+    speed : float, optional
+        Simulated seconds per second of movie.
+    """
     duration, frames = _count_over(run, speed / fps)
     if frames > MAX_MOVIE_FRAMES:
         raise ValueError(
@@ -95,6 +112,16 @@ def footholds(run) -> np.ndarray:
     """World x of every foot placement, m: the initial stance foot, then one per touchdown.
 
     Touchdown k moves the stance foot by the step length (``/steps/length``), as the kernel does.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    ndarray
+        The positions, m (empty for a run without samples).
     """
     x = run.series["stance_foot"][:, 0]
     if x.size == 0:
@@ -112,6 +139,20 @@ def stick_rows(run, indices: np.ndarray, row_length: float) -> list[np.ndarray]:
 
     The number of rows is the travel over ``row_length`` rounded, so that the last row is
     never a stub of one or two figures.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    indices : ndarray of int
+        The samples drawn, in time order.
+    row_length : float
+        Hip travel per row, m.
+
+    Returns
+    -------
+    list of ndarray of int
+        The samples of each row.
     """
     if indices.size == 0:
         return [indices]
@@ -208,7 +249,22 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
 
 
 def animation_frames(time: np.ndarray, fps: float, speed: float) -> np.ndarray:
-    """Sample indices shown by the movie: one frame per 1/fps s of wall time at ``speed``× real time."""
+    """Sample indices shown by the movie: one frame per 1/fps s of wall time at ``speed``× real time.
+
+    Parameters
+    ----------
+    time : ndarray
+        The run's sample times, s.
+    fps : float
+        Frames per second of the movie.
+    speed : float
+        Simulated seconds per second of movie.
+
+    Returns
+    -------
+    ndarray of int
+        One sample index per frame.
+    """
     return stick_sample_indices(time, speed / fps)
 
 
@@ -217,6 +273,17 @@ def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0)
 
     The view follows the hip: the x axis is the distance from the hip, x − x_hip, and the
     world (ground, footholds, hip path) moves under the biped.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    speed : float, optional
+        Simulated seconds per second of movie.
+    dpi : int, optional
+        Dots per inch of the frames.
+    window_m : float, optional
+        Width of the view, m.
 
     Returns
     -------
@@ -276,6 +343,19 @@ def movie_frames(run, fps: float = MOVIE_FPS, speed: float = 1.0, dpi: int = 100
 
     The figure is :func:`movie_figure`'s; with fixed axes everything but the moving artists is
     drawn once and restored for each frame (blitting).
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    fps : float, optional
+        Frames per second of the movie.
+    speed : float, optional
+        Simulated seconds per second of movie.
+    dpi : int, optional
+        Dots per inch of the frames.
+    window_m : float, optional
+        Width of the view, m.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -392,13 +472,36 @@ def _write_mp4(frames, path: Path, fps: float) -> None:
 
 
 def ffmpeg_available() -> bool:
+    """Whether ``ffmpeg`` is on the PATH (needed for an mp4 movie).
+
+    Returns
+    -------
+    bool
+        True when it is found.
+    """
     import shutil
 
     return shutil.which("ffmpeg") is not None
 
 
 def movie_suffix(video: str) -> str:
-    """File suffix for ``--video``: ``gif`` always works; ``mp4`` needs ffmpeg on the PATH."""
+    """File suffix for ``--video``: ``gif`` always works; ``mp4`` needs ffmpeg on the PATH.
+
+    Parameters
+    ----------
+    video : str
+        ``gif`` or ``mp4``.
+
+    Returns
+    -------
+    str
+        ``.gif`` or ``.mp4``.
+
+    Raises
+    ------
+    ValueError
+        Another format, or mp4 without ffmpeg.
+    """
     if video not in ("gif", "mp4"):
         raise ValueError(f"--video must be gif or mp4, got {video!r}")
     if video == "mp4" and not ffmpeg_available():

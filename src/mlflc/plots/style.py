@@ -60,21 +60,56 @@ RC: dict[RcKeyType, Any] = {
 
 
 def new_figure(width_in: float, height_in: float):
-    """A Figure without pyplot (no global state, no display needed) with constrained layout."""
+    """A Figure without pyplot (no global state, no display needed) with constrained layout.
+
+    Parameters
+    ----------
+    width_in : float
+        Width, inches.
+    height_in : float
+        Height, inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The empty figure.
+    """
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width_in, height_in), layout="constrained")
 
 
 def format_poles(poles) -> str:
-    """Poles for a figure, conjugate pairs folded, e.g. ``−0.1794, −6±5i, 6±5i``."""
+    """Poles for a figure, conjugate pairs folded, e.g. ``−0.1794, −6±5i, 6±5i``.
+
+    Parameters
+    ----------
+    poles : sequence of complex or None
+        A design's poles; None for explicit scaling factors.
+
+    Returns
+    -------
+    str
+        The text, with true minus signs and ``i``.
+    """
     if poles is None:
         return "explicit scaling factors"
     return design.format_poles(poles).replace("-", "−").replace("j", "i")
 
 
 def run_subtitle(run) -> str:
-    """Poles, gains, actuation and run directory of a run: the second title line."""
+    """Poles, gains, actuation and run directory of a run: the second title line.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    str
+        One line, with mathtext.
+    """
     gains = ", ".join(f"{g:g}" for g in run.design["gains"])
     return (
         f"poles {format_poles(run.poles)}   ·   $G_u$ = [{gains}] N·m   ·   "
@@ -86,6 +121,15 @@ def set_title(fig, what: str, run) -> None:
     """Two title lines: what is drawn, the run and its status; then poles, gains, run directory.
 
     A run that did not complete gets its title in red, so that a fall is seen at a glance.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    what : str
+        What the figure shows.
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
     """
     color = "black" if run.status == "completed" else FAILED_STATUS_COLOR
     fig.suptitle(
@@ -103,17 +147,47 @@ def set_panel_title(ax, text: str) -> None:
 
     The title's bottom, not its baseline, is placed :data:`PANEL_TITLE_PAD` points above the
     frame, so that what hangs below the baseline (the subscript under a Σ) stays clear of them.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    text : str
+        The title.
     """
     ax.set_title(text, fontsize=9.5, pad=PANEL_TITLE_PAD, va="bottom")
 
 
 def segment_text(theta_m_deg: float, period: float) -> str:
-    """A gait-speed segment as figure text, e.g. ``θm = 35°, T_m = 1 s`` in mathtext."""
+    """A gait-speed segment as figure text, e.g. ``θm = 35°, T_m = 1 s`` in mathtext.
+
+    Parameters
+    ----------
+    theta_m_deg : float
+        θm, deg.
+    period : float
+        T_m, s.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     return rf"$\theta_m$ = {theta_m_deg:g}°, $T_m$ = {period:g} s"
 
 
 def shade_schedule(ax, run, annotate: bool) -> None:
-    """Shade every other gait-speed segment; with ``annotate``, write θm and T_m over each."""
+    """Shade every other gait-speed segment; with ``annotate``, write θm and T_m over each.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    annotate : bool
+        Write each segment's θm and T_m above the panel.
+    """
     from matplotlib.transforms import blended_transform_factory
 
     segments = run.schedule
@@ -135,6 +209,15 @@ def shade_schedule(ax, run, annotate: bool) -> None:
 
 
 def mark_touchdowns(ax, run) -> None:
+    """A vertical line at every touchdown of ``run``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    """
     for t in run.steps["time"]:
         ax.axvline(t, **TOUCHDOWN_STYLE)
 
@@ -142,7 +225,18 @@ def mark_touchdowns(ax, run) -> None:
 def change_times(run):
     """Touchdown times (s) at which a new gait segment took effect (E17): the rows whose
     ``segment`` (that of the step starting there) differs from the one before (the first
-    step runs in segment 0). Empty for files without that column."""
+    step runs in segment 0). Empty for files without that column.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    ndarray
+        The times, s.
+    """
     import numpy as np
 
     steps = run.steps
@@ -154,17 +248,47 @@ def change_times(run):
 
 
 def mark_changes(ax, run) -> None:
-    """A line at each touchdown where a speed change took effect (the shading shows when it was asked)."""
+    """A line at each touchdown where a speed change took effect (the shading shows when it was asked).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    """
     for t in change_times(run):
         ax.axvline(t, gid="speed-change", **CHANGE_STYLE)
 
 
 def color_ylabel(ax, text: str, joint: int) -> None:
+    """Label a panel's y axis in the colour of ``joint``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The panel.
+    text : str
+        The label.
+    joint : int
+        0, 1, 2 for stance leg, torso, swing leg (:data:`JOINT_COLORS`).
+    """
     ax.set_ylabel(text, color=JOINT_COLORS[joint])
 
 
 def legend_handles(entries):
-    """Proxy artists for a figure legend: (label, kind, style) with kind ``line`` or ``patch``."""
+    """Proxy artists for a figure legend: (label, kind, style) with kind ``line`` or ``patch``.
+
+    Parameters
+    ----------
+    entries : sequence of (str, str, dict)
+        Label, kind and the artist's style keywords.
+
+    Returns
+    -------
+    list of matplotlib.artist.Artist
+        A line or a patch per entry.
+    """
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -184,6 +308,20 @@ def figure_legend(fig, handles, **options):
     One row of many entries can be wider than the figure and is then cut at both edges;
     each row count is tried from one up until the legend fits. ``options`` go to
     :meth:`matplotlib.figure.Figure.legend` (a title, a font size).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    handles : list of matplotlib.artist.Artist
+        The entries (:func:`legend_handles`).
+    **options
+        Passed to :meth:`matplotlib.figure.Figure.legend`.
+
+    Returns
+    -------
+    matplotlib.legend.Legend or None
+        The legend; None without handles.
     """
     for rows in range(1, len(handles) + 1):
         legend = fig.legend(
@@ -200,7 +338,23 @@ def figure_legend(fig, handles, **options):
 
 
 def time_legend_entries(run, actual_label="actual (solid, joint colour)", desired=True):
-    """The legend shared by the time-series figures."""
+    """The legend shared by the time-series figures.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    actual_label : str, optional
+        The label of the actual values' line.
+    desired : bool, optional
+        Include the desired trajectory's entry.
+
+    Returns
+    -------
+    list of (str, str, dict)
+        Entries for :func:`legend_handles`: actual, desired, touchdown, then
+        :func:`schedule_legend_entries`.
+    """
     entries = [(actual_label, "line", {"color": "0.35", "linewidth": ACTUAL_WIDTH})]
     if desired:
         entries.append((r"desired $\theta_i^*$ (dotted)", "line", DESIRED_STYLE))
@@ -211,7 +365,18 @@ def time_legend_entries(run, actual_label="actual (solid, joint colour)", desire
 
 
 def schedule_legend_entries(run):
-    """Legend entries of the shaded schedule (when a change was asked) and of the change lines (when it took effect)."""
+    """Legend entries of the shaded schedule (when a change was asked) and of the change lines (when it took effect).
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    list of (str, str, dict)
+        Entries for :func:`legend_handles`.
+    """
     entries = []
     if len(run.schedule) > 1:
         entries.append(("alternate speed segments, as asked", "patch", {"facecolor": SEGMENT_SHADE["color"]}))

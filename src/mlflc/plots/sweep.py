@@ -53,7 +53,18 @@ _GAIN_KEY = re.compile(r"controller\.gains\[(?P<link>[0-2])\]")
 
 
 def readable_units(units: str) -> str:
-    """UDUNITS-style units as figure text: ``N*m`` → ``N·m``; ``1`` and empty stay as they are."""
+    """UDUNITS-style units as figure text: ``N*m`` → ``N·m``; ``1`` and empty stay as they are.
+
+    Parameters
+    ----------
+    units : str
+        A units attribute.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     return units.replace("*", "·")
 
 
@@ -64,6 +75,20 @@ def axis_title(key: str, long_name: str = "", units: str = "") -> str:
     numbered from 1, as a reader counts); any other axis its ``long_name`` attribute when
     it says more than the key, else the key. ``units`` is the axis dataset's attribute
     (pole axes are 1/s and gains N·m when the file does not say).
+
+    Parameters
+    ----------
+    key : str
+        The axis's key.
+    long_name : str, optional
+        The axis dataset's ``long_name`` attribute.
+    units : str, optional
+        Its ``units`` attribute.
+
+    Returns
+    -------
+    str
+        The title, units in parentheses where there are any.
     """
     from ..schema import DESIGN
 
@@ -120,6 +145,19 @@ class SweepPlot:
 def read_sweep(path: Path, metric: str | None = None) -> SweepPlot:
     """Read what a plot of ``metric`` needs from a sweep file, before anything is drawn.
 
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sweep file (finished or partial).
+    metric : str, optional
+        The metric to draw (:data:`mlflc.metrics.RANKING_METRIC` by default), as
+        :func:`mlflc.sweep.query.metric_column` reads it.
+
+    Returns
+    -------
+    SweepPlot
+        The columns, titles and the metric's values.
+
     Raises
     ------
     SweepError
@@ -159,7 +197,18 @@ def read_sweep(path: Path, metric: str | None = None) -> SweepPlot:
 
 
 def sweep_figure(plot: SweepPlot):
-    """The Figure of a :class:`SweepPlot` (heat map, scatter, line or bars; see the module docstring)."""
+    """The Figure of a :class:`SweepPlot` (heat map, scatter, line or bars; see the module docstring).
+
+    Parameters
+    ----------
+    plot : SweepPlot
+        What :func:`read_sweep` read.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     from matplotlib.figure import Figure
 
     sweep, titles = plot.sweep, plot.axis_titles
@@ -192,13 +241,32 @@ def sweep_figure(plot: SweepPlot):
 
 
 def default_sweep_plot_dir(path: Path) -> Path:
-    """``<sweep>.plots/`` next to the sweep file."""
+    """``<sweep>.plots/`` next to the sweep file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sweep file.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder, named after the file without ``.h5`` and ``.partial``.
+    """
     stem = path.name.removesuffix(".partial").removesuffix(".h5")
     return path.with_name(f"{stem}.plots")
 
 
 def check_sweep_format(fmt: str, source) -> None:
-    """Raise :class:`SweepError` unless matplotlib writes ``fmt``."""
+    """Raise :class:`SweepError` unless matplotlib writes ``fmt``.
+
+    Parameters
+    ----------
+    fmt : str
+        The image format.
+    source : str or pathlib.Path
+        The sweep file, for the message.
+    """
     from matplotlib.figure import Figure
 
     supported = Figure().canvas.get_supported_filetypes()
@@ -207,7 +275,29 @@ def check_sweep_format(fmt: str, source) -> None:
 
 
 def write_sweep_plot(plot: SweepPlot, out_dir: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
-    """Draw ``plot`` and write ``<out_dir>/<metric>.<fmt>`` (default folder :func:`default_sweep_plot_dir`)."""
+    """Draw ``plot`` and write ``<out_dir>/<metric>.<fmt>`` (default folder :func:`default_sweep_plot_dir`).
+
+    Parameters
+    ----------
+    plot : SweepPlot
+        What :func:`read_sweep` read.
+    out_dir : pathlib.Path, optional
+        The output folder.
+    fmt : str, optional
+        The image format.
+    dpi : int, optional
+        Resolution of raster formats, dots per inch.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The image written.
+
+    Raises
+    ------
+    SweepError
+        A format matplotlib cannot write.
+    """
     check_sweep_format(fmt, plot.source)
     fig = sweep_figure(plot)
     out_dir = default_sweep_plot_dir(plot.source) if out_dir is None else Path(out_dir)
@@ -327,7 +417,19 @@ LOG_SPAN = 10.0
 
 
 def is_geometric(values: np.ndarray) -> bool:
-    """Whether sorted positive values read better on a log axis (see :data:`LOG_SPAN`)."""
+    """Whether sorted positive values read better on a log axis (see :data:`LOG_SPAN`).
+
+    Parameters
+    ----------
+    values : ndarray
+        An axis's values (NaN ignored).
+
+    Returns
+    -------
+    bool
+        True for at least three distinct positive values spanning :data:`LOG_SPAN` whose logarithms
+        are more evenly spaced than they are.
+    """
     v = np.unique(values[np.isfinite(values)])
     if v.size < 3 or v[0] <= 0 or v[-1] / v[0] < LOG_SPAN:
         return False
@@ -359,6 +461,16 @@ def colour_norm(values: np.ndarray):
     three quarters of its cells between 6.5 and 12.8, the rest up to 167), so a linear scale,
     and even a logarithmic one, gives the region that matters one or two colours. Fewer than
     three distinct values get a linear scale.
+
+    Parameters
+    ----------
+    values : ndarray
+        The metric's values (NaN ignored).
+
+    Returns
+    -------
+    matplotlib.colors.Normalize
+        A BoundaryNorm at the values' quantiles, or a linear Normalize.
     """
     from matplotlib.colors import BoundaryNorm, Normalize
 

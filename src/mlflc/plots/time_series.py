@@ -62,6 +62,20 @@ def min_max_band(time: np.ndarray, values: np.ndarray, columns: int = BAND_COLUM
     however it is drawn; drawing that band directly is exact at screen resolution and far
     cheaper to render than 10⁴ zig-zag segments. Series shorter than two samples per column
     come back unchanged (minima = maxima = values).
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Sample times, s.
+    values : ndarray, shape (n,)
+        The series.
+    columns : int, optional
+        Number of columns of the band.
+
+    Returns
+    -------
+    times, minima, maxima : ndarray
+        Per column.
     """
     if time.size < 2 * columns:
         return time, values, values
@@ -70,7 +84,22 @@ def min_max_band(time: np.ndarray, values: np.ndarray, columns: int = BAND_COLUM
 
 
 def running_mean(time: np.ndarray, values: np.ndarray, window: float = MEAN_WINDOW) -> np.ndarray:
-    """Centred running mean over ``window`` seconds (shorter at the ends)."""
+    """Centred running mean over ``window`` seconds (shorter at the ends).
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Sample times, s (about evenly spaced).
+    values : ndarray, shape (n,)
+        The series.
+    window : float, optional
+        Width of the window, s.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The running mean (a copy of ``values`` for fewer than three samples).
+    """
     if time.size < 3:
         return values.copy()
     half = max(1, round(0.5 * window / float(np.median(np.diff(time)))))
@@ -112,6 +141,20 @@ def trajectories_figure(run):
     """θ1, θ2, θ3 in degrees against time: desired dotted, actual solid (Figs. 7, 9, 11, 13).
 
     Angles are in the current support frame, so θ1 and θ3 trade values at each touchdown.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    References
+    ----------
+    Tu & Lee (2004), Figs. 7, 9, 11 and 13.
     """
     fig, axes = _time_panels(run, 3)
     t = run.time
@@ -132,6 +175,20 @@ def torque_bounds(run) -> tuple[np.ndarray, np.ndarray]:
     The FSC cascade Γ is bounded by 1, so the controller output u_l = −G_l,u Γ_l is bounded
     by the saturation level G_l,u. With ``decoupled`` actuation (E5) the motors apply
     T = B⁻¹u, whose bound is |B⁻¹| G_u; with ``paper`` actuation T = u.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    control, motor : ndarray, shape (3,)
+        The bounds of u and of T, N·m.
+
+    References
+    ----------
+    docs/paper-notes.md E5.
     """
     from ..model import INPUT_MATRIX_INVERSE
 
@@ -160,6 +217,16 @@ def torques_figure(run):
 
     With ``decoupled`` actuation a second column shows the controller outputs u = B T,
     which saturate at ±G_u, beside the motor torques T, which saturate at ±|B⁻¹| G_u.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     from ..model import INPUT_MATRIX
 
@@ -201,7 +268,18 @@ def torques_figure(run):
 
 
 def surfaces_figure(run):
-    """Switching-surface values S1–S3 (Eqs. 13–15) and the tracking errors θi − θi* in degrees."""
+    """Switching-surface values S1–S3 (Eqs. 13–15) and the tracking errors θi − θi* in degrees.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     fig, axes = _time_panels(run, 3, 2, width=12.0)
     t = run.time
     error_deg = np.degrees(run.series["q"] - run.series["q_ref"])
@@ -231,7 +309,22 @@ OCCUPANCY_WINDOW = 0.1
 
 def lemma3_figure(run):
     """Lemma 3 along the run (E18): each surface's margin G_l,u − |F_l|/g_l, positive where the
-    condition holds, and the fraction of the time Γ_l spends inside its boundary layer."""
+    condition holds, and the fraction of the time Γ_l spends inside its boundary layer.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+
+    References
+    ----------
+    Tu & Lee (2004), Lemma 3 (Eq. 20); docs/paper-notes.md E18.
+    """
     fig, axes = _time_panels(run, 3, 2, width=12.0)
     data = run.stability
     if not data:
@@ -269,7 +362,20 @@ def lemma3_figure(run):
 
 def scheduled_step(run, start_time: float) -> tuple[float, float]:
     """θm (deg) and T_m (s) of the schedule segment in force at ``start_time`` (files without
-    the steps' ``segment`` column: each step keeps the segment it starts in)."""
+    the steps' ``segment`` column: each step keeps the segment it starts in).
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+    start_time : float
+        When the step starts, s.
+
+    Returns
+    -------
+    theta_m_deg, period : float
+        θm in deg, T_m in s.
+    """
     theta_m_deg, period = run.schedule[0][2], run.schedule[0][3]
     for start, _stop, theta, t_m in run.schedule:
         if start <= start_time + 1e-12:
@@ -283,6 +389,22 @@ def scheduled_steps(run) -> tuple[np.ndarray, np.ndarray]:
     A row's ``segment`` and ``transition`` describe the step that starts at its touchdown, so
     step k ran under row k − 1's (segment 0 for the first); a transition step aims at its
     segment's gait (E17). Files without those columns: :func:`scheduled_step` at each step's start.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    nominal : ndarray, shape (steps, 2)
+        θm (deg) and T_m (s) per step.
+    transition : ndarray of bool, shape (steps,)
+        Which steps were transition steps.
+
+    References
+    ----------
+    docs/paper-notes.md E17.
     """
     steps = run.steps
     n = steps["time"].size
@@ -304,7 +426,18 @@ STEPS_TIME_MARGIN = 0.02
 
 
 def steps_figure(run):
-    """Step length, step duration and hip height at each touchdown, with the scheduled values."""
+    """Step length, step duration and hip height at each touchdown, with the scheduled values.
+
+    Parameters
+    ----------
+    run : RunData
+        The run (:func:`mlflc.plots.data.load_run`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
     # Every point is a touchdown already, so no touchdown lines.
     fig, axes = _time_panels(run, 3, width=11.0, height=7.0, touchdowns=False)
     if run.time.size:
