@@ -75,10 +75,6 @@ PENDING = frozenset(
         "mlflc.cli.export",
         "mlflc.cli.run",
         "mlflc.cli.sweep",
-        "mlflc.reproduce.claims",
-        "mlflc.reproduce.evaluate",
-        "mlflc.reproduce.report",
-        "mlflc.reproduce.runner",
     }
 )
 

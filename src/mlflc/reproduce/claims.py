@@ -37,19 +37,22 @@ class _Model(BaseModel):
 class ExperimentSpec(_Model):
     """An experiment the claims need: a config of the paper's folder, with optional settings."""
 
-    config: str
-    settings: dict[str, Any] = Field(default_factory=dict, alias="set")
-    members: int | None = Field(None, ge=1, le=10_000)
+    config: str = Field(description="the config file, relative to the claims file")
+    settings: dict[str, Any] = Field(
+        default_factory=dict, alias="set", description="dotted keys and their values, applied to the config"
+    )
+    members: int | None = Field(None, ge=1, le=10_000, description="ensemble members; default the file's members")
 
 
 class Check(_Model):
     """One check of a claim: exactly one kind, its fields, and the share of members it must hold for."""
 
-    kind: str
-    fields: dict[str, Any]
-    fraction: float = Field(1.0, ge=0, le=1)
+    kind: str = Field(description="one of CHECK_KINDS")
+    fields: dict[str, Any] = Field(description="the kind's fields (the claims file's header lists them)")
+    fraction: float = Field(1.0, ge=0, le=1, description="share of the members the check must hold for")
 
     def experiments(self) -> list[str]:
+        """The experiments the check reads: its ``experiment`` and, for a comparison, ``than``."""
         names = [self.fields[k] for k in ("experiment", "than") if k in self.fields]
         return [str(n) for n in names]
 
@@ -99,13 +102,17 @@ def _range_text(what: str, low, high, unit: str = "") -> str:
 
 
 class Claim(_Model):
-    id: str = Field(pattern=r"^[a-z0-9][a-z0-9._-]*$", max_length=80)
-    where: str
-    quote: str
-    paper: str
-    checks: list[Check]
-    expected: Literal["holds", "partly", "does not", "not checkable"]
-    reason: str
+    """One claim of the paper: where it is, what the paper prints, its checks and the verdict expected today."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9._-]*$", max_length=80, description="names the claim in reports")
+    where: str = Field(description="the section, table or figure of the paper")
+    quote: str = Field(description="a short quote of the claim")
+    paper: str = Field(description="what the paper prints")
+    checks: list[Check] = Field(description="the checks; none for a claim that is not checkable")
+    expected: Literal["holds", "partly", "does not", "not checkable"] = Field(
+        description="the verdict expected today; another one makes mlflc reproduce exit 5"
+    )
+    reason: str = Field(description="why that verdict is expected")
 
     @field_validator("checks", mode="before")
     @classmethod
@@ -168,11 +175,11 @@ class FigureSpec(_Model):
     """A figure of the report: a kind of ``mlflc plot`` drawn from the representative member
     (member 0) of one experiment, or ``compare`` over several, beside the paper's caption."""
 
-    id: str = Field(pattern=r"^[a-z0-9][a-z0-9._-]*$", max_length=80)
-    kind: str
-    experiments: list[str] = Field(min_length=1)
-    paper: str
-    caption: str
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9._-]*$", max_length=80, description="names the figure in the report")
+    kind: str = Field(description="a per-run kind of mlflc plot, or compare")
+    experiments: list[str] = Field(min_length=1, description="the experiments drawn: one, or several for compare")
+    paper: str = Field(description="the paper's figure it sits beside")
+    caption: str = Field(description="the paper's caption")
 
     @model_validator(mode="after")
     def _kind(self):
@@ -189,11 +196,15 @@ class FigureSpec(_Model):
 
 
 class ClaimsFile(_Model):
-    members: int = Field(16, ge=1, le=10_000)
-    stability_members: int = Field(1200, ge=24, le=MAX_MEMBERS)
-    experiments: dict[str, ExperimentSpec]
-    claims: list[Claim] = Field(min_length=1)
-    figures: list[FigureSpec] = Field(default_factory=list)
+    """A claims file (``configs/paper/claims.yaml``): the experiments, the claims and the report's figures."""
+
+    members: int = Field(16, ge=1, le=10_000, description="ensemble members of each experiment")
+    stability_members: int = Field(
+        1200, ge=24, le=MAX_MEMBERS, description="runs of each estimate of a stability check"
+    )
+    experiments: dict[str, ExperimentSpec] = Field(description="the experiments, by the name checks use")
+    claims: list[Claim] = Field(min_length=1, description="the claims, in the report's order")
+    figures: list[FigureSpec] = Field(default_factory=list, description="the report's figures")
 
     @model_validator(mode="after")
     def _references(self):

@@ -65,6 +65,7 @@ class CheckResult:
 
     @property
     def fraction(self) -> float:
+        """The share of members the check held for."""
         return self.held / self.members
 
     @property
@@ -74,6 +75,7 @@ class CheckResult:
 
     @property
     def passed(self) -> bool:
+        """Whether that share reaches the fraction required."""
         return self.fraction >= self.required - SHARE_TOLERANCE
 
     @property
@@ -89,6 +91,7 @@ class CheckResult:
         return low >= self.required - SHARE_TOLERANCE or high < self.required - SHARE_TOLERANCE
 
     def as_json(self) -> dict:
+        """The check's result as JSON-ready data, for the report."""
         from ..metrics import json_value
 
         low, high = self.interval
@@ -108,7 +111,15 @@ class CheckResult:
 
 @dataclass
 class ClaimResult:
-    """A claim with its evaluated checks and the verdict they give."""
+    """A claim with its evaluated checks and the verdict they give.
+
+    Attributes
+    ----------
+    claim : Claim
+        The claim.
+    checks : list of CheckResult
+        Its checks, evaluated.
+    """
 
     claim: Claim
     checks: list
@@ -129,9 +140,11 @@ class ClaimResult:
 
     @property
     def as_expected(self) -> bool:
+        """Whether the verdict expected in the claims file is one the runs allow."""
         return self.claim.expected in self.verdicts
 
     def as_json(self) -> dict:
+        """The claim and its checks' results as JSON-ready data, for the report."""
         c = self.claim
         return {
             "id": c.id,
@@ -148,7 +161,22 @@ class ClaimResult:
 
 
 def spread_text(values, unit: str = "", digits: int = 4) -> str:
-    """``median [q25–q75], min–max`` of the finite values, or a note that there are none."""
+    """``median [q25–q75], min–max`` of the finite values, or a note that there are none.
+
+    Parameters
+    ----------
+    values : array_like
+        One value per member.
+    unit : str, optional
+        Their unit (``1`` and empty are left out).
+    digits : int, optional
+        Significant digits.
+
+    Returns
+    -------
+    str
+        The text; one value alone when all are equal, with how many members have none.
+    """
     v = np.asarray(values, dtype=float)
     finite = v[np.isfinite(v)]
     suffix = f" {unit}" if unit and unit != "1" else ""
@@ -166,12 +194,43 @@ def spread_text(values, unit: str = "", digits: int = 4) -> str:
 
 
 def metric_values(ensemble, key: str) -> tuple[np.ndarray, str]:
-    """A metric's value per member (a vector metric without an index: its worst component) and its unit."""
+    """A metric's value per member (a vector metric without an index: its worst component) and its unit.
+
+    Parameters
+    ----------
+    ensemble : mlflc.ensemble.EnsembleResult
+        The ensemble.
+    key : str
+        A metric, ``NAME[i]``, or a vector metric's name.
+
+    Returns
+    -------
+    values : ndarray
+        Per member.
+    unit : str
+        The metric's unit.
+    """
     metric, index = parse_metric_key(key)
     return select(ensemble.metrics[metric.name], metric, index), metric.unit
 
 
 def within(values: np.ndarray, low, high) -> np.ndarray:
+    """Which values are finite and within ``low`` and ``high`` (each None for no bound).
+
+    Parameters
+    ----------
+    values : ndarray
+        One value per member.
+    low : float or None
+        The smallest value allowed.
+    high : float or None
+        The largest value allowed.
+
+    Returns
+    -------
+    ndarray of bool
+        Per member.
+    """
     ok = np.isfinite(values)
     if low is not None:
         ok &= values >= low
@@ -185,6 +244,22 @@ def step_statistic(steps: dict, field_name: str, stat: str, window=None) -> floa
 
     ``trend`` is the least-squares slope per step; ``spread`` is max − min. NaN when the
     member has too few steps (two for a trend or spread, one otherwise).
+
+    Parameters
+    ----------
+    steps : dict of str to ndarray
+        The member's touchdown rows: ``time`` and the fields.
+    field_name : str
+        ``duration``, ``length`` or ``hip_height``.
+    stat : str
+        ``mean``, ``min``, ``max``, ``spread`` or ``trend``.
+    window : sequence of 2 float, optional
+        The touchdowns' time window, s.
+
+    Returns
+    -------
+    float
+        The statistic, in the field's unit (per step for a trend).
     """
     time = np.asarray(steps.get("time", []), dtype=float)
     values = np.asarray(steps.get(field_name, []), dtype=float)
@@ -203,7 +278,22 @@ def step_statistic(steps: dict, field_name: str, stat: str, window=None) -> floa
 
 
 def evaluate_check(check: Check, ensembles: dict, stability: dict) -> CheckResult:
-    """Evaluate one check on the experiments' ensembles (and stability results) already run."""
+    """Evaluate one check on the experiments' ensembles (and stability results) already run.
+
+    Parameters
+    ----------
+    check : Check
+        The check.
+    ensembles : dict of str to mlflc.ensemble.EnsembleResult
+        The ensembles run, by experiment name.
+    stability : dict of str to mlflc.stability.StabilityResult
+        The stability analyses, by experiment name.
+
+    Returns
+    -------
+    CheckResult
+        How many members it held for, and what they gave.
+    """
     f = check.fields
     text = check.text()
     if check.kind == "design":
@@ -294,5 +384,20 @@ def _switching_line_check(check: Check, text: str) -> CheckResult:
 
 
 def evaluate_claims(claims: list, ensembles: dict, stability: dict) -> list[ClaimResult]:
-    """Every claim's checks on the ensembles (name → EnsembleResult) and stability results (name → StabilityResult)."""
+    """Every claim's checks on the ensembles (name → EnsembleResult) and stability results (name → StabilityResult).
+
+    Parameters
+    ----------
+    claims : list of Claim
+        The claims to evaluate.
+    ensembles : dict of str to mlflc.ensemble.EnsembleResult
+        The ensembles run, by experiment name.
+    stability : dict of str to mlflc.stability.StabilityResult
+        The stability analyses, by experiment name.
+
+    Returns
+    -------
+    list of ClaimResult
+        One per claim, in order.
+    """
     return [ClaimResult(c, [evaluate_check(k, ensembles, stability) for k in c.checks]) for c in claims]

@@ -18,7 +18,20 @@ SUMMARY_METRICS = ("absolute_index", "performance_index", "rms_error_deg", "max_
 
 
 def report_json(reproduction, created: str) -> dict:
-    """The report of a :class:`~mlflc.reproduce.runner.Reproduction` as JSON-ready data."""
+    """The report of a :class:`~mlflc.reproduce.runner.Reproduction` as JSON-ready data.
+
+    Parameters
+    ----------
+    reproduction : Reproduction
+        What ``mlflc reproduce`` measured.
+    created : str
+        When, as ISO 8601 text in UTC.
+
+    Returns
+    -------
+    dict
+        The summary, the claims with their checks, the experiments and the figures.
+    """
     from ..metrics import json_value
 
     results = reproduction.results
@@ -107,7 +120,18 @@ def _check_line(check: dict) -> str:
 
 def verdict_text(verdicts: list[str]) -> str:
     """A claim's verdict as the report and ``mlflc reproduce``'s table write it: the measured one,
-    then those its undecided checks also allow (:attr:`mlflc.reproduce.ClaimResult.verdicts`)."""
+    then those its undecided checks also allow (:attr:`mlflc.reproduce.ClaimResult.verdicts`).
+
+    Parameters
+    ----------
+    verdicts : list of str
+        The measured verdict first, then those still allowed.
+
+    Returns
+    -------
+    str
+        Its mark, the verdict, and the others in parentheses.
+    """
     text = f"{VERDICT_MARKS[verdicts[0]]} {verdicts[0]}"
     if len(verdicts) > 1:
         text += f" (undecided: or {' or '.join(verdicts[1:])})"
@@ -128,7 +152,20 @@ def _summary_line(s: dict) -> str:
 
 
 def markdown(report: dict, figure_prefix: str = "") -> str:
-    """``report.md`` from the report's JSON; figures are linked as ``figure_prefix + file``."""
+    """``report.md`` from the report's JSON; figures are linked as ``figure_prefix + file``.
+
+    Parameters
+    ----------
+    report : dict
+        The report's JSON data (:func:`report_json`).
+    figure_prefix : str, optional
+        Prefix of the figures' links (their folder relative to the page).
+
+    Returns
+    -------
+    str
+        The Markdown page.
+    """
     s = report["summary"]
     lines = [
         "# Reproduction of Tu & Lee (2004) by mlflc",
@@ -221,7 +258,18 @@ code { font-size: 0.85rem; }
 
 
 def html_page(report: dict) -> str:
-    """``report.html`` from the report's JSON (figures beside their captions)."""
+    """``report.html`` from the report's JSON (figures beside their captions).
+
+    Parameters
+    ----------
+    report : dict
+        The report's JSON data (:func:`report_json`).
+
+    Returns
+    -------
+    str
+        The HTML page.
+    """
     e = html.escape
     s = report["summary"]
     rows = []
@@ -269,7 +317,22 @@ def html_page(report: dict) -> str:
 
 def write_report(report: dict, out: Path, markdown_copy: Path | None = None) -> list[Path]:
     """Write ``report.json``, ``report.md`` and ``report.html`` into ``out`` (and the markdown
-    again at ``markdown_copy``, its figure links relative to that file)."""
+    again at ``markdown_copy``, its figure links relative to that file).
+
+    Parameters
+    ----------
+    report : dict
+        The report's JSON data (:func:`report_json`).
+    out : pathlib.Path
+        The output folder.
+    markdown_copy : pathlib.Path, optional
+        A second place for the Markdown page (``--markdown``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     import json
 
     from ..storage import write_text

@@ -29,6 +29,8 @@ class Reproduction:
     ----------
     source : str
         The claims file.
+    claims : ClaimsFile
+        Its content.
     results : list of ClaimResult
     ensembles : dict of str to mlflc.ensemble.EnsembleResult
     stability : dict of str to mlflc.stability.StabilityResult
@@ -38,6 +40,8 @@ class Reproduction:
         Figure id → the drawn file (inside the output folder).
     seconds : float
         Wall time of the whole reproduction.
+    machine : dict
+        ``python`` (its version), ``platform`` and ``cores``: where it ran.
     """
 
     source: str
@@ -57,7 +61,25 @@ class Reproduction:
 
 
 def select_claims(claims: ClaimsFile, only) -> list[Claim]:
-    """The claims named by ``only`` (all when empty), in the file's order."""
+    """The claims named by ``only`` (all when empty), in the file's order.
+
+    Parameters
+    ----------
+    claims : ClaimsFile
+        The claims file.
+    only : sequence of str
+        Claim ids (``--only``); empty for all.
+
+    Returns
+    -------
+    list of Claim
+        The claims.
+
+    Raises
+    ------
+    UnknownClaim
+        An id that is not a claim of the file.
+    """
     if not only:
         return list(claims.claims)
     ids = [c.id for c in claims.claims]
@@ -68,7 +90,24 @@ def select_claims(claims: ClaimsFile, only) -> list[Claim]:
 
 
 def needed(selected: list[Claim], claims: ClaimsFile) -> tuple[list[str], list[str], list]:
-    """The experiments to run as ensembles, those to analyse for stability, and the figures to draw."""
+    """The experiments to run as ensembles, those to analyse for stability, and the figures to draw.
+
+    Parameters
+    ----------
+    selected : list of Claim
+        The claims to check.
+    claims : ClaimsFile
+        The claims file, whose figures are drawn when their experiments run.
+
+    Returns
+    -------
+    runs : list of str
+        Experiments to run as ensembles.
+    analyses : list of str
+        Experiments to analyse for stability.
+    figures : list of FigureSpec
+        Figures whose experiments all run.
+    """
     runs: list[str] = []
     analyses: list[str] = []
     for claim in selected:
