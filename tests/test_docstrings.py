@@ -19,9 +19,11 @@ What is checked, module by module (every module of the package, imported by name
 
 Two kinds of object document their parameters elsewhere, and are checked there instead:
 
-- pydantic models (the sections of an experiment file): their constructor's parameters are the
-  model's fields, documented by each field's ``Field(description=...)``, which is what the
-  config schema and the error messages show. The test asks that every field has a description.
+- pydantic models (the sections of an experiment file, the claims file): their constructor's
+  parameters are the model's fields, each documented beside its declaration by
+  ``Field(description=...)`` (what a JSON schema of the file would carry), not repeated in a
+  Parameters section that would drift from it. The test asks that every field it declares has a
+  description.
 - the command functions of ``mlflc.cli`` (those registered with typer): their parameters are
   typer options and arguments documented by their ``help=`` text, which is what ``mlflc --help``
   shows (``tests/test_cli_conventions.py`` checks that text). They need a docstring (typer's
@@ -31,8 +33,8 @@ Two kinds of object document their parameters elsewhere, and are checked there i
 Dataclasses and named tuples may document their generated constructor's parameters under
 Attributes instead of Parameters (they are the same names); the check is the same.
 
-Nothing is skipped silently: the modules listed in ``PENDING`` (being rewritten elsewhere, or not
-documented yet) are the only ones left out of the main test, and
+Nothing is skipped silently: the modules listed in ``PENDING`` (being rewritten elsewhere) are
+the only ones left out of the main test, and
 ``test_pending_modules_still_have_offenders`` fails once one of them passes, so the set shrinks
 as they are documented.
 """
@@ -54,9 +56,9 @@ from numpydoc.docscrape import FunctionDoc
 
 import mlflc
 
-# Modules whose offenders are reported by test_pending_modules_still_have_offenders instead of
-# failing test_docstrings_document_every_parameter. Remove a module once it passes (that test
-# says when).
+# Modules left out of test_docstrings_document_every_parameter while another change rewrites them
+# (documenting them here would collide with it); test_pending_modules_still_have_offenders says
+# when one passes, and it must then leave the set.
 PENDING = frozenset(
     {
         # Being rewritten by another change right now: documenting them here would collide with it.
@@ -68,13 +70,6 @@ PENDING = frozenset(
         "mlflc.runfile",
         "mlflc.simulation",
         "mlflc.stored",
-        # Not documented yet.
-        "mlflc.cli",
-        "mlflc.cli.app",
-        "mlflc.cli.check",
-        "mlflc.cli.export",
-        "mlflc.cli.run",
-        "mlflc.cli.sweep",
     }
 )
 

@@ -212,6 +212,12 @@ def leave(code) -> None:
     quarter of a second, longer than a short run itself; the command has closed its files, so
     the exit handlers and a flush of the standard streams are all that is left to do. A
     closed pipe on stdout (``mlflc ... | head``) ends the command with 1, without a traceback.
+
+    Parameters
+    ----------
+    code : int, str or None
+        The exit code; None is 0, a message is printed on stderr and exits 1 (as :class:`SystemExit`
+        takes them).
     """
     status = code if isinstance(code, int) else (0 if code is None else 1)
     if not isinstance(code, int) and code is not None:

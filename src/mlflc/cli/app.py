@@ -74,9 +74,35 @@ class Application(TyperGroup):
     """The ``mlflc`` group: its :data:`GLOBAL_FLAGS` may come after the command's name too."""
 
     def parse_args(self, ctx, args):
+        """Parse the command line with the global flags moved before the command (:func:`lift_global_flags`).
+
+        Parameters
+        ----------
+        ctx : click.Context
+            The invocation's context.
+        args : list of str
+            The arguments after ``mlflc``.
+
+        Returns
+        -------
+        list of str
+            What click's parser leaves over, as :meth:`click.Group.parse_args` returns it.
+        """
         return super().parse_args(ctx, lift_global_flags(args, self.commands))
 
     def get_params(self, ctx):
+        """The group's parameters, without typer's type names in the help (:func:`without_type_names`).
+
+        Parameters
+        ----------
+        ctx : click.Context
+            The invocation's context.
+
+        Returns
+        -------
+        list of click.Parameter
+            The parameters.
+        """
         return without_type_names(super().get_params(ctx))
 
 
@@ -85,6 +111,18 @@ def lift_global_flags(args: list[str], commands) -> list[str]:
 
     The command is the first argument that is not an option, if it is one of ``commands``; no
     command has an option of those names, so each of them after it is the global one.
+
+    Parameters
+    ----------
+    args : list of str
+        The arguments after ``mlflc``.
+    commands : collection of str
+        The names of the commands.
+
+    Returns
+    -------
+    list of str
+        The arguments, reordered.
     """
     at = next((k for k, arg in enumerate(args) if not arg.startswith("-")), None)
     if at is None or args[at] not in commands:
@@ -116,6 +154,13 @@ class Command(TyperCommand):
     value by its metavar alone (:func:`without_type_names`). It records how many of its arguments
     came after ``--``: a command of experiment files takes those as files whatever they look like
     (see :func:`split_items`).
+
+    Parameters
+    ----------
+    *args
+        Passed to typer's command.
+    **kwargs
+        Passed to typer's command.
     """
 
     def __init__(self, *args, **kwargs):
@@ -124,9 +169,35 @@ class Command(TyperCommand):
         self.epilog = unwrap(self.epilog)
 
     def get_params(self, ctx):
+        """The command's parameters, without typer's type names in the help (:func:`without_type_names`).
+
+        Parameters
+        ----------
+        ctx : click.Context
+            The invocation's context.
+
+        Returns
+        -------
+        list of click.Parameter
+            The parameters.
+        """
         return without_type_names(super().get_params(ctx))
 
     def parse_args(self, ctx, args):
+        """Parse the arguments, recording in ``ctx.meta`` how many came after ``--``.
+
+        Parameters
+        ----------
+        ctx : click.Context
+            The invocation's context.
+        args : list of str
+            The command's arguments.
+
+        Returns
+        -------
+        list of str
+            What click's parser leaves over.
+        """
         ctx.meta[AFTER_SEPARATOR] = len(args) - 1 - args.index("--") if "--" in args else 0
         return super().parse_args(ctx, args)
 
@@ -146,7 +217,18 @@ class _Option(TyperOption):
 
 
 def without_type_names(params: list) -> list:
-    """``params``, each made to leave typer's Python type names out of the help."""
+    """``params``, each made to leave typer's Python type names out of the help.
+
+    Parameters
+    ----------
+    params : list of click.Parameter
+        A command's parameters, changed in place.
+
+    Returns
+    -------
+    list of click.Parameter
+        ``params``.
+    """
     for param in params:
         if type(param) is TyperArgument:
             param.__class__ = _Argument
@@ -156,7 +238,18 @@ def without_type_names(params: list) -> list:
 
 
 def unwrap(text: str | None) -> str | None:
-    """``text`` with the line breaks inside each paragraph made spaces, except after a ``\\``."""
+    """``text`` with the line breaks inside each paragraph made spaces, except after a ``\\``.
+
+    Parameters
+    ----------
+    text : str or None
+        A help text or epilog.
+
+    Returns
+    -------
+    str or None
+        The text, dedented, one line per paragraph.
+    """
     if not text:
         return text
     paragraphs = inspect.cleandoc(text).split("\n\n")
@@ -169,6 +262,18 @@ def split_items(items: list[str], after_separator: int = 0) -> tuple[list[str], 
     An item is a path when it names an existing file or folder, is one of the last
     ``after_separator`` items (those after ``--``), has no ``=``, or has a ``/`` before its first
     ``=`` (a key never does: ``./speed=fast.yaml`` is a file); every other item is an override.
+
+    Parameters
+    ----------
+    items : list of str
+        The command's positional arguments.
+    after_separator : int, optional
+        How many of them came after ``--``.
+
+    Returns
+    -------
+    paths, overrides : list of str
+        The items, in their order.
     """
     first_after = len(items) - after_separator
     paths, overrides = [], []
@@ -186,7 +291,20 @@ class UserError(Exception):
 
 
 def fail(message: str, code: int) -> None:
-    """Print ``message`` on stderr and exit with ``code``."""
+    """Print ``message`` on stderr and exit with ``code``.
+
+    Parameters
+    ----------
+    message : str
+        The message.
+    code : int
+        The exit code (:class:`ExitCode`).
+
+    Raises
+    ------
+    typer.Exit
+        Always.
+    """
     typer.echo(message, err=True)
     raise typer.Exit(code)
 
@@ -194,6 +312,13 @@ def fail(message: str, code: int) -> None:
 def check_output_file(path, option: str) -> None:
     """Refuse, before any work, a file option (``--junit FILE``) that names a folder or whose folder
     cannot be written (that folder is created if missing).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file the option names.
+    option : str
+        The option, for the message.
 
     Raises
     ------
@@ -214,6 +339,15 @@ def executor_for(command: str, workers: int | None = None, scheduler: str | None
     or ``DASK_SCHEDULER_ADDRESS``), closed with its workers when the block ends. A bad scheduler
     address is exit 2; an unexpected error in the block (a bug, lost workers) becomes one line
     and exit 1 (``MLFLC_DEBUG=1`` shows the traceback instead).
+
+    Parameters
+    ----------
+    command : str
+        The command's name, for the messages.
+    workers : int, optional
+        Worker processes (default: the cores available).
+    scheduler : str, optional
+        A Dask scheduler's address, or ``local-dask``.
     """
     from ..config import ConfigError
     from ..sweep import make_executor
@@ -247,12 +381,31 @@ verbosity = Verbosity.NORMAL
 
 
 def says(level: Verbosity = Verbosity.NORMAL) -> bool:
-    """Whether messages of ``level`` are printed (progress, for one, is not drawn under ``--quiet``)."""
+    """Whether messages of ``level`` are printed (progress, for one, is not drawn under ``--quiet``).
+
+    Parameters
+    ----------
+    level : Verbosity, optional
+        The level of a message.
+
+    Returns
+    -------
+    bool
+        True when the verbosity is at least ``level``.
+    """
     return verbosity >= level
 
 
 def say(message, level: Verbosity = Verbosity.NORMAL) -> None:
-    """Print a message for a human (text, or a rich table) on stderr when the verbosity is at least ``level``."""
+    """Print a message for a human (text, or a rich table) on stderr when the verbosity is at least ``level``.
+
+    Parameters
+    ----------
+    message : str or rich renderable
+        What to print.
+    level : Verbosity, optional
+        The least verbosity at which it is printed.
+    """
     if not says(level):
         return
     if isinstance(message, str):
@@ -267,7 +420,15 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def print_written(paths, as_json: bool) -> None:
-    """The paths a command wrote, on stdout: one a line, or with ``--json`` one JSON list."""
+    """The paths a command wrote, on stdout: one a line, or with ``--json`` one JSON list.
+
+    Parameters
+    ----------
+    paths : iterable of pathlib.Path
+        The files written.
+    as_json : bool
+        Print one JSON list instead of lines.
+    """
     if as_json:
         typer.echo(json.dumps([str(path) for path in paths]))
     else:
@@ -280,6 +441,13 @@ def show(renderable, err: bool = False) -> None:
 
     On a terminal with rich's colours and the terminal's width; in a pipe or a file as plain lines
     that are never wrapped and carry no trailing blanks.
+
+    Parameters
+    ----------
+    renderable : rich renderable
+        What to print (a table).
+    err : bool, optional
+        Print on stderr instead of stdout.
     """
     from rich.console import Console
 
@@ -301,6 +469,16 @@ def text_table(*columns: str | tuple[str, str]):
     """A rich table in the style of every command: a header, a rule under it, no frame.
 
     ``columns`` are headers, or (header, justify) pairs.
+
+    Parameters
+    ----------
+    *columns : str or (str, str)
+        Each column's header, or its header and justification (``left``, ``right``, ``center``).
+
+    Returns
+    -------
+    rich.table.Table
+        The empty table.
     """
     from rich import box
     from rich.table import Table

@@ -62,7 +62,25 @@ def check_command(
 
 
 def lemma3_report(run: Path, summary) -> dict:
-    """Lemma 3 along one run (a :class:`mlflc.runfile.RunSummary`) as a JSON object."""
+    """Lemma 3 along one run (a :class:`mlflc.runfile.RunSummary`) as a JSON object.
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        The run's file or folder, as given.
+    summary : mlflc.runfile.RunSummary
+        What the run file holds.
+
+    Returns
+    -------
+    dict
+        The run, its status, actuation and gains, the smallest g_ℓ, and per surface the Lemma 3
+        metrics.
+
+    References
+    ----------
+    docs/paper-notes.md E18.
+    """
     from ..metrics import json_value
 
     metrics = summary.metrics
@@ -86,7 +104,24 @@ def lemma3_report(run: Path, summary) -> dict:
 
 
 def lemma3_table(run: Path, summary):
-    """Lemma 3 along one run as a titled table and a line on the smallest g_ℓ."""
+    """Lemma 3 along one run as a titled table and a line on the smallest g_ℓ.
+
+    Parameters
+    ----------
+    run : pathlib.Path
+        The run's file or folder, as given.
+    summary : mlflc.runfile.RunSummary
+        What the run file holds.
+
+    Returns
+    -------
+    rich.console.Group
+        The title, the table and the line.
+
+    References
+    ----------
+    docs/paper-notes.md E18.
+    """
     from rich.console import Group
 
     metrics, controller = summary.metrics, summary.experiment.controller

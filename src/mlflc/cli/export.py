@@ -34,7 +34,25 @@ stdout: the files written, one a line (--json: as a JSON list).
 
 
 def number_list(text: str, option: str) -> list[float]:
-    """Comma-separated numbers of an option, e.g. ``--gains 1500,1000,1500``."""
+    """Comma-separated numbers of an option, e.g. ``--gains 1500,1000,1500``.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    option : str
+        The option, for the message.
+
+    Returns
+    -------
+    list of float
+        The numbers; empty items are skipped.
+
+    Raises
+    ------
+    UserError
+        An item that is not a number.
+    """
     try:
         return [float(item) for item in text.split(",") if item.strip()]
     except ValueError:
@@ -42,7 +60,31 @@ def number_list(text: str, option: str) -> list[float]:
 
 
 def controller_from_options(poles: str, normalization, gains, labels, levels):
-    """The controller section the options describe, validated like an experiment file's."""
+    """The controller section the options describe, validated like an experiment file's.
+
+    Parameters
+    ----------
+    poles : str
+        ``--poles``, comma-separated (:func:`mlflc.design.parse_poles`).
+    normalization : float or None
+        ``--normalization``.
+    gains : str or None
+        ``--gains``, comma-separated, N·m.
+    labels : int or None
+        ``--labels``.
+    levels : str or None
+        ``--levels``, comma-separated.
+
+    Returns
+    -------
+    mlflc.config.Controller
+        The controller; options left out take the section's defaults.
+
+    Raises
+    ------
+    UserError
+        Poles that cannot be read, or what the section's validation refuses.
+    """
     from pydantic import ValidationError
 
     from .. import design
@@ -67,7 +109,25 @@ def controller_from_options(poles: str, normalization, gains, labels, levels):
 
 
 def controller_from_items(paths: list[str], overrides: list[str]):
-    """The controller section of one experiment file with dotted overrides."""
+    """The controller section of one experiment file with dotted overrides.
+
+    Parameters
+    ----------
+    paths : list of str
+        The experiment files given: exactly one.
+    overrides : list of str
+        ``KEY=VALUE`` overrides.
+
+    Returns
+    -------
+    mlflc.config.Controller
+        The file's controller section.
+
+    Raises
+    ------
+    UserError
+        Not exactly one file, or a file that does not load.
+    """
     from ..config import ConfigError, load_config
 
     if len(paths) != 1:

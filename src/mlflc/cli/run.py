@@ -52,7 +52,23 @@ mlflc validate configs/paper/ configs/varying_speed.yaml --json
 
 def experiment_files(paths: list[str]) -> list[Path]:
     """The experiment files named by ``paths``: files as given, folders as their ``*.yaml`` files
-    (but a :data:`CLAIMS_FILE`)."""
+    (but a :data:`CLAIMS_FILE`).
+
+    Parameters
+    ----------
+    paths : list of str
+        Files and folders, as given.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files, a folder's sorted by name.
+
+    Raises
+    ------
+    UserError
+        A folder without experiment files.
+    """
     files: list[Path] = []
     for item in paths:
         path = Path(item)
@@ -74,6 +90,18 @@ def link_latest(run_dir: Path, name: str) -> Path:
     The link names the newest run of the experiment ``name``; ``<out>/<name>-*`` does not match it,
     so a glob over the runs never sees a run twice.
 
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The run's directory.
+    name : str
+        The experiment's name.
+
+    Returns
+    -------
+    pathlib.Path
+        The link.
+
     Raises
     ------
     FileExistsError
@@ -90,11 +118,42 @@ def link_latest(run_dir: Path, name: str) -> Path:
 
 
 def format_vector(v) -> str:
+    """A vector as ``[a, b, c]`` to four significant digits, ``—`` for NaN.
+
+    Parameters
+    ----------
+    v : sequence of float
+        The vector.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     return "[" + ", ".join("—" if x != x else f"{x:.4g}" for x in v) + "]"
 
 
 def summary_single(run_dir: Path, name: str, status: str, reason: str, metrics: dict):
-    """The metrics of one run as a table (metric, value, unit) under a line of its outcome."""
+    """The metrics of one run as a table (metric, value, unit) under a line of its outcome.
+
+    Parameters
+    ----------
+    run_dir : pathlib.Path
+        The run's directory.
+    name : str
+        The experiment's name.
+    status : str
+        The run's status label.
+    reason : str
+        Why it ended early (empty when it did not).
+    metrics : dict
+        The run's metrics by name.
+
+    Returns
+    -------
+    rich.console.Group
+        The line and the table.
+    """
     from rich.console import Group
 
     from ..metrics import BY_NAME
@@ -107,7 +166,19 @@ def summary_single(run_dir: Path, name: str, status: str, reason: str, metrics: 
 
 
 def summary_table(rows):
-    """One row per experiment of a batch; an experiment that raised has its message as its run."""
+    """One row per experiment of a batch; an experiment that raised has its message as its run.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Per experiment its ``name`` and ``status``, then ``metrics`` and ``run_dir``, or ``message``
+        for an error.
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
     table = text_table(
         "experiment",
         "status",
@@ -139,6 +210,24 @@ def experiments_from_items(command: str, paths: list[str], overrides: list[str])
     (experiments, errors, single_file).
 
     Raises ``UserError`` when no file or folder is given or a folder holds no experiment.
+
+    Parameters
+    ----------
+    command : str
+        The command's name, for the messages.
+    paths : list of str
+        Files and folders, as given.
+    overrides : list of str
+        ``KEY=VALUE`` overrides applied to each file.
+
+    Returns
+    -------
+    experiments : list of (pathlib.Path, mlflc.config.Experiment)
+        The files that loaded.
+    errors : list of (pathlib.Path, str)
+        The files that did not, with the message.
+    single_file : bool
+        Whether one file (not a folder) was given.
     """
     from ..config import ConfigError, load_config
 
@@ -156,7 +245,27 @@ def experiments_from_items(command: str, paths: list[str], overrides: list[str])
 
 
 def experiment_from_sweep(path: Path, row: int | None, overrides: list[str]):
-    """One design of a sweep file, with dotted overrides applied on top."""
+    """One design of a sweep file, with dotted overrides applied on top.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sweep file.
+    row : int or None
+        ``--row``: the design's row.
+    overrides : list of str
+        ``KEY=VALUE`` overrides.
+
+    Returns
+    -------
+    mlflc.config.Experiment
+        The design's experiment.
+
+    Raises
+    ------
+    UserError
+        Without ``--row``.
+    """
     from ..config import experiment_from_data
     from ..sweep import experiment_from_row
 
@@ -336,7 +445,18 @@ def run_command(
 
 
 def summary_ensemble(ensemble):
-    """Median, interquartile range and min–max of the main metrics over an ensemble's members, as a table."""
+    """Median, interquartile range and min–max of the main metrics over an ensemble's members, as a table.
+
+    Parameters
+    ----------
+    ensemble : mlflc.ensemble.EnsembleResult
+        The ensemble.
+
+    Returns
+    -------
+    rich.console.Group
+        A line on how many walked, and the table.
+    """
     import numpy as np
     from rich.console import Group
 

@@ -27,7 +27,18 @@ stdout: the sweep file written (--json: the summary as JSON) or the --top table;
 
 
 def top_table(rows: list[dict]):
-    """The rows of :func:`mlflc.sweep.top_designs` as a table: rank, row, name, the axes, poles, the metric."""
+    """The rows of :func:`mlflc.sweep.top_designs` as a table: rank, row, name, the axes, poles, the metric.
+
+    Parameters
+    ----------
+    rows : list of dict
+        What :func:`mlflc.sweep.top_designs` returns (at least one row).
+
+    Returns
+    -------
+    rich.table.Table
+        The table.
+    """
     axes = list(rows[0]["axes"])
     table = text_table(
         ("rank", "right"),
