@@ -49,6 +49,7 @@ import pkgutil
 import types
 import warnings
 
+import numba
 import numba.core.dispatcher
 import pydantic
 import pytest
@@ -203,12 +204,13 @@ def parameter_problems(
     except AssertionError as error:
         return [str(error)]
     problems = []
+    section = " or ".join(sections)
     missing = [name for name in expected if name not in documented]
     if missing:
-        problems.append(f"{where}: Parameters lacks {', '.join(missing)}")
+        problems.append(f"{where}: {section} lacks {', '.join(missing)}")
     extra = [name for name in documented if name not in expected]
     if extra:
-        problems.append(f"{where}: Parameters names {', '.join(extra)}, not in the signature")
+        problems.append(f"{where}: {section} names {', '.join(extra)}, not in the signature")
     return problems
 
 
@@ -399,3 +401,36 @@ def fully_documented_example(alpha, *args, **kwargs):
 )
 def test_the_check_finds_what_is_wrong(function, expected):
     assert parameter_problems(function, function.__doc__, function.__name__) == expected
+
+
+def test_a_compiled_function_is_checked_through_its_python_function():
+    compiled = numba.njit(undocumented_example)  # not called: nothing compiles
+    assert unwrap(compiled) is undocumented_example
+
+
+@dataclasses.dataclass
+class HalfDocumentedRecord:
+    """A record.
+
+    Attributes
+    ----------
+    alpha : float
+        A number.
+    """
+
+    alpha: float
+    beta: float
+
+
+class UndescribedModel(pydantic.BaseModel):
+    """A model."""
+
+    alpha: float = pydantic.Field(description="a number")
+    beta: float = 0.0
+
+
+def test_the_check_finds_undocumented_fields_and_attributes():
+    assert class_problems(HalfDocumentedRecord, "HalfDocumentedRecord") == [
+        "HalfDocumentedRecord: Parameters or Attributes lacks beta"
+    ]
+    assert class_problems(UndescribedModel, "UndescribedModel") == ["UndescribedModel.beta: field without description"]
