@@ -166,7 +166,7 @@ def draw(kind: str, runs) -> object:
     Parameters
     ----------
     kind : str
-        A kind of :data:`KINDS` other than ``animate``.
+        A per-run kind (:data:`RUN_KINDS`) or ``compare``.
     runs : sequence of RunData
         One run for a per-run kind, two or more for ``compare``.
 
