@@ -7,7 +7,7 @@ What is checked, module by module (every module of the package, imported by name
 - a public object is one whose name does not start with ``_`` and that the module defines
   (its ``__module__`` is the module), so imported names are checked where they are defined;
 - it has a docstring;
-- every parameter of its signature, except ``self`` and ``cls``, appears in the docstring's
+- every parameter of its signature, except ``self`` and ``cls`` (``_cls``), appears in the docstring's
   Parameters section (``*args`` and ``**kwargs`` as ``*args`` and ``**kwargs``), and the section
   names no parameter that the signature lacks; a signature without parameters needs no section;
 - a numba dispatcher (a compiled function) is checked through its ``py_func``;
@@ -123,7 +123,8 @@ def signature_names(function) -> list[str] | None:
     Returns
     -------
     list of str or None
-        The names of its signature without ``self`` and ``cls``, ``*args`` and ``**kwargs``
+        The names of its signature without ``self`` and ``cls`` (``_cls`` in a named tuple's
+        constructor), ``*args`` and ``**kwargs``
         with their stars; None when the signature cannot be read (a builtin).
     """
     try:
@@ -132,7 +133,7 @@ def signature_names(function) -> list[str] | None:
         return None
     names = []
     for i, parameter in enumerate(signature.parameters.values()):
-        if i == 0 and parameter.name in ("self", "cls"):
+        if i == 0 and parameter.name in ("self", "cls", "_cls"):  # _cls: a named tuple's __new__
             continue
         if parameter.kind is inspect.Parameter.VAR_POSITIONAL:
             names.append("*" + parameter.name)
