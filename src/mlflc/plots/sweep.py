@@ -59,11 +59,6 @@ def readable_units(units: str) -> str:
     ----------
     units : str
         A units attribute.
-
-    Returns
-    -------
-    str
-        The text.
     """
     return units.replace("*", "·")
 
@@ -84,11 +79,6 @@ def axis_title(key: str, long_name: str = "", units: str = "") -> str:
         The axis dataset's ``long_name`` attribute.
     units : str, optional
         Its ``units`` attribute.
-
-    Returns
-    -------
-    str
-        The title, units in parentheses where there are any.
     """
     from ..schema import DESIGN
 
@@ -203,11 +193,6 @@ def sweep_figure(plot: SweepPlot):
     ----------
     plot : SweepPlot
         What :func:`read_sweep` read.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        The figure.
     """
     from matplotlib.figure import Figure
 
@@ -247,11 +232,6 @@ def default_sweep_plot_dir(path: Path) -> Path:
     ----------
     path : pathlib.Path
         The sweep file.
-
-    Returns
-    -------
-    pathlib.Path
-        The folder, named after the file without ``.h5`` and ``.partial``.
     """
     stem = path.name.removesuffix(".partial").removesuffix(".h5")
     return path.with_name(f"{stem}.plots")
