@@ -57,7 +57,7 @@ def test_a_stability_check_holds_for_a_stable_gait_and_not_for_an_undetermined_o
     from types import SimpleNamespace
 
     from mlflc.stability import verdict
-    from mlflc.stability.estimators import Multipliers
+    from mlflc.stability.spectrum import Multipliers
 
     stable = Multipliers(np.array([0.3, 0.0]), 0.3, (0.1, 0.5), 0j, 0.4)
     rough = dataclasses.replace(stable, undetermined="its sub-ensembles' estimates vary 9 times as much")

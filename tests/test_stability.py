@@ -18,7 +18,7 @@ from mlflc import simulation, stability
 from mlflc.config import load_config
 from mlflc.ensemble import wilson_interval
 from mlflc.stability import estimators as est
-from mlflc.stability import fixed_point, intervals
+from mlflc.stability import fixed_point, intervals, spectrum
 from mlflc.stability.search import find_threshold
 
 pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
@@ -106,8 +106,8 @@ def analyse_map(step, seed, members, chains=est.SUBENSEMBLES):
     fixed = fixed_point.find_fixed_point(step, FIXED + 0.01, rng, chains=chains)
     jacobians = est.jacobians(step, fixed, rng, members)
     return {
-        "fd": est.multipliers(jacobians.fd, jacobians.unit),
-        "fit": est.multipliers(jacobians.fit, jacobians.unit),
+        "fd": spectrum.multipliers(jacobians.fd, jacobians.unit),
+        "fit": spectrum.multipliers(jacobians.fit, jacobians.unit),
     }
 
 
@@ -129,11 +129,11 @@ def test_both_estimators_recover_the_eigenvalues_of_a_smooth_linear_map():
     np.testing.assert_allclose(unit, fixed_point.smooth_unit(fixed.x))
     for estimate in (fd, fit):
         np.testing.assert_allclose(estimate.matrix, matrix, atol=1e-6)
-        m = est.multipliers(estimate, unit)
+        m = spectrum.multipliers(estimate, unit)
         assert matched_distance(m.values, EIGENVALUES) < 1e-6
         assert m.max_modulus == pytest.approx(0.8, abs=1e-6)
         assert m.interval[0] == pytest.approx(0.8, abs=1e-6) and m.interval[1] == pytest.approx(0.8, abs=1e-6)
-    assert stability.verdict(est.multipliers(fd, unit), est.multipliers(fit, unit)) == "orbitally stable"
+    assert stability.verdict(spectrum.multipliers(fd, unit), spectrum.multipliers(fit, unit)) == "orbitally stable"
 
 
 def test_an_unstable_map_is_called_unstable():
@@ -143,7 +143,7 @@ def test_an_unstable_map_is_called_unstable():
     fixed = fixed_point.find_fixed_point(step, FIXED + 0.01, rng)  # Newton needs no stable cycle
     np.testing.assert_allclose(fixed.x, FIXED, atol=1e-10)
     jacobians = est.jacobians(step, fixed, rng, members=40)
-    fd, fit = est.multipliers(jacobians.fd, jacobians.unit), est.multipliers(jacobians.fit, jacobians.unit)
+    fd, fit = spectrum.multipliers(jacobians.fd, jacobians.unit), spectrum.multipliers(jacobians.fit, jacobians.unit)
     assert fd.max_modulus == pytest.approx(1.3, abs=1e-6)
     assert stability.verdict(fd, fit) == "unstable"
 
@@ -160,7 +160,7 @@ def test_a_rough_map_gets_the_mean_of_settled_steps_and_intervals_that_cover_the
     unit, fit, fd = jacobians.unit, jacobians.fit, jacobians.fd
     assert np.all((unit > 0.5 * noise) & (unit < 2 * noise))  # the spread of one step is the noise
     for estimate in (fit, fd):
-        m = est.multipliers(estimate, unit)
+        m = spectrum.multipliers(estimate, unit)
         assert m.interval[0] < 0.5 < m.interval[1]
     np.testing.assert_allclose(fit.residual * unit, noise, rtol=0.05)  # what the fit leaves is the noise
 
@@ -226,7 +226,7 @@ def test_the_section_normal_multiplier_is_identified_and_left_out():
     unit = fixed_point.smooth_unit(fixed)
     ensembles = [est.SubEnsemble(fixed, unit, 1.0)] * est.SUBENSEMBLES
     estimate = est.fit_jacobian(step, ensembles, unit, np.random.default_rng(4), members=40, dither=0.0)
-    m = est.multipliers(estimate, unit, normal=normal)
+    m = spectrum.multipliers(estimate, unit, normal=normal)
     assert abs(m.section_normal) < 1e-6
     # The map restricted to the plane, in coordinates (θ1, θ2, θ̇1, θ̇2, θ̇3) with θ3 = −θ1.
     embed = np.zeros((6, 5))
@@ -453,7 +453,7 @@ def test_the_multiplier_pairing_is_scipys_optimal_assignment():
 
     from scipy.optimize import linear_sum_assignment
 
-    from mlflc.stability.estimators import eigenvalue_spread
+    from mlflc.stability.spectrum import eigenvalue_spread
 
     rng = np.random.default_rng(7)
     for count in (1, 3, 6):

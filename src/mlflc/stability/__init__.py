@@ -7,11 +7,14 @@ frame; the Poincaré map P runs one step of the closed loop from such a state (E
 ``fixed_point``    any step map: its roughness, its fixed point (Newton or the mean of
                    settled steps), the scaled units (numpy only)
 ``intervals``      the jackknife's variance and Student-t interval over sub-ensembles
-``estimators``     any step map: Jacobian by finite differences and by least squares,
-                   multipliers, the decay check (numpy only)
+``estimators``     any step map: Jacobian by finite differences and by least squares
+                   (numpy only)
+``spectrum``       a Jacobian estimate's multipliers and their interval, the decay check
+                   (numpy only)
 ``search``         the largest disturbance survived: k-section on a batch predicate
 ``gait_map``       the biped's map and walks on the kernel, in this process or on an executor
 ``options``        what an analysis is asked to do, checked before anything runs
+``disturbances``   push recovery, the largest payload and touchdown force, a basin slice
 ``analysis``       :func:`analyze`: every measurement of one experiment
 ``store``          the stability file (HDF5, netCDF-readable, ``kind = "mlflc-stability"``)
 =================  ===================================================================
@@ -24,7 +27,8 @@ From Python::
     result.multipliers_fit.values, result.multipliers_fd.values
 """
 
-from .analysis import OUTCOMES, BasinResult, PushResult, StabilityResult, analyze, verdict
+from .analysis import StabilityResult, analyze, verdict
+from .disturbances import OUTCOMES, BasinResult, PushResult
 from .fixed_point import MapFailure
 from .options import BasinOptions, PushOptions, StabilityError, StabilityOptions, check_experiment, parse_basin
 from .store import KIND, is_stability_file, output_path, read_stability, write_stability

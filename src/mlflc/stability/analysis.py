@@ -17,85 +17,12 @@ import numpy as np
 
 from ..config import Experiment
 from . import estimators as est
-from .fixed_point import FixedPoint, MapFailure, Roughness, dithered, find_fixed_point
+from . import spectrum
+from .disturbances import BasinResult, PushResult, basin_slice, check_undisturbed, load_threshold, push_recovery
+from .fixed_point import FixedPoint, Roughness, find_fixed_point
 from .gait_map import GaitMap, section_normal
-from .options import COMPONENTS, BasinOptions, PushOptions, StabilityOptions, check_experiment
-from .search import Threshold, find_threshold
-
-#: Basin outcomes, as stored (int8) and drawn.
-CONVERGES, OFF_CYCLE, FALLS = 0, 1, 2
-OUTCOMES = ("converges", "off_cycle", "falls")
-#: A basin start converges when the RMS of (x − x*) / scatter over its last
-#: :data:`CONVERGED_STEPS` post-exchange states and all six components is at most
-#: :data:`CONVERGENCE_TOLERANCE`, the scatter being the walk's own (the standard deviation of
-#: the settled states of continuous walks). On the gait that RMS is about 1; over 1,500
-#: three-step windows of 200-step walks of each paper design it never exceeded 2.3. The
-#: largest single |z| is a worse test: heavy tails put it above 4 in 2 % of the gait's own
-#: windows of Fig. 9.
-CONVERGED_STEPS = 3
-CONVERGENCE_TOLERANCE = 3.0
-#: First candidate and cap of the threshold searches: impulse N·s, payload kg, touchdown force kg.
-SEARCH_START = {"push": 5.0, "payload": 5.0, "touchdown_force": 5.0}
-SEARCH_CAP = {"push": 1000.0, "payload": 1000.0, "touchdown_force": 1000.0}
-
-
-@dataclass
-class PushResult:
-    """Push recovery: thresholds forward (+x) and backward, and when the push acts.
-
-    Attributes
-    ----------
-    options : PushOptions
-        The push searched.
-    start_time : float
-        When the push starts, s from x*.
-    step_duration : float
-        Duration of the pushed step of the undisturbed walk, s.
-    forward : Threshold
-        The threshold impulse forward, N·s.
-    backward : Threshold
-        The threshold impulse backward, N·s.
-    """
-
-    options: PushOptions
-    start_time: float
-    step_duration: float
-    forward: Threshold
-    backward: Threshold
-
-
-@dataclass
-class BasinResult:
-    """A basin slice: outcome per start (``y`` rows, ``x`` columns) and the distances behind it.
-
-    ``distance`` is the RMS of (x − x*) / scatter over the last :data:`CONVERGED_STEPS` states
-    and every component, scatter being the walk's own (``StabilityResult.scatter``); NaN where
-    the walk fell or stalled. ``fixed_point_offset`` is where x* lies in the slice's offsets
-    (deg, deg/s).
-
-    Attributes
-    ----------
-    options : BasinOptions
-        The slice.
-    outcome : ndarray of int8, shape (y.count, x.count)
-        Index into :data:`OUTCOMES` per start.
-    distance : ndarray, shape (y.count, x.count)
-        As above.
-    exchanges : ndarray, shape (y.count, x.count)
-        Exchanges each walk made.
-    fixed_point_offset : tuple of 2 float
-        As above.
-    """
-
-    options: BasinOptions
-    outcome: np.ndarray
-    distance: np.ndarray
-    exchanges: np.ndarray
-    fixed_point_offset: tuple[float, float]
-
-    def counts(self) -> dict:
-        """Starts per outcome, by the names of :data:`OUTCOMES`."""
-        return {name: int(np.count_nonzero(self.outcome == k)) for k, name in enumerate(OUTCOMES)}
+from .options import COMPONENTS, StabilityOptions, check_experiment
+from .search import Threshold
 
 
 @dataclass
@@ -119,13 +46,13 @@ class StabilityResult:
         the phase of the zero-order hold at a step's start matters (E22).
     fd, fit : estimators.JacobianEstimate
         Finite differences and least squares.
-    multipliers_fd, multipliers_fit : estimators.Multipliers
+    multipliers_fd, multipliers_fit : spectrum.Multipliers
     spread : dict
         ``max_modulus`` (|difference of the two largest moduli|), ``eigenvalues`` (largest
         distance of the paired section multipliers), ``matrix`` (‖J_fd − J_fit‖_F / ‖J_fit‖_F, scaled).
     verdict : str
         ``orbitally stable``, ``unstable``, ``undecided`` or ``undetermined`` (see :func:`verdict`).
-    decay : estimators.DecayCheck
+    decay : spectrum.DecayCheck
     normal : ndarray (6,)
         Gradient of the section's defining function at x*.
     push : PushResult or None
@@ -147,11 +74,11 @@ class StabilityResult:
     scatter: np.ndarray
     fd: est.JacobianEstimate
     fit: est.JacobianEstimate
-    multipliers_fd: est.Multipliers
-    multipliers_fit: est.Multipliers
+    multipliers_fd: spectrum.Multipliers
+    multipliers_fit: spectrum.Multipliers
     spread: dict
     verdict: str
-    decay: est.DecayCheck
+    decay: spectrum.DecayCheck
     normal: np.ndarray
     push: PushResult | None = None
     payload: Threshold | None = None
@@ -251,7 +178,7 @@ class StabilityResult:
                 "non_monotone": t.non_monotone,
             }
 
-        def multiplier_json(m: est.Multipliers):
+        def multiplier_json(m: spectrum.Multipliers):
             return {
                 "values": complex_list(m.values),
                 "modulus": [float(abs(v)) for v in m.values],
@@ -391,19 +318,19 @@ def threshold_text(t: Threshold, unit: str) -> str:
     return f"{t.survived:.3g} {unit} (fails at {t.failed:.3g}, tolerance {t.tolerance:g}{odd})"
 
 
-def verdict(fd: est.Multipliers, fit: est.Multipliers) -> str:
+def verdict(fd: spectrum.Multipliers, fit: spectrum.Multipliers) -> str:
     """The verdict on the largest multiplier modulus of both estimates.
 
     ``undetermined`` if either estimate is (the map is too rough at the probed scale for a
-    linearisation to mean something; :func:`estimators.multipliers` says why), else
+    linearisation to mean something; :func:`spectrum.multipliers` says why), else
     ``orbitally stable`` if both intervals lie below 1, ``unstable`` if both lie above,
     ``undecided`` otherwise.
 
     Parameters
     ----------
-    fd : estimators.Multipliers
+    fd : spectrum.Multipliers
         The finite differences' multipliers.
-    fit : estimators.Multipliers
+    fit : spectrum.Multipliers
         The least squares' multipliers.
 
     Returns
@@ -464,15 +391,15 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     unit, dither, fd, fit = jacobians.unit, jacobians.dither, jacobians.fd, jacobians.fit
     scatter = np.maximum(fixed.settled_spread, unit)
     normal = section_normal(x, gait.plant)
-    m_fd, m_fit = est.multipliers(fd, unit, normal), est.multipliers(fit, unit, normal)
+    m_fd, m_fit = spectrum.multipliers(fd, unit, normal), spectrum.multipliers(fit, unit, normal)
     on_section = len(COMPONENTS) - 1
     spread = {
         "max_modulus": abs(m_fd.max_modulus - m_fit.max_modulus),
-        "eigenvalues": est.eigenvalue_spread(m_fd, m_fit, on_section),
+        "eigenvalues": spectrum.eigenvalue_spread(m_fd, m_fit, on_section),
         "matrix": float(np.linalg.norm(fd.scaled - fit.scaled) / np.linalg.norm(fit.scaled)),
     }
     say(f"decay check ({options.members} walks of {options.decay_steps} steps)")
-    decay = est.decay_check(
+    decay = spectrum.decay_check(
         gait.walk, x, unit, fit, m_fit.max_modulus, rng, options.members, options.decay_steps, dither
     )
     result = StabilityResult(
@@ -492,7 +419,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
         normal=normal,
     )
     if options.push is not None or options.payload or options.touchdown_force:
-        _check_undisturbed(gait, x, options, rng, dither)
+        check_undisturbed(gait, x, options, rng, dither)
     if options.push is not None:
         say("push recovery")
         result.push = push_recovery(gait, x, options.push, options, rng, dither)
@@ -510,155 +437,3 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
     result.elapsed = time.perf_counter() - started
     result.executor = getattr(executor, "label", "this process")
     return result
-
-
-def _check_undisturbed(gait: GaitMap, x, options: StabilityOptions, rng, dither: float) -> None:
-    """The searches start from "nothing added survives": check it."""
-    steps = options.survive_steps + (options.push.step if options.push is not None else 0)
-    if not gait.survives(dithered(x, options.repeats, rng, dither), steps).all():
-        raise MapFailure(f"the undisturbed walk from the fixed point does not make {steps} steps: nothing to push")
-
-
-def push_recovery(gait: GaitMap, x, push: PushOptions, options: StabilityOptions, rng, dither: float) -> PushResult:
-    """The largest hip impulse (N·s) forward and backward the walk survives for ``survive_steps`` more steps.
-
-    The push acts at ``phase`` of step ``step`` of the undisturbed walk from x* (its timing
-    from one undisturbed run) for ``duration`` s with force impulse / duration.
-
-    Parameters
-    ----------
-    gait : GaitMap
-        The experiment's map and walks.
-    x : array_like, shape (6,)
-        The fixed point x*, rad and rad/s.
-    push : PushOptions
-        When and how long to push.
-    options : StabilityOptions
-        ``survive_steps``, ``repeats`` (dithered starts per impulse, all must survive).
-    rng : numpy.random.Generator
-        Draws the dithers.
-    dither : float
-        Size of the dither of each start (0 for a smooth map).
-
-    Returns
-    -------
-    PushResult
-        Both thresholds and the push's timing.
-
-    Raises
-    ------
-    MapFailure
-        When the undisturbed walk from x* does not reach the pushed step.
-    """
-    _, times, _, _ = gait.walks([x], push.step)
-    if not np.isfinite(times[0, -1]):
-        raise MapFailure(f"the undisturbed walk from the fixed point does not reach step {push.step}")
-    step_start = 0.0 if push.step == 1 else float(times[0, push.step - 2])
-    duration = float(times[0, push.step - 1]) - step_start
-    start = step_start + push.phase * duration
-    n_exchanges = push.step + options.survive_steps
-
-    def survives(sign):
-        def predicate(impulses):
-            variants: list = []
-            starts: list = []
-            for impulse in impulses:
-                variant = ("push", start, push.duration, sign * impulse / push.duration)
-                variants += [variant] * options.repeats
-                starts.extend(dithered(x, options.repeats, rng, dither))
-            ok = gait.survives(starts, n_exchanges, variants).reshape(len(impulses), options.repeats)
-            return ok.all(axis=1).tolist()
-
-        return predicate
-
-    thresholds = [
-        find_threshold(survives(sign), push.tolerance, SEARCH_START["push"], SEARCH_CAP["push"]) for sign in (1, -1)
-    ]
-    return PushResult(push, start, duration, thresholds[0], thresholds[1])
-
-
-def load_threshold(gait: GaitMap, x, options: StabilityOptions, kind: str, rng, dither: float) -> Threshold:
-    """The largest extra ``payload`` or ``touchdown_force`` (kg) with which the walk from x* makes ``survive_steps``.
-
-    Parameters
-    ----------
-    gait : GaitMap
-        The experiment's map and walks.
-    x : array_like, shape (6,)
-        The fixed point x*, rad and rad/s.
-    options : StabilityOptions
-        ``survive_steps``, ``repeats`` and ``load_tolerance`` (kg).
-    kind : str
-        ``payload`` or ``touchdown_force``.
-    rng : numpy.random.Generator
-        Draws the dithers.
-    dither : float
-        Size of the dither of each start (0 for a smooth map).
-
-    Returns
-    -------
-    Threshold
-        The largest mass survived and the smallest that failed, kg.
-    """
-
-    def predicate(masses):
-        variants: list = []
-        starts: list = []
-        for mass in masses:
-            variants += [(kind, mass)] * options.repeats
-            starts.extend(dithered(x, options.repeats, rng, dither))
-        ok = gait.survives(starts, options.survive_steps, variants).reshape(len(masses), options.repeats)
-        return ok.all(axis=1).tolist()
-
-    return find_threshold(predicate, options.load_tolerance, SEARCH_START[kind], SEARCH_CAP[kind])
-
-
-def basin_slice(gait: GaitMap, x, scatter, basin: BasinOptions) -> BasinResult:
-    """Walk ``basin.steps`` steps from every start of the slice and classify it (see :data:`OUTCOMES`).
-
-    A start is the experiment's own start with two of its initial offsets
-    (``simulation.initial_offset_deg[i]``, ``initial_rate_offset_deg_s[i]``) set to the grid's
-    values; the other four keep the experiment's values.
-
-    Parameters
-    ----------
-    gait : GaitMap
-        The experiment's map and walks.
-    x : array_like, shape (6,)
-        The fixed point x*, rad and rad/s.
-    scatter : ndarray, shape (6,)
-        The walk's own scatter about x*, the distances' unit.
-    basin : BasinOptions
-        The slice.
-
-    Returns
-    -------
-    BasinResult
-        The outcomes and distances.
-    """
-    sim = gait.experiment.simulation
-    configured = np.radians(np.concatenate([sim.initial_offset_deg, sim.initial_rate_offset_deg_s]))
-    reference_start = gait.start - configured
-    xs, ys = basin.x.values, basin.y.values
-    starts = []
-    for yv in ys:
-        for xv in xs:
-            offsets = configured.copy()
-            offsets[basin.x.index] = np.radians(xv)
-            offsets[basin.y.index] = np.radians(yv)
-            starts.append(reference_start + offsets)
-    states, _, status, made = gait.walks(starts, basin.steps)
-    last = states[:, -min(CONVERGED_STEPS, basin.steps) :]
-    distance = np.sqrt(np.mean(((last - x) / scatter) ** 2, axis=(1, 2)))
-    walked = (status == 0) & (made == basin.steps)
-    distance[~walked] = np.nan
-    outcome = np.where(status != 0, FALLS, np.where(walked & (distance <= CONVERGENCE_TOLERANCE), CONVERGES, OFF_CYCLE))
-    shape = (ys.size, xs.size)
-    offset = np.degrees(x - reference_start)
-    return BasinResult(
-        options=basin,
-        outcome=outcome.astype(np.int8).reshape(shape),
-        distance=distance.reshape(shape),
-        exchanges=made.reshape(shape),
-        fixed_point_offset=(float(offset[basin.x.index]), float(offset[basin.y.index])),
-    )

@@ -37,7 +37,8 @@ from .. import __version__
 from ..provenance import git_commit, package_versions
 from ..storage import PARTIAL_SUFFIX, atomic_write, file_kind, utc_stamp
 from ..stored import StoredFile
-from .analysis import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult, StabilityResult
+from .analysis import StabilityResult
+from .disturbances import CONVERGED_STEPS, CONVERGENCE_TOLERANCE, OUTCOMES, BasinResult
 from .options import COMPONENTS, StabilityError, component_offset_key
 
 #: Root attribute ``kind`` of a stability file.
