@@ -62,7 +62,6 @@ import mlflc
 # when one passes, and it must then leave the set.
 PENDING = frozenset(
     {
-        # Being rewritten by another change right now: documenting them here would collide with it.
         "mlflc.ensemble",
         "mlflc.kernel",
         "mlflc.metrics",
