@@ -144,7 +144,17 @@ VARIABLES: tuple[Variable, ...] = (
 
 
 def in_group(group: str) -> dict[str, Variable]:
-    """The variables of ``group`` (one of :data:`GROUPS`), by name, in registry order."""
+    """The variables of one group of a run file, by name, in registry order.
+
+    Parameters
+    ----------
+    group : str
+        One of :data:`GROUPS`.
+
+    Returns
+    -------
+    dict of str to Variable
+    """
     return {v.name: v for v in VARIABLES if v.group == group}
 
 
@@ -164,12 +174,44 @@ STEP_RECORDED = tuple(v for v in VARIABLES if v.source == "kernel" and v.group =
 
 
 def record_index(name: str, group: str = "") -> int:
-    """Position of the series ``name`` of ``group`` among the kernel's record buffers (:data:`RECORDED`)."""
+    """Position of a stored series among the kernel's record buffers (:data:`RECORDED`).
+
+    Parameters
+    ----------
+    name : str
+        The series' name.
+    group : str, optional
+        Its group: ``""`` (the root) or ``"stability"``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        When the kernel records no such series.
+    """
     return [(v.group, v.name) for v in RECORDED].index((group, name))
 
 
 def step_index(name: str) -> int:
-    """Position of the touchdown column ``name`` among the kernel's step buffers (:data:`STEP_RECORDED`)."""
+    """Position of a touchdown column among the kernel's step buffers (:data:`STEP_RECORDED`).
+
+    Parameters
+    ----------
+    name : str
+        The column's name in ``/steps``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        When the kernel records no such column.
+    """
     return [v.name for v in STEP_RECORDED].index(name)
 
 
@@ -211,13 +253,43 @@ class Slots:
         return tuple(self._offsets)
 
     def offset(self, name: str) -> int:
-        """First index of slot ``name``."""
+        """First index of a slot.
+
+        Parameters
+        ----------
+        name : str
+            The slot's name.
+
+        Returns
+        -------
+        int
+        """
         return self._offsets[name]
 
     def width(self, name: str) -> int:
-        """Width of slot ``name``."""
+        """Width of a slot.
+
+        Parameters
+        ----------
+        name : str
+            The slot's name.
+
+        Returns
+        -------
+        int
+        """
         return self._widths[name]
 
     def slice(self, name: str) -> slice:
-        """The indices of slot ``name``."""
+        """The indices of a slot in the array.
+
+        Parameters
+        ----------
+        name : str
+            The slot's name.
+
+        Returns
+        -------
+        slice
+        """
         return slice(self._offsets[name], self._offsets[name] + self._widths[name])
