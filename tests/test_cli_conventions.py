@@ -202,12 +202,12 @@ def option(command: str, name: str):
 
 
 def test_cli_defaults_are_those_of_the_library():
-    """The CLI starts without importing the library, so its defaults are written out: each must be the
-    library's own, as the option's default or as the value its help text names."""
+    """Each CLI default is the library's own, as the option's default or as the value its help text
+    names (the stability options read them from mlflc.stability.defaults, which the library uses too)."""
     from mlflc.reproduce.claims import ClaimsFile
     from mlflc.results import SERIES_COMPRESSION
     from mlflc.stability import BasinOptions, PushOptions, StabilityOptions
-    from mlflc.stability.options import DEFAULT_ANGLE_RANGE, DEFAULT_COUNT, DEFAULT_RATE_RANGE
+    from mlflc.stability.defaults import BASIN_ANGLE_RANGE, BASIN_COUNT, BASIN_RATE_RANGE
 
     stability = StabilityOptions()
     fields = {"load_tol": "load_tolerance"}
@@ -220,12 +220,11 @@ def test_cli_defaults_are_those_of_the_library():
         "push_duration": f"({push.duration:g})",
         "push_tol": f"({push.tolerance:g})",
         "basin_steps": f"({BasinOptions.__dataclass_fields__['steps'].default})",
-        "basin_range": f"(default ±{DEFAULT_ANGLE_RANGE[1]:g} deg, ±{DEFAULT_RATE_RANGE[1]:g} deg/s, "
-        f"{DEFAULT_COUNT} each)",
+        "basin_range": f"(default ±{BASIN_ANGLE_RANGE[1]:g} deg, ±{BASIN_RATE_RANGE[1]:g} deg/s, {BASIN_COUNT} each)",
     }
     for name, text in named.items():
         assert option("stability", name).default is None and text in option("stability", name).help, name
-    assert DEFAULT_ANGLE_RANGE[0] == -DEFAULT_ANGLE_RANGE[1] and DEFAULT_RATE_RANGE[0] == -DEFAULT_RATE_RANGE[1]
+    assert BASIN_ANGLE_RANGE[0] == -BASIN_ANGLE_RANGE[1] and BASIN_RATE_RANGE[0] == -BASIN_RATE_RANGE[1]
 
     render = inspect.signature(plots.render).parameters
     for name in ("fmt", "dpi", "stick_interval", "video"):

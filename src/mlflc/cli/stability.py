@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from ..stability import defaults
 from .app import (
     AFTER_SEPARATOR,
     MAX_WORKERS,
@@ -41,41 +42,48 @@ def stability_command(
         ..., metavar="CONFIG [KEY=VALUE]...", help="One experiment file (one gait segment), then dotted overrides."
     ),
     members: int = typer.Option(
-        1200,
+        defaults.MEMBERS,
         "--members",
         metavar="N",
         help="Perturbed starts of the least-squares fit (and runs of each other estimate).",
     ),
     fd_scale: float = typer.Option(
-        4.0, "--fd-scale", metavar="K", help="Finite-difference step, in units of the map's roughness."
+        defaults.FD_SCALE, "--fd-scale", metavar="K", help="Finite-difference step, in units of the map's roughness."
     ),
     fit_scale: float = typer.Option(
-        2.0, "--fit-scale", metavar="K", help="Std. dev. of the fit's perturbations, in roughness units."
+        defaults.FIT_SCALE, "--fit-scale", metavar="K", help="Std. dev. of the fit's perturbations, in roughness units."
     ),
     decay_steps: int = typer.Option(
-        3, "--decay-steps", metavar="N", help="Steps of the predicted-against-observed decay check."
+        defaults.DECAY_STEPS, "--decay-steps", metavar="N", help="Steps of the predicted-against-observed decay check."
     ),
     push: bool = typer.Option(False, "--push", help="Largest hip impulse survived, forward and backward (bisection)."),
     push_step: int | None = typer.Option(
-        None, "--push-step", metavar="K", help="Step pushed, 1 = the first from x* (default 1)."
+        None, "--push-step", metavar="K", help=f"Step pushed, 1 = the first from x* (default {defaults.PUSH_STEP})."
     ),
     push_phase: float | None = typer.Option(
-        None, "--push-phase", metavar="F", help="Fraction of that step when the push starts (0.5)."
+        None, "--push-phase", metavar="F", help=f"Fraction of that step when the push starts ({defaults.PUSH_PHASE:g})."
     ),
-    push_duration: float | None = typer.Option(None, "--push-duration", metavar="S", help="Push duration, s (0.05)."),
-    push_tol: float | None = typer.Option(None, "--push-tol", metavar="NS", help="Bisection tolerance, N·s (0.5)."),
+    push_duration: float | None = typer.Option(
+        None, "--push-duration", metavar="S", help=f"Push duration, s ({defaults.PUSH_DURATION:g})."
+    ),
+    push_tol: float | None = typer.Option(
+        None, "--push-tol", metavar="NS", help=f"Bisection tolerance, N·s ({defaults.PUSH_TOLERANCE:g})."
+    ),
     payload: bool = typer.Option(False, "--payload", help="Largest extra torso payload survived, kg."),
     touchdown_force: bool = typer.Option(
         False, "--touchdown-force", help="Largest extra touchdown force survived, kg·g."
     ),
     load_tol: float = typer.Option(
-        0.5, "--load-tol", metavar="KG", help="Bisection tolerance of --payload and --touchdown-force, kg."
+        defaults.LOAD_TOLERANCE,
+        "--load-tol",
+        metavar="KG",
+        help="Bisection tolerance of --payload and --touchdown-force, kg.",
     ),
     survive_steps: int = typer.Option(
-        10, "--survive-steps", metavar="N", help="Steps a disturbed walk must make to survive."
+        defaults.SURVIVE_STEPS, "--survive-steps", metavar="N", help="Steps a disturbed walk must make to survive."
     ),
     repeats: int = typer.Option(
-        3, "--repeats", metavar="N", help="Dithered starts per candidate disturbance (all must survive)."
+        defaults.REPEATS, "--repeats", metavar="N", help="Dithered starts per candidate disturbance (all must survive)."
     ),
     basin: str | None = typer.Option(
         None,
@@ -87,12 +95,13 @@ def stability_command(
         None,
         "--basin-range",
         metavar="LO:HI:N,LO:HI:N",
-        help="Offsets in deg or deg/s (default ±10 deg, ±120 deg/s, 21 each).",
+        help=f"Offsets in deg or deg/s (default ±{defaults.BASIN_ANGLE_RANGE[1]:g} deg, "
+        f"±{defaults.BASIN_RATE_RANGE[1]:g} deg/s, {defaults.BASIN_COUNT} each).",
     ),
     basin_steps: int | None = typer.Option(
-        None, "--basin-steps", metavar="N", help="Steps walked from each basin start (20)."
+        None, "--basin-steps", metavar="N", help=f"Steps walked from each basin start ({defaults.BASIN_STEPS})."
     ),
-    seed: int = typer.Option(0, "--seed", metavar="N", help="Seed of every random draw."),
+    seed: int = typer.Option(defaults.SEED, "--seed", metavar="N", help="Seed of every random draw."),
     workers: int | None = typer.Option(
         None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
     ),

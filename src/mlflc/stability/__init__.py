@@ -27,29 +27,57 @@ From Python::
     result.multipliers_fit.values, result.multipliers_fd.values
 """
 
-from .analysis import StabilityResult, analyze, verdict
-from .disturbances import OUTCOMES, BasinResult, PushResult
-from .fixed_point import MapFailure
-from .options import BasinOptions, PushOptions, StabilityError, StabilityOptions, check_experiment, parse_basin
-from .store import KIND, is_stability_file, output_path, read_stability, write_stability
+from __future__ import annotations
 
-__all__ = [
-    "KIND",
-    "OUTCOMES",
-    "BasinOptions",
-    "BasinResult",
-    "MapFailure",
-    "PushOptions",
-    "PushResult",
-    "StabilityError",
-    "StabilityOptions",
-    "StabilityResult",
-    "analyze",
-    "check_experiment",
-    "is_stability_file",
-    "output_path",
-    "parse_basin",
-    "read_stability",
-    "verdict",
-    "write_stability",
-]
+from importlib import import_module
+from typing import TYPE_CHECKING
+
+#: Where each public name is defined. The package loads a module when one of its names is first
+#: used, so that ``mlflc stability``'s options can read :mod:`.defaults` at the command line's
+#: start-up without loading numpy, the configuration models and the analysis.
+_DEFINED_IN = {
+    "KIND": "store",
+    "OUTCOMES": "disturbances",
+    "BasinOptions": "options",
+    "BasinResult": "disturbances",
+    "MapFailure": "fixed_point",
+    "PushOptions": "options",
+    "PushResult": "disturbances",
+    "StabilityError": "options",
+    "StabilityOptions": "options",
+    "StabilityResult": "analysis",
+    "analyze": "analysis",
+    "check_experiment": "options",
+    "is_stability_file": "store",
+    "output_path": "store",
+    "parse_basin": "options",
+    "read_stability": "store",
+    "verdict": "analysis",
+    "write_stability": "store",
+}
+
+__all__ = sorted(_DEFINED_IN)
+
+if TYPE_CHECKING:
+    from .analysis import StabilityResult, analyze, verdict  # noqa: F401
+    from .disturbances import OUTCOMES, BasinResult, PushResult  # noqa: F401
+    from .fixed_point import MapFailure  # noqa: F401
+    from .options import BasinOptions, PushOptions, StabilityError, StabilityOptions, check_experiment, parse_basin  # noqa: F401
+    from .store import KIND, is_stability_file, output_path, read_stability, write_stability  # noqa: F401
+
+
+def __getattr__(name: str):
+    """A public name, from the module that defines it, or a submodule, loaded on first use."""
+    if name in _DEFINED_IN:
+        value = getattr(import_module(f".{_DEFINED_IN[name]}", __name__), name)
+    else:
+        try:
+            value = import_module(f".{name}", __name__)
+        except ModuleNotFoundError:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import defaults
 from .fixed_point import (
     CHAINS,
     DITHER,
@@ -52,9 +53,9 @@ from .intervals import jackknife_variance
 #: at ±4ρ they are steady and agree with the fit for both paper designs. The fit uses 2ρ:
 #: there its residual stays near the scatter and its prediction of the decay over three
 #: steps holds; at 4ρ Fig. 9's residual grows up to tenfold and the prediction fails for
-#: Fig. 7 (README, "Gait stability").
-FD_SCALE = 4.0
-FIT_SCALE = 2.0
+#: Fig. 7 (the guide's "Gait stability"). The values are in :mod:`mlflc.stability.defaults`.
+FD_SCALE = defaults.FD_SCALE
+FIT_SCALE = defaults.FIT_SCALE
 #: Independent sub-ensembles of every Jacobian estimate, each with its own fixed-point chain:
 #: the jackknife leaves out one at a time, with K − 1 degrees of freedom; 24 keep t within 6 %
 #: of the normal quantile, and one chain of 30 steps each costs a tenth of the fit's runs.

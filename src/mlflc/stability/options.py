@@ -13,14 +13,10 @@ import numpy as np
 
 from ..config import MAX_MEMBERS, ConfigError
 from ..schema import COORDINATES
-from .estimators import FD_SCALE, FIT_SCALE
+from . import defaults
 
 #: The six state components, in the kernel's order (as in ``/steps/state_after``).
 COMPONENTS: tuple[str, ...] = tuple(str(c) for c in COORDINATES["state"])
-#: Default basin range of an angle offset (deg) and of a rate offset (deg/s), and the count.
-DEFAULT_ANGLE_RANGE = (-10.0, 10.0)
-DEFAULT_RATE_RANGE = (-120.0, 120.0)
-DEFAULT_COUNT = 21
 #: Most steps of one walk: --decay-steps, --survive-steps (after --push-step), --basin-steps.
 MAX_WALK_STEPS = 1000
 #: Most steps walked by one estimate over all its walks (--members × --decay-steps, the basin's
@@ -124,7 +120,7 @@ class BasinOptions:
 
     x: Axis
     y: Axis
-    steps: int = 20
+    steps: int = defaults.BASIN_STEPS
 
 
 @dataclass(frozen=True)
@@ -145,10 +141,10 @@ class PushOptions:
         Width of the impulse bracket at which the bisection stops, N·s.
     """
 
-    step: int = 1
-    phase: float = 0.5
-    duration: float = 0.05
-    tolerance: float = 0.5
+    step: int = defaults.PUSH_STEP
+    phase: float = defaults.PUSH_PHASE
+    duration: float = defaults.PUSH_DURATION
+    tolerance: float = defaults.PUSH_TOLERANCE
 
 
 @dataclass(frozen=True)
@@ -182,18 +178,18 @@ class StabilityOptions:
         Of every random draw (perturbations, dithers, bootstrap).
     """
 
-    members: int = 1200
-    fd_scale: float = FD_SCALE
-    fit_scale: float = FIT_SCALE
-    decay_steps: int = 3
-    survive_steps: int = 10
-    repeats: int = 3
+    members: int = defaults.MEMBERS
+    fd_scale: float = defaults.FD_SCALE
+    fit_scale: float = defaults.FIT_SCALE
+    decay_steps: int = defaults.DECAY_STEPS
+    survive_steps: int = defaults.SURVIVE_STEPS
+    repeats: int = defaults.REPEATS
     push: PushOptions | None = None
     payload: bool = False
     touchdown_force: bool = False
-    load_tolerance: float = 0.5
+    load_tolerance: float = defaults.LOAD_TOLERANCE
     basin: BasinOptions | None = None
-    seed: int = 0
+    seed: int = defaults.SEED
 
     def check(self) -> StabilityOptions:
         """Raise :class:`StabilityError` for a value out of range or work beyond the limits; returns self."""
@@ -283,7 +279,10 @@ def parse_basin(components: str, ranges: str | None = None, steps: int | None = 
     if names[0] == names[1]:
         raise StabilityError(f"stability: --basin needs two different components, got {components!r}")
     if ranges is None:
-        parts = [(*(DEFAULT_RATE_RANGE if n.endswith("_rate") else DEFAULT_ANGLE_RANGE), DEFAULT_COUNT) for n in names]
+        parts = [
+            (*(defaults.BASIN_RATE_RANGE if n.endswith("_rate") else defaults.BASIN_ANGLE_RANGE), defaults.BASIN_COUNT)
+            for n in names
+        ]
     else:
         texts = [t.strip() for t in ranges.split(",")]
         if len(texts) != 2:
