@@ -68,7 +68,6 @@ PENDING = frozenset(
         "mlflc.plots.data",
         "mlflc.results",
         "mlflc.runfile",
-        "mlflc.simulation",
         "mlflc.stored",
     }
 )

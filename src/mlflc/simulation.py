@@ -1,29 +1,10 @@
-"""Closed-loop simulation: from an experiment to the compiled kernel and back.
+"""Closed-loop simulation: from an experiment to the compiled kernel (:mod:`mlflc.kernel`) and back.
 
-The kernel (:mod:`mlflc.kernel`) runs the whole closed loop as compiled code:
-
-* the MLFLC of :mod:`mlflc.fuzzy` as a zero-order hold updated every ``control_period``
-  (default 1 ms, E9), and once more at each support exchange, when the reference restarts;
-* actuation (E5, :mod:`mlflc.control`): ``decoupled`` or ``paper``;
-* fixed-step RK4 with step ``dt`` (default 1e-4 s);
-* touchdown (E8, E12): once the stance leg has passed ``touchdown_fraction``·θm and with the
-  swing foot ahead of the stance foot, a swing foot at or below the ground ends the step;
-  the crossing is located inside the step, the legs are swapped — velocities carried over
-  (``impact: none``, as the paper) or through the rigid impact map (``rigid``) — and the
-  rest of the step is integrated in the new support frame;
-* disturbances: touchdown ground reactions on the trailing foot, joint torque pulses,
-  horizontal pushes at the hip (a payload changes the plant before the run);
-* a fall (hip below ``fall_hip_height`` or a link past ±``fall_angle``) or a non-finite
-  state ends the run;
-* the metrics' integrals and extrema at every integration step, so thinning the stored
-  series (``record_every``) never changes them.
-
-This module translates an experiment into the kernel's arrays (:func:`kernel_inputs`),
-calls the kernel (built ahead of time where it can be, :mod:`mlflc.aot`) segment after
-segment (about one simulated second each, :func:`run_kernel`)
-and hands each segment's stored rows to a *sink* — in memory for :func:`simulate`, the HDF5
-file for ``mlflc run`` — so memory does not grow with the duration, and a progress callback
-or Ctrl-C acts between segments.
+:func:`kernel_inputs` translates an experiment into the kernel's arrays; :func:`run_kernel` calls the kernel (built
+ahead of time where it can be, :mod:`mlflc.aot`) one segment of about a simulated second at a time and hands each
+segment's rows to a *sink* (memory for :func:`simulate`, the HDF5 file for ``mlflc run``): memory does not grow
+with the duration, and a progress callback or Ctrl-C acts between segments. The kernel updates the metrics'
+integrals and extrema at every integration step, so thinning the stored series (``record_every``) never changes them.
 """
 
 from __future__ import annotations
@@ -74,30 +55,23 @@ class SimulationResult:
 
     Attributes
     ----------
-    status : str
-        ``completed`` | ``fell`` | ``diverged``.
+    status : {"completed", "fell", "diverged"}
     time : ndarray (n,)
-        s.
+        Time of each stored sample, s.
     q, qd, q_ref, qd_ref : ndarray (n, 3)
         [stance, torso, swing] angles (rad) and rates (rad/s), actual and desired.
-    torque : ndarray (n, 3)
-        Motor torques [ankle, hip–torso, hip–swing], N·m (held values of the ZOH).
-    surface : ndarray (n, 3)
-        Switching-surface values S_l = Σ_j G_l,j x_j.
+    torque, surface : ndarray (n, 3)
+        Motor torques applied [ankle, hip–torso, hip–swing], N·m; switching-surface values S_l = Σ_j G_l,j x_j.
     stance_foot, hip, torso_com, swing_foot : ndarray (n, 2)
         World positions, m.
     stability : dict of ndarray
-        Lemma 3 along the run (E18), at the stored samples: ``g_lower`` (n,), ``drift``,
-        ``needed_gain``, ``margin`` and ``in_boundary_layer`` (n, 3), per surface.
+        Lemma 3 along the run (E18), at the stored samples: ``g_lower`` (n,), ``drift``, ``needed_gain``,
+        ``margin`` and ``in_boundary_layer`` (n, 3), per surface.
     steps : dict of ndarray
-        ``time``, ``duration``, ``length``, ``stance_angle``, ``hip_height``, ``state_after``,
-        ``segment``, ``transition``, one row per touchdown.
-    design : dict of ndarray
-        ``poles_re``, ``poles_im``, ``char_poly``, ``scaling_factors``, ``gains``.
-    metrics : dict
-        See :mod:`mlflc.metrics`.
+        One row per touchdown (:data:`mlflc.schema.STEPS`): ``time``, ``duration``, ``length``, ...
+    design, metrics : dict
+        ``poles_re``, ``poles_im``, ``char_poly``, ``scaling_factors``, ``gains``; name to value (:mod:`mlflc.metrics`).
     experiment : mlflc.config.Experiment
-        The resolved experiment.
     """
 
     status: str
@@ -121,7 +95,26 @@ class SimulationResult:
 
 @dataclass
 class KernelInputs:
-    """The plain arrays the kernel takes, built from an experiment (config never reaches compiled code)."""
+    """The plain arrays the kernel takes, built from an experiment (config never reaches compiled code).
+
+    Attributes
+    ----------
+    plant : ndarray, shape (N_PLANT,)
+        Plant parameters (:data:`mlflc.model.N_PLANT`), any payload merged (:func:`plant_with_payload`).
+    scaling, gains, table : ndarray
+        Scaling factors (3, 6), gains G_u (3,) N·m and the FSC rule table (N, N) (E10).
+    schedule : ndarray, shape (k, 3)
+        Gait segments [from s, θm rad, T_m s].
+    omega : float
+        Gait constant ω, 1/s (Eqs. 5–7).
+    options : KernelOptions
+    y0 : ndarray, shape (6,)
+        Initial state (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3), rad and rad/s.
+    disturbances : tuple of 3 ndarray
+        Touchdown forces, torque pulses, pushes (:func:`mlflc.integration.add_disturbance_forces`).
+    seed : int
+        Seed of the sensors' noise (E21).
+    """
 
     plant: np.ndarray
     scaling: np.ndarray
@@ -132,15 +125,21 @@ class KernelInputs:
     options: KernelOptions
     y0: np.ndarray
     disturbances: tuple
-    seed: int = 0  # of the sensors' noise
+    seed: int = 0
 
     @property
     def controller(self) -> tuple:
+        """``(scaling, gains, table)``, as :func:`mlflc.kernel.run_segment` takes them."""
         return (self.scaling, self.gains, self.table)
 
 
 def plant_with_payload(experiment):
-    """The plant array, with any ``payload`` disturbances merged into the torso."""
+    """The plant array (:data:`mlflc.model.N_PLANT`), with any ``payload`` disturbances merged into the torso.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    """
     plant = experiment.robot.to_array()
     for d in experiment.disturbances:
         if d.type != "payload":
@@ -156,7 +155,12 @@ def plant_with_payload(experiment):
 
 
 def kernel_inputs(experiment) -> KernelInputs:
-    """Translate a validated experiment into the kernel's arrays."""
+    """Translate a validated experiment into the kernel's arrays.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    """
     sim = experiment.simulation
     ctrl = experiment.controller
     motors, sensors = experiment.robot.motors, experiment.robot.sensors
@@ -224,7 +228,12 @@ def kernel_inputs(experiment) -> KernelInputs:
 
 
 def initial_state(inputs: KernelInputs) -> np.ndarray:
-    """The kernel state at t = 0: the start y0, the first segment's step plan, no touchdown yet."""
+    """The kernel state at t = 0 (layout :data:`mlflc.kernel.STATE`): y0, the first step's plan, no touchdown.
+
+    Parameters
+    ----------
+    inputs : KernelInputs
+    """
     state = np.zeros(N_STATE)
     state[ST_Y : ST_Y + 6] = inputs.y0
     state[ST_LAST_TOUCHDOWN] = -1.0
@@ -236,20 +245,32 @@ def initial_state(inputs: KernelInputs) -> np.ndarray:
 
 
 def record_buffers(rows: int) -> tuple:
-    """Empty buffers for ``rows`` stored samples, in the order of :data:`mlflc.schema.RECORDED`."""
+    """Empty buffers for ``rows`` stored samples, in the order of :data:`mlflc.schema.RECORDED`.
+
+    Parameters
+    ----------
+    rows : int
+    """
     return tuple(np.zeros((rows, *v.trailing_shape)) for v in RECORDED)
 
 
 def step_buffers(rows: int) -> tuple:
-    """Empty buffers for ``rows`` touchdowns, in the order of :data:`mlflc.schema.STEP_RECORDED`."""
+    """Empty buffers for ``rows`` touchdowns, in the order of :data:`mlflc.schema.STEP_RECORDED`.
+
+    Parameters
+    ----------
+    rows : int
+    """
     return tuple(np.zeros((rows, *v.trailing_shape)) for v in STEP_RECORDED)
 
 
 class GrowingRows:
-    """Rows appended a chunk at a time into arrays that double their capacity.
+    """Rows appended a chunk at a time into arrays that double their capacity: memory grows with rows, not chunks.
 
-    Memory stays proportional to the rows, whatever the number of chunks: a list of one small
-    chunk per segment costs over 1 KiB a segment (a 10^5 s walk's peak went from 362 to 225 MiB).
+    Parameters
+    ----------
+    widths : dict of str to int
+        Each array's name and its width (0: one value per row).
     """
 
     def __init__(self, widths: dict):
@@ -258,6 +279,12 @@ class GrowingRows:
         self.rows = 0
 
     def append(self, chunk: dict) -> None:
+        """Append a chunk of rows: every name of ``widths``, rows along the first axis.
+
+        Parameters
+        ----------
+        chunk : dict of str to ndarray
+        """
         n = len(next(iter(chunk.values())))
         if not self._arrays or self.rows + n > len(next(iter(self._arrays.values()))):
             capacity = max(64, 2 * (self.rows + n))
@@ -281,7 +308,10 @@ class GrowingRows:
 class MemorySink:
     """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`).
 
-    With ``series=False`` only the touchdown rows are kept (and the kernel stores no samples).
+    Parameters
+    ----------
+    series : bool, optional
+        Keep the series too; with False only the touchdown rows are kept (the kernel stores no samples).
     """
 
     def __init__(self, series: bool = True):
@@ -290,15 +320,29 @@ class MemorySink:
         self._steps = GrowingRows({v.name: v.width for v in STEP_RECORDED})
 
     def append_series(self, chunk: dict) -> None:
+        """Keep a segment's stored samples (``time`` and :data:`mlflc.schema.SERIES`, along the first axis).
+
+        Parameters
+        ----------
+        chunk : dict of str to ndarray
+        """
         self._series.append(chunk)
 
     def append_steps(self, rows: dict) -> None:
+        """Keep a segment's touchdown rows (:data:`mlflc.schema.STEP_RECORDED`, one row per touchdown).
+
+        Parameters
+        ----------
+        rows : dict of str to ndarray
+        """
         self._steps.append(rows)
 
     def series(self) -> dict:
+        """The stored samples so far, name to array (time along the first axis)."""
         return self._series.arrays()
 
     def steps(self) -> dict:
+        """The touchdown rows so far, name to array (one row per touchdown)."""
         return self._steps.arrays()
 
 
@@ -307,10 +351,14 @@ WORLD_POINTS = tuple(name for name, v in SERIES.items() if v.source == "sink")
 
 
 def kernel_arguments(inputs: KernelInputs, options: KernelOptions, record_rows: int, step_rows: int) -> tuple:
-    """The arguments of a run's first call of :func:`mlflc.kernel.run_segment` (``k_stop`` 0).
+    """A run's first call of :func:`mlflc.kernel.run_segment`: state at t = 0, empty accumulators and buffers.
 
-    ``inputs`` with ``options``, the state at t = 0, empty accumulators, delay line and buffers of
-    ``record_rows`` stored samples and ``step_rows`` touchdowns.
+    Parameters
+    ----------
+    inputs : KernelInputs
+    options : KernelOptions
+        ``inputs.options``, perhaps with another ``record_every``.
+    record_rows, step_rows : int
     """
     return (
         inputs.plant,
@@ -346,23 +394,19 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     ----------
     inputs : KernelInputs
     sink : object, optional
-        Anything with ``append_series(chunk)``, ``append_steps(rows)`` and a
-        ``records_series`` flag (a :class:`MemorySink`, :class:`mlflc.results.RunWriter`);
-        None keeps nothing (sweeps: metrics only).
+        Anything with ``append_series(chunk)``, ``append_steps(rows)`` and a ``records_series`` flag (a
+        :class:`MemorySink`, :class:`mlflc.results.RunWriter`); None keeps nothing (sweeps: metrics only).
     progress : callable, optional
-        Called after each segment with the simulated time reached, s. If it also has a
-        ``compiling()`` method, that is called (from a timer thread) when the kernel's first
-        call takes longer than :data:`mlflc.progress.COMPILE_NOTICE_AFTER` s: it is compiling.
+        Called after each segment with the simulated time reached, s; its ``compiling()`` method, if any, is
+        called (from a timer thread) when the first call takes over :data:`mlflc.progress.COMPILE_NOTICE_AFTER` s.
 
     Returns
     -------
     dict
-        ``status`` (str), ``reason`` (why it fell or diverged, when, else ""), ``n_touchdowns``,
-        ``n_integrated`` (RK4 steps; a located touchdown
-        counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first and last
-        world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading
-        the cached machine code happens in a call before the clock starts), ``kernel_build``
-        (which build ran it: :func:`mlflc.aot.build_of`).
+        ``status`` (str), ``reason`` (why it fell or diverged, when, else ""), ``n_touchdowns``, ``n_integrated``
+        (RK4 steps; a located touchdown counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first
+        and last world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading the cached
+        machine code happens in a call before the clock starts), ``kernel_build`` (:func:`mlflc.aot.build_of`).
     """
     options = inputs.options
     recording = sink is not None and sink.records_series
@@ -434,7 +478,12 @@ def _hip_x(state, plant) -> float:
 
 
 def design_record(experiment) -> dict:
-    """The ``/design`` group: poles, characteristic polynomial, scaling factors, gains."""
+    """The ``/design`` group: poles (NaN for explicit scaling factors), characteristic polynomial, factors, gains.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    """
     from . import design
 
     ctrl = experiment.controller
@@ -454,20 +503,14 @@ def design_record(experiment) -> dict:
 
 
 def run_experiment(experiment, sink=None, progress=None):
-    """Run one experiment through the kernel: the pipeline shared by :func:`simulate`, ``mlflc run`` and sweeps.
+    """Run one experiment through the kernel: the pipeline shared by :func:`simulate`, ``mlflc run`` and sweeps;
+    ``(raw, values)``, :func:`run_kernel`'s outcome and the metrics (:func:`mlflc.metrics.compute`).
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
     sink, progress
         As for :func:`run_kernel`.
-
-    Returns
-    -------
-    raw : dict
-        From :func:`run_kernel`.
-    values : dict
-        The metrics (:func:`mlflc.metrics.compute`).
     """
     inputs = kernel_inputs(experiment)
     raw = run_kernel(inputs, sink, progress)
@@ -475,23 +518,24 @@ def run_experiment(experiment, sink=None, progress=None):
 
 
 def simulate(experiment, record=True) -> SimulationResult:
-    """Run one experiment through the compiled closed loop.
+    """Run one experiment through the compiled closed loop into a :class:`SimulationResult`.
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
-        A validated experiment (see :func:`mlflc.load_config`).
     record : bool, optional
-        Keep the time series (thinned by ``simulation.record_every``); metrics are complete
-        either way.
-
-    Returns
-    -------
-    SimulationResult
+        Keep the time series (thinned by ``simulation.record_every``); metrics are complete either way.
 
     References
     ----------
     Tu & Lee (2004), Figs. 5 and 7–14; ``docs/paper-notes.md`` E5, E8, E9, E12.
+
+    Examples
+    --------
+    >>> from mlflc import load_config
+    >>> result = simulate(load_config("configs/paper/fig09_small_error.yaml", ["simulation.duration=0.2"]))
+    >>> result.status, result.time.size
+    ('completed', 201)
     """
     sink = MemorySink() if record else None
     raw, values = run_experiment(experiment, sink)
@@ -518,7 +562,9 @@ def simulate(experiment, record=True) -> SimulationResult:
 
 
 def lemma3_at(experiment, y=None, tau: float = 0.0) -> dict:
-    """Lemma 3's quantities (E18, :mod:`mlflc.lemma3`) at one state of an experiment.
+    """Lemma 3's quantities (E18, :mod:`mlflc.lemma3`) at one state of an experiment, for its actuation:
+    ``g_lower`` (s/(kg·m²)), ``drift`` |F_l| (1/s), ``needed_gain`` |F_l|/g_ℓ and ``margin`` G_l,u − |F_l|/g_ℓ
+    (N·m), per surface.
 
     Parameters
     ----------
@@ -527,12 +573,6 @@ def lemma3_at(experiment, y=None, tau: float = 0.0) -> dict:
         (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3) in rad and rad/s; default the experiment's start.
     tau : float, optional
         Time into the first step, s (for the reference's motion Ẏ_d).
-
-    Returns
-    -------
-    dict
-        ``g_lower`` (s/(kg·m²)), ``drift`` |F_l| (1/s), ``needed_gain`` |F_l|/g_ℓ and
-        ``margin`` G_l,u − |F_l|/g_ℓ (N·m), per surface, for the experiment's actuation.
     """
     from . import lemma3
 
