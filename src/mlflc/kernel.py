@@ -1,14 +1,12 @@
 """The compiled closed loop: one call advances a run by a segment of integration steps.
 
-:func:`run_segment` reads as the algorithm it runs, over the helpers of
-:mod:`mlflc.integration`, :mod:`mlflc.control` and :mod:`mlflc.lemma3`: update the controller
-every control period (measure, compute u = −G_u Γ, evaluate Lemma 3, command the motors
-through the delay line), take an RK4 step with the motors' applied torque, locate a touchdown
-inside it, exchange support and plan the next step (a transition step where the speed changes,
-E17), accumulate the metrics (:func:`mlflc.metrics.accumulate`), check for a fall, store a
-sample. It takes plain arrays and tuples, and everything a run needs to go on is in its
-``state`` vector (layout ``ST_*``), its accumulators, its delay line and its random generator,
-so a run cut into segments is the same run as one call.
+:func:`run_segment` reads as the algorithm it runs, over the helpers of :mod:`mlflc.integration`,
+:mod:`mlflc.control` and :mod:`mlflc.lemma3`: update the controller every control period (measure, compute
+u = −G_u Γ, evaluate Lemma 3, command the motors through the delay line), take an RK4 step with the motors' applied
+torque, locate a touchdown inside it, exchange support and plan the next step (a transition step where the speed
+changes, E17), accumulate the metrics (:func:`mlflc.metrics.accumulate`), check for a fall, store a sample. It
+takes plain arrays and tuples, and everything a run needs to go on is in its ``state`` vector (layout ``ST_*``),
+its accumulators, its delay line and its random generator, so a run cut into segments is the same run as one call.
 """
 
 from __future__ import annotations
@@ -106,26 +104,42 @@ S_TRANSITION = step_index("transition")
 
 
 class KernelOptions(NamedTuple):
-    """The scalar settings of a run, as the kernel reads them."""
+    """The scalar settings of a run, as the kernel reads them.
 
-    dt: float  # RK4 step, s
-    n_total: int  # integration steps of the whole run
-    control_every: int  # integration steps per control period
-    record_every: int  # integration steps per stored sample
-    touchdown_fraction: float  # of θm the stance leg must pass before the ground counts (E8)
-    rigid_impact: bool  # rigid impact map at touchdown (E8) instead of carrying velocities over
-    decoupled: bool  # actuation of E5: u is the generalized force (True) or T = u through B
-    fall_hip_height: float  # m
-    fall_angle: float  # rad
-    stop_after_touchdowns: int  # end the run at this touchdown, just after the exchange (0: never)
-    nearest_touchdown: bool  # a speed change takes effect at the touchdown nearest its start (E17)
-    blend: bool  # the first step after a speed change is a transition step (E17)
-    ideal_motors: bool  # no torque limit, lag or delay: u acts at once, exactly
-    torque_limit: tuple  # |T_i| limits, N·m (inf: none)
-    lag_factor: float  # 1 − exp(−dt/τ) of the motors' first-order lag (1: none)
-    delay_periods: int  # control periods between a command and the motors (E21)
-    ideal_sensors: bool  # no noise or quantization
-    sensors: tuple  # (angle noise std rad, rate noise std rad/s, angle resolution rad, rate resolution rad/s)
+    Attributes
+    ----------
+    dt, touchdown_fraction, fall_hip_height, fall_angle, lag_factor : float
+        RK4 step, s; of θm, the angle the stance leg must pass before the ground counts (E8); the biped has fallen
+        with the hip below this height, m, or a link past ± this angle, rad; 1 − exp(−dt/τ) of the motors' lag.
+    n_total, control_every, record_every, stop_after_touchdowns, delay_periods : int
+        Integration steps of the whole run, per control period (E9) and per stored sample; the touchdown that ends
+        the run, just after the exchange (0: none); control periods from a command to the motors (E21).
+    rigid_impact, decoupled, nearest_touchdown, blend, ideal_motors, ideal_sensors : bool
+        Rigid impact map at touchdown instead of carrying velocities over (E8); u is the generalized force instead
+        of T = u through B (E5); a speed change takes effect at the touchdown nearest its start, and the step
+        after it is a transition (E17); motors without limit, lag or delay, sensors without noise or quantization.
+    torque_limit, sensors : tuple of float
+        |T_i| limits, N·m (inf: none); angle and rate noise std (rad, rad/s), angle and rate resolution (E21).
+    """
+
+    dt: float
+    n_total: int
+    control_every: int
+    record_every: int
+    touchdown_fraction: float
+    rigid_impact: bool
+    decoupled: bool
+    fall_hip_height: float
+    fall_angle: float
+    stop_after_touchdowns: int
+    nearest_touchdown: bool
+    blend: bool
+    ideal_motors: bool
+    torque_limit: tuple
+    lag_factor: float
+    delay_periods: int
+    ideal_sensors: bool
+    sensors: tuple
 
 
 #: Why a run fell (state slot ST_FALL).
@@ -140,7 +154,13 @@ FALL_REASONS = {
 
 @jit(inline=True)
 def fall_reason(y, hip_height, fall_hip_height, fall_angle):
-    """0, or why the biped has fallen: hip below the fall height, or a link past ±fall_angle."""
+    """0, or why the biped has fallen (``FALL_*``): hip below the fall height, or a link past ±fall_angle.
+
+    Parameters
+    ----------
+    y, hip_height, fall_hip_height, fall_angle
+        The state (rad, rad/s), the hip's height above the stance foot and the fall height (m), the angle (rad).
+    """
     if hip_height < fall_hip_height:
         return FALL_HIP
     if abs(y[0]) > fall_angle:
@@ -154,6 +174,12 @@ def fall_reason(y, hip_height, fall_hip_height, fall_angle):
 
 @jit(inline=True)
 def all_finite(y):
+    """Whether every component of the state is finite (False: the run diverged).
+
+    Parameters
+    ----------
+    y : tuple of 6 float
+    """
     for i in range(6):  # noqa: SIM110  (numba compiles no generator expressions)
         if not np.isfinite(y[i]):
             return False
@@ -162,7 +188,16 @@ def all_finite(y):
 
 @jit(inline=True)
 def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
-    """Store sample n: state, its reference, the applied torque, surfaces, stance foot, Lemma 3."""
+    """Store sample n: state, its reference, the applied torque, surfaces, stance foot, Lemma 3.
+
+    Parameters
+    ----------
+    record, n
+        The buffers of :data:`mlflc.schema.RECORDED` and the row to write.
+    t, y, yref, torque, surface, foot_x, lemma
+        Time (s), state [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3] and reference Y_d (the paper's ordering) in rad and rad/s,
+        applied motor torques (N·m), switching-surface values, stance foot's world x (m), Lemma 3's held tuple.
+    """
     record[R_TIME][n] = t
     for i in range(3):
         record[R_Q][n, i] = y[i]
@@ -182,7 +217,14 @@ def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
 
 @jit(inline=True)
 def lemma_record(g_lower, drift, needed, margin, inside):
-    """The held Lemma 3 quantities as one tuple, in the order of :data:`mlflc.lemma3.LEMMA`."""
+    """The held Lemma 3 quantities (E18) as one tuple, in the order of :data:`mlflc.lemma3.LEMMA`.
+
+    Parameters
+    ----------
+    g_lower, drift, needed, margin, inside
+        g_ℓ (s/(kg·m²)); per surface |F_l| (1/s), the gain |F_l|/g_ℓ needed and the margin G_l,u − |F_l|/g_ℓ
+        (N·m), 1.0 inside the boundary layer.
+    """
     return (
         g_lower,
         drift[0],
@@ -202,8 +244,16 @@ def lemma_record(g_lower, drift, needed, margin, inside):
 
 @jit(inline=True)
 def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition):
-    """Store touchdown n: its time, the step's duration and length, the posture, the state just
-    after, the schedule segment of the step it starts and whether that step is a transition."""
+    """Store touchdown n.
+
+    Parameters
+    ----------
+    steps, n
+        The buffers of :data:`mlflc.schema.STEP_RECORDED` and the row to write.
+    t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition
+        Touchdown time and step start (s), step length (m), θ1 (rad) and hip height (m) at touchdown, the state
+        just after the exchange (rad, rad/s), the next step's schedule segment and 1.0 if it is a transition (E17).
+    """
     steps[S_TIME][n] = t_event
     steps[S_DURATION][n] = t_event - step_start
     steps[S_LENGTH][n] = length
@@ -237,6 +287,14 @@ def next_plan(schedule, omega, t_event, plan, segment, measured, options):
     touchdown t, the segment in force at t + T/2 (T the period of the step that ends); else
     the segment in force at t. A step that starts a new segment is, with ``blend``, a
     transition step from the measured state to the new gait's end of step.
+
+    Parameters
+    ----------
+    schedule, omega, options
+        As :func:`run_segment` takes them.
+    t_event, plan, segment, measured
+        Time of the touchdown (s), plan and schedule segment of the step that ends, measured state just after
+        the exchange (rad, rad/s).
     """
     new_segment = gait.segment_of_step(schedule, t_event, plan[2], options.nearest_touchdown)
     theta_m, period = schedule[new_segment, 1], schedule[new_segment, 2]
@@ -249,7 +307,12 @@ def next_plan(schedule, omega, t_event, plan, segment, measured, options):
 def through_delay_line(command, delay_line, head):
     """Push a periodic update's command into the delay line and take out the oldest (the new target).
 
-    Returns (target, new head). ``delay_line`` holds the commands in flight, oldest at ``head``.
+    Returns (target, new head).
+
+    Parameters
+    ----------
+    command, delay_line, head
+        Motor torques (N·m); the commands in flight (updated in place) and the row of the oldest.
     """
     oldest = (delay_line[head, 0], delay_line[head, 1], delay_line[head, 2])
     delay_line[head, 0], delay_line[head, 1], delay_line[head, 2] = command
@@ -258,14 +321,28 @@ def through_delay_line(command, delay_line, head):
 
 @jit(inline=True)
 def replace_newest(command, delay_line, head):
-    """The extra update at a support exchange replaces the newest command in flight (the reference restarted)."""
+    """The extra update at a support exchange replaces the newest command in flight (the reference restarted).
+
+    Parameters
+    ----------
+    command, delay_line, head
+        As :func:`through_delay_line` takes them.
+    """
     newest = (head - 1) % delay_line.shape[0]
     delay_line[newest, 0], delay_line[newest, 1], delay_line[newest, 2] = command
 
 
 @jit(inline=True)
 def motor_targets(command, options, delay_line, head, periodic, target):
-    """Where the motors are driven after an update's ``command``: at once, or after the delay line."""
+    """Where the motors are driven after an update's ``command``, and the new head: at once, or after the delay line.
+
+    Parameters
+    ----------
+    command, delay_line, head
+        As :func:`through_delay_line` takes them.
+    options, periodic, target
+        The settings; a periodic update (True) or the extra one at a support exchange; the current target, N·m.
+    """
     if options.delay_periods == 0:
         return command, head
     if periodic:
@@ -280,6 +357,15 @@ def command_motors(u, options, delay_line, head, periodic, target, applied, cont
 
     Ideal motors apply ``u``'s forces at once; real ones keep applying what they did, and are
     driven towards the new target (:func:`motor_targets`) from the next integration step on.
+
+    Parameters
+    ----------
+    u : tuple of 3 float
+        The controllers' outputs u = −G_u Γ, N·m (Eqs. 10 and 16, actuated as E5 reads them).
+    options, delay_line, head, periodic, target
+        As :func:`motor_targets` takes them.
+    applied, control_force : tuple of 3 float
+        Motor torques applied and generalized forces on the links, N·m.
     """
     command = control.motor_command(u, options.decoupled, options.torque_limit)
     if options.ideal_motors:
@@ -320,25 +406,21 @@ def run_segment(
     disturbances : tuple of 3 ndarray
         See :func:`mlflc.integration.add_disturbance_forces`.
     state, acc : ndarray
-        The run's state (layout :data:`STATE`) and metric accumulators (layout
-        :data:`mlflc.metrics.ACCUMULATORS`); updated in place.
+        The run's state (layout :data:`STATE`) and metric accumulators (:data:`mlflc.metrics.ACCUMULATORS`), in place.
     delay_line : ndarray, shape (max(1, delay), 3)
         Motor commands in flight; updated in place.
     rng : ndarray of uint64, shape (1,)
         State of the sensors' random generator; updated in place.
-    record : tuple of ndarray
-        Buffers of the stored series (:data:`mlflc.schema.RECORDED`), filled from row 0.
-    steps : tuple of ndarray
-        Buffers of the touchdown rows (:data:`mlflc.schema.STEP_RECORDED`), filled from row 0.
+    record, steps : tuple of ndarray
+        Buffers of the stored series (:data:`mlflc.schema.RECORDED`) and of the touchdown rows
+        (:data:`mlflc.schema.STEP_RECORDED`), filled from row 0.
     k_stop : int
         Stop before this integration step (or earlier: a fall, a divergence, or a full buffer).
 
     Returns
     -------
-    n_recorded : int
-        Rows written to ``record``.
-    n_steps : int
-        Rows written to ``steps``.
+    n_recorded, n_steps : int
+        Rows written to ``record`` and to ``steps``.
     """
     scaling, gains, table = controller
     dynamics = model.dynamics_constants(plant)
