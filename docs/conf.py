@@ -5,12 +5,9 @@ from the numpydoc docstrings (autosummary), and ``examples/`` is run into a gall
 (sphinx-gallery) at every build, so that its figures are those the code draws today.
 """
 
-import logging
 import re
 import unicodedata
 from pathlib import Path
-
-from sphinx.util import logging as sphinx_logging
 
 import mlflc
 
@@ -108,27 +105,7 @@ def _plain_text_docstring(app, what, name, obj, options, lines):
         lines[index] = "".join(pieces)
 
 
-#: Docstring warnings whose fix is pending in src/, each (where, what): a warning is dropped only
-#: when its location contains ``where`` and its message ``what``. Remove an entry with its fix.
-PENDING_DOCSTRING_FIXES = [
-    # The metrics table's unit column is narrower than ``s/(kg·m²)`` in the lemma3_g_lower_min row.
-    ("docstring of mlflc.metrics:", "Malformed table"),
-]
-
-
-class _PendingDocstringFixes(logging.Filter):
-    """Drop the warnings :data:`PENDING_DOCSTRING_FIXES` names, before Sphinx counts them."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        location = str(getattr(record, "location", "") or "")
-        message = record.getMessage()
-        return not any(where in location and what in message for where, what in PENDING_DOCSTRING_FIXES)
-
-
 def setup(app):
     app.connect("source-read", _anchors_as_targets)
     # Before numpydoc (priority 500) parses the sections.
     app.connect("autodoc-process-docstring", _plain_text_docstring, priority=400)
-    for handler in logging.getLogger("sphinx").handlers:
-        if isinstance(handler, sphinx_logging.WarningStreamHandler):
-            handler.filters.insert(0, _PendingDocstringFixes())

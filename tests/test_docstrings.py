@@ -63,7 +63,6 @@ import mlflc
 PENDING = frozenset(
     {
         "mlflc.ensemble",
-        "mlflc.metrics",
         "mlflc.plots.data",
         "mlflc.results",
         "mlflc.runfile",

@@ -5,40 +5,40 @@ Every metric comes from accumulators the kernel updates at every integration ste
 changes them. :data:`METRICS` is the one definition of each metric's name, unit, shape and
 which direction is better; the run file, the sweep file, the CLI and the plots read it.
 
-============================  =====  ==========================================================
-name                          unit   definition
-============================  =====  ==========================================================
-``performance_index``         1      Eq. (4) with E6: ∫xᵀQx dt / (|x|maxᵀ|x|max)
-                                     + ∫TᵀRT dt / (|T|maxᵀ|T|max), x = Y − Y_d, |·|max
-                                     per-component maxima over the run (scale-free, E13)
-``rms_error_deg``             deg    (3,) time-RMS of θi − θi*
-``max_error_deg``             deg    (3,) max |θi − θi*|
-``rise_time``                 s      (3,) E7: |error| from 90 % to 10 % of its initial value
-                                     (NaN when a joint starts on the reference or never gets there)
-``steps``                     1      support exchanges
-``distance``                  m      hip displacement along x
-``mean_speed``                m/s    distance / simulated time
-``peak_torque``               N·m    (3,) max |T| per motor [ankle, hip–torso, hip–swing]
-``energy``                    J      ∫ |T · ω_rel| dt, ω_rel = Bᵀ q̇ (the joints' relative rates)
-``absolute_index``            1      E13's absolute tracking index: (1/t) ∫ [Σ (e_θi/tol_θ)²
-                                     + Σ (e_ωi/tol_ω)² + Σ (T_i/tol_T,i)²] dt, the three terms
-                                     also stored alone (``_angle``, ``_rate``, ``_torque``);
-                                     tolerances under ``metrics:`` (1°, 10°/s, G_u by default)
-``cost_of_transport``         1      energy / (m_total g distance); NaN without forward travel
-``rms_torque``                N·m    (3,) time-RMS of each motor's torque
-``time_at_limit``             1      (3,) fraction of time a motor sits at its torque limit
-``torque_variation``          N·m/s  (3,) total variation of each motor's torque per second
-                                     (chattering)
-``lemma3_holds``              1      (3,) fraction of control updates where Lemma 3's condition
-                                     G_l,u > |F_l|/g_ℓ holds for surface l (E18)
-``lemma3_min_margin``         N·m    (3,) smallest G_l,u − |F_l|/g_ℓ (−inf where g_ℓ ≤ 0)
-``lemma3_needed_gain_p95``    N·m    (3,) 95th percentile of the gain |F_l|/g_ℓ surface l needs
-``lemma3_g_lower_min``        s/(kg·m²)  smallest g_ℓ along the run
-``boundary_layer``            1      (3,) fraction of control updates Γ_l spends unsaturated,
-                                     inside its boundary layer
-``wall_time``                 s      kernel time
-``steps_per_second``          1/s    RK4 steps per second of wall time
-============================  =====  ==========================================================
+============================  ==========  ==========================================================
+name                          unit        definition
+============================  ==========  ==========================================================
+``performance_index``         1           Eq. (4) with E6: ∫xᵀQx dt / (|x|maxᵀ|x|max)
+                                          + ∫TᵀRT dt / (|T|maxᵀ|T|max), x = Y − Y_d, |·|max
+                                          per-component maxima over the run (scale-free, E13)
+``rms_error_deg``             deg         (3,) time-RMS of θi − θi*
+``max_error_deg``             deg         (3,) max |θi − θi*|
+``rise_time``                 s           (3,) E7: |error| from 90 % to 10 % of its initial value
+                                          (NaN when a joint starts on the reference or never gets there)
+``steps``                     1           support exchanges
+``distance``                  m           hip displacement along x
+``mean_speed``                m/s         distance / simulated time
+``peak_torque``               N·m         (3,) max |T| per motor [ankle, hip–torso, hip–swing]
+``energy``                    J           ∫ |T · ω_rel| dt, ω_rel = Bᵀ q̇ (the joints' relative rates)
+``absolute_index``            1           E13's absolute tracking index: (1/t) ∫ [Σ (e_θi/tol_θ)²
+                                          + Σ (e_ωi/tol_ω)² + Σ (T_i/tol_T,i)²] dt, the three terms
+                                          also stored alone (``_angle``, ``_rate``, ``_torque``);
+                                          tolerances under ``metrics:`` (1°, 10°/s, G_u by default)
+``cost_of_transport``         1           energy / (m_total g distance); NaN without forward travel
+``rms_torque``                N·m         (3,) time-RMS of each motor's torque
+``time_at_limit``             1           (3,) fraction of time a motor sits at its torque limit
+``torque_variation``          N·m/s       (3,) total variation of each motor's torque per second
+                                          (chattering)
+``lemma3_holds``              1           (3,) fraction of control updates where Lemma 3's condition
+                                          G_l,u > |F_l|/g_ℓ holds for surface l (E18)
+``lemma3_min_margin``         N·m         (3,) smallest G_l,u − |F_l|/g_ℓ (−inf where g_ℓ ≤ 0)
+``lemma3_needed_gain_p95``    N·m         (3,) 95th percentile of the gain |F_l|/g_ℓ surface l needs
+``lemma3_g_lower_min``        s/(kg·m²)   smallest g_ℓ along the run
+``boundary_layer``            1           (3,) fraction of control updates Γ_l spends unsaturated,
+                                          inside its boundary layer
+``wall_time``                 s           kernel time
+``steps_per_second``          1/s         RK4 steps per second of wall time
+============================  ==========  ==========================================================
 
 The per-integration-step metrics use the torque the motors apply (after any limit and lag);
 the Lemma 3 metrics are evaluated at the control rate, on the true (not the measured) state.
@@ -85,6 +85,7 @@ class Metric:
     Attributes
     ----------
     name : str
+        As the files, the CLI and ``--metric`` name it.
     unit : str
         UDUNITS-style text (``1`` for dimensionless).
     shape : {"scalar", "link", "motor"}
@@ -92,6 +93,7 @@ class Metric:
     better : {"lower", "higher", None}
         Which direction ranks a design better; None for descriptive metrics.
     description : str
+        One line, the ``long_name`` of the files' variables.
     """
 
     name: str
@@ -102,6 +104,7 @@ class Metric:
 
     @property
     def is_vector(self) -> bool:
+        """Whether the metric has one value per link or per motor (shape (3,)) rather than one."""
         return self.shape != "scalar"
 
 
@@ -143,6 +146,17 @@ def parse_metric_key(key: str) -> tuple[Metric, int | None]:
     """A metric and a component from text: ``steps``, ``rms_error_deg[0]``, or a vector metric's
     name alone (its worst component, see :func:`select`).
 
+    Parameters
+    ----------
+    key : str
+        The metric's name, optionally followed by a component index 0–2 in brackets.
+
+    Returns
+    -------
+    metric : Metric
+    index : int or None
+        The component, None for a scalar metric or a vector metric's name alone.
+
     Raises
     ------
     ValueError
@@ -164,6 +178,19 @@ def select(values, metric: Metric, index: int | None) -> np.ndarray:
 
     A vector metric without an index gives its worst component: the largest value where lower
     is better, the smallest where higher is better.
+
+    Parameters
+    ----------
+    values : array_like, shape (n,) or (n, 3)
+        The metric's values, one row per member or design.
+    metric : Metric
+    index : int or None
+        The component of a vector metric (:func:`parse_metric_key`).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        NaN components are left out of the worst; a row of NaN stays NaN.
     """
     import warnings
 
@@ -238,7 +265,17 @@ def new_accumulators() -> np.ndarray:
 @jit(inline=True)
 def start_accumulators(acc, angle_errors, torque):
     """Record the initial |error| of each joint (E7), mark the rise-time crossings as not yet
-    seen, and the first applied torque (from which the torque's variation is counted)."""
+    seen, and the first applied torque (from which the torque's variation is counted).
+
+    Parameters
+    ----------
+    acc : ndarray, shape (N_ACC,)
+        The accumulators (layout :data:`ACCUMULATORS`), updated in place.
+    angle_errors : tuple of 3 float
+        θi − θi* at t = 0, rad.
+    torque : tuple of 3 float
+        The motor torques applied at t = 0, N·m.
+    """
     for i in range(3):
         e0 = abs(angle_errors[i])
         acc[ACC_E0 + i] = e0
@@ -263,6 +300,7 @@ def accumulate(acc, error, torque, rates, t, dt, limit):
     Parameters
     ----------
     acc : ndarray, shape (N_ACC,)
+        The accumulators (layout :data:`ACCUMULATORS`), updated in place.
     error : tuple of 6 float
         x = Y − Y_d at the end of the step, paper's ordering (rad, rad/s).
     torque : tuple of 3 float
@@ -301,7 +339,19 @@ def accumulate(acc, error, torque, rates, t, dt, limit):
 
 @jit(inline=True)
 def accumulate_control(acc, g_lower, needed, margin, inside):
-    """Add one control update's Lemma 3 quantities (see :mod:`mlflc.lemma3`) to the accumulators."""
+    """Add one control update's Lemma 3 quantities (E18, :mod:`mlflc.lemma3`) to the accumulators.
+
+    Parameters
+    ----------
+    acc : ndarray, shape (N_ACC,)
+        The accumulators (layout :data:`ACCUMULATORS`), updated in place.
+    g_lower : float
+        g_ℓ, s/(kg·m²).
+    needed, margin : tuple of 3 float
+        Per surface, the gain |F_l|/g_ℓ needed and the margin G_l,u − |F_l|/g_ℓ, N·m.
+    inside : tuple of 3 float
+        Per surface, 1.0 where Γ_l is inside its boundary layer (unsaturated), else 0.0.
+    """
     acc[ACC_UPDATES] += 1.0
     if g_lower < acc[ACC_G_MIN]:
         acc[ACC_G_MIN] = g_lower
@@ -332,6 +382,11 @@ def performance_index(x_sq_int, t_sq_int, x_max, t_max, state_weights, torque_we
     Returns
     -------
     float
+        Dimensionless (E13).
+
+    References
+    ----------
+    Tu & Lee (2004), Eq. (4); ``docs/paper-notes.md`` E6, E13, E23.
     """
     # Correctly rounded sums, not BLAS's dot, whose rounding differs between CPUs (E23).
     state_den = math.fsum(np.multiply(x_max, x_max))
@@ -350,6 +405,7 @@ def compute(raw: dict, experiment, gains, plant) -> dict:
         From :func:`mlflc.simulation.run_kernel`: ``accumulators``, ``t_end``,
         ``n_touchdowns``, ``n_integrated``, ``wall_time``, ``hip_x`` (first, last; m).
     experiment : mlflc.config.Experiment
+        Its ``metrics`` section: the weights of Eq. (4) and the absolute index's tolerances.
     gains : ndarray, shape (3,)
         G_u, N·m (the default torque tolerance of the absolute index).
     plant : ndarray
@@ -413,7 +469,18 @@ def compute(raw: dict, experiment, gains, plant) -> dict:
 
 
 def json_value(value):
-    """A metric value as JSON-ready data: lists for vectors, None for NaN and infinities (JSON has neither)."""
+    """A metric value as JSON-ready data: lists for vectors, None for NaN and infinities (JSON has neither).
+
+    Parameters
+    ----------
+    value : object
+        A metric's value: a number (NumPy or Python), an ndarray, a list or tuple; anything else is returned as is.
+
+    Examples
+    --------
+    >>> json_value(np.array([1.0, np.nan, np.inf]))
+    [1.0, None, None]
+    """
     if isinstance(value, np.ndarray):
         value = value.tolist()  # nested lists, or a Python scalar for a 0-d array
     if isinstance(value, (list, tuple)):
@@ -428,5 +495,11 @@ def json_value(value):
 
 
 def as_json(metrics: dict) -> dict:
-    """Metrics as JSON-ready values (NaN and infinities become null): ``json.dumps(..., allow_nan=False)`` holds."""
+    """Metrics as JSON-ready values (NaN and infinities become null): ``json.dumps(..., allow_nan=False)`` holds.
+
+    Parameters
+    ----------
+    metrics : dict
+        Metric name to value (:func:`compute`).
+    """
     return {k: json_value(v) for k, v in metrics.items()}
