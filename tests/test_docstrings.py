@@ -62,7 +62,6 @@ import mlflc
 # when one passes, and it must then leave the set.
 PENDING = frozenset(
     {
-        "mlflc.ensemble",
         "mlflc.plots.data",
         "mlflc.results",
         "mlflc.runfile",

@@ -29,7 +29,16 @@ STATISTICS = ("median", "q25", "q75", "min", "max")
 
 
 def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
-    """Initial angle (deg) and rate (deg/s) offsets of every member, shape (N, 3) each."""
+    """Initial angle (deg) and rate (deg/s) offsets of every member, shape (N, 3) each (E14).
+
+    Member 0 keeps the experiment's offsets; the others add Gaussian perturbations drawn member after member
+    (angles, then rates) from ``numpy.random.default_rng(ensemble.seed)``.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        Its ``simulation`` offsets and its ``ensemble`` (members, standard deviations, seed).
+    """
     ensemble = experiment.ensemble
     base_angle = np.asarray(experiment.simulation.initial_offset_deg, dtype=float)
     base_rate = np.asarray(experiment.simulation.initial_rate_offset_deg_s, dtype=float)
@@ -43,7 +52,17 @@ def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
 
 
 def member_data(experiment, m: int, angles: np.ndarray, rates: np.ndarray) -> dict:
-    """The raw experiment data of member m (a single run: no ensemble, no expectations)."""
+    """The raw experiment data of member m (a single run: no ensemble, no expectations).
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        The ensemble's experiment.
+    m : int
+        The member: 0 is the experiment as written; member m's sensors use seed ``robot.sensors.seed + m``.
+    angles, rates : ndarray, shape (N, 3)
+        Every member's initial offsets, deg and deg/s (:func:`member_offsets`).
+    """
     data = copy.deepcopy(experiment.to_dict())
     data["name"] = experiment.name if m == 0 else f"{experiment.name}-member{m}"
     data["simulation"]["initial_offset_deg"] = [float(v) for v in angles[m]]
@@ -55,7 +74,22 @@ def member_data(experiment, m: int, angles: np.ndarray, rates: np.ndarray) -> di
 
 
 def run_members(work: dict, tasks: list) -> dict:
-    """Run ensemble members without series (in a worker process); ``tasks`` are (m, data)."""
+    """Run ensemble members without series (in a worker process).
+
+    Parameters
+    ----------
+    work : dict
+        What a sweep executor passes every task (``executor.prepare``); members ignore it.
+    tasks : list of tuple
+        ``(m, data)``: the member and its raw experiment data (:func:`member_data`).
+
+    Returns
+    -------
+    dict
+        ``members`` (the m of each task), ``status`` (int8 :class:`~mlflc.status.RunStatus`), ``reason``,
+        ``columns`` (metric name to (n,) or (n, 3) array) and ``steps`` (touchdown rows), in the order of
+        ``tasks``; a member that raises is recorded as an error with its exception, and the others go on.
+    """
     import warnings
 
     from . import simulation
@@ -91,7 +125,9 @@ class EnsembleResult:
     Attributes
     ----------
     name : str
+        The experiment's name.
     initial_offset_deg, initial_rate_offset_deg_s : ndarray, shape (N, 3)
+        Every member's initial offsets, deg and deg/s.
     status : ndarray of int8, shape (N,)
         :class:`~mlflc.status.RunStatus` values.
     reasons : list of str
@@ -112,18 +148,34 @@ class EnsembleResult:
 
     @property
     def members(self) -> int:
+        """The number of members N."""
         return int(self.status.size)
 
     @property
     def walked(self) -> int:
+        """How many members walked the whole duration (status ``completed``)."""
         return int(np.count_nonzero(self.status == RunStatus.COMPLETED))
 
     def summary(self, name: str) -> dict:
-        """Median, quartiles, minimum and maximum of a metric over the members (NaN left out)."""
+        """Median, quartiles, minimum and maximum of a metric over the members (NaN left out).
+
+        Parameters
+        ----------
+        name : str
+            A metric of :data:`mlflc.metrics.METRICS`.
+
+        Returns
+        -------
+        dict
+            Statistic of :data:`STATISTICS` to value: a float, or an ndarray (3,) per component of a
+            vector metric; NaN where no member has a finite value.
+        """
         values = np.asarray(self.metrics[name], dtype=float)
         return {stat: _statistic(values, stat) for stat in STATISTICS}
 
     def as_json(self) -> dict:
+        """The ensemble as JSON-ready data: members, walked (count and fraction), every metric's summary
+        (NaN and infinities as null) and every member's status."""
         from .metrics import json_value
 
         return {
@@ -140,6 +192,18 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -
 
     Unlike the normal approximation it stays inside [0, 1] and is honest at 0 or N of N:
     16 of 16 gives 0.81–1.
+
+    Parameters
+    ----------
+    successes, trials : int
+        Members that walked and members run; no trials gives (0, 1).
+    z : float, optional
+        The standard normal quantile of the confidence level (1.96: 95 %).
+
+    Returns
+    -------
+    tuple of float
+        The interval's lower and upper bounds.
 
     Examples
     --------
@@ -176,6 +240,7 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
     Parameters
     ----------
     experiment : mlflc.config.Experiment
+        An experiment with an ``ensemble`` section (E14).
     sink, progress
         For member 0, as :func:`mlflc.simulation.run_kernel` takes them.
     executor : optional
@@ -224,7 +289,13 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
 
 
 class StepsTee:
-    """A sink that passes everything on to ``sink`` (if any) and keeps the touchdown rows."""
+    """A sink that passes everything on to ``sink`` (if any) and keeps the touchdown rows.
+
+    Parameters
+    ----------
+    sink : object, optional
+        A sink of :func:`mlflc.simulation.run_kernel`; its ``records_series`` is this one's.
+    """
 
     def __init__(self, sink=None):
         from .simulation import MemorySink
@@ -234,9 +305,21 @@ class StepsTee:
         self.records_series = sink is not None and sink.records_series
 
     def append_series(self, chunk: dict) -> None:
+        """Pass a segment's stored samples on (the kernel stores some only when ``sink`` records series).
+
+        Parameters
+        ----------
+        chunk : dict of str to ndarray
+        """
         self._sink.append_series(chunk)
 
     def append_steps(self, rows: dict) -> None:
+        """Keep a segment's touchdown rows and pass them on.
+
+        Parameters
+        ----------
+        rows : dict of str to ndarray
+        """
         self.kept.append_steps(rows)
         if self._sink is not None:
             self._sink.append_steps(rows)
