@@ -63,7 +63,6 @@ import mlflc
 PENDING = frozenset(
     {
         "mlflc.plots.data",
-        "mlflc.results",
         "mlflc.runfile",
         "mlflc.stored",
     }

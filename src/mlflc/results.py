@@ -131,6 +131,12 @@ class BlockAppender:
         self.rows = 0
 
     def append(self, rows: dict) -> None:
+        """Hold ``rows`` (every dataset's name, rows along the first axis), writing every block that fills.
+
+        Parameters
+        ----------
+        rows : dict of str to ndarray
+        """
         n = len(next(iter(rows.values())))
         taken = 0
         while taken < n:
@@ -144,6 +150,7 @@ class BlockAppender:
                 self.flush()
 
     def flush(self) -> None:
+        """Write the rows held (a partial block), extending the datasets."""
         if not self._filled:
             return
         if self._before_write is not None:
@@ -168,7 +175,9 @@ class RunWriter:
     path : Path
         The final ``result.h5``.
     experiment : mlflc.config.Experiment
+        The resolved experiment, stored as the root attribute ``config_yaml``.
     created : datetime
+        When the run started (UTC), the root attribute ``created_utc``.
     compression : int, optional
         Deflate level of the series (0 = none, the default, see :data:`SERIES_COMPRESSION`).
     """
@@ -260,12 +269,25 @@ class RunWriter:
         return {"compression": "gzip", "compression_opts": level, "shuffle": True} if level else {}
 
     def append_series(self, chunk: dict) -> None:
+        """Write a segment's stored samples; a stop signal raises here.
+
+        Parameters
+        ----------
+        chunk : dict of str to ndarray
+            ``time`` and every series of :data:`mlflc.schema.SERIES` and :data:`mlflc.schema.STABILITY`.
+        """
         raise_if_stopped()  # once per kernel segment: a lost Ctrl-C acts here
         start = time.perf_counter()
         self._series_rows.append(chunk)
         self.write_seconds += time.perf_counter() - start
 
     def append_steps(self, rows: dict) -> None:
+        """Write a segment's touchdown rows (:data:`mlflc.schema.STEPS`), numbered on from the last.
+
+        Parameters
+        ----------
+        rows : dict of str to ndarray
+        """
         start = time.perf_counter()
         first = self._step_rows.rows
         self._step_rows.append({"step": np.arange(first, first + len(rows["time"])), **rows})
@@ -274,8 +296,24 @@ class RunWriter:
     def finish(self, status: str, metrics: dict, design: dict, ensemble, kernel_build: dict) -> Path:
         """Write the design and metrics (and ``ensemble``'s, if any), close the file and rename it to ``result.h5``.
 
-        ``kernel_build`` (:func:`mlflc.aot.build_of`'s record of the build that ran the kernel)
-        goes into the ``kernel_build`` attribute, as JSON.
+        Parameters
+        ----------
+        status : str
+            How the run ended: ``completed``, ``fell`` or ``diverged``.
+        metrics : dict
+            Metric name to value (:func:`mlflc.metrics.compute`).
+        design : dict of str to ndarray
+            The ``/design`` group (:func:`mlflc.simulation.design_record`).
+        ensemble : mlflc.ensemble.EnsembleResult or None
+            Written as ``/ensemble`` when it has more than one member.
+        kernel_build : dict
+            :func:`mlflc.aot.build_of`'s record of the build that ran the kernel, the attribute ``kernel_build``
+            as JSON.
+
+        Returns
+        -------
+        Path
+            The final ``result.h5``.
         """
         start = time.perf_counter()
         self._series_rows.flush()
@@ -309,7 +347,17 @@ class RunWriter:
 
 
 def write_metrics(group, metrics: dict, scales: dict) -> None:
-    """One variable per metric in ``group``: scalars, or (link,) / (motor,) vectors, with units."""
+    """One variable per metric in ``group``: scalars, or (link,) / (motor,) vectors, with units.
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Where to write (``/metrics``).
+    metrics : dict
+        Metric name to value (:func:`mlflc.metrics.compute`).
+    scales : dict of str to h5py.Dataset
+        The file's dimension scales, ``link`` and ``motor`` among them.
+    """
     for name, value in metrics.items():
         metric = METRICS_BY_NAME[name]
         data = np.asarray(value, dtype=float)
@@ -320,7 +368,16 @@ def write_metrics(group, metrics: dict, scales: dict) -> None:
 
 
 def write_ensemble(group, ensemble, scales: dict) -> None:
-    """``/ensemble``: every member's metrics (dimension ``member``), starts and outcome, and the summary."""
+    """``/ensemble``: every member's metrics (dimension ``member``), starts and outcome, and the summary (E14).
+
+    Parameters
+    ----------
+    group : h5py.Group
+        Where to write (``/ensemble``).
+    ensemble : mlflc.ensemble.EnsembleResult
+    scales : dict of str to h5py.Dataset
+        The file's dimension scales, ``link`` and ``motor`` among them.
+    """
     import h5py
 
     from .ensemble import STATISTICS
@@ -364,9 +421,24 @@ def write_ensemble(group, ensemble, scales: dict) -> None:
 
 
 def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime) -> Path:
-    """Create a fresh run directory, registered as unfinished; never reuses an existing one.
+    """Create a fresh run directory ``<out_root>/<name>-<UTC time>-<hash>`` (``-2``, ``-3`` … appended if it
+    exists), registered as unfinished; never reuses an existing one.
 
     ``mkdir`` either creates the directory or fails, so two processes never share one.
+
+    Parameters
+    ----------
+    out_root : Path
+        The folder of run directories (created if missing).
+    name, config_sha256 : str
+        The experiment's name and the resolved experiment's hash (its first 8 digits end the name).
+    moment : datetime
+        When the run started, in the name as a UTC time stamp.
+
+    Raises
+    ------
+    RuntimeError
+        When no free name is found among 9,999.
     """
     out_root.mkdir(parents=True, exist_ok=True)
     base = f"{name}-{utc_stamp(moment)}-{config_sha256[:8]}"
@@ -382,7 +454,13 @@ def new_run_dir(out_root: Path, name: str, config_sha256: str, moment: datetime)
 
 
 def remove_run_dir(run_dir: Path) -> None:
-    """Remove a run directory this process created, with whatever it holds."""
+    """Remove a run directory this process created, with whatever it holds.
+
+    Parameters
+    ----------
+    run_dir : Path
+        A directory :func:`new_run_dir` returned.
+    """
     shutil.rmtree(run_dir, ignore_errors=True)
     unfinished.discard(run_dir)
 
@@ -396,16 +474,42 @@ def run_simulation_into(
     compression: int = SERIES_COMPRESSION,
     executor=None,
 ):
-    """Simulate ``experiment`` straight into a new run directory; return (run_dir, raw, metrics, ensemble).
-
-    ``raw`` is :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...) of the
-    run (member 0 of an ensemble, whose series are stored); ``ensemble`` every member's metrics
-    (:class:`mlflc.ensemble.EnsembleResult`, one member for a single run), run on ``executor``.
+    """Simulate ``experiment`` straight into a new run directory.
 
     The directory and its ``config.yaml`` exist before the simulation starts (so an
     unusable output folder is found at once); ``result.h5`` is written as the run goes and
-    ``meta.json`` last. On any failure or interrupt, the directory is removed again; a failed
-    write (a full disk) raises :class:`StorageError`.
+    ``meta.json`` last. On any failure or interrupt, the directory is removed again.
+
+    Parameters
+    ----------
+    out_root : Path
+        The folder of run directories.
+    experiment : mlflc.config.Experiment
+        The resolved experiment.
+    argv : sequence of str
+        The command line, recorded in ``meta.json``.
+    started : datetime
+        When the run started (UTC): the directory's name and ``created_utc``.
+    progress : callable, optional
+        As :func:`mlflc.simulation.run_kernel` takes it.
+    compression : int, optional
+        Deflate level of the series (:data:`SERIES_COMPRESSION`).
+    executor : optional
+        Runs the ensemble's other members (:func:`mlflc.ensemble.run_ensemble`).
+
+    Returns
+    -------
+    run_dir : Path
+    raw, metrics : dict
+        :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...) and the metrics of the run
+        whose series are stored (member 0 of an ensemble).
+    ensemble : mlflc.ensemble.EnsembleResult
+        Every member's metrics (one member for a single run).
+
+    Raises
+    ------
+    mlflc.storage.StorageError
+        A failed write (a full disk); nothing is kept.
     """
     from .ensemble import run_ensemble
     from .simulation import design_record
@@ -446,13 +550,35 @@ def run_simulation_into(
 
 
 def result_path(path) -> Path:
-    """``result.h5`` of a run directory, or the file itself."""
+    """``result.h5`` of a run directory, or the file itself.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run directory or a file.
+    """
     path = Path(path)
     return path / "result.h5" if path.is_dir() else path
 
 
 def open_result(path):
-    """Open a complete run file for reading, or raise :class:`ResultFileError` with a clear message."""
+    """Open a complete run file for reading.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run directory or its ``result.h5``.
+
+    Returns
+    -------
+    h5py.File
+        Open for reading; the caller closes it.
+
+    Raises
+    ------
+    ResultFileError
+        No such file, only a ``.partial`` one, not HDF5, or not a run file; the message names the file.
+    """
     import h5py
 
     file = result_path(path)
