@@ -63,8 +63,6 @@ import mlflc
 PENDING = frozenset(
     {
         "mlflc.plots.data",
-        "mlflc.runfile",
-        "mlflc.stored",
     }
 )
 

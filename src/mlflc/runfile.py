@@ -41,8 +41,21 @@ POLE_DESIGN = ("poles_re", "poles_im", "char_poly")
 
 @dataclass(frozen=True)
 class RunSummary:
-    """What a run file says besides its series: ``status``, the resolved ``experiment`` (and its
-    ``config_yaml`` as stored) and the ``metrics`` (name to value, as in :mod:`mlflc.metrics`)."""
+    """What a run file says besides its series.
+
+    Attributes
+    ----------
+    source : Path
+        The ``result.h5`` read.
+    status : str
+        ``completed``, ``fell`` or ``diverged``.
+    experiment : mlflc.config.Experiment
+        The resolved experiment (root attribute ``config_yaml``).
+    config_yaml : str
+        Its YAML text, as stored.
+    metrics : dict
+        Metric name to value, as in :mod:`mlflc.metrics` (those an older mlflc did not write are absent).
+    """
 
     source: Path
     status: str
@@ -52,7 +65,15 @@ class RunSummary:
 
 
 def checked(f, file) -> StoredFile:
-    """The open run file ``f`` (at ``file``) as a :class:`~mlflc.stored.StoredFile`."""
+    """The open run file ``f`` as a :class:`~mlflc.stored.StoredFile` that raises :class:`ResultFileError`.
+
+    Parameters
+    ----------
+    f : h5py.File
+        The open run file.
+    file : Path
+        Its path, for messages.
+    """
     return StoredFile(f, file, ResultFileError, "run")
 
 
@@ -61,7 +82,18 @@ def _shape(dims, sizes: dict) -> tuple:
 
 
 def read_metrics(run: StoredFile) -> dict:
-    """Every metric of ``/metrics`` (metrics an older mlflc did not write are absent); ``steps`` as int."""
+    """Every metric of ``/metrics`` (metrics an older mlflc did not write are absent); ``steps`` as int.
+
+    Parameters
+    ----------
+    run : mlflc.stored.StoredFile
+        The open run file.
+
+    Returns
+    -------
+    dict
+        Metric name to value: a float (NaN and infinities allowed), an int, or an ndarray (3,).
+    """
     out = {}
     for name, metric in METRICS_BY_NAME.items():
         if not run.has(f"metrics/{name}"):
@@ -74,7 +106,17 @@ def read_metrics(run: StoredFile) -> dict:
 
 
 def read_header(run: StoredFile) -> RunSummary:
-    """The status, stored experiment and metrics of an open run file."""
+    """The status, stored experiment and metrics of an open run file.
+
+    Parameters
+    ----------
+    run : mlflc.stored.StoredFile
+        The open run file; its folder's name names an experiment stored without one.
+
+    Returns
+    -------
+    RunSummary
+    """
     status = run.text("status", RUN_STATUSES)
     experiment, config_yaml = run.experiment(Path(run.source).parent.name)
     return RunSummary(Path(run.source), status, experiment, config_yaml, read_metrics(run))
@@ -82,6 +124,15 @@ def read_header(run: StoredFile) -> RunSummary:
 
 def read_summary(path) -> RunSummary:
     """Open a run directory or ``result.h5`` and read its :class:`RunSummary`.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run directory or its ``result.h5``.
+
+    Returns
+    -------
+    RunSummary
 
     Raises
     ------
@@ -103,6 +154,19 @@ def read_series(run: StoredFile, status: str) -> tuple[dict, dict, dict, dict]:
     run's within :data:`mlflc.stored.LARGEST_VALUE`; ``/time`` increases. ``steps`` holds the
     columns present of :data:`~mlflc.schema.STEPS` (:data:`REQUIRED_STEPS` at least), ``stability``
     those of :data:`~mlflc.schema.STABILITY` (none for files written before that group existed).
+
+    Parameters
+    ----------
+    run : mlflc.stored.StoredFile
+        The open run file.
+    status : str
+        Its status (:func:`read_header`): a completed run's values must be bounded, a diverged run's last sample
+        is left unchecked.
+
+    Raises
+    ------
+    mlflc.results.ResultFileError
+        A dataset missing, misshapen, of another dtype or with values the writer does not write.
     """
     # A walk that completes stays physical; one that falls or diverges may start or end anywhere the
     # experiment allows (any finite offset), and the state a divergence ends on is not finite.

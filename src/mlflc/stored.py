@@ -43,10 +43,28 @@ class StoredFile:
         self.what = what
 
     def fail(self, problem: str) -> NoReturn:
-        """Raise the reader's error: ``<file>: damaged <what> file (<problem>)``."""
+        """Raise the reader's error: ``<file>: damaged <what> file (<problem>)``.
+
+        Parameters
+        ----------
+        problem : str
+            What is wrong, naming the dataset or attribute.
+
+        Raises
+        ------
+        Exception
+            Always: the reader's ``error``.
+        """
         raise self.error(f"{self.source}: damaged {self.what} file ({problem})")
 
     def has(self, name: str) -> bool:
+        """Whether the file holds a group or dataset at ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Its path in the file.
+        """
         return name in self.f
 
     def array(
@@ -134,7 +152,17 @@ class StoredFile:
         return attrs[name], where
 
     def text(self, name: str, choices=None, of: str | None = None) -> str:
-        """The attribute ``name`` (of the root, or of the dataset ``of``) as text, one of ``choices`` when given."""
+        """The attribute ``name`` (of the root, or of the dataset ``of``) as text, one of ``choices`` when given.
+
+        Parameters
+        ----------
+        name : str
+            The attribute.
+        choices : sequence of str, optional
+            The only values allowed.
+        of : str, optional
+            The dataset that holds the attribute; None for the root.
+        """
         value, where = self._attribute(name, of)
         if isinstance(value, bytes):
             value = value.decode(errors="replace")
@@ -147,7 +175,10 @@ class StoredFile:
     def experiment(self, fallback_name: str) -> tuple:
         """The stored experiment (root attribute ``config_yaml``) and its text: ``(Experiment, str)``.
 
-        ``fallback_name`` names it if the text has no name (as the file name names an experiment file).
+        Parameters
+        ----------
+        fallback_name : str
+            Names the experiment if the text has no name (as the file name names an experiment file).
         """
         import yaml
 
@@ -161,21 +192,45 @@ class StoredFile:
             self.fail(f"its stored experiment (root attribute 'config_yaml') cannot be read: {problem}")
 
     def json(self, name: str):
-        """The root attribute ``name``, parsed as JSON."""
+        """The root attribute ``name``, parsed as JSON.
+
+        Parameters
+        ----------
+        name : str
+            The attribute.
+        """
         try:
             return json.loads(self.text(name))
         except ValueError:
             self.fail(f"root attribute {name!r} is not JSON")
 
     def integer(self, name: str, low: int = 0, of: str | None = None) -> int:
-        """The attribute ``name`` (of the root, or of the dataset ``of``) as an integer of at least ``low``."""
+        """The attribute ``name`` (of the root, or of the dataset ``of``) as an integer of at least ``low``.
+
+        Parameters
+        ----------
+        name : str
+            The attribute.
+        low : int, optional
+            The smallest value allowed.
+        of : str, optional
+            The dataset that holds the attribute; None for the root.
+        """
         value, where = self._attribute(name, of)
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
             self.fail(f"{where} is {value!r}, expected an integer >= {low}")
         return int(value)
 
     def integers(self, name: str, low: int = 0) -> tuple[int, ...]:
-        """The root attribute ``name``, a list of integers of at least ``low``."""
+        """The root attribute ``name``, a list of integers of at least ``low``.
+
+        Parameters
+        ----------
+        name : str
+            The attribute.
+        low : int, optional
+            The smallest value allowed.
+        """
         value, where = self._attribute(name, None)
         value = np.asarray(value)
         if value.ndim != 1 or (value.size and value.dtype.kind not in "iu") or (value < low).any():
@@ -183,8 +238,18 @@ class StoredFile:
         return tuple(int(v) for v in value)
 
     def numbers(self, name: str, size: int | None = None, of: str | None = None) -> np.ndarray:
-        """The attribute ``name`` (of the root, or of the dataset ``of``): finite numbers, ``size`` of them
-        (None: a single number, returned as a 0-d array)."""
+        """The attribute ``name`` (of the root, or of the dataset ``of``): finite numbers within
+        ±:data:`LARGEST_VALUE`, as floats.
+
+        Parameters
+        ----------
+        name : str
+            The attribute.
+        size : int, optional
+            How many numbers; None for a single number, returned as a 0-d array.
+        of : str, optional
+            The dataset that holds the attribute; None for the root.
+        """
         value, where = self._attribute(name, of)
         value = np.asarray(value)
         if value.dtype.kind not in "fiu" or value.shape != (() if size is None else (size,)):
