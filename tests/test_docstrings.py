@@ -33,10 +33,7 @@ Two kinds of object document their parameters elsewhere, and are checked there i
 Dataclasses and named tuples may document their generated constructor's parameters under
 Attributes instead of Parameters (they are the same names); the check is the same.
 
-Nothing is skipped silently: the modules listed in ``PENDING`` (being rewritten elsewhere) are
-the only ones left out of the main test, and
-``test_pending_modules_still_have_offenders`` fails once one of them passes, so the set shrinks
-as they are documented.
+Nothing is skipped: every module of the package is checked.
 """
 
 from __future__ import annotations
@@ -56,15 +53,6 @@ import pytest
 from numpydoc.docscrape import FunctionDoc
 
 import mlflc
-
-# Modules left out of test_docstrings_document_every_parameter while another change rewrites them
-# (documenting them here would collide with it); test_pending_modules_still_have_offenders says
-# when one passes, and it must then leave the set.
-PENDING = frozenset(
-    {
-        "mlflc.plots.data",
-    }
-)
 
 
 def module_names() -> list[str]:
@@ -306,13 +294,8 @@ def module_problems(module_name: str, commands: set[object]) -> list[str]:
     return problems
 
 
-def all_problems(pending: bool) -> list[str]:
-    """The offences of every module in ``PENDING`` or of every module not in it.
-
-    Parameters
-    ----------
-    pending : bool
-        True for the modules in ``PENDING``, False for the others.
+def all_problems() -> list[str]:
+    """The offences of every module of mlflc.
 
     Returns
     -------
@@ -322,26 +305,13 @@ def all_problems(pending: bool) -> list[str]:
     commands = typer_commands()
     problems = []
     for name in module_names():
-        if (name in PENDING) == pending:
-            problems.extend(module_problems(name, commands))
+        problems.extend(module_problems(name, commands))
     return problems
 
 
 def test_docstrings_document_every_parameter():
-    problems = all_problems(pending=False)
+    problems = all_problems()
     assert not problems, f"{len(problems)} docstrings to fix:\n" + "\n".join(problems)
-
-
-def test_pending_modules_exist():
-    names = set(module_names())
-    assert names >= PENDING, f"PENDING lists modules that do not exist: {sorted(PENDING - names)}"
-
-
-def test_pending_modules_still_have_offenders():
-    """A module in PENDING that passes must leave the set, so that it stays checked."""
-    commands = typer_commands()
-    passing = [name for name in sorted(PENDING) if not module_problems(name, commands)]
-    assert not passing, f"these modules pass now; remove them from PENDING: {passing}"
 
 
 def undocumented_example(alpha, beta):

@@ -75,10 +75,12 @@ class RunData:
 
     @property
     def run_dir(self) -> Path:
+        """The run directory: the folder of ``source``."""
         return self.source.parent
 
     @property
     def name(self) -> str:
+        """The experiment's name."""
         return self.experiment.name
 
     @property
@@ -88,6 +90,7 @@ class RunData:
 
     @property
     def time(self) -> np.ndarray:
+        """Time of each stored sample, s (``series["time"]``)."""
         return self.series["time"]
 
     @property
@@ -110,7 +113,13 @@ class RunData:
 
 
 def is_sweep_file(path) -> bool:
-    """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-sweep``."""
+    """Whether ``path`` is an HDF5 file whose root attribute ``kind`` is ``mlflc-sweep``.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any path; a directory or a file that is not HDF5 is not a sweep file.
+    """
     return file_kind(path) == SWEEP_KIND
 
 
