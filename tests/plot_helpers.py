@@ -9,7 +9,7 @@ import yaml
 
 from conftest import FIG09, invoke
 from mlflc.config import load_config
-from mlflc.results import run_simulation_into
+from mlflc.ensemble import run_simulation_into
 
 #: Resolution of the figures the tests write (small, for speed; what is drawn does not depend on it).
 DPI = 50

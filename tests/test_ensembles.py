@@ -10,8 +10,8 @@ import pytest
 from conftest import FIG09, invoke
 from mlflc import ensemble
 from mlflc.config import load_config
-from mlflc.ensemble import STATISTICS
 from mlflc.metrics import METRICS
+from mlflc.schema import STATISTICS
 
 pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
 

@@ -4,8 +4,11 @@ Python API (mirrors the command line)::
 
     import mlflc
     exp = mlflc.load_config("configs/varying_speed.yaml", ["simulation.duration=2"])
-    result = mlflc.simulate(exp)
-    result.metrics["performance_index"]
+    run = mlflc.simulate(exp)                  # an mlflc.Run: run.q, run.steps, run.metrics, ...
+    run.metrics["performance_index"]
+    mlflc.plots.draw("trajectories", [run])    # drawn without writing a file
+    folder = run.save("runs")                  # a run directory, as `mlflc run` writes
+    mlflc.Run.load(folder)                     # the same run, read back
     mlflc.design.scaling_factors([-0.1794, -6+5j, -6-5j, 6+5j, 6-5j], 62.8)
     mlflc.fuzzy.fsc(e, ec, labels=7)
 
@@ -15,9 +18,9 @@ Heavy modules load on first use, so that ``mlflc --help`` stays fast.
 from importlib import import_module
 
 __version__ = "0.1.0"
-__all__ = ["__version__", "config", "design", "fuzzy", "gait", "load_config", "model", "results", "simulate"]
+__all__ = ["Run", "__version__", "config", "design", "fuzzy", "gait", "load_config", "model", "results", "simulate"]
 
-_LAZY = {"load_config": ("config", "load_config"), "simulate": ("simulation", "simulate")}
+_LAZY = {"load_config": ("config", "load_config"), "simulate": ("simulation", "simulate"), "Run": ("run", "Run")}
 _MODULES = {
     "design",
     "export",
@@ -31,7 +34,6 @@ _MODULES = {
     "sweep",
     "paper",
     "status",
-    "reference",
     "simulation",
     "stability",
     "lemma3",

@@ -22,10 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .metrics import METRICS
+from .schema import STATISTICS
 from .status import RunStatus
-
-#: The statistics of an ensemble summary, in the order files store them.
-STATISTICS = ("median", "q25", "q75", "min", "max")
 
 
 def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
@@ -167,7 +165,7 @@ class EnsembleResult:
         Returns
         -------
         dict
-            Statistic of :data:`STATISTICS` to value: a float, or an ndarray (3,) per component of a
+            Statistic of :data:`mlflc.schema.STATISTICS` to value: a float, or an ndarray (3,) per component of a
             vector metric; NaN where no member has a finite value.
         """
         values = np.asarray(self.metrics[name], dtype=float)
@@ -323,3 +321,51 @@ class StepsTee:
         self.kept.append_steps(rows)
         if self._sink is not None:
             self._sink.append_steps(rows)
+
+
+def run_simulation_into(out_root, experiment, argv, started, progress=None, compression=None, executor=None):
+    """Simulate ``experiment`` (and its ensemble's other members) straight into a new run directory.
+
+    The series of the run stored (member 0) are written as it goes (:func:`mlflc.results.write_run`).
+
+    Parameters
+    ----------
+    out_root : Path
+        The folder of run directories.
+    experiment : mlflc.config.Experiment
+        The resolved experiment.
+    argv : sequence of str
+        The command line, recorded in ``meta.json``.
+    started : datetime
+        When the run started (UTC): the directory's name and ``created_utc``.
+    progress : callable, optional
+        As :func:`mlflc.simulation.run_kernel` takes it.
+    compression : int, optional
+        Deflate level of the series (default :data:`mlflc.results.SERIES_COMPRESSION`).
+    executor : optional
+        Runs the ensemble's other members (:func:`run_ensemble`).
+
+    Returns
+    -------
+    run_dir : Path
+    raw, metrics : dict
+        :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...) and the metrics of the run
+        whose series are stored (member 0 of an ensemble).
+    ensemble : EnsembleResult
+        Every member's metrics (one member for a single run).
+
+    Raises
+    ------
+    mlflc.storage.StorageError
+        A failed write (a full disk); nothing is kept.
+    """
+    from .results import SERIES_COMPRESSION, write_run
+    from .simulation import design_record
+
+    def simulate_members(writer):
+        raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
+        return raw, values, ensemble, design_record(experiment)
+
+    level = SERIES_COMPRESSION if compression is None else compression
+    run_dir, (raw, values, ensemble, _) = write_run(out_root, experiment, argv, started, simulate_members, level)
+    return run_dir, raw, values, ensemble

@@ -48,7 +48,7 @@ import numpy as np
 from . import __version__
 from .metrics import BY_NAME as METRICS_BY_NAME
 from .provenance import git_commit, package_versions
-from .schema import COORDINATES, DESIGN, SERIES, STABILITY, STEPS
+from .schema import COORDINATES, DESIGN, SERIES, STABILITY, STATISTICS, STEPS
 from .storage import (
     StorageError,
     close_hdf5,
@@ -380,7 +380,6 @@ def write_ensemble(group, ensemble, scales: dict) -> None:
     """
     import h5py
 
-    from .ensemble import STATISTICS
     from .status import RunStatus
 
     member = _coordinate(group, "member", np.arange(ensemble.members), "ensemble member (0: as written)")
@@ -465,20 +464,11 @@ def remove_run_dir(run_dir: Path) -> None:
     unfinished.discard(run_dir)
 
 
-def run_simulation_into(
-    out_root: Path,
-    experiment,
-    argv,
-    started: datetime,
-    progress=None,
-    compression: int = SERIES_COMPRESSION,
-    executor=None,
-):
-    """Simulate ``experiment`` straight into a new run directory.
+def write_run(out_root: Path, experiment, argv, started: datetime, fill, compression: int = SERIES_COMPRESSION):
+    """Write a run into a new run directory: ``config.yaml`` first, ``result.h5`` as ``fill`` goes, ``meta.json`` last.
 
-    The directory and its ``config.yaml`` exist before the simulation starts (so an
-    unusable output folder is found at once); ``result.h5`` is written as the run goes and
-    ``meta.json`` last. On any failure or interrupt, the directory is removed again.
+    The directory and its ``config.yaml`` exist before ``fill`` starts (so an unusable output
+    folder is found at once). On any failure or interrupt, the directory is removed again.
 
     Parameters
     ----------
@@ -490,38 +480,34 @@ def run_simulation_into(
         The command line, recorded in ``meta.json``.
     started : datetime
         When the run started (UTC): the directory's name and ``created_utc``.
-    progress : callable, optional
-        As :func:`mlflc.simulation.run_kernel` takes it.
+    fill : callable
+        ``fill(writer)`` appends the series and touchdowns to the :class:`RunWriter` (a simulation
+        streams them as it goes) and returns ``(raw, metrics, ensemble, design)``: ``raw`` with the
+        ``status`` and ``kernel_build`` of the run stored (and its kernel ``wall_time``, if any),
+        its metrics and design, and the ensemble's (:class:`mlflc.ensemble.EnsembleResult` or None).
     compression : int, optional
         Deflate level of the series (:data:`SERIES_COMPRESSION`).
-    executor : optional
-        Runs the ensemble's other members (:func:`mlflc.ensemble.run_ensemble`).
 
     Returns
     -------
     run_dir : Path
-    raw, metrics : dict
-        :func:`mlflc.simulation.run_kernel`'s outcome (``status``, ``reason``, ...) and the metrics of the run
-        whose series are stored (member 0 of an ensemble).
-    ensemble : mlflc.ensemble.EnsembleResult
-        Every member's metrics (one member for a single run).
+    filled : tuple
+        What ``fill`` returned.
 
     Raises
     ------
     mlflc.storage.StorageError
         A failed write (a full disk); nothing is kept.
     """
-    from .ensemble import run_ensemble
-    from .simulation import design_record
-
     run_dir: Path | None = None
     writer: RunWriter | None = None
     try:
         run_dir = new_run_dir(out_root, experiment.name, experiment.sha256(), started)
         write_text(run_dir / "config.yaml", experiment.to_yaml())
         writer = RunWriter(run_dir / "result.h5", experiment, started, compression)
-        raw, values, ensemble = run_ensemble(experiment, writer, progress, executor=executor)
-        writer.finish(raw["status"], values, design_record(experiment), ensemble, raw["kernel_build"])
+        filled = fill(writer)
+        raw, values, ensemble, design = filled
+        writer.finish(raw["status"], values, design, ensemble, raw["kernel_build"])
         write_seconds, writer = writer.write_seconds, None
         meta = {
             "mlflc_version": __version__,
@@ -532,7 +518,7 @@ def run_simulation_into(
             "finished_utc": utc_now().isoformat(),
             "status": raw["status"],
             "config_sha256": experiment.sha256(),
-            "timings_s": {"kernel": raw["wall_time"], "write": write_seconds},
+            "timings_s": {"kernel": raw.get("wall_time", values.get("wall_time")), "write": write_seconds},
             "kernel_build": raw["kernel_build"],
         }
         write_text(run_dir / "meta.json", json.dumps(meta, indent=2) + "\n")
@@ -546,7 +532,7 @@ def run_simulation_into(
             raise StorageError(f"{run_dir or out_root}: cannot write the run ({reason}); nothing was kept") from None
         raise
     unfinished.discard(run_dir)
-    return run_dir, raw, values, ensemble
+    return run_dir, filled
 
 
 def result_path(path) -> Path:

@@ -33,6 +33,9 @@ COORDINATES: dict[str, tuple] = {
     "state": ("theta1", "theta2", "theta3", "theta1_rate", "theta2_rate", "theta3_rate"),
 }
 
+#: The statistics of an ensemble summary (dimension ``statistic`` of ``/ensemble``), in the order files store them.
+STATISTICS = ("median", "q25", "q75", "min", "max")
+
 #: The dimensions that grow as a run goes on: one row per stored sample, one per touchdown.
 ROW_DIMENSIONS = ("time", "step")
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +37,7 @@ from .kernel import (
     KernelOptions,
 )
 from .progress import COMPILE_NOTICE_AFTER
+from .run import Run
 from .schema import RECORDED, SERIES, STABILITY, STEP_RECORDED
 from .status import MOTORS, RunStatus
 
@@ -47,50 +48,6 @@ SEGMENT_SECONDS = 1.0
 #: of wall time (the kernel takes about 5 million steps a second), so that a stop signal, which
 #: acts between calls, ends even a walk at the smallest ``dt`` at once.
 SEGMENT_STEPS = 50_000
-
-
-@dataclass
-class SimulationResult:
-    """Everything one run produced: series in the current support frame, steps, metrics.
-
-    Attributes
-    ----------
-    status : {"completed", "fell", "diverged"}
-    time : ndarray (n,)
-        Time of each stored sample, s.
-    q, qd, q_ref, qd_ref : ndarray (n, 3)
-        [stance, torso, swing] angles (rad) and rates (rad/s), actual and desired.
-    torque, surface : ndarray (n, 3)
-        Motor torques applied [ankle, hip–torso, hip–swing], N·m; switching-surface values S_l = Σ_j G_l,j x_j.
-    stance_foot, hip, torso_com, swing_foot : ndarray (n, 2)
-        World positions, m.
-    stability : dict of ndarray
-        Lemma 3 along the run (E18), at the stored samples: ``g_lower`` (n,), ``drift``, ``needed_gain``,
-        ``margin`` and ``in_boundary_layer`` (n, 3), per surface.
-    steps : dict of ndarray
-        One row per touchdown (:data:`mlflc.schema.STEPS`): ``time``, ``duration``, ``length``, ...
-    design, metrics : dict
-        ``poles_re``, ``poles_im``, ``char_poly``, ``scaling_factors``, ``gains``; name to value (:mod:`mlflc.metrics`).
-    experiment : mlflc.config.Experiment
-    """
-
-    status: str
-    time: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    q_ref: np.ndarray
-    qd_ref: np.ndarray
-    torque: np.ndarray
-    surface: np.ndarray
-    stance_foot: np.ndarray
-    hip: np.ndarray
-    torso_com: np.ndarray
-    swing_foot: np.ndarray
-    stability: dict
-    steps: dict
-    design: dict
-    metrics: dict
-    experiment: object = field(repr=False)
 
 
 @dataclass
@@ -517,14 +474,20 @@ def run_experiment(experiment, sink=None, progress=None):
     return raw, metrics.compute(raw, experiment, inputs.gains, inputs.plant)
 
 
-def simulate(experiment, record=True) -> SimulationResult:
-    """Run one experiment through the compiled closed loop into a :class:`SimulationResult`.
+def simulate(experiment, record=True) -> Run:
+    """Run one experiment through the compiled closed loop into a :class:`mlflc.run.Run`.
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
     record : bool, optional
         Keep the time series (thinned by ``simulation.record_every``); metrics are complete either way.
+
+    Returns
+    -------
+    mlflc.run.Run
+        Series, touchdowns, design and metrics: :meth:`~mlflc.run.Run.save` writes it,
+        :func:`mlflc.plots.draw` draws it.
 
     References
     ----------
@@ -540,24 +503,16 @@ def simulate(experiment, record=True) -> SimulationResult:
     sink = MemorySink() if record else None
     raw, values = run_experiment(experiment, sink)
     s = sink.series() if sink is not None else MemorySink().series()
-    return SimulationResult(
+    steps = sink.steps() if sink is not None else MemorySink().steps()
+    return Run(
         status=raw["status"],
-        time=s["time"],
-        q=s["q"],
-        qd=s["qd"],
-        q_ref=s["q_ref"],
-        qd_ref=s["qd_ref"],
-        torque=s["torque"],
-        surface=s["surface"],
-        stance_foot=s["stance_foot"],
-        hip=s["hip"],
-        torso_com=s["torso_com"],
-        swing_foot=s["swing_foot"],
-        stability={name: s[name] for name in STABILITY},
-        steps=sink.steps() if sink is not None else MemorySink().steps(),
+        experiment=experiment,
+        series={name: s[name] for name in ("time", *SERIES)},
+        steps=steps,
         design=design_record(experiment),
         metrics=values,
-        experiment=experiment,
+        stability={name: s[name] for name in STABILITY},
+        kernel_build=raw["kernel_build"],
     )
 
 

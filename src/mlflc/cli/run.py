@@ -337,10 +337,10 @@ def run_command(
     except UserError as exc:
         fail(str(exc), ExitCode.INVALID)
 
+    from ..ensemble import run_simulation_into
     from ..expectations import evaluate, junit_xml
     from ..metrics import as_json as metrics_json
     from ..progress import RunProgress
-    from ..results import run_simulation_into
     from ..storage import OutputError, StorageError, check_output_folder, utc_now, write_text
 
     try:  # before any simulation: a run that cannot be stored is refused now

@@ -1,7 +1,7 @@
 """Figures of runs: what ``mlflc plot`` draws.
 
-Each kind has a function that takes a :class:`RunData` (from :func:`load_run`) and returns
-a matplotlib Figure, built without pyplot so that it works headless and leaves no global
+Each kind has a function that takes a :class:`mlflc.run.Run` (from :func:`mlflc.simulate` or
+:func:`load_run`) and returns a matplotlib Figure, built without pyplot so that it works headless and leaves no global
 state; :func:`render` saves them. Kinds:
 
 ================  =========================================================================
@@ -41,13 +41,14 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
+from ..run import Run
 from ..stability import is_stability_file, read_stability
 from ..storage import OutputLock, atomic_write
 from ..sweep import available_cores
 from ..sweep.worker import watch_client
 from .basin import plot_stability, stability_figure, write_stability_plot
 from .compare import TABLE_COLUMNS, compare_figure, table_rows
-from .data import RunData, is_sweep_file, load_run
+from .data import is_sweep_file, load_run
 from .fsc_surface import fsc_figure
 from .phase import default_phase_step, phase_figure, step_window
 from .report import write_index, write_shared_index
@@ -76,7 +77,6 @@ __all__ = [
     "MAX_STICK_FIGURES",
     "RUN_KINDS",
     "TABLE_COLUMNS",
-    "RunData",
     "SweepPlot",
     "animate",
     "check_options",
@@ -114,7 +114,7 @@ __all__ = [
 
 def figure(
     kind: str,
-    run: RunData,
+    run: Run,
     stick_interval: float = DEFAULT_STICK_INTERVAL,
     row_length: float = DEFAULT_ROW_LENGTH,
     phase_step: int | None = None,
@@ -128,8 +128,8 @@ def figure(
     ----------
     kind : str
         A per-run kind.
-    run : RunData
-        The run (:func:`mlflc.plots.data.load_run`).
+    run : mlflc.run.Run
+        The run (:func:`mlflc.simulate`, :func:`mlflc.plots.data.load_run`).
     stick_interval : float, optional
         Time between two drawn postures of ``stick``, s.
     row_length : float, optional
@@ -144,6 +144,7 @@ def figure(
     """
     import matplotlib
 
+    run = run.drawable()  # a diverged run as far as it can be drawn
     with matplotlib.rc_context(RC):
         if kind == "stick":
             return stick_figure(run, interval=stick_interval, row_length=row_length)
@@ -167,7 +168,7 @@ def draw(kind: str, runs) -> object:
     ----------
     kind : str
         A per-run kind (:data:`RUN_KINDS`) or ``compare``.
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         One run for a per-run kind, two or more for ``compare``.
 
     Returns
@@ -181,7 +182,7 @@ def draw(kind: str, runs) -> object:
         (run,) = runs
         return figure(kind, run)
     with matplotlib.rc_context(RC):
-        return compare_figure(runs)
+        return compare_figure([run.drawable() for run in runs])
 
 
 def resolve_kinds(kinds, n_runs: int) -> list[str]:
@@ -232,12 +233,12 @@ def short_hash(*parts) -> str:
     return hashlib.sha256("\n".join(str(p) for p in parts).encode()).hexdigest()[:8]
 
 
-def output_dir(run: RunData, out: Path | None, n_runs: int) -> Path:
+def output_dir(run: Run, out: Path | None, n_runs: int) -> Path:
     """Where the figures of ``run`` go: ``<run>/plots``, ``OUT``, or ``OUT/<run directory name>-<hash>``.
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     out : pathlib.Path or None
         ``--out``.
@@ -250,8 +251,30 @@ def output_dir(run: RunData, out: Path | None, n_runs: int) -> Path:
         The folder.
     """
     if out is None:
-        return run.run_dir / "plots"
-    return out if n_runs == 1 else out / f"{run.label}-{short_hash(run.run_dir.resolve())}"
+        return stored_dir(run) / "plots"
+    return out if n_runs == 1 else out / f"{run.label}-{short_hash(stored_dir(run).resolve())}"
+
+
+def stored_dir(run: Run) -> Path:
+    """The run directory of a run read from (or saved to) a file.
+
+    Parameters
+    ----------
+    run : mlflc.run.Run
+        The run.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ValueError
+        For a run only in memory, which has no folder of its own to put figures in.
+    """
+    if run.run_dir is None:
+        raise ValueError(f"{run.name}: the run is only in memory; give the folder for its figures")
+    return run.run_dir
 
 
 def shared_dir(runs, out: Path | None) -> Path:
@@ -263,7 +286,7 @@ def shared_dir(runs, out: Path | None) -> Path:
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         The runs.
     out : pathlib.Path or None
         ``--out``.
@@ -275,7 +298,7 @@ def shared_dir(runs, out: Path | None) -> Path:
     """
     if out is not None:
         return out
-    run_dirs = [r.run_dir.resolve() for r in runs]
+    run_dirs = [stored_dir(r).resolve() for r in runs]
     parent = Path(os.path.commonpath([d.parent for d in run_dirs]))
     return parent / f"compare-{short_hash(*run_dirs)}"
 
@@ -327,14 +350,14 @@ def check_runs(runs, phase_step: int | None = None) -> None:
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         The runs.
     phase_step : int, optional
         ``--phase-step``, checked against each run.
     """
-    seen: dict[Path, RunData] = {}
+    seen: dict[Path, Run] = {}
     for run in runs:
-        source = run.source.resolve()
+        source = stored_dir(run).resolve()
         if source in seen:
             raise ValueError(f"{run.source}: the same run is given twice")
         seen[source] = run
@@ -349,7 +372,7 @@ def check_render(runs, kinds, fmt="png", dpi=150, stick_interval=DEFAULT_STICK_I
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         The runs.
     kinds : sequence of str
         ``--kind`` values.
@@ -473,7 +496,7 @@ def render(
 
     Parameters
     ----------
-    runs : list of RunData
+    runs : list of mlflc.run.Run
     kinds : list of str
         From :data:`KINDS`; ``all`` expands to every per-run kind, ``compare`` for several
         runs and an ``index.html`` per run (and one for all of them).

@@ -29,7 +29,7 @@ def run_labels(runs) -> list[str]:
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         The runs.
 
     Returns
@@ -51,7 +51,7 @@ def table_rows(runs) -> list[list[str]]:
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         The runs.
 
     Returns
@@ -82,7 +82,7 @@ def compare_figure(runs):
 
     Parameters
     ----------
-    runs : sequence of RunData
+    runs : sequence of mlflc.run.Run
         Two or more runs.
 
     Returns

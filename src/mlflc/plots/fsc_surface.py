@@ -23,7 +23,7 @@ def fsc_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns

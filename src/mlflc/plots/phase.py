@@ -51,7 +51,7 @@ def default_phase_step(run) -> int:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -74,7 +74,7 @@ def step_window(run, step: int) -> tuple[float, float, bool]:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     step : int
         The step, from 1.
@@ -111,7 +111,7 @@ def step_indices(run, step: int) -> np.ndarray:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     step : int
         The step, from 1.
@@ -144,7 +144,7 @@ def phase_figure(run, step: int | None = None):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
     step : int, optional
         The step of the one-cycle view, from 1 (see the module docstring); default
         :func:`default_phase_step`, a settled step in the middle of the run.

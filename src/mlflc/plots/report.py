@@ -217,7 +217,7 @@ def write_index(run, figures: dict, out_dir: Path, shared_index: Path | None = N
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
     figures : dict of str to Path
         The files to show, in order (``animate`` as a GIF image or an MP4 video).
     out_dir : Path
@@ -271,7 +271,7 @@ def write_shared_index(runs, pages, figures: dict, out_dir: Path) -> Path:
 
     Parameters
     ----------
-    runs : list of RunData
+    runs : list of mlflc.run.Run
     pages : list of Path
         Each run's ``index.html``, in the order of ``runs``.
     figures : dict of str to Path

@@ -49,7 +49,7 @@ def check_stick_interval(run, interval: float) -> None:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     interval : float
         ``--stick-interval``, s.
@@ -68,7 +68,7 @@ def check_movie_length(run, fps: float = MOVIE_FPS, speed: float = 1.0) -> None:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     fps : float, optional
         Frames per second of the movie.
@@ -115,7 +115,7 @@ def footholds(run) -> np.ndarray:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -142,7 +142,7 @@ def stick_rows(run, indices: np.ndarray, row_length: float) -> list[np.ndarray]:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     indices : ndarray of int
         The samples drawn, in time order.
@@ -172,7 +172,7 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
     interval : float
         Time between two drawn figures, s.
     row_length : float
@@ -276,7 +276,7 @@ def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0)
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     speed : float, optional
         Simulated seconds per second of movie.
@@ -346,7 +346,7 @@ def movie_frames(run, fps: float = MOVIE_FPS, speed: float = 1.0, dpi: int = 100
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     fps : float, optional
         Frames per second of the movie.
@@ -378,7 +378,7 @@ def animate(run, path: Path, fps: float = MOVIE_FPS, speed: float = 1.0, dpi: in
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
     path : Path
         ``.gif`` or ``.mp4``; written under a temporary name and renamed when complete.
     fps : float

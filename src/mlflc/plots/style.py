@@ -102,7 +102,7 @@ def run_subtitle(run) -> str:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -128,7 +128,7 @@ def set_title(fig, what: str, run) -> None:
         The figure.
     what : str
         What the figure shows.
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     """
     color = "black" if run.status == "completed" else FAILED_STATUS_COLOR
@@ -183,7 +183,7 @@ def shade_schedule(ax, run, annotate: bool) -> None:
     ----------
     ax : matplotlib.axes.Axes
         The panel.
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     annotate : bool
         Write each segment's θm and T_m above the panel.
@@ -215,7 +215,7 @@ def mark_touchdowns(ax, run) -> None:
     ----------
     ax : matplotlib.axes.Axes
         The panel.
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     """
     for t in run.steps["time"]:
@@ -229,7 +229,7 @@ def change_times(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -254,7 +254,7 @@ def mark_changes(ax, run) -> None:
     ----------
     ax : matplotlib.axes.Axes
         The panel.
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     """
     for t in change_times(run):
@@ -342,7 +342,7 @@ def time_legend_entries(run, actual_label="actual (solid, joint colour)", desire
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     actual_label : str, optional
         The label of the actual values' line.
@@ -369,7 +369,7 @@ def schedule_legend_entries(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns

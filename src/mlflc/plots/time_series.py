@@ -1,6 +1,6 @@
 """Figures against time or per step: ``trajectories``, ``torques``, ``surfaces``, ``steps``.
 
-Every function takes a :class:`mlflc.plots.data.RunData` and returns a matplotlib Figure;
+Every function takes a :class:`mlflc.run.Run` and returns a matplotlib Figure;
 the artists that carry the run's data have a ``gid`` (``actual-0``, ``desired-2``, ...)
 so that tests can compare what is drawn against the file.
 """
@@ -144,7 +144,7 @@ def trajectories_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -178,7 +178,7 @@ def torque_bounds(run) -> tuple[np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -220,7 +220,7 @@ def torques_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -272,7 +272,7 @@ def surfaces_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -313,7 +313,7 @@ def lemma3_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -366,7 +366,7 @@ def scheduled_step(run, start_time: float) -> tuple[float, float]:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
     start_time : float
         When the step starts, s.
@@ -392,7 +392,7 @@ def scheduled_steps(run) -> tuple[np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns
@@ -430,7 +430,7 @@ def steps_figure(run):
 
     Parameters
     ----------
-    run : RunData
+    run : mlflc.run.Run
         The run (:func:`mlflc.plots.data.load_run`).
 
     Returns

@@ -151,7 +151,7 @@ def reproduce(
         A bad claims file (nothing has run).
     UnknownClaim
     """
-    from ..results import run_simulation_into
+    from ..ensemble import run_simulation_into
     from ..stability import StabilityOptions, analyze
     from ..storage import utc_now
 
