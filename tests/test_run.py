@@ -62,6 +62,13 @@ def test_saving_never_replaces_an_earlier_run(made, tmp_path):
     assert first != second and first.exists() and second.exists()
 
 
+def test_a_run_without_its_series_is_not_saved(tmp_path):
+    unrecorded = mlflc.simulate(load_config(FIG09, ["simulation.duration=0.3", "expect=[]"]), record=False)
+    with pytest.raises(ValueError, match="only a run with all its stored series"):
+        unrecorded.save(tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
 @pytest.mark.parametrize("kind", plots.RUN_KINDS)
 def test_every_kind_is_drawn_from_a_run_never_written(made, kind, tmp_path):
     figure = plots.draw(kind, [made])

@@ -161,8 +161,17 @@ class Run:
         -------
         Path
             The new run directory (``result.h5``, ``config.yaml``, ``meta.json``).
+
+        Raises
+        ------
+        ValueError
+            For a run without its series (``simulate(..., record=False)``) or without Lemma 3's (a
+            file an older mlflc wrote): a run file holds both.
         """
         from .storage import utc_now
+
+        if self.series["time"].size == 0 or set(self.stability) != set(STABILITY):
+            raise ValueError(f"{self.name}: only a run with all its stored series can be saved")
 
         def replay(writer):
             writer.append_series({**self.series, **self.stability})
@@ -186,7 +195,7 @@ class Run:
         return replace(
             self,
             series={name: values[:rows] for name, values in self.series.items()},
-            stability={name: values[:rows] for name, values in self.stability.items() if name in STABILITY},
+            stability={name: values[:rows] for name, values in self.stability.items()},
         )
 
 
