@@ -13,6 +13,7 @@ frame; the Poincaré map P runs one step of the closed loop from such a state (E
                    (numpy only)
 ``search``         the largest disturbance survived: k-section on a batch predicate
 ``gait_map``       the biped's map and walks on the kernel, in this process or on an executor
+``defaults``       the defaults of every option, for the library and the command line
 ``options``        what an analysis is asked to do, checked before anything runs
 ``disturbances``   push recovery, the largest payload and touchdown force, a basin slice
 ``analysis``       :func:`analyze`: every measurement of one experiment
