@@ -34,7 +34,7 @@ pytestmark = [
 ]
 
 #: Simulated time over which the extension and the dispatcher must agree, s. They are two builds
-#: and may round differently (README, "Reproducibility"); a rounding grows e-fold in about 5 ms.
+#: and may round differently (the guide's "Reproducibility"); a rounding grows e-fold in about 5 ms.
 AGREEMENT_SECONDS = 0.02
 AGREEMENT_TOLERANCE = 1e-9
 

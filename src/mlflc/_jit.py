@@ -3,7 +3,7 @@
 Every compiled function is decorated with :func:`jit`. Fast-math lets LLVM contract
 multiply-adds (fused, rounded once) and replace divisions by multiplications with a reciprocal;
 it also means that two builds may round differently, and the closed loop amplifies a rounding
-difference with an e-folding time of a few milliseconds (README, "Reproducibility"). For
+difference with an e-folding time of a few milliseconds (the guide's "Reproducibility"). For
 exact comparisons set ``MLFLC_FASTMATH=0`` before importing mlflc: the code is then compiled
 with IEEE semantics and not cached (numba's on-disk cache does not key on the fast-math flags).
 

@@ -2,7 +2,7 @@
 
 Any process that calls a numba function, even one numba loads from its on-disk cache, first
 loads numba's typing and lowering registries: about 0.14 s here, a quarter of what a short
-``mlflc run`` costs (README, "Speed"). ``numba.pycc`` links :func:`mlflc.kernel.run_segment`,
+``mlflc run`` costs (the guide's "Speed"). ``numba.pycc`` links :func:`mlflc.kernel.run_segment`,
 as numba compiles it with mlflc's options (:mod:`mlflc._jit`), into an extension module that
 a process imports in a millisecond. :func:`segment_runner` gives a call's arguments the
 function that runs the kernel on them, and :func:`build_of` says which build that is:
@@ -20,7 +20,7 @@ numba's dispatcher    with ``MLFLC_FASTMATH=0`` (the exact comparisons), with
 ====================  ====================================================================
 
 The module and the dispatcher are two builds of the same code, and they may round differently
-(README, "Reproducibility"): where the module can be built, every run uses it. It trusts its
+(the guide's "Reproducibility"): where the module can be built, every run uses it. It trusts its
 arguments: an array of another dtype, dimension or layout, or a tuple of another length, would
 be read as if it were right. So each call's arguments choose the module built for their kinds
 (:func:`argument_kinds`, about 30 µs a call); runs make their arguments of one kind, and other

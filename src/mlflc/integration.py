@@ -177,7 +177,7 @@ def rk4_substep(t, y, sincos, h, loop):
     They are few (those of one touchdown, against the thousands of whole steps of a walking step),
     so the kernel holds one copy of RK4 for them beside the inlined one of every step, not one at
     each of their two call sites: a fifth smaller, it compiles in a quarter less time and loads
-    faster, at no cost in steps/s (README, "Speed").
+    faster, at no cost in steps/s (the guide's "Speed").
 
     Parameters
     ----------

@@ -67,9 +67,8 @@ from .storage import (
 CHUNK_ROWS = 16384
 #: Rows per HDF5 chunk (and per write) of the touchdown rows.
 STEP_CHUNK_ROWS = 1024
-#: Default deflate level of the series: none. Measured on a 200 s walk (1 kHz samples),
-#: gzip level 1 with shuffle writes about 60 MB/s and saves a third of the file, ten times
-#: the cost of writing it as it is (README, "Speed"); ``mlflc run --compress`` turns it on.
+#: Default deflate level of the series: none. Deflating saves part of the file at several times the
+#: cost of writing it as it is (measured in the guide's "Speed"); ``mlflc run --compress`` turns it on.
 SERIES_COMPRESSION = 0
 #: Deflate level of the small groups (steps, design, metrics).
 SMALL_COMPRESSION = 4
@@ -193,7 +192,7 @@ class RunWriter:
         self._experiment = experiment
         self._compressed = compression > 0
         # The series are written a whole chunk at a time, so no chunk cache is needed (HDF5's
-        # default one keeps about 100 MB of written chunks of a long run).
+        # default one would keep a long run's written chunks in memory).
         self._file = h5py.File(self.partial, "w", rdcc_nbytes=0)
         f = self._file
         f.attrs["Conventions"] = "CF-1.8"

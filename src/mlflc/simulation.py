@@ -44,9 +44,9 @@ from .status import MOTORS, RunStatus
 #: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
 #: (a few milliseconds of wall time), long enough that calling costs nothing.
 SEGMENT_SECONDS = 1.0
-#: Integration steps per kernel call at most, whatever ``dt`` and ``record_every``: about 10 ms
-#: of wall time (the kernel takes about 5 million steps a second), so that a stop signal, which
-#: acts between calls, ends even a walk at the smallest ``dt`` at once.
+#: Integration steps per kernel call at most, whatever ``dt`` and ``record_every``: a small fraction
+#: of a second of wall time at the kernel's speed (the guide's "Speed"), so that a stop signal,
+#: which acts between calls, ends even a walk at the smallest ``dt`` at once.
 SEGMENT_STEPS = 50_000
 
 

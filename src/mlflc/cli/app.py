@@ -54,7 +54,7 @@ class ExitCode(IntEnum):
 
 
 #: Most worker processes of one command (``--workers``): each is a Python process with the kernel
-#: loaded, about 200 MB.
+#: loaded, so memory bounds them long before cores do.
 MAX_WORKERS = 256
 
 #: For a batch of runs, the worst code by this order wins.

@@ -60,7 +60,7 @@ class Experiment(Section):
 
     def to_yaml(self) -> str:
         """The resolved experiment as YAML (what ``config.yaml`` in a run directory holds)."""
-        # libyaml's emitter writes the same text as PyYAML's own, four times faster (a run writes
+        # libyaml's emitter writes the same text as PyYAML's own, faster (a run writes
         # and hashes its config several times); PyYAML falls back to its own where libyaml is missing.
         # Except where a string holds a character beyond the BMP, escaped as \U........: libyaml
         # counts it as one column when it folds a line, PyYAML as ten, so PyYAML's own writes those.

@@ -31,8 +31,8 @@ DEFAULT_ROW_LENGTH = 4.0
 MAX_STICK_FIGURES = 2000
 #: Frames per second of the movie (``animate``).
 MOVIE_FPS = 20.0
-#: Most frames of one movie: a GIF holds every frame in memory until it is written (about 0.4 MB
-#: each); 150 s of walk at :data:`MOVIE_FPS`.
+#: Most frames of one movie: a GIF holds every frame in memory until it is written; 150 s of walk
+#: at :data:`MOVIE_FPS`.
 MAX_MOVIE_FRAMES = 3000
 
 

@@ -1,8 +1,8 @@
-"""The README's stability figures: both paper designs analysed and written as one markdown page.
+"""The guide's stability figures: both paper designs analysed and written as one markdown page.
 
 ``make stability`` runs ``python -m mlflc.stability.figures docs/stability.md``: :func:`analyze`
-on :data:`DESIGNS` with :data:`OPTIONS` (what the README's "Gait stability" section says it
-measured), and :func:`markdown` of the results. The README quotes that page instead of numbers
+on :data:`DESIGNS` with :data:`OPTIONS` (what the guide's "Gait stability" page says it
+measured), and :func:`markdown` of the results. The guide quotes that page instead of numbers
 typed by hand; ``docs/reproduction.md`` (``make reproduce``) measures Fig. 9's multipliers the
 same way (the same seed, members and estimators).
 """

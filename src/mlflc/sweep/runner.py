@@ -60,9 +60,9 @@ from .store import (
 MAX_RETRIES = 2
 #: Batches per worker a sweep is cut into by default, so that the workers finish close together.
 BATCHES_PER_WORKER = 32
-#: Most designs in a default batch. Each batch costs the client 2-3 ms (submitting it, writing its
-#: rows and then their status), beside about 1.3 ms of a 0.5 s walk per design: with 64 instead of
-#: 32, sweeps of 0.5 s walks ran 7 % more steps per core (5 interleaved rounds; 128 gave no more).
+#: Most designs in a default batch. Each batch costs the client a fixed overhead (submitting it,
+#: writing its rows and then their status) of the order of a short walk's kernel time, which larger
+#: batches share out; ``make bench``'s sweep rounds found no gain beyond this size.
 MAX_BATCH_DESIGNS = 64
 
 
