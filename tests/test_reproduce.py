@@ -345,8 +345,8 @@ def test_a_report_is_never_replaced_unless_asked(tmp_path):
 
 def test_every_verdict_is_the_expected_one():
     """The whole reproduction at the file's ensemble size, without figures: the regression check of main."""
+    from mlflc.batch import make_executor
     from mlflc.reproduce import reproduce
-    from mlflc.sweep import make_executor
 
     executor = make_executor()
     try:

@@ -23,6 +23,7 @@ import mlflc
 from conftest import FIG09 as FIG09_PATH
 from mlflc import plots
 from mlflc import sweep as sweeps
+from mlflc.batch import make_executor
 from mlflc.cli import app
 from mlflc.config import ConfigError
 from mlflc.design import PAPER_DESIGNS
@@ -222,7 +223,7 @@ def test_bad_set_and_scheduler_exit_2(tmp_path):
 def test_missing_dask_gives_a_clear_message(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(ConfigError, match=r"pip install 'mlflc\[dask\]'"):
-        sweeps.make_executor(1, "local-dask")
+        make_executor(1, "local-dask")
 
 
 # ----------------------------------------------------------------------------- a finished sweep
@@ -619,7 +620,7 @@ def test_a_lost_local_worker_is_replaced_and_its_batch_retried(tmp_path):
     spec = write_spec(tmp_path, resume_spec(name="lost"))
     progress = KillOneWorker()
     before = {p.pid for p in psutil.Process().children()}
-    executor = sweeps.make_executor(2)
+    executor = make_executor(2)
     workers = [
         p
         for p in psutil.Process().children()

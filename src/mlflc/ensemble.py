@@ -6,7 +6,7 @@ seed: S}`` (or ``mlflc run --members N``) runs it N times: member 0 is the exper
 written (its series are the ones stored), members 1 … N−1 add to its initial offsets Gaussian
 perturbations of the given standard deviations, drawn from ``numpy.random.default_rng(S)``
 member after member (angles, then rates). A member's sensor noise, if any, uses seed
-``robot.sensors.seed + m``. Members 1 … N−1 run on the executor given (a sweep executor: a local
+``robot.sensors.seed + m``. Members 1 … N−1 run on the executor given (an executor of :mod:`mlflc.batch`: a local
 process pool or a Dask cluster), or here after member 0; metrics and touchdown rows only.
 
 The summary of each metric is its median, interquartile range, minimum and maximum over the
@@ -77,7 +77,7 @@ def run_members(work: dict, tasks: list) -> dict:
     Parameters
     ----------
     work : dict
-        What a sweep executor passes every task (``executor.prepare``); members ignore it.
+        What an executor passes every task (``executor.prepare``); members ignore it.
     tasks : list of tuple
         ``(m, data)``: the member and its raw experiment data (:func:`member_data`).
 
@@ -242,7 +242,7 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
     sink, progress
         For member 0, as :func:`mlflc.simulation.run_kernel` takes them.
     executor : optional
-        From :func:`mlflc.sweep.make_executor` (a process pool or a Dask cluster); without
+        From :func:`mlflc.batch.make_executor` (a process pool or a Dask cluster); without
         one, the other members run here too, one after the other.
 
     Returns

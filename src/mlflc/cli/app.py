@@ -349,8 +349,8 @@ def executor_for(command: str, workers: int | None = None, scheduler: str | None
     scheduler : str, optional
         A Dask scheduler's address, or ``local-dask``.
     """
+    from ..batch import make_executor
     from ..config import ConfigError
-    from ..sweep import make_executor
 
     try:
         executor = make_executor(workers, scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None)

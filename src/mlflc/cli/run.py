@@ -351,7 +351,7 @@ def run_command(
         fail(f"run: {exc}", ExitCode.INVALID)
     executor = None
     if any(e.ensemble.members > 1 for e in experiments):
-        from ..sweep import make_executor
+        from ..batch import make_executor
 
         executor = make_executor(workers)
         say(f"run: ensemble members on {executor.label}", Verbosity.VERBOSE)

@@ -118,6 +118,7 @@ def sweep_poles_command(
     With --top K, list the best designs of a sweep file instead.
     """
     from .. import sweep as sweeps
+    from ..batch import WorkersLost
     from ..config import ConfigError
     from ..progress import progress_for
     from ..storage import OutputError, StorageError, note_when_stopped
@@ -189,7 +190,7 @@ def sweep_poles_command(
         )
     except (ConfigError, OutputError) as exc:
         fail(f"sweep-poles: {exc}", ExitCode.INVALID)
-    except (StorageError, sweeps.WorkersLost) as exc:  # a full disk, dying workers
+    except (StorageError, WorkersLost) as exc:  # a full disk, dying workers
         fail(f"sweep-poles: {exc}; once that is fixed, continue with {again()}", ExitCode.ERROR)
     typer.echo(json.dumps(summary.as_json()) if as_json else str(summary.path))
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())

@@ -41,11 +41,11 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
+from ..batch import available_cores
+from ..batch.workers import watch_client
 from ..run import Run
 from ..stability import is_stability_file, read_stability
 from ..storage import OutputLock, atomic_write
-from ..sweep import available_cores
-from ..sweep.worker import watch_client
 from .basin import plot_stability, stability_figure, write_stability_plot
 from .compare import TABLE_COLUMNS, compare_figure, table_rows
 from .data import is_sweep_file, load_run

@@ -141,7 +141,7 @@ def reproduce(
     out : Path, optional
         Where the figures go (``OUT/figures/``); None draws none.
     executor : optional
-        From :func:`mlflc.sweep.make_executor`, for the members and the stability runs.
+        From :func:`mlflc.batch.make_executor`, for the members and the stability runs.
     progress : callable, optional
         Called with a line of text as each stage starts.
 
@@ -197,6 +197,6 @@ def reproduce(
 
 
 def _cores(executor) -> int:
-    from ..sweep import available_cores
+    from ..batch import available_cores
 
     return int(getattr(executor, "workers", available_cores()))

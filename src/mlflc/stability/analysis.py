@@ -360,7 +360,7 @@ def analyze(experiment, options: StabilityOptions | None = None, executor=None, 
         One gait segment, no push or torque pulse (:func:`check_experiment`).
     options : StabilityOptions, optional
     executor : optional
-        From :func:`mlflc.sweep.make_executor`; None runs every walk in this process.
+        From :func:`mlflc.batch.make_executor`; None runs every walk in this process.
     progress : callable, optional
         Called with a short text as each stage starts.
     source : str

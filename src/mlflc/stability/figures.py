@@ -147,7 +147,7 @@ def main(arguments: list[str]) -> int:
     int
         The exit code: 0 when written, 2 for a wrong command line.
     """
-    from ..sweep import make_executor
+    from ..batch import make_executor
 
     if len(arguments) != 1 or not arguments[0].endswith(".md"):
         print("usage: python -m mlflc.stability.figures OUT.md", file=sys.stderr)

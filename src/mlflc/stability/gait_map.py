@@ -147,7 +147,7 @@ class GaitMap:
     ----------
     experiment : mlflc.config.Experiment
     executor : optional
-        From :func:`mlflc.sweep.make_executor`; None runs everything here.
+        From :func:`mlflc.batch.make_executor`; None runs everything here.
     """
 
     def __init__(self, experiment, executor=None):

@@ -4,14 +4,12 @@
 ``axes``       what an axis addresses and how its values are written
 ``spec``       the sweep spec: base experiment, axes, named designs (SweepPlan)
 ``worker``     what runs in a worker process: a batch of designs, metrics only
-``executors``  a local process pool or a Dask cluster
 ``store``      the sweep file: create, write rows in place, check before resuming
 ``runner``     batches to the executor, rows into the file as they arrive
 ``query``      reading the file: a metric's column, the best designs, one design
 =============  ================================================================
 """
 
-from .executors import WorkersLost, available_cores, make_executor
 from .query import (
     SweepColumns,
     experiment_from_row,
@@ -34,11 +32,8 @@ __all__ = [
     "SweepError",
     "SweepPlan",
     "SweepSummary",
-    "WorkersLost",
-    "available_cores",
     "experiment_from_row",
     "load_spec",
-    "make_executor",
     "metric_column",
     "open_sweep",
     "output_paths",

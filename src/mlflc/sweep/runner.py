@@ -1,7 +1,7 @@
 """Running a sweep: batches of designs to an executor, results into the sweep file as they arrive.
 
 :func:`run_sweep` sends batches of designs to a local pool of worker processes (one per core,
-started once with the kernel loaded, single-threaded numerics; see :mod:`mlflc.sweep.executors`) or
+started once with the kernel loaded, single-threaded numerics; see :mod:`mlflc.batch.executors`) or
 to a Dask cluster (``scheduler`` = ``tcp://HOST:PORT``, or ``local-dask`` for a LocalCluster on
 127.0.0.1). Workers return arrays; only the client writes the file, and at most two batches
 per worker are in flight.
@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ..batch import make_executor
 from ..metrics import RANKING_METRIC
 from ..status import FAILED_STATUSES, RunStatus
 from ..storage import (
@@ -40,7 +41,6 @@ from ..storage import (
     utc_now,
 )
 from . import worker
-from .executors import make_executor
 from .query import poles_text, text
 from .spec import SweepError, SweepPlan
 from .store import (
@@ -228,7 +228,7 @@ def run_sweep(
         outputs (:class:`~mlflc.storage.OutputBusy`).
     StorageError
         A write failed (a full disk); the partial file keeps every finished row.
-    WorkersLost
+    mlflc.batch.WorkersLost
         The local pool had to be restarted more than five times.
     KeyboardInterrupt
         After closing the partial file: ``resume=True`` continues it.

@@ -1,4 +1,5 @@
-"""Where the work of a sweep (or an ensemble) runs: a local pool of processes, or a Dask cluster.
+"""Where a batch of runs (a sweep's designs, an ensemble's members, stability probes) goes: a local pool of
+processes, or a Dask cluster.
 
 Both executors run module-level functions ``fn(work, tasks)`` on batches of tasks: ``work``
 is shared by every batch (sent once, :meth:`prepare`), ``tasks`` is the batch. A local pool
@@ -10,7 +11,7 @@ the same mlflc installed.
 A local worker that dies takes its pool with it: the caller asks :meth:`lost` what to do and
 :meth:`recover` restarts the pool (five times at most); Dask reschedules the batches of a lost
 worker itself. Local workers end with their client, however it ends
-(:func:`mlflc.sweep.worker.init_local_worker`), and closing the executor with ``cancel``
+(:func:`mlflc.batch.workers.init_local_worker`), and closing the executor with ``cancel``
 ends them at once, without waiting for the batches they run.
 """
 
@@ -21,13 +22,18 @@ import re
 from contextlib import contextmanager, suppress
 
 from .. import __version__
+from ..config import ConfigError
 from ..storage import raise_if_stopped
-from . import worker
-from .spec import SweepError
+from .workers import init_local_worker, warm
+from .workers import version as worker_version
 
 #: How often the local pool may be restarted after a worker died.
 MAX_RESTARTS = 5
 _THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+class ExecutorError(ConfigError):
+    """A Dask scheduler that cannot be used (not installed, unreachable, another mlflc); the message is for the user."""
 
 
 class WorkersLost(RuntimeError):
@@ -69,7 +75,7 @@ def _start_method():
     import threading
 
     if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
-        worker.warm()
+        warm()
         return multiprocessing.get_context("fork")
     return multiprocessing.get_context("spawn")
 
@@ -93,12 +99,12 @@ class _LocalExecutor:
             pool = ProcessPoolExecutor(
                 self.workers,
                 mp_context=_start_method(),
-                initializer=worker.init_local_worker,
+                initializer=init_local_worker,
                 initargs=(os.getpid(),),
             )
             # One task per worker starts them all now: spawned ones warm up while the client writes the file.
             for _ in range(self.workers):
-                pool.submit(worker.version)
+                pool.submit(worker_version)
         self._processes = [p for p in multiprocessing.active_children() if p.pid not in before]
         return pool
 
@@ -155,7 +161,7 @@ class _DaskExecutor:
         try:
             import distributed
         except ImportError:
-            raise SweepError("--scheduler needs Dask distributed: pip install 'mlflc[dask]'") from None
+            raise ExecutorError("--scheduler needs Dask distributed: pip install 'mlflc[dask]'") from None
         self._distributed = distributed
         self._cluster = None
         self.generation = 0
@@ -177,13 +183,13 @@ class _DaskExecutor:
             self._client.wait_for_workers(1, timeout=60)
         except (OSError, TimeoutError) as exc:
             self.close(cancel=True)
-            raise SweepError(f"--scheduler {scheduler}: cannot use the Dask cluster ({exc})") from None
-        versions = self._client.run(worker.warm)
+            raise ExecutorError(f"--scheduler {scheduler}: cannot use the Dask cluster ({exc})") from None
+        versions = self._client.run(warm)
         wrong = {address: v for address, v in versions.items() if v != __version__}
         if wrong:
             self.close(cancel=True)
             address, version = next(iter(wrong.items()))
-            raise SweepError(
+            raise ExecutorError(
                 f"--scheduler {scheduler}: worker {address} runs mlflc {version}, this client "
                 f"{__version__}; install the same mlflc on every worker"
             )
@@ -235,12 +241,12 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
 
     Raises
     ------
-    SweepError
+    ExecutorError
         For a scheduler that is neither an address nor ``local-dask``.
     """
     workers = workers or available_cores()
     if scheduler is None:
         return _LocalExecutor(workers)
     if scheduler != "local-dask" and not re.match(r"^(tcp|tls|inproc|ucx|ws|wss)://\S+$", scheduler):
-        raise SweepError(f"--scheduler: expected tcp://HOST:PORT or local-dask, got {scheduler!r}")
+        raise ExecutorError(f"--scheduler: expected tcp://HOST:PORT or local-dask, got {scheduler!r}")
     return _DaskExecutor(scheduler, workers)
