@@ -92,3 +92,26 @@ def test_the_paper_design_needs_strong_motors():
     """Where the Fig. 9 design stops walking as one limit for all motors tightens (E21)."""
     assert run_paper("fig09_small_error", "robot.motors.torque_limit=500", record=False).status == "completed"
     assert run_paper("fig09_small_error", "robot.motors.torque_limit=200", record=False).status == "fell"
+
+
+def test_the_stored_command_is_what_the_lagged_motors_are_driven_towards(ideal):
+    """``torque_target`` is the command after the limit and the delay; the applied ``torque`` follows it
+    through the first-order lag, one integration step after another, while the command is held."""
+    np.testing.assert_array_equal(ideal.torque_target, ideal.torque)  # ideal motors apply the command
+    limits = np.array([180.0, 250.0, 250.0])
+    dt, tau = 1e-4, 0.01
+    run = run_paper(
+        "fig09_small_error",
+        "simulation.duration=0.3",
+        "simulation.record_every=1",
+        f"robot.motors.torque_limit={limits.tolist()}",
+        f"robot.motors.time_constant={tau}",
+    )
+    command, applied = run.torque_target, run.torque
+    assert np.all(np.abs(command) <= limits * (1 + 1e-12)) and np.abs(command).max(axis=0).tolist() == limits.tolist()
+    held = np.all(command[1:] == command[:-1], axis=1)
+    assert held.mean() > 0.8, "the command changes at the control updates only"
+    factor = -np.expm1(-dt / tau)
+    expected = applied[:-1] + factor * (command[:-1] - applied[:-1])
+    np.testing.assert_allclose(applied[1:][held], expected[held], rtol=0, atol=1e-9 * limits.max())
+    assert np.abs(applied - command).max() > 10.0, "the lag makes the applied torque trail the command"

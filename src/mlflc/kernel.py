@@ -86,6 +86,7 @@ R_QD = record_index("qd")
 R_Q_REF = record_index("q_ref")
 R_QD_REF = record_index("qd_ref")
 R_TORQUE = record_index("torque")
+R_TORQUE_TARGET = record_index("torque_target")
 R_SURFACE = record_index("surface")
 R_STANCE_FOOT = record_index("stance_foot")
 R_G_LOWER = record_index("g_lower", "stability")
@@ -187,16 +188,17 @@ def all_finite(y):
 
 
 @jit(inline=True)
-def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
-    """Store sample n: state, its reference, the applied torque, surfaces, stance foot, Lemma 3.
+def record_sample(record, n, t, y, yref, torque, target, surface, foot_x, lemma):
+    """Store sample n: state, its reference, the applied and commanded torques, surfaces, stance foot, Lemma 3.
 
     Parameters
     ----------
     record, n
         The buffers of :data:`mlflc.schema.RECORDED` and the row to write.
-    t, y, yref, torque, surface, foot_x, lemma
+    t, y, yref, torque, target, surface, foot_x, lemma
         Time (s), state [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3] and reference Y_d (the paper's ordering) in rad and rad/s,
-        applied motor torques (N·m), switching-surface values, stance foot's world x (m), Lemma 3's held tuple.
+        applied and commanded motor torques (N·m), switching-surface values, stance foot's world x (m),
+        Lemma 3's held tuple.
     """
     record[R_TIME][n] = t
     for i in range(3):
@@ -205,6 +207,7 @@ def record_sample(record, n, t, y, yref, torque, surface, foot_x, lemma):
         record[R_Q_REF][n, i] = yref[2 * i]
         record[R_QD_REF][n, i] = yref[2 * i + 1]
         record[R_TORQUE][n, i] = torque[i]
+        record[R_TORQUE_TARGET][n, i] = target[i]
         record[R_SURFACE][n, i] = surface[i]
         record[R_DRIFT][n, i] = lemma[L_DRIFT + i]
         record[R_NEEDED_GAIN][n, i] = lemma[L_NEEDED + i]
@@ -475,7 +478,7 @@ def run_segment(
                 if not options.ideal_motors:
                     applied = control.driven(applied, target, options.lag_factor)
                 start_accumulators(acc, (y[0] - yref[0], y[1] - yref[2], y[2] - yref[4]), applied)
-                record_sample(record, 0, 0.0, y, yref, applied, surface, foot_x, lemma)
+                record_sample(record, 0, 0.0, y, yref, applied, target, surface, foot_x, lemma)
                 n_rec = 1
                 event_before = integration.touchdown_function(
                     y[0], sincos, lengths, plan[1], options.touchdown_fraction
@@ -567,10 +570,10 @@ def run_segment(
 
         if k == next_record:
             next_record += options.record_every
-            record_sample(record, n_rec, t, y, yref, applied, surface, foot_x, lemma)
+            record_sample(record, n_rec, t, y, yref, applied, target, surface, foot_x, lemma)
             n_rec += 1
         elif status != COMPLETED or k == options.n_total:
-            record_sample(record, n_rec, t, y, yref, applied, surface, foot_x, lemma)
+            record_sample(record, n_rec, t, y, yref, applied, target, surface, foot_x, lemma)
             n_rec += 1
         if k == next_control:
             update = True
