@@ -142,10 +142,10 @@ UNUSABLE = [(command, kind) for command in ("run", "sweep-poles", "plot") for ki
 
 @pytest.mark.parametrize("command, kind", UNUSABLE)
 def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkeypatch, request, kind, command):
+    import mlflc.batch
     import mlflc.plots
     import mlflc.reproduce
     import mlflc.stability
-    import mlflc.sweep
     from mlflc.sweep import runner
 
     out = unusable_out(kind, tmp_path, small_disk)
@@ -157,7 +157,7 @@ def test_an_unusable_out_is_refused_before_any_work(tmp_path, small_disk, monkey
     for module, name in (
         (simulation, "run_experiment"),
         (runner, "make_executor"),
-        (mlflc.sweep, "make_executor"),
+        (mlflc.batch, "make_executor"),
         (mlflc.stability, "analyze"),
         (mlflc.reproduce, "reproduce"),
         (mlflc.plots, "render"),
