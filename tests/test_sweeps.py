@@ -24,12 +24,14 @@ from conftest import FIG09 as FIG09_PATH
 from mlflc import plots
 from mlflc import sweep as sweeps
 from mlflc.batch import make_executor
+from mlflc.batch.variants import VariantRunner, run_batch
 from mlflc.cli import app
 from mlflc.config import ConfigError
 from mlflc.design import PAPER_DESIGNS
 from mlflc.status import RunStatus
 from mlflc.storage import utc_now
-from mlflc.sweep import store, worker
+from mlflc.sweep import store
+from mlflc.sweep.axes import apply_assignment
 
 pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
 
@@ -358,18 +360,23 @@ def test_plot_sweep_draws_a_heat_map(small_sweep, tmp_path):
         plots.plot_sweep(path, tmp_path / "plots", "nonsense", "png", 80)
 
 
+def design_work(plan) -> dict:
+    """What the sweep's workers are sent: its base, with its designs' changes applied as a sweep applies them."""
+    return VariantRunner(plan.base, apply=apply_assignment, source=plan.source).work
+
+
 def test_rows_written_out_of_order_land_in_their_rows(tmp_path):
     # A resumed sweep's batches can hold rows with gaps between them, in any order.
     plan = sweeps.load_spec(write_spec(tmp_path, small_spec()))
     path = tmp_path / "rows.h5"
     store.create_file(path, plan, utc_now())
-    tasks = [(r, plan.design_name(r), plan.assignment(r)) for r in (7, 2, 5)]
-    result = worker.run_designs({"base_data": plan.base_data}, tasks)
+    tasks = [(r, plan.variant(r)) for r in (7, 2, 5)]
+    result = run_batch(design_work(plan), tasks)
     with h5py.File(path, "r+") as f:
         store.SweepWriter(f).write(result)
     got = columns(path, ["status", "performance_index", "rms_error_deg"])
     assert list(np.flatnonzero(got["status"] == RunStatus.COMPLETED)) == [2, 5, 7]
-    for k, (row, _, _) in enumerate(tasks):
+    for k, (row, _) in enumerate(tasks):
         assert got["performance_index"][row] == result["columns"]["performance_index"][k]
         np.testing.assert_array_equal(got["rms_error_deg"][row], result["columns"]["rms_error_deg"][k])
 
@@ -424,11 +431,11 @@ def test_a_design_that_raises_is_recorded_as_an_error(tmp_path, monkeypatch):
 
     plan = sweeps.load_spec(write_spec(tmp_path, small_spec()))
 
-    def explode(experiment, *args, **kwargs):
+    def explode(inputs, *args, **kwargs):
         raise ValueError("cannot allocate the step buffers")
 
-    monkeypatch.setattr(simulation, "run_experiment", explode)
-    out = worker.run_designs({"base_data": plan.base_data}, [(3, "three", plan.assignment(3))])
+    monkeypatch.setattr(simulation, "run_kernel", explode)
+    out = run_batch(design_work(plan), [(3, plan.variant(3))])
     assert out["status"].tolist() == [RunStatus.ERROR] and out["rows"].tolist() == [3]
     assert out["message"] == ["ValueError: cannot allocate the step buffers"]
     assert np.isnan(out["columns"]["performance_index"][0])

@@ -6,8 +6,9 @@ seed: S}`` (or ``mlflc run --members N``) runs it N times: member 0 is the exper
 written (its series are the ones stored), members 1 … N−1 add to its initial offsets Gaussian
 perturbations of the given standard deviations, drawn from ``numpy.random.default_rng(S)``
 member after member (angles, then rates). A member's sensor noise, if any, uses seed
-``robot.sensors.seed + m``. Members 1 … N−1 run on the executor given (an executor of :mod:`mlflc.batch`: a local
-process pool or a Dask cluster), or here after member 0; metrics and touchdown rows only.
+``robot.sensors.seed + m``. Members 1 … N−1 are variants of member 0 (:mod:`mlflc.batch.variants`):
+they run on the executor given (a local process pool or a Dask cluster) while member 0 runs
+here, or here after it; metrics and touchdown rows only.
 
 The summary of each metric is its median, interquartile range, minimum and maximum over the
 members (NaN values left out), and the fraction of members that walked the whole duration.
@@ -15,7 +16,6 @@ members (NaN values left out), and the fraction of members that walked the whole
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
@@ -49,71 +49,34 @@ def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
     return angles, rates
 
 
-def member_data(experiment, m: int, angles: np.ndarray, rates: np.ndarray) -> dict:
-    """The raw experiment data of member m (a single run: no ensemble, no expectations).
+def member_variants(experiment, angles: np.ndarray, rates: np.ndarray) -> list:
+    """Members 1 … N−1 as variants of the experiment: their initial offsets and sensor seeds (E14).
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
-        The ensemble's experiment.
-    m : int
-        The member: 0 is the experiment as written; member m's sensors use seed ``robot.sensors.seed + m``.
+        The ensemble's experiment (member 0).
     angles, rates : ndarray, shape (N, 3)
         Every member's initial offsets, deg and deg/s (:func:`member_offsets`).
-    """
-    data = copy.deepcopy(experiment.to_dict())
-    data["name"] = experiment.name if m == 0 else f"{experiment.name}-member{m}"
-    data["simulation"]["initial_offset_deg"] = [float(v) for v in angles[m]]
-    data["simulation"]["initial_rate_offset_deg_s"] = [float(v) for v in rates[m]]
-    data["robot"]["sensors"]["seed"] = int(experiment.robot.sensors.seed + m) % (2**63)
-    data["ensemble"] = {"members": 1}
-    data["expect"] = []
-    return data
-
-
-def run_members(work: dict, tasks: list) -> dict:
-    """Run ensemble members without series (in a worker process).
-
-    Parameters
-    ----------
-    work : dict
-        What an executor passes every task (``executor.prepare``); members ignore it.
-    tasks : list of tuple
-        ``(m, data)``: the member and its raw experiment data (:func:`member_data`).
 
     Returns
     -------
-    dict
-        ``members`` (the m of each task), ``status`` (int8 :class:`~mlflc.status.RunStatus`), ``reason``,
-        ``columns`` (metric name to (n,) or (n, 3) array) and ``steps`` (touchdown rows), in the order of
-        ``tasks``; a member that raises is recorded as an error with its exception, and the others go on.
+    list of mlflc.batch.variants.Variant
+        Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``.
     """
-    import warnings
+    from .batch.variants import Variant
 
-    from . import simulation
-    from .config import experiment_from_data
-
-    n = len(tasks)
-    columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
-    status = np.full(n, RunStatus.ERROR, dtype=np.int8)
-    reasons = [""] * n
-    steps: list[dict] = [{} for _ in range(n)]
-    for i, (member, data) in enumerate(tasks):
-        try:
-            experiment = experiment_from_data(data, f"member {member}", data["name"])
-            sink = simulation.MemorySink(series=False)
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                raw, values = simulation.run_experiment(experiment, sink)
-            steps[i] = sink.steps()
-        except Exception as exc:  # a member that raises is recorded, the others go on
-            reasons[i] = f"{type(exc).__name__}: {exc}"
-            continue
-        for metric in METRICS:
-            columns[metric.name][i] = values[metric.name]
-        status[i] = RunStatus.from_label(raw["status"])
-        reasons[i] = raw["reason"]
-    return {"members": [t[0] for t in tasks], "status": status, "reason": reasons, "columns": columns, "steps": steps}
+    return [
+        Variant(
+            changes=(
+                ("simulation.initial_offset_deg", [float(v) for v in angles[m]]),
+                ("simulation.initial_rate_offset_deg_s", [float(v) for v in rates[m]]),
+                ("robot.sensors.seed", int(experiment.robot.sensors.seed + m) % (2**63)),
+            ),
+            label=f"member {m}",
+        )
+        for m in range(1, len(angles))
+    ]
 
 
 @dataclass
@@ -252,38 +215,30 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
     ensemble : EnsembleResult
     """
     from . import simulation
-    from .config import experiment_from_data
+    from .batch.variants import VariantRunner, gather
 
     angles, rates = member_offsets(experiment)
-    n = experiment.ensemble.members
-    first = experiment_from_data(member_data(experiment, 0, angles, rates), experiment.name, experiment.name)
-    columns = {m.name: np.full((n, 3) if m.is_vector else n, np.nan) for m in METRICS}
-    status = np.full(n, RunStatus.ERROR, dtype=np.int8)
-    reasons = [""] * n
-    steps: list[dict] = [{} for _ in range(n)]
-    futures = []
-    tasks = [(m, member_data(experiment, m, angles, rates)) for m in range(1, n)]
-    if tasks and executor is not None:
-        executor.prepare({})
-        size = max(1, math.ceil(len(tasks) / (4 * executor.workers)))
-        futures = [executor.submit(run_members, tasks[k : k + size]) for k in range(0, len(tasks), size)]
+    others = member_variants(experiment, angles, rates)
+    runner = VariantRunner(experiment, executor, steps=True, source=f"ensemble of {experiment.name}")
+    tasks = [(m + 1, variant) for m, variant in enumerate(others)]
+    runner.submit(tasks)
+    # With an executor the other members run while member 0 runs here; without one, after it.
     tee = StepsTee(sink)
-    raw, values = simulation.run_experiment(first, tee, progress)
-    steps[0] = tee.kept.steps()
-    for metric in METRICS:
-        columns[metric.name][0] = values[metric.name]
-    status[0] = RunStatus.from_label(raw["status"])
-    reasons[0] = raw["reason"]
-    parts = (f.result() for f in futures) if executor is not None else ([run_members({}, tasks)] if tasks else [])
-    for part in parts:
-        rows = np.array(part["members"])
-        status[rows] = part["status"]
-        for k, row in enumerate(rows):
-            reasons[row] = part["reason"][k]
-            steps[row] = part["steps"][k]
-        for name, values_of in part["columns"].items():
-            columns[name][rows] = values_of
-    return raw, values, EnsembleResult(experiment.name, angles, rates, status, reasons, columns, steps)
+    raw, values = simulation.run_experiment(experiment, tee, progress)
+    first = {
+        "rows": np.array([0]),
+        "status": np.array([RunStatus.from_label(raw["status"])], dtype=np.int8),
+        "message": [raw["reason"]],
+        "columns": {m.name: np.array([values[m.name]]) for m in METRICS},
+        "steps": [tee.kept.steps()],
+    }
+    out = gather([first, *runner.results()], len(tasks) + 1)
+    columns = {m.name: out["columns"][m.name] for m in METRICS}
+    return (
+        raw,
+        values,
+        EnsembleResult(experiment.name, angles, rates, out["status"], out["message"], columns, out["steps"]),
+    )
 
 
 class StepsTee:

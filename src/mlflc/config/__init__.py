@@ -48,6 +48,7 @@ from ..rawdata import parse_key, set_path
 from .experiment import (
     Experiment,
     apply_overrides,
+    derive_experiment,
     experiment_from_data,
     format_validation_error,
     load_config,
@@ -121,6 +122,7 @@ __all__ = [
     "Simulation",
     "Text",
     "apply_overrides",
+    "derive_experiment",
     "experiment_from_data",
     "format_validation_error",
     "load_config",

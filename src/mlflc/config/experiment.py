@@ -340,6 +340,55 @@ def experiment_from_data(
         raise ConfigError(format_validation_error(source, exc, overrides, text)) from None
 
 
+def derive_experiment(base: Experiment, base_data: dict, data: dict, source: str) -> Experiment:
+    """The experiment ``data`` describes, where ``data`` is ``base``'s data with some values changed.
+
+    Only the top-level fields whose data differ from ``base_data`` are validated again; the others
+    are ``base``'s own, already validated, objects. The experiment's own checks across sections
+    run as for any experiment, so the result is what :func:`experiment_from_data` would give for
+    ``data``, at the cost of the sections changed.
+
+    Parameters
+    ----------
+    base : Experiment
+        A validated experiment.
+    base_data : dict
+        ``base.to_dict()``.
+    data : dict
+        A copy of ``base_data`` with some values changed (it is not changed here).
+    source : str
+        What the data is (a sweep's row, an ensemble's member), for the messages.
+
+    Returns
+    -------
+    Experiment
+        ``base`` itself when nothing differs.
+
+    Raises
+    ------
+    ConfigError
+        What validation refuses, the field named as :func:`experiment_from_data` names it.
+
+    Examples
+    --------
+    >>> base = Experiment(name="walk")
+    >>> data = base.to_dict()
+    >>> data["controller"] = {**data["controller"], "gains": [400.0, 300.0, 400.0]}
+    >>> variant = derive_experiment(base, base.to_dict(), data, "variant")
+    >>> variant.controller.gains, variant.robot is base.robot
+    ([400.0, 300.0, 400.0], True)
+    """
+    changed = {name: value for name, value in data.items() if name not in base_data or value != base_data[name]}
+    if not changed and data.keys() == base_data.keys():
+        return base
+    kept = {name: getattr(base, name) for name in base_data if name in data and name not in changed}
+    try:
+        # Pydantic takes the kept sections, instances of their own models, as they are.
+        return Experiment.model_validate({**kept, **changed})
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc)) from None
+
+
 def load_config(path, overrides=()) -> Experiment:
     """Load and validate an experiment file.
 

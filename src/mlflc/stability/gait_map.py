@@ -8,106 +8,39 @@ after its n-th exchange. Inside such a run the zero-order hold keeps its 1 ms cl
 exchanges, so later steps start at a varying phase of that clock; the map P always starts
 in phase (E22).
 
-Runs go to :func:`run_starts`, a module-level function that the executors of
-:mod:`mlflc.sweep` run in worker processes (``fn(work, tasks)``); with no executor it runs
-here. Disturbances under test are *variants* of the experiment: a push at the hip (start s,
-duration s, force N), an extra payload (kg) or an extra touchdown force (kg).
+Every walk is a variant of the experiment (:mod:`mlflc.batch.variants`): its start, the
+exchanges it is to make and perhaps a disturbance under test, added to the experiment's own: a
+push at the hip (start s, duration s, force N), an extra payload (kg) or an extra touchdown
+force (kg). They run on an executor, or here without one.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import math
-import warnings
-
 import numpy as np
 
-#: A walk asked for n exchanges may take (n + 1)·this·T_m seconds; one that has not made
-#: them by then has stalled (stands, or shuffles).
-STEP_TIME_BUDGET = 3.0
-#: How often a batch is sent again after its local worker process died.
-MAX_RETRIES = 2
-#: Cached kernel inputs per worker process (experiments by hash).
-_CACHE: dict = {}
+from ..status import RunStatus
 
 
-def _base_inputs(work: dict):
-    from .. import simulation
-    from ..config import experiment_from_data
-
-    key = work["key"]
-    if key not in _CACHE:
-        if len(_CACHE) > 8:
-            _CACHE.clear()
-        experiment = experiment_from_data(json.loads(work["experiment"]), "stability", "stability")
-        _CACHE[key] = simulation.kernel_inputs(experiment)
-    return _CACHE[key]
-
-
-def _variant_inputs(work: dict, variant):
-    """Kernel inputs of the experiment with the disturbance under test added."""
-    from .. import simulation
-    from ..config import experiment_from_data
-
-    base = _base_inputs(work)
-    if variant is None:
-        return base
-    kind = variant[0]
-    if kind == "push":
-        _, start, duration, force = variant
-        touchdown, pulses, pushes = base.disturbances
-        pushes = np.vstack([pushes, [[start, duration, force]]])
-        return dataclasses.replace(base, disturbances=(touchdown, pulses, pushes))
-    data = json.loads(work["experiment"])
-    disturbance = {"type": kind, "mass_kg": float(variant[1])}
-    data["disturbances"] = [*data.get("disturbances", []), disturbance]
-    return simulation.kernel_inputs(experiment_from_data(data, "stability", "stability"))
-
-
-def run_starts(work: dict, tasks: list) -> list:
-    """Walks from given starts: what an executor runs in a worker.
+def disturbance(variant) -> dict | None:
+    """The disturbance under test as an experiment's ``disturbances`` entry.
 
     Parameters
     ----------
-    work : dict
-        ``experiment`` (the resolved experiment as JSON text) and ``key`` (its hash).
-    tasks : list of (start, n_exchanges, variant)
-        ``start`` (6,) rad and rad/s at t = 0; the run stops just after exchange
-        ``n_exchanges``; ``variant`` None, ``("push", start_s, duration_s, force_N)``,
-        ``("payload", kg)`` or ``("touchdown_force", kg)``.
+    variant : tuple or None
+        None, ``("push", start_s, duration_s, force_N)``, ``("payload", kg)`` or
+        ``("touchdown_force", kg)``.
 
     Returns
     -------
-    list of (state_after, time, status, touchdowns)
-        ``state_after`` (n_exchanges, 6) and touchdown ``time`` (n_exchanges,) s, NaN past
-        the last exchange made; ``status`` the :class:`mlflc.status.RunStatus` value.
+    dict or None
+        The entry (raw data, validated with the variant).
     """
-    from .. import simulation
-    from ..status import RunStatus
-
-    out = []
-    for start, n_exchanges, variant in tasks:
-        inputs = _variant_inputs(work, variant)
-        budget = (n_exchanges + 1) * STEP_TIME_BUDGET * float(inputs.schedule[0, 2])
-        options = inputs.options._replace(
-            stop_after_touchdowns=int(n_exchanges), n_total=math.ceil(budget / inputs.options.dt)
-        )
-        run = dataclasses.replace(inputs, y0=np.asarray(start, dtype=float), options=options)
-        sink = simulation.MemorySink(series=False)
-        # Falling and diverging starts overflow by nature; their status says so.
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            raw = simulation.run_kernel(run, sink)
-        steps = sink.steps()
-        states = np.full((n_exchanges, 6), np.nan)
-        times = np.full(n_exchanges, np.nan)
-        made = min(len(steps["time"]), n_exchanges)
-        states[:made] = steps["state_after"][:made]
-        times[:made] = steps["time"][:made]
-        out.append((states, times, int(RunStatus.from_label(raw["status"])), made))
-    return out
+    if variant is None:
+        return None
+    if variant[0] == "push":
+        _, start, duration, force = variant
+        return {"type": "push", "start": float(start), "duration": float(duration), "force": float(force)}
+    return {"type": variant[0], "mass_kg": float(variant[1])}
 
 
 def section_normal(x, plant) -> np.ndarray:
@@ -152,15 +85,14 @@ class GaitMap:
 
     def __init__(self, experiment, executor=None):
         from .. import simulation
+        from ..batch.variants import VariantRunner
 
         self.experiment = experiment
         self.inputs = simulation.kernel_inputs(experiment)
-        text = json.dumps(experiment.to_dict(), sort_keys=True)
-        self.work = {"experiment": text, "key": hashlib.sha256(text.encode()).hexdigest()}
+        self._disturbances = experiment.to_dict()["disturbances"]
         self.executor = executor
+        self.runner = VariantRunner(experiment, executor, steps=True, metrics=False, source="stability")
         self.runs = 0
-        if executor is not None:
-            executor.prepare(self.work)
 
     @property
     def start(self) -> np.ndarray:
@@ -172,46 +104,32 @@ class GaitMap:
         """The plant parameters of the experiment (``P_*`` layout of :mod:`mlflc.model`)."""
         return self.inputs.plant
 
-    def run(self, tasks: list) -> list:
-        """:func:`run_starts` on every task, in order (spread over the executor's workers).
+    def variant(self, start, n_exchanges: int, variant=None):
+        """One walk as a variant of the experiment.
 
         Parameters
         ----------
-        tasks : list of (start, n_exchanges, variant)
-            As :func:`run_starts` takes them.
+        start : array_like, shape (6,)
+            The state at t = 0, rad and rad/s.
+        n_exchanges : int
+            The walk stops just after this exchange.
+        variant : tuple, optional
+            The disturbance under test (:func:`disturbance`).
 
         Returns
         -------
-        list
-            One result of :func:`run_starts` per task, in order.
+        mlflc.batch.variants.Variant
         """
-        self.runs += len(tasks)
-        if self.executor is None or not tasks:
-            return run_starts(self.work, tasks)
-        size = max(1, math.ceil(len(tasks) / (4 * self.executor.workers)))
-        chunks = [tasks[k : k + size] for k in range(0, len(tasks), size)]
-        results: list = [None] * len(chunks)
-        pending = {
-            self.executor.submit(run_starts, chunk): (i, 0, self.executor.generation) for i, chunk in enumerate(chunks)
-        }
-        while pending:
-            for future in self.executor.wait(list(pending), timeout=1.0):
-                index, retries, generation = pending.pop(future)
-                try:
-                    results[index] = future.result()
-                except Exception as exc:
-                    if self.executor.lost(exc) != "retry" or retries >= MAX_RETRIES:
-                        raise
-                    if generation == self.executor.generation:  # the first loss of this pool restarts it
-                        self.executor.recover()
-                    again = self.executor.submit(run_starts, chunks[index])
-                    pending[again] = (index, retries + 1, self.executor.generation)
-        return [row for chunk in results for row in chunk]
+        from ..batch.variants import Variant
+
+        extra = disturbance(variant)
+        changes = () if extra is None else (("disturbances", [*self._disturbances, extra]),)
+        return Variant(changes=changes, start=tuple(float(v) for v in start), exchanges=int(n_exchanges))
 
     def walks(self, starts, n_exchanges: int, variants=None):
         """Walks from each start: (state_after (m, n, 6), time (m, n), status (m,), exchanges made (m,)).
 
-        ``variants`` is None (the experiment as it is) or one variant per start (see :func:`run_starts`).
+        ``variants`` is None (the experiment as it is) or one disturbance under test per start (:func:`disturbance`).
 
         Parameters
         ----------
@@ -220,7 +138,7 @@ class GaitMap:
         n_exchanges : int
             Support exchanges each walk is to make.
         variants : sequence, optional
-            One disturbance variant per start (:func:`run_starts`).
+            One disturbance under test per start (:func:`disturbance`).
 
         Returns
         -------
@@ -233,12 +151,25 @@ class GaitMap:
         exchanges : ndarray, shape (m,)
             Exchanges each walk made.
         """
-        starts = [np.asarray(s, dtype=float) for s in starts]
+        from ..batch.variants import gather
+
+        starts = list(starts)
         variants = [None] * len(starts) if variants is None else list(variants)
-        rows = self.run([(s, int(n_exchanges), v) for s, v in zip(starts, variants)])
-        states = np.array([r[0] for r in rows]).reshape(len(rows), n_exchanges, 6)
-        times = np.array([r[1] for r in rows]).reshape(len(rows), n_exchanges)
-        return states, times, np.array([r[2] for r in rows], dtype=np.int8), np.array([r[3] for r in rows])
+        tasks = [(i, self.variant(s, n_exchanges, v)) for i, (s, v) in enumerate(zip(starts, variants))]
+        self.runs += len(tasks)
+        self.runner.submit(tasks)
+        out = gather(self.runner.results(), len(tasks))
+        states = np.full((len(tasks), n_exchanges, 6), np.nan)
+        times = np.full((len(tasks), n_exchanges), np.nan)
+        made = np.zeros(len(tasks), dtype=int)
+        failed = np.flatnonzero(np.isin(out["status"], (RunStatus.ERROR, RunStatus.INVALID)))
+        if failed.size:  # a walk that raises is a fault, not a fall: no estimate may count it
+            raise RuntimeError(f"stability walk {int(failed[0])}: {out['message'][int(failed[0])]}")
+        for i, steps in enumerate(out["steps"]):
+            made[i] = min(len(steps["time"]), n_exchanges)
+            states[i, : made[i]] = steps["state_after"][: made[i]]
+            times[i, : made[i]] = steps["time"][: made[i]]
+        return states, times, out["status"], made
 
     def walk(self, starts, n_steps: int) -> np.ndarray:
         """Post-exchange states of walks of ``n_steps`` steps, NaN after a fall: (m, n_steps, 6).
@@ -284,7 +215,7 @@ class GaitMap:
         n_exchanges : int
             Exchanges each walk must make.
         variants : sequence, optional
-            One disturbance variant per start (:func:`run_starts`).
+            One disturbance under test per start (:func:`disturbance`).
 
         Returns
         -------

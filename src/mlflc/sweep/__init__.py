@@ -3,9 +3,8 @@
 =============  ================================================================
 ``axes``       what an axis addresses and how its values are written
 ``spec``       the sweep spec: base experiment, axes, named designs (SweepPlan)
-``worker``     what runs in a worker process: a batch of designs, metrics only
 ``store``      the sweep file: create, write rows in place, check before resuming
-``runner``     batches to the executor, rows into the file as they arrive
+``runner``     designs as variants of the base (mlflc.batch), rows into the file as they arrive
 ``query``      reading the file: a metric's column, the best designs, one design
 =============  ================================================================
 """

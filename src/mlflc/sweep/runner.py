@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..batch import make_executor
+from ..batch.variants import VariantRunner
 from ..metrics import RANKING_METRIC
 from ..status import FAILED_STATUSES, RunStatus
 from ..storage import (
@@ -36,11 +37,10 @@ from ..storage import (
     StorageError,
     check_output_folder,
     close_hdf5,
-    raise_if_stopped,
     storage_reason,
     utc_now,
 )
-from . import worker
+from .axes import apply_assignment
 from .query import poles_text, text
 from .spec import SweepError, SweepPlan
 from .store import (
@@ -49,15 +49,12 @@ from .store import (
     create_file,
     end_session,
     finish_file,
-    lost_result,
     new_session,
     open_sweep,
     output_paths,
     start_session,
 )
 
-#: How often a batch is retried after its local worker process died (and the pool restarted).
-MAX_RETRIES = 2
 #: Batches per worker a sweep is cut into by default, so that the workers finish close together.
 BATCHES_PER_WORKER = 32
 #: Most designs in a default batch. Each batch costs the client a fixed overhead (submitting it,
@@ -286,7 +283,6 @@ def _run_session(
         size = batch_size or min(
             MAX_BATCH_DESIGNS, max(1, math.ceil(len(pending) / (BATCHES_PER_WORKER * executor.workers)))
         )
-        executor.prepare({"base_data": plan.base_data})
         if progress is not None:
             progress.start(
                 plan.n_rows, plan.n_rows - len(pending), int(np.isin(status, FAILED_STATUSES).sum()), executor.label
@@ -331,51 +327,30 @@ def _run_session(
 def _run_batches(
     f, plan: SweepPlan, executor, batches: deque, status: np.ndarray, fail_fast: bool, progress, counters: dict
 ) -> None:
-    """Keep ``executor.slots`` batches in flight and write each result as it arrives."""
+    """Run the designs as variants of the base (:mod:`mlflc.batch.variants`) and write each batch as it arrives."""
     writer = SweepWriter(f)
-    in_flight: dict = {}
-    losses: dict = {}
-    while batches or in_flight:
-        raise_if_stopped()  # a Ctrl-C that Python lost acts here
-        while batches and len(in_flight) < executor.slots:
-            rows = batches.popleft()
-            tasks = [(int(r), plan.design_name(int(r)), plan.assignment(int(r))) for r in rows]
-            in_flight[executor.submit(worker.run_designs, tasks)] = (tasks, executor.generation)
-        for future in executor.wait(list(in_flight), timeout=0.2):
-            tasks, generation = in_flight.pop(future)
-            try:
-                result = future.result()
-            except Exception as exc:
-                action = executor.lost(exc)
-                if action is None:
-                    raise
-                key = tasks[0][0]
-                losses[key] = losses.get(key, 0) + 1
-                if action == "retry" and losses[key] <= MAX_RETRIES:
-                    if generation == executor.generation:  # the first loss of this pool restarts it
-                        executor.recover()
-                    batches.appendleft(np.array([t[0] for t in tasks]))
-                    continue
-                result = lost_result(
-                    tasks,
-                    f"the worker running this design was lost {losses[key]} time(s) "
-                    f"({type(exc).__name__}): killed, or out of memory?",
-                )
-            writer.write(result)
-            status[result["rows"]] = result["status"]
-            counters["ran"] += len(tasks)
-            if "rk4_steps" in result["columns"]:
-                counters["rk4_steps"] += int(result["columns"]["rk4_steps"].sum())
-            if progress is not None:
-                progress.advance(len(tasks), int(np.isin(status, FAILED_STATUSES).sum()))
-            bad = np.flatnonzero(np.isin(result["status"], FAILED_STATUSES))
-            if fail_fast and bad.size and counters["stopped"] is None:
-                k = int(bad[0])
-                counters["stopped"] = (
-                    f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: {result['message'][k]}"
-                )
-        if counters["stopped"] is not None:
-            return  # after writing every batch that arrived with the failing one: none is run twice
+    runner = VariantRunner(plan.base, executor, apply=apply_assignment, source=plan.source)
+    runner.submit_batches([(int(r), plan.variant(int(r))) for r in rows] for rows in batches)
+
+    def record(result: dict) -> None:
+        writer.write(result)
+        status[result["rows"]] = result["status"]
+        counters["ran"] += len(result["rows"])
+        counters["rk4_steps"] += int(result["columns"]["rk4_steps"].sum())
+        if progress is not None:
+            progress.advance(len(result["rows"]), int(np.isin(status, FAILED_STATUSES).sum()))
+
+    for result in runner.results():
+        record(result)
+        bad = np.flatnonzero(np.isin(result["status"], FAILED_STATUSES))
+        if fail_fast and bad.size:
+            k = int(bad[0])
+            counters["stopped"] = (
+                f"row {int(result['rows'][k])}: {RunStatus(int(result['status'][k])).label}: {result['message'][k]}"
+            )
+            for done in runner.finished():  # the batches that ran with the failing one: none is run twice
+                record(done)
+            return
 
 
 def batches(rows: np.ndarray, size: int) -> deque:

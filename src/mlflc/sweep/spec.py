@@ -214,6 +214,24 @@ class SweepPlan:
         """
         return self.named[row]["name"] if row < len(self.named) else f"{self.name}-row{row}"
 
+    def variant(self, row: int):
+        """The design of ``row`` as a variant of the base (:mod:`mlflc.batch.variants`).
+
+        Parameters
+        ----------
+        row : int
+            The row.
+
+        Returns
+        -------
+        mlflc.batch.variants.Variant
+            Its assignment as the changes (applied by :func:`mlflc.sweep.axes.apply_assignment`),
+            labelled with the row and the design's name.
+        """
+        from ..batch.variants import Variant
+
+        return Variant(changes=tuple(self.assignment(row)), label=f"row {row} ({self.design_name(row)})")
+
     def experiment(self, row: int, assignment=None) -> Experiment:
         """The validated experiment of one row (``assignment`` replaces the planned values).
 

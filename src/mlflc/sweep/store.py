@@ -503,28 +503,3 @@ def _same_values(stored: np.ndarray, planned: np.ndarray) -> bool:
     if planned.dtype.kind in "OUS":
         return [v.decode() if isinstance(v, bytes) else str(v) for v in stored] == [str(v) for v in planned]
     return bool(np.array_equal(stored, planned, equal_nan=True))
-
-
-def lost_result(tasks, message: str) -> dict:
-    """A batch's result when its worker was lost: every row an error with ``message``.
-
-    Parameters
-    ----------
-    tasks : sequence
-        The batch's tasks, each starting with its row.
-    message : str
-        Why the rows have no result.
-
-    Returns
-    -------
-    dict
-        ``rows``, ``status`` (:attr:`mlflc.status.RunStatus.ERROR`), ``message`` per row and no
-        ``columns``, as a worker's result has them.
-    """
-    n = len(tasks)
-    return {
-        "rows": np.array([t[0] for t in tasks], dtype=np.int64),
-        "status": np.full(n, RunStatus.ERROR, dtype=np.int8),
-        "message": [message] * n,
-        "columns": {},
-    }
