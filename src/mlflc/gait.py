@@ -21,6 +21,8 @@ kernel carries it in registers from one touchdown to the next.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ._jit import interpreted, jit
@@ -332,6 +334,7 @@ def reference(t, theta_m, step_period, omega=PAPER_OMEGA):
     return q_ref, qd_ref
 
 
+@functools.lru_cache(maxsize=64)  # the variants of an experiment share its start, and a run needs it twice
 def start_of_walk(theta_m, step_period, omega):
     """The first step's plan and the reference state Y_d at its start, computed by Python.
 

@@ -26,6 +26,8 @@ gain (for its percentiles, :data:`GAIN_BINS` log-spaced bins) and the fraction o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import gait, model
@@ -193,35 +195,48 @@ def gain_bin(needed):
     return 1 + min(GAIN_BINS - 1, int((log10(needed) - GAIN_LOG_LOW) * GAIN_BINS / (GAIN_LOG_HIGH - GAIN_LOG_LOW)))
 
 
-def gain_percentile(histogram: np.ndarray, fraction: float) -> float:
-    """The needed gain below which ``fraction`` of the updates lie, from :func:`gain_bin`'s histogram.
+def gain_percentiles(histograms: np.ndarray, fraction: float) -> np.ndarray:
+    """The needed gain below which ``fraction`` of the updates lie, per histogram of :func:`gain_bin`.
 
     The geometric centre of the bin where the cumulative count crosses the fraction (inf when
     that is the overflow bin, NaN for an empty histogram).
 
     Parameters
     ----------
-    histogram : ndarray, shape (GAIN_BINS + 2,)
-        Counts per bin of :func:`gain_bin`.
+    histograms : ndarray, shape (m, GAIN_BINS + 2)
+        Counts per bin of :func:`gain_bin`, one row per surface.
     fraction : float
         The quantile, in [0, 1] (0.95 for ``lemma3_needed_gain_p95``).
 
     Returns
     -------
-    float
-        The gain, N·m: 10^GAIN_LOG_LOW when the quantile falls in the underflow bin.
+    ndarray, shape (m,)
+        The gains, N·m: 10^GAIN_LOG_LOW where the quantile falls in the underflow bin.
 
     References
     ----------
     docs/paper-notes.md E18.
+
+    Examples
+    --------
+    >>> counts = np.zeros((2, GAIN_BINS + 2))
+    >>> counts[0, 1 + GAIN_BINS // 2] = 10  # every update needed about 10^3 N·m
+    >>> gain_percentiles(counts, 0.95).round(1)
+    array([1005.6,    nan])
     """
-    total = histogram.sum()
-    if total == 0:
-        return float("nan")
-    k = int(np.searchsorted(np.cumsum(histogram), fraction * total))
-    if k == 0:
-        return 10.0**GAIN_LOG_LOW
-    if k >= GAIN_BINS + 1:
-        return float("inf")
+    cumulative = np.cumsum(histograms, axis=1)
+    totals = cumulative[:, -1]
+    # The first bin whose cumulative count reaches the fraction (searchsorted's, all rows at once).
+    crossing = np.count_nonzero(cumulative < fraction * totals[:, None], axis=1)
     width = (GAIN_LOG_HIGH - GAIN_LOG_LOW) / GAIN_BINS
-    return float(10.0 ** (GAIN_LOG_LOW + (k - 0.5) * width))
+    out = np.empty(len(totals))
+    for row, (total, k) in enumerate(zip(totals, crossing.tolist())):
+        if total == 0:
+            out[row] = math.nan
+        elif k == 0:
+            out[row] = 10.0**GAIN_LOG_LOW
+        elif k >= GAIN_BINS + 1:
+            out[row] = math.inf
+        else:
+            out[row] = 10.0 ** (GAIN_LOG_LOW + (k - 0.5) * width)
+    return out

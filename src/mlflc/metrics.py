@@ -73,7 +73,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import jit
-from .lemma3 import GAIN_BINS, gain_bin, gain_percentile
+from .lemma3 import GAIN_BINS, gain_bin, gain_percentiles
 from .model import P_G, P_M1, P_M2, P_M3
 from .schema import Slots
 
@@ -459,7 +459,7 @@ def compute(raw: dict, experiment, gains, plant) -> dict:
         "torque_variation": acc[ACC_VARIATION : ACC_VARIATION + 3] / t_end,
         "lemma3_holds": acc[ACC_HOLDS : ACC_HOLDS + 3] / updates,
         "lemma3_min_margin": acc[ACC_MIN_MARGIN : ACC_MIN_MARGIN + 3].copy(),
-        "lemma3_needed_gain_p95": np.array([gain_percentile(h, 0.95) for h in histograms]),
+        "lemma3_needed_gain_p95": gain_percentiles(histograms, 0.95),
         "lemma3_g_lower_min": float(acc[ACC_G_MIN]),
         "boundary_layer": acc[ACC_INSIDE : ACC_INSIDE + 3] / updates,
         "wall_time": float(raw["wall_time"]),

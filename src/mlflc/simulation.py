@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import aot, fuzzy, gait, metrics, model
+from . import aot, gait, metrics, model
 from ._jit import interpreted
-from .elementary import expm1
+from .elementary import expm1, sin
 from .kernel import (
     COMPLETED,
     FALL_REASONS,
@@ -146,7 +146,7 @@ def kernel_inputs(experiment) -> KernelInputs:
         plant=plant,
         scaling=np.ascontiguousarray(ctrl.design_matrix()),
         gains=np.array(ctrl.gains, dtype=float),
-        table=fuzzy.rule_table(fuzzy.output_levels(ctrl.labels, ctrl.output_levels)),
+        table=ctrl.rule_table(),
         schedule=schedule,
         omega=omega,
         options=KernelOptions(
@@ -344,6 +344,10 @@ def _segment_steps(options: KernelOptions, recording: bool) -> int:
     return per_segment
 
 
+#: The runners of :func:`mlflc.aot.segment_runner` called once in this process: their machine code is loaded.
+_LOADED: set = set()
+
+
 def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     """Run the kernel segment by segment, handing the stored rows to ``sink``.
 
@@ -384,7 +388,9 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         timer.start()
     try:
         run_segment = aot.segment_runner(first_call, progress)
-        run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
+        if run_segment not in _LOADED:
+            run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
+            _LOADED.add(run_segment)
     finally:
         if timer is not None:
             timer.cancel()
@@ -429,9 +435,8 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
 
 
 def _hip_x(state, plant) -> float:
-    """World x of the hip in ``state`` (as :func:`mlflc.model.world_points` computes it)."""
-    hip, _, _ = model.world_points(state[None, ST_Y : ST_Y + 3], np.array([[state[ST_FOOT_X], 0.0]]), plant)
-    return float(hip[0, 0])
+    """World x of the hip in ``state``: the stance foot's plus l1·sin θ1, as :func:`mlflc.model.world_points` has it."""
+    return float(state[ST_FOOT_X] + plant[model.P_L1] * interpreted(sin)(float(state[ST_Y])))
 
 
 def design_record(experiment) -> dict:

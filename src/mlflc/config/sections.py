@@ -3,6 +3,7 @@ simulation, metrics, disturbances, ensemble and expectations."""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from typing import Annotated, Literal
@@ -254,12 +255,31 @@ class Controller(Section):
         return self
 
     def design_matrix(self):
-        """Normalized scaling factors, shape (3, 6)."""
+        """Normalized scaling factors, shape (3, 6) (a new array each call)."""
         import numpy as np
 
         if self.scaling_factors is not None:
             return np.array(self.scaling_factors, dtype=float)
-        return design.scaling_factors(self.poles, self.normalization)
+        return _pole_design(tuple(self.poles or ()), self.normalization).copy()
+
+    def rule_table(self):
+        """The FSC rule table of the controller's labels and output levels, (labels, labels) (a new array each call)."""
+        levels = None if self.output_levels is None else tuple(self.output_levels)
+        return _rule_table(self.labels, levels).copy()
+
+
+# Validation computes a controller's design, and its run takes it again: a sweep's design
+# would pay for the pole placement twice.
+@functools.lru_cache(maxsize=64)
+def _pole_design(poles: tuple, normalization: float):
+    return design.scaling_factors(poles, normalization)
+
+
+@functools.lru_cache(maxsize=16)
+def _rule_table(labels: int, levels: tuple | None):
+    from .. import fuzzy
+
+    return fuzzy.rule_table(fuzzy.output_levels(labels, None if levels is None else list(levels)))
 
 
 class Simulation(Section):
