@@ -369,7 +369,7 @@ def stance_frequency(plant):
 
     Parameters
     ----------
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout of :mod:`mlflc.model`).
 
     Returns

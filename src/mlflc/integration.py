@@ -311,7 +311,7 @@ def exchange_support(y, plant, rigid_impact):
     ----------
     y : tuple of 6 float
         The state at touchdown, rad and rad/s, in the kernel's ordering.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout of :mod:`mlflc.model`).
     rigid_impact : bool
         ``simulation.impact: rigid`` (:func:`mlflc.model.rigid_impact` first) or ``none``.

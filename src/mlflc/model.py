@@ -47,8 +47,10 @@ import numpy as np
 from ._jit import jit
 from .elementary import cos, sincos, sincos_array
 
-P_M1, P_M2, P_M3, P_L1, P_L2, P_L3, P_LA1, P_LA3, P_I1, P_I2, P_I3, P_G = range(12)
-N_PLANT = 12
+#: The plant array's entries, in order: the robot section's parameter names (Table 1, E2).
+PLANT_NAMES = ("m1", "m2", "m3", "l1", "l2", "l3", "la1", "la3", "I1", "I2", "I3", "g")
+N_PLANT = len(PLANT_NAMES)
+P_M1, P_M2, P_M3, P_L1, P_L2, P_L3, P_LA1, P_LA3, P_I1, P_I2, P_I3, P_G = range(N_PLANT)
 
 #: Input matrix of E1: virtual work T1·θ1 + T2·(θ2 − θ1) + T3·(θ2 − θ3).
 INPUT_MATRIX = np.array([[1.0, -1.0, 0.0], [0.0, 1.0, 1.0], [0.0, 0.0, -1.0]])
@@ -62,7 +64,7 @@ def dynamics_constants(plant):
 
     Parameters
     ----------
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout): masses in kg, lengths in m, inertias in kg·m²,
         g in m/s².
 
@@ -216,7 +218,7 @@ def accelerations(q1, q2, q3, w1, w2, w3, f1, f2, f3, plant):
         θ̇1, θ̇2, θ̇3 in rad/s.
     f1, f2, f3 : float
         Generalized forces on θ1, θ2, θ3 in N·m (``B @ T`` plus disturbances).
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -235,7 +237,7 @@ def mass_matrix(q, plant):
     ----------
     q : ndarray, shape (3,)
         θ1, θ2, θ3 in rad.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -282,7 +284,7 @@ def bias_forces(q, qd, plant):
         θ1, θ2, θ3 in rad.
     qd : ndarray, shape (3,)
         θ̇1, θ̇2, θ̇3 in rad/s.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -310,7 +312,7 @@ def hip_position(q1, plant):
     ----------
     q1 : float
         θ1, the stance leg's angle, rad.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -333,7 +335,7 @@ def swing_foot_position(q1, q3, plant):
         θ1, the stance leg's angle, rad.
     q3 : float
         θ3, the swing leg's angle (measured like a stance leg, foot → hip), rad.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -370,7 +372,7 @@ def world_points(q, stance_foot, plant):
         Joint angles in the current support frame, rad.
     stance_foot : ndarray, shape (n, 2)
         World position of the stance foot, m.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -400,7 +402,7 @@ def total_energy(q, qd, plant):
         θ1, θ2, θ3 in rad.
     qd : ndarray, shape (3,)
         θ̇1, θ̇2, θ̇3 in rad/s.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns
@@ -443,7 +445,7 @@ def rigid_impact(q, qd, plant):
     ----------
     q, qd : ndarray, shape (3,)
         Pre-impact angles (rad) and velocities (rad/s), stance foot at rest.
-    plant : ndarray, shape (12,)
+    plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
 
     Returns

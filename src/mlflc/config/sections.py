@@ -130,11 +130,12 @@ class RobotParameters(Section):
         return self
 
     def to_array(self):
-        """The flat ``plant`` array of :mod:`mlflc.model`."""
+        """The flat ``plant`` array of :mod:`mlflc.model`, in the order of its ``PLANT_NAMES``."""
         import numpy as np
 
-        names = ("m1", "m2", "m3", "l1", "l2", "l3", "la1", "la3", "I1", "I2", "I3", "g")
-        return np.array([getattr(self, name) for name in names])
+        from ..model import PLANT_NAMES
+
+        return np.array([getattr(self, name) for name in PLANT_NAMES])
 
 
 class ScheduleSegment(Section):
