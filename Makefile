@@ -2,7 +2,7 @@
 # make test  - install mlflc with its test extras and run the test suite
 # make test-fast - the unit tests alone (not marked end_to_end): no whole walk, no subprocess
 # make lint  - ruff (lint and format check) and mypy
-# make bench - kernel, start-up, memory and sweep throughput
+# make bench - kernel, start-up, memory, per-design cost and sweep throughput
 # make reproduce - measure every claim of the paper; writes docs/reproduction.md and docs/reproduction/
 # make stability - the gait stability of both paper designs (the guide's figures); writes docs/stability.md
 # make docs  - the documentation site (guide, examples gallery, API reference) into docs/_build/html; warnings are errors

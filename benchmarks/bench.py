@@ -1,5 +1,6 @@
 """`make bench`: the kernel, a run's fixed and marginal cost, memory and writing on long walks,
-and sweep throughput, measured against a checkout of the first version in the same run.
+a sweep design's cost outside the kernel and sweep throughput, measured against a checkout of the
+first version (or another commit) in the same run.
 
 Every comparison with the baseline is interleaved (baseline, current, baseline, current, ...)
 in fresh processes, and reported as medians with the range: the machine is shared and noisy,
@@ -325,71 +326,121 @@ def walk_summary(walk: dict) -> str:
     return line
 
 
-#: Kernel time the single-core reference of a sweep's walk is measured over, s: a 0.5 s walk takes
-#: about a millisecond, so a few calls would be at the mercy of one preemption on a shared machine.
-KERNEL_REFERENCE_SECONDS = 2.0
+#: A sweep spec of random designs around Fig. 9 (``{walk}``, ``{duration}`` and ``{n}`` filled in).
+SWEEP_SPEC = r"""
+import yaml
+spec = {{
+    "name": "bench", "base": {walk!r}, "overrides": {{"simulation.duration": {duration}}},
+    "random": {{"n": {n}, "seed": 0, "axes": {{
+        "poles.real": "uniform(-1.2, -0.05)",
+        "poles.pairs[0].re": "uniform(-9, -2)",
+        "poles.pairs[1].re": "uniform(2, 9)",
+    }}}},
+}}
+"""
+
+#: Run in a fresh process of either version: a sweep on every core, and the single-core kernel
+#: on the base walk (repeated for two seconds of kernel time: a 0.5 s walk takes about a
+#: millisecond, so a few calls would be at the mercy of one preemption on a shared machine).
+SWEEP_PROBE = r"""
+import json, os, statistics, sys, tempfile, time
+from pathlib import Path
+from mlflc import simulation
+from mlflc import sweep as sweeps
+from mlflc.config import load_config
+walk, duration, n = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+exec(sys.argv[4])
+workers = len(os.sched_getaffinity(0))
+inputs = simulation.kernel_inputs(load_config(walk, [f"simulation.duration={duration}"]))
+simulation.run_kernel(inputs)
+rates, spent = [], 0.0
+while spent < 2.0 or len(rates) < 5:
+    raw = simulation.run_kernel(inputs)
+    rates.append(raw["n_integrated"] / raw["wall_time"])
+    spent += raw["wall_time"]
+with tempfile.TemporaryDirectory() as folder:
+    path = Path(folder) / "bench.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    start = time.perf_counter()
+    result = sweeps.run_sweep(sweeps.load_spec(path), Path(folder) / "out", workers=workers)
+    wall = time.perf_counter() - start
+print(json.dumps({"kernel": statistics.median(rates), "wall": wall, "workers": workers,
+                  "rk4_steps": int(result.rk4_steps), "counts": dict(result.counts)}))
+"""
+
+#: Run in a fresh process of either version: what a worker spends on each of a sweep's designs
+#: outside the kernel (deriving and validating it, its kernel inputs, the driver, its metrics),
+#: as a batch's wall time minus the kernel's own, over every design of the batch.
+DESIGN_PROBE = r"""
+import json, sys, tempfile, time
+from pathlib import Path
+from mlflc import simulation
+from mlflc import sweep as sweeps
+walk, duration, n = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+exec(sys.argv[4])
+with tempfile.TemporaryDirectory() as folder:
+    path = Path(folder) / "bench.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    plan = sweeps.load_spec(path)
+try:
+    from mlflc.batch.variants import VariantRunner, run_batch
+    from mlflc.sweep.axes import apply_assignment
+    work = VariantRunner(plan.base, apply=apply_assignment).work
+    tasks = [(r, plan.variant(r)) for r in range(plan.n_rows)]
+    run = lambda: run_batch(work, tasks)
+except ImportError:  # before the variants engine
+    from mlflc.sweep import worker
+    tasks = [(r, plan.design_name(r), plan.assignment(r)) for r in range(plan.n_rows)]
+    run = lambda: worker.run_designs({"base_data": plan.base_data}, tasks)
+kernel = [0.0]
+original = simulation.run_kernel
+def timed(*args, **kwargs):
+    raw = original(*args, **kwargs)
+    kernel[0] += raw["wall_time"]
+    return raw
+simulation.run_kernel = timed
+run()
+start = time.perf_counter()
+run()
+total = time.perf_counter() - start
+in_kernel = kernel[0] / 2  # the second call's half of the two calls' kernel time
+print(json.dumps({"outside_ms": (total - in_kernel) / len(tasks) * 1e3, "kernel_ms": in_kernel / len(tasks) * 1e3}))
+"""
 
 
-def single_call_rates(simulation, inputs, seconds: float) -> list[float]:
-    """RK4 steps/s of single kernel calls on ``inputs``, repeated for ``seconds`` of kernel time (5 calls at least)."""
-    rates, spent = [], 0.0
-    while spent < seconds or len(rates) < 5:
-        raw = simulation.run_kernel(inputs)
-        rates.append(raw["n_integrated"] / raw["wall_time"])
-        spent += raw["wall_time"]
-    return rates
+def sweep_spec(walk: Path, duration: float, n: int) -> str:
+    return SWEEP_SPEC.format(walk=str(walk), duration=duration, n=n)
 
 
-def sweep_throughput(durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7) -> list[dict]:
-    """Sweeps of random designs around Fig. 9 on every core: RK4 steps/s per core against the
-    single-core kernel on the same walk, no series kept (designs that fall count the steps they took)."""
-    import yaml
+def design_costs(versions, rounds: int, walk: Path, designs: int = 400) -> dict:
+    """Per design of a sweep of 0.5 s walks, ms outside the kernel and in it (:data:`DESIGN_PROBE`),
+    interleaved: version → list of (outside, kernel)."""
 
-    from mlflc import simulation
-    from mlflc import sweep as sweeps
-    from mlflc.config import load_config
+    def measure(version):
+        done = version.python("-c", DESIGN_PROBE, str(walk), "0.5", str(designs), sweep_spec(walk, 0.5, designs))
+        row = json.loads(done.stdout)
+        return (row["outside_ms"], row["kernel_ms"])
 
-    workers = sweeps.available_cores()
+    return interleaved(versions, measure, rounds)
+
+
+def sweep_throughput(
+    versions, rounds: int, walk: Path, durations=(0.5, 2.0, 10.0), steps_per_sweep: float = 4e7
+) -> list:
+    """Sweeps of random designs around Fig. 9 on every core (:data:`SWEEP_PROBE`), interleaved: RK4 steps/s
+    per core against the single-core kernel on the same walk, no series kept (designs that fall
+    count the steps they took)."""
     rows = []
     for duration in durations:
-        overrides = {"simulation.duration": duration}
-        inputs = simulation.kernel_inputs(load_config(FIG09, [f"simulation.duration={duration}"]))
-        simulation.run_kernel(inputs)
-        kernel = statistics.median(single_call_rates(simulation, inputs, KERNEL_REFERENCE_SECONDS))
-        n = max(workers * 4, round(steps_per_sweep / (duration / 1e-4)))
-        spec = {
-            "name": f"bench_{duration:g}s".replace(".", "_"),
-            "base": str(FIG09),
-            "overrides": overrides,
-            "random": {
-                "n": n,
-                "seed": 0,
-                "axes": {
-                    "poles.real": "uniform(-1.2, -0.05)",
-                    "poles.pairs[0].re": "uniform(-9, -2)",
-                    "poles.pairs[1].re": "uniform(2, 9)",
-                },
-            },
-        }
-        with tempfile.TemporaryDirectory() as folder:
-            path = Path(folder) / "bench.yaml"
-            path.write_text(yaml.safe_dump(spec))
-            start = time.perf_counter()
-            result = sweeps.run_sweep(sweeps.load_spec(path), Path(folder) / "out", workers=workers)
-            wall = time.perf_counter() - start
-        per_core = result.rk4_steps / wall / workers
-        rows.append(
-            {
-                "walk_s": duration,
-                "designs": n,
-                "workers": workers,
-                "wall_s": wall,
-                "per_core_steps_per_second": per_core,
-                "kernel_steps_per_second": kernel,
-                "share_of_kernel_times_cores": per_core / kernel,
-                "counts": result.counts,
-            }
-        )
+        n = max(8, round(steps_per_sweep / (duration / 1e-4)))
+
+        def measure(version, duration=duration, n=n):
+            done = version.python("-c", SWEEP_PROBE, str(walk), str(duration), str(n), sweep_spec(walk, duration, n))
+            row = json.loads(done.stdout)
+            row["share"] = row["rk4_steps"] / row["wall"] / row["workers"] / row["kernel"]
+            return row
+
+        rows.append({"walk_s": duration, "designs": n, "runs": interleaved(versions, measure, rounds)})
     return rows
 
 
@@ -397,7 +448,7 @@ def help_seconds(versions, rounds: int) -> dict:
     return interleaved(versions, lambda v: v.timed("-c", CLI, "--help")[0], rounds)
 
 
-PARTS = ("kernel", "run", "walk", "help", "sweeps")
+PARTS = ("kernel", "run", "walk", "help", "designs", "sweeps")
 
 
 def main(argv=None) -> int:
@@ -420,7 +471,7 @@ def main(argv=None) -> int:
         current = Version("current", ROOT / "src", None, (ROOT / "pyproject.toml").read_text(), scratch_dir)
         current.python("-c", KERNEL_PROBE, str(walk), "1")  # compile now if the sources changed: no round pays it
         versions = [current]
-        if not args.no_baseline and parts & {"kernel", "run", "walk", "help"}:
+        if not args.no_baseline and parts & {"kernel", "run", "walk", "help", "designs", "sweeps"}:
             print(f"extracting and compiling the baseline {args.baseline} …", flush=True)
             base_dir = scratch_dir / "baseline"
             base_dir.mkdir()
@@ -506,16 +557,24 @@ def main(argv=None) -> int:
                 print(f"  {name:<20} {summary(values)}")
             print(ratio(helps))
 
-    if "sweeps" in parts:
-        print("\nsweeps on every core (random designs around Fig. 9), per core against the single-core kernel:")
-        figures["sweeps"] = sweep_throughput()
-        for row in figures["sweeps"]:
-            counts = ", ".join(f"{n} {k}" for k, n in row["counts"].items())
-            print(
-                f"  {row['walk_s']:>4g} s walks: {row['designs']:>5} designs in {row['wall_s']:6.1f} s on "
-                f"{row['workers']} processes; {row['per_core_steps_per_second']:,.0f} steps/s per core = "
-                f"{row['share_of_kernel_times_cores']:.0%} of the kernel ({counts})"
-            )
+        if "designs" in parts:
+            costs = design_costs(versions, args.rounds, walk)
+            figures["design_outside_kernel_ms"] = {name: [o for o, _ in v] for name, v in costs.items()}
+            print("\nsweep of 0.5 s walks, per design in a worker, ms (outside the kernel / in it):")
+            for name, values in costs.items():
+                outside = [o for o, _ in values]
+                kernel_ms = statistics.median(k for _, k in values)
+                print(f"  {name:<20} outside {summary(outside)}; kernel median {kernel_ms:.3f}")
+            print(ratio(figures["design_outside_kernel_ms"]))
+
+        if "sweeps" in parts:
+            print("\nsweeps on every core (random designs around Fig. 9), per core against the single-core kernel:")
+            figures["sweeps"] = sweep_throughput(versions, max(1, args.rounds // 2), walk)
+            for row in figures["sweeps"]:
+                print(f"  {row['walk_s']:>4g} s walks, {row['designs']} designs:")
+                for name, runs in row["runs"].items():
+                    shares = [r["share"] for r in runs]
+                    print(f"    {name:<20} share of the kernel times the cores: {summary(shares)}")
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0
