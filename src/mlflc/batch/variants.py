@@ -168,7 +168,8 @@ def run_batch(work: dict, tasks: list) -> dict:
     ----------
     work : dict
         What :class:`VariantRunner` sends every worker once: the base experiment (JSON text), its
-        hash and name, how changes are applied, and whether touchdown rows and metrics are wanted.
+        hash, what the variants are (for messages), how their changes are applied, and whether
+        touchdown rows and metrics are wanted.
     tasks : list of (int, Variant)
         The variants and their rows (the caller's numbering).
 
