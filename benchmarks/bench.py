@@ -326,32 +326,20 @@ def walk_summary(walk: dict) -> str:
     return line
 
 
-#: A sweep spec of random designs around Fig. 9 (``{walk}``, ``{duration}`` and ``{n}`` filled in).
-SWEEP_SPEC = r"""
-import yaml
-spec = {{
-    "name": "bench", "base": {walk!r}, "overrides": {{"simulation.duration": {duration}}},
-    "random": {{"n": {n}, "seed": 0, "axes": {{
-        "poles.real": "uniform(-1.2, -0.05)",
-        "poles.pairs[0].re": "uniform(-9, -2)",
-        "poles.pairs[1].re": "uniform(2, 9)",
-    }}}},
-}}
-"""
-
 #: Run in a fresh process of either version: a sweep on every core, and the single-core kernel
 #: on the base walk (repeated for two seconds of kernel time: a 0.5 s walk takes about a
 #: millisecond, so a few calls would be at the mercy of one preemption on a shared machine).
 SWEEP_PROBE = r"""
 import json, os, statistics, sys, tempfile, time
 from pathlib import Path
+import yaml
 from mlflc import simulation
 from mlflc import sweep as sweeps
 from mlflc.config import load_config
-walk, duration, n = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-exec(sys.argv[4])
+spec = json.loads(sys.argv[1])
 workers = len(os.sched_getaffinity(0))
-inputs = simulation.kernel_inputs(load_config(walk, [f"simulation.duration={duration}"]))
+duration = spec["overrides"]["simulation.duration"]
+inputs = simulation.kernel_inputs(load_config(spec["base"], [f"simulation.duration={duration}"]))
 simulation.run_kernel(inputs)
 rates, spent = [], 0.0
 while spent < 2.0 or len(rates) < 5:
@@ -374,10 +362,10 @@ print(json.dumps({"kernel": statistics.median(rates), "wall": wall, "workers": w
 DESIGN_PROBE = r"""
 import json, sys, tempfile, time
 from pathlib import Path
+import yaml
 from mlflc import simulation
 from mlflc import sweep as sweeps
-walk, duration, n = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-exec(sys.argv[4])
+spec = json.loads(sys.argv[1])
 with tempfile.TemporaryDirectory() as folder:
     path = Path(folder) / "bench.yaml"
     path.write_text(yaml.safe_dump(spec))
@@ -399,17 +387,30 @@ def timed(*args, **kwargs):
     kernel[0] += raw["wall_time"]
     return raw
 simulation.run_kernel = timed
-run()
+run()  # the first batch warms the caches
+kernel[0] = 0.0
 start = time.perf_counter()
 run()
 total = time.perf_counter() - start
-in_kernel = kernel[0] / 2  # the second call's half of the two calls' kernel time
-print(json.dumps({"outside_ms": (total - in_kernel) / len(tasks) * 1e3, "kernel_ms": in_kernel / len(tasks) * 1e3}))
+print(json.dumps({"outside_ms": (total - kernel[0]) / len(tasks) * 1e3, "kernel_ms": kernel[0] / len(tasks) * 1e3}))
 """
 
 
 def sweep_spec(walk: Path, duration: float, n: int) -> str:
-    return SWEEP_SPEC.format(walk=str(walk), duration=duration, n=n)
+    """A sweep spec of ``n`` random designs around Fig. 9 (``walk``) of ``duration`` s, as JSON for a probe."""
+    axes = {
+        "poles.real": "uniform(-1.2, -0.05)",
+        "poles.pairs[0].re": "uniform(-9, -2)",
+        "poles.pairs[1].re": "uniform(2, 9)",
+    }
+    return json.dumps(
+        {
+            "name": "bench",
+            "base": str(walk),
+            "overrides": {"simulation.duration": duration},
+            "random": {"n": n, "seed": 0, "axes": axes},
+        }
+    )
 
 
 def design_costs(versions, rounds: int, walk: Path, designs: int = 400) -> dict:
@@ -417,7 +418,7 @@ def design_costs(versions, rounds: int, walk: Path, designs: int = 400) -> dict:
     interleaved: version → list of (outside, kernel)."""
 
     def measure(version):
-        done = version.python("-c", DESIGN_PROBE, str(walk), "0.5", str(designs), sweep_spec(walk, 0.5, designs))
+        done = version.python("-c", DESIGN_PROBE, sweep_spec(walk, 0.5, designs))
         row = json.loads(done.stdout)
         return (row["outside_ms"], row["kernel_ms"])
 
@@ -434,8 +435,8 @@ def sweep_throughput(
     for duration in durations:
         n = max(8, round(steps_per_sweep / (duration / 1e-4)))
 
-        def measure(version, duration=duration, n=n):
-            done = version.python("-c", SWEEP_PROBE, str(walk), str(duration), str(n), sweep_spec(walk, duration, n))
+        def measure(version, spec=sweep_spec(walk, duration, n)):
+            done = version.python("-c", SWEEP_PROBE, spec)
             row = json.loads(done.stdout)
             row["share"] = row["rk4_steps"] / row["wall"] / row["workers"] / row["kernel"]
             return row

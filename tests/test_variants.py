@@ -139,3 +139,19 @@ def test_a_batch_is_run_from_the_work_the_runner_sends(base):
     out = run_batch(runner.work, [(5, Variant()), (9, Variant(CHANGES[0]))])
     assert out["rows"].tolist() == [5, 9] and out["status"].tolist() == [RunStatus.COMPLETED] * 2
     assert out["columns"]["rk4_steps"][0] == round(0.3 / 1e-4)
+
+
+def test_a_stability_walk_that_raises_stops_the_walks_with_its_reason(base, monkeypatch):
+    """A walk that raises is a fault of the analysis, not a fall that an estimate could count."""
+    from mlflc import simulation
+    from mlflc.stability.gait_map import GaitMap
+
+    gait = GaitMap(base)
+    assert gait.survives([gait.start], 1).tolist() == [True]
+
+    def explode(inputs, *args, **kwargs):
+        raise ValueError("cannot allocate the step buffers")
+
+    monkeypatch.setattr(simulation, "run_kernel", explode)
+    with pytest.raises(RuntimeError, match=r"stability walk 0: ValueError: cannot allocate the step buffers"):
+        gait.survives([gait.start], 1)

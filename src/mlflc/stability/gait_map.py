@@ -90,7 +90,6 @@ class GaitMap:
         self.experiment = experiment
         self.inputs = simulation.kernel_inputs(experiment)
         self._disturbances = experiment.to_dict()["disturbances"]
-        self.executor = executor
         self.runner = VariantRunner(experiment, executor, steps=True, metrics=False, source="stability")
         self.runs = 0
 

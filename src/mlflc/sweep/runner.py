@@ -18,7 +18,6 @@ sweep goes on, unless ``fail_fast``. ``fell`` is a result of a design, not a fai
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 from contextlib import suppress
@@ -30,6 +29,7 @@ import numpy as np
 
 from ..batch import make_executor
 from ..batch.variants import VariantRunner
+from ..batch.variants import batch_size as variant_batch_size
 from ..metrics import RANKING_METRIC
 from ..status import FAILED_STATUSES, RunStatus
 from ..storage import (
@@ -280,9 +280,7 @@ def _run_session(
         else:
             start_session(partial, session)
         pending = np.flatnonzero(status == RunStatus.PENDING)
-        size = batch_size or min(
-            MAX_BATCH_DESIGNS, max(1, math.ceil(len(pending) / (BATCHES_PER_WORKER * executor.workers)))
-        )
+        size = batch_size or variant_batch_size(len(pending), executor.workers, BATCHES_PER_WORKER, MAX_BATCH_DESIGNS)
         if progress is not None:
             progress.start(
                 plan.n_rows, plan.n_rows - len(pending), int(np.isin(status, FAILED_STATUSES).sum()), executor.label
