@@ -26,6 +26,8 @@ gain (for its percentiles, :data:`GAIN_BINS` log-spaced bins) and the fraction o
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 
 import numpy as np
@@ -195,11 +197,17 @@ def gain_bin(needed):
     return 1 + min(GAIN_BINS - 1, int((log10(needed) - GAIN_LOG_LOW) * GAIN_BINS / (GAIN_LOG_HIGH - GAIN_LOG_LOW)))
 
 
+#: Bins per block of :func:`gain_percentiles`' search: the largest divisor of the bin count up to 64.
+_BLOCK = max(size for size in range(1, 65) if (GAIN_BINS + 2) % size == 0)
+
+
 def gain_percentiles(histograms: np.ndarray, fraction: float) -> np.ndarray:
     """The needed gain below which ``fraction`` of the updates lie, per histogram of :func:`gain_bin`.
 
-    The geometric centre of the bin where the cumulative count crosses the fraction (inf when
-    that is the overflow bin, NaN for an empty histogram).
+    The geometric centre of the bin of the update at rank ⌈fraction·N⌉ of the N updates sorted
+    (the first, for a fraction of 0): the first bin where the cumulative count reaches
+    fraction·N and one update at least (inf when that is the overflow bin, NaN for an empty
+    histogram).
 
     Parameters
     ----------
@@ -224,13 +232,19 @@ def gain_percentiles(histograms: np.ndarray, fraction: float) -> np.ndarray:
     >>> gain_percentiles(counts, 0.95).round(1)
     array([1005.6,    nan])
     """
-    cumulative = np.cumsum(histograms, axis=1)
-    totals = cumulative[:, -1]
-    # The first bin whose cumulative count reaches the fraction (searchsorted's, all rows at once).
-    crossing = np.count_nonzero(cumulative < fraction * totals[:, None], axis=1)
     width = (GAIN_LOG_HIGH - GAIN_LOG_LOW) / GAIN_BINS
-    out = np.empty(len(totals))
-    for row, (total, k) in enumerate(zip(totals, crossing.tolist())):
+    # The first bin whose cumulative count reaches the fraction, found block by block: a running
+    # sum over thousands of bins costs more than the rest together (counts are whole: exact sums).
+    block_sums = histograms.reshape(len(histograms), -1, _BLOCK).sum(axis=2).tolist()
+    out = np.empty(len(histograms))
+    for row, sums in enumerate(block_sums):
+        block_cumulative = list(itertools.accumulate(sums))
+        total = block_cumulative[-1]
+        target = max(fraction * total, 1.0)
+        block = bisect.bisect_left(block_cumulative, target)
+        counts = histograms[row, block * _BLOCK : (block + 1) * _BLOCK].tolist()
+        within = list(itertools.accumulate(counts, initial=block_cumulative[block - 1] if block else 0.0))
+        k = block * _BLOCK + bisect.bisect_left(within, target, lo=1) - 1
         if total == 0:
             out[row] = math.nan
         elif k == 0:
