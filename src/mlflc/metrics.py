@@ -414,57 +414,95 @@ def compute(raw: dict, experiment, gains, plant) -> dict:
     Returns
     -------
     dict
-        Name → value, in the order of :data:`METRICS`.
+        Name → value, in the order of :data:`METRICS`: an ndarray (3,) for a vector metric, a
+        float (an int for ``steps``) for the others.
     """
-    acc = raw["accumulators"]
-    t_end = max(raw["t_end"], 1e-300)
-    angle = slice(0, 6, 2)
-    rate = slice(1, 6, 2)
-    x_sq = acc[ACC_X_SQ : ACC_X_SQ + 6]
-    t_sq = acc[ACC_T_SQ : ACC_T_SQ + 3]
-    x_max = acc[ACC_X_MAX : ACC_X_MAX + 6]
-    t_max = acc[ACC_T_MAX : ACC_T_MAX + 3]
-    distance = float(raw["hip_x"][1] - raw["hip_x"][0])
-    energy = float(acc[ACC_ENERGY])
-    tolerances = experiment.metrics
-    torque_tolerance = np.asarray(
-        gains if tolerances.torque_tolerance is None else tolerances.torque_tolerance, dtype=float
-    )
-    angle_term = float(np.sum(x_sq[angle]) / np.radians(tolerances.angle_tolerance_deg) ** 2 / t_end)
-    rate_term = float(np.sum(x_sq[rate]) / np.radians(tolerances.rate_tolerance_deg_s) ** 2 / t_end)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a diverged run
-        torque_term = float(np.sum(t_sq / torque_tolerance**2) / t_end)
-    weight = (plant[P_M1] + plant[P_M2] + plant[P_M3]) * plant[P_G]
-    updates = max(acc[ACC_UPDATES], 1.0)
-    histograms = acc[ACC_HISTOGRAM:].reshape(3, GAIN_BINS + 2)
-    values = {
-        "performance_index": performance_index(
-            x_sq, t_sq, x_max, t_max, experiment.metrics.state_weights, experiment.metrics.torque_weights
-        ),
-        "rms_error_deg": np.degrees(np.sqrt(x_sq[angle] / t_end)),
-        "max_error_deg": np.degrees(x_max[angle]),
-        "rise_time": acc[ACC_RISE10 : ACC_RISE10 + 3] - acc[ACC_RISE90 : ACC_RISE90 + 3],
-        "steps": int(raw["n_touchdowns"]),
-        "distance": distance,
-        "mean_speed": distance / t_end,
-        "peak_torque": t_max.copy(),
-        "energy": energy,
-        "absolute_index": angle_term + rate_term + torque_term,
-        "absolute_index_angle": angle_term,
-        "absolute_index_rate": rate_term,
-        "absolute_index_torque": torque_term,
-        "cost_of_transport": energy / (weight * distance) if distance > 0 else float("nan"),
-        "rms_torque": np.sqrt(t_sq / t_end),
-        "time_at_limit": acc[ACC_AT_LIMIT : ACC_AT_LIMIT + 3] / t_end,
-        "torque_variation": acc[ACC_VARIATION : ACC_VARIATION + 3] / t_end,
-        "lemma3_holds": acc[ACC_HOLDS : ACC_HOLDS + 3] / updates,
-        "lemma3_min_margin": acc[ACC_MIN_MARGIN : ACC_MIN_MARGIN + 3].copy(),
-        "lemma3_needed_gain_p95": gain_percentiles(histograms, 0.95),
-        "lemma3_g_lower_min": float(acc[ACC_G_MIN]),
-        "boundary_layer": acc[ACC_INSIDE : ACC_INSIDE + 3] / updates,
-        "wall_time": float(raw["wall_time"]),
-        "steps_per_second": raw["n_integrated"] / raw["wall_time"] if raw["wall_time"] > 0 else float("nan"),
-    }
+    columns = compute_columns([raw], [experiment], [gains], [plant])
+    return {m.name: columns[m.name][0].copy() if m.is_vector else columns[m.name][0].item() for m in METRICS}
+
+
+def _sum3(values: np.ndarray) -> np.ndarray:
+    """Row sums of an (n, 3) array, left to right (as :func:`numpy.sum` adds three values)."""
+    return (values[:, 0] + values[:, 1]) + values[:, 2]
+
+
+def compute_columns(raws, experiments, gains, plants) -> dict:
+    """Metrics of several kernel runs at once: one array per metric, a row per run.
+
+    Parameters
+    ----------
+    raws : sequence of dict
+        From :func:`mlflc.simulation.run_kernel`, as :func:`compute` takes one.
+    experiments : sequence of mlflc.config.Experiment
+        Each run's experiment (its ``metrics`` section).
+    gains : sequence of ndarray, shape (3,)
+        Each run's G_u, N·m.
+    plants : sequence of ndarray
+        Each run's plant array.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Every metric of :data:`METRICS`, in its order: shape (n, 3) for a vector metric, else (n,)
+        (int64 for ``steps``). Row i equals :func:`compute` of run i, bit for bit.
+    """
+    acc = np.array([raw["accumulators"] for raw in raws], dtype=float).reshape(len(raws), N_ACC)
+    t_end = np.array([max(raw["t_end"], 1e-300) for raw in raws])
+    per_second = t_end[:, None]
+    x_sq = acc[:, ACC_X_SQ : ACC_X_SQ + 6]
+    t_sq = acc[:, ACC_T_SQ : ACC_T_SQ + 3]
+    x_max = acc[:, ACC_X_MAX : ACC_X_MAX + 6]
+    t_max = acc[:, ACC_T_MAX : ACC_T_MAX + 3]
+    angle_sq, rate_sq = x_sq[:, 0:6:2], x_sq[:, 1:6:2]
+    distance = np.array([float(raw["hip_x"][1] - raw["hip_x"][0]) for raw in raws])
+    energy = acc[:, ACC_ENERGY]
+    tolerances = [e.metrics for e in experiments]
+    torque_tolerance = np.array(
+        [g if t.torque_tolerance is None else t.torque_tolerance for g, t in zip(gains, tolerances)], dtype=float
+    ).reshape(len(raws), 3)
+    angle_tolerance_sq = np.array([np.radians(t.angle_tolerance_deg) ** 2 for t in tolerances])
+    rate_tolerance_sq = np.array([np.radians(t.rate_tolerance_deg_s) ** 2 for t in tolerances])
+    weight = np.array([(p[P_M1] + p[P_M2] + p[P_M3]) * p[P_G] for p in plants])
+    wall = np.array([float(raw["wall_time"]) for raw in raws])
+    integrated = np.array([raw["n_integrated"] for raw in raws], dtype=float)
+    updates = np.maximum(acc[:, ACC_UPDATES], 1.0)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a diverged run, no travel
+        torque_term = _sum3(t_sq / torque_tolerance**2) / t_end
+        angle_term = _sum3(angle_sq) / angle_tolerance_sq / t_end
+        rate_term = _sum3(rate_sq) / rate_tolerance_sq / t_end
+        values = {
+            "performance_index": np.array(
+                [
+                    performance_index(xs, ts, xm, tm, t.state_weights, t.torque_weights)
+                    for xs, ts, xm, tm, t in zip(x_sq, t_sq, x_max, t_max, tolerances)
+                ]
+            ),
+            "rms_error_deg": np.degrees(np.sqrt(angle_sq / per_second)),
+            "max_error_deg": np.degrees(x_max[:, 0:6:2]),
+            "rise_time": acc[:, ACC_RISE10 : ACC_RISE10 + 3] - acc[:, ACC_RISE90 : ACC_RISE90 + 3],
+            "steps": np.array([raw["n_touchdowns"] for raw in raws], dtype=np.int64),
+            "distance": distance,
+            "mean_speed": distance / t_end,
+            "peak_torque": t_max.copy(),
+            "energy": energy.copy(),
+            "absolute_index": angle_term + rate_term + torque_term,
+            "absolute_index_angle": angle_term,
+            "absolute_index_rate": rate_term,
+            "absolute_index_torque": torque_term,
+            "cost_of_transport": np.where(distance > 0, energy / (weight * distance), np.nan),
+            "rms_torque": np.sqrt(t_sq / per_second),
+            "time_at_limit": acc[:, ACC_AT_LIMIT : ACC_AT_LIMIT + 3] / per_second,
+            "torque_variation": acc[:, ACC_VARIATION : ACC_VARIATION + 3] / per_second,
+            "lemma3_holds": acc[:, ACC_HOLDS : ACC_HOLDS + 3] / updates,
+            "lemma3_min_margin": acc[:, ACC_MIN_MARGIN : ACC_MIN_MARGIN + 3].copy(),
+            "lemma3_needed_gain_p95": gain_percentiles(
+                acc[:, ACC_HISTOGRAM:].reshape(3 * len(raws), GAIN_BINS + 2), 0.95
+            ).reshape(len(raws), 3),
+            "lemma3_g_lower_min": acc[:, ACC_G_MIN].copy(),
+            "boundary_layer": acc[:, ACC_INSIDE : ACC_INSIDE + 3] / updates,
+            "wall_time": wall,
+            "steps_per_second": np.where(wall > 0, integrated / np.where(wall > 0, wall, 1.0), np.nan),
+        }
     return {m.name: values[m.name] for m in METRICS}
 
 
