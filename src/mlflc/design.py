@@ -22,6 +22,8 @@ K.-Y. Tu and T.-T. Lee, J. Chinese Inst. Eng. 27(1):55–68, 2004, Eqs. (26)–(
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .paper import DESIGNS as PAPER_DESIGNS
@@ -116,21 +118,27 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
     >>> conjugate_layout([-0.2, -5-5j, -5+5j, 3])
     ([0, 3], [(2, 1)])
     """
-    p = [complex(z) for z in poles]
+    reals, pairs = _layout(tuple(complex(z) for z in poles), tol)
+    return list(reals), list(pairs)
+
+
+# A sweep's design is checked when it is set, validated and placed: three times the same poles.
+@functools.lru_cache(maxsize=256)
+def _layout(p: tuple, tol: float) -> tuple:
+    scale = [tol * max(1.0, abs(z)) for z in p]
+    is_real = [abs(z.imag) <= s for z, s in zip(p, scale)]
     reals, pairs, used = [], [], set()
     for i, z in enumerate(p):
         if i in used:
             continue
-        if abs(z.imag) <= tol * max(1.0, abs(z)):
+        if is_real[i]:
             reals.append(i)
             continue
         mate = next(
             (
                 j
                 for j in range(i + 1, len(p))
-                if j not in used
-                and abs(p[j].imag) > tol * max(1.0, abs(p[j]))
-                and abs(p[j] - z.conjugate()) <= tol * max(1.0, abs(z))
+                if j not in used and not is_real[j] and abs(p[j] - z.conjugate()) <= scale[i]
             ),
             None,
         )
@@ -138,7 +146,7 @@ def conjugate_layout(poles, tol=CONJUGATE_TOLERANCE):
             raise ValueError(f"complex pole {format_pole(z)} has no conjugate {format_pole(z.conjugate())}")
         used.add(mate)
         pairs.append((i, mate) if z.imag > 0 else (mate, i))
-    return reals, pairs
+    return tuple(reals), tuple(pairs)
 
 
 def check_conjugate_pairs(poles, tol=CONJUGATE_TOLERANCE):
@@ -198,7 +206,9 @@ def scaling_factors(poles, normalization=PAPER_NORMALIZATION, outputs=3):
     if coeff.size != 2 * outputs:
         raise ValueError(f"{2 * outputs - 1} poles are needed for {outputs} outputs, got {coeff.size - 1}")
     reversed_coeff = coeff[::-1] / normalization
-    return np.array([np.roll(reversed_coeff, 2 * l) for l in range(outputs)])
+    # Row l is the coefficients rotated by 2l places (numpy.roll's layout, in one gather).
+    n = reversed_coeff.size
+    return reversed_coeff[(np.arange(n) - 2 * np.arange(outputs)[:, None]) % n]
 
 
 def rhp_poles(poles):

@@ -21,6 +21,7 @@ a bad value with :func:`short_repr`, at most :data:`MAX_QUOTE` characters of it.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import reprlib
@@ -340,6 +341,12 @@ def parse_key(key: str) -> list:
     list of str and int
         Its parts: names and indices.
     """
+    return list(_key_parts(key))
+
+
+# A sweep's variants set the same few keys again and again.
+@functools.lru_cache(maxsize=256)
+def _key_parts(key: str) -> tuple:
     parts: list = []
     for chunk in key.split("."):
         pos = 0
@@ -351,7 +358,7 @@ def parse_key(key: str) -> list:
                 raise ValueError(f"malformed key {short_repr(key)}")
             parts.append(m.group(1) if m.group(1) else int(m.group(2)))
             pos = m.end()
-    return parts
+    return tuple(parts)
 
 
 def _own_copy(node):

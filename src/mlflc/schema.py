@@ -18,6 +18,7 @@ start-up.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from math import prod
 
 from .status import LINKS, MOTORS
@@ -84,13 +85,13 @@ class Variable:
         """Its path in a ``result.h5``: ``name``, or ``group/name``."""
         return f"{self.group}/{self.name}" if self.group else self.name
 
-    @property
+    @cached_property
     def trailing_shape(self) -> tuple[int, ...]:
         """The sizes of its dimensions after the row dimension (all of them for a design variable)."""
         dims = self.dims[1:] if self.dims and self.dims[0] in ROW_DIMENSIONS else self.dims
         return tuple(len(COORDINATES[d]) for d in dims)
 
-    @property
+    @cached_property
     def width(self) -> int:
         """Values per row: 0 for a scalar column (a 1-D buffer), else the product of :attr:`trailing_shape`."""
         return prod(self.trailing_shape) if self.trailing_shape else 0
