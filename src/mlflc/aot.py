@@ -43,6 +43,7 @@ import hashlib
 import importlib
 import importlib.machinery
 import importlib.util
+import inspect
 import json
 import os
 import tempfile
@@ -167,6 +168,13 @@ def _guard_numba_cache() -> str | None:
 UNCACHED = _guard_numba_cache()
 
 
+#: ``dtype.str`` of NumPy's own dtypes, by identity: they are singletons, and ``dtype.str`` is
+#: made afresh at each access, for each of the kernel's arrays.
+_DTYPE_TEXT = {id(np.dtype(t)): np.dtype(t).str for t in (np.float64, np.int64, np.uint64, np.int8, np.bool_)}
+#: The kinds of the number types the kernel is given (others are found by :func:`isinstance`).
+_NUMBER_KINDS = {bool: "bool", np.bool_: "bool", int: "int", np.int64: "int", float: "float", np.float64: "float"}
+
+
 def argument_kinds(value):
     """What the extension module's signature fixes about ``value``, an argument of the kernel.
 
@@ -184,10 +192,17 @@ def argument_kinds(value):
     tuple or str
         A hashable description: equal for arguments the same extension module accepts.
     """
+    # Looked up by exact type first: a run computes this for every one of the kernel's values.
+    kind = type(value)
+    if kind is np.ndarray:
+        flags, dtype = value.flags, value.dtype
+        return (_DTYPE_TEXT.get(id(dtype)) or dtype.str, value.ndim, flags.c_contiguous, flags.writeable)
+    if kind in _NUMBER_KINDS:
+        return _NUMBER_KINDS[kind]
+    if isinstance(value, tuple):
+        return (kind.__name__, *[_NUMBER_KINDS.get(type(item)) or argument_kinds(item) for item in value])
     if isinstance(value, np.ndarray):
         return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
-    if isinstance(value, tuple):
-        return (type(value).__name__, *map(argument_kinds, value))
     if isinstance(value, (bool, np.bool_)):
         return "bool"
     if isinstance(value, (int, np.integer)):
@@ -429,7 +444,7 @@ def build(arguments: tuple, path: Path, progress=None) -> dict:
         module = CC(MODULE_NAME)
         module.output_dir = scratch
         module.target_cpu = _cpu_name() or "host"
-        module.export("run_segment", signature)(_run_segment)
+        module.export("run_segment", signature)(_forwarding(kernel.run_segment))
         with _exports_releasing_the_gil(pycc_compiler):
             module.compile()
         built = Path(scratch) / module.output_file
@@ -454,13 +469,17 @@ def _tell(progress, event: str, seconds: float) -> None:
         notice(seconds)
 
 
-def _run_segment(
-    plant, controller, schedule, omega, options, disturbances, state, acc, delay_line, rng, record, steps, k_stop
-):
-    # What the module exports. pycc compiles this call with its own options, the kernel it calls with mlflc's.
-    return kernel.run_segment(
-        plant, controller, schedule, omega, options, disturbances, state, acc, delay_line, rng, record, steps, k_stop
-    )
+def _forwarding(dispatcher: Dispatcher):
+    """A plain function of ``dispatcher``'s own parameters that calls it: what the module exports.
+
+    pycc compiles the exported function with its own options, and the kernel it calls with
+    mlflc's. The function is written from the kernel's signature, so that the kernel's
+    parameters are listed once, in :func:`mlflc.kernel.run_segment`.
+    """
+    names = ", ".join(inspect.signature(dispatcher.py_func).parameters)
+    namespace = {"kernel_function": dispatcher}
+    exec(f"def run_segment({names}):\n    return kernel_function({names})\n", namespace)
+    return namespace["run_segment"]
 
 
 @contextmanager
