@@ -9,6 +9,7 @@ integrals and extrema at every integration step, so thinning the stored series (
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -111,15 +112,44 @@ def plant_with_payload(experiment):
     return plant
 
 
-def kernel_inputs(experiment) -> KernelInputs:
+#: The sections an experiment's kernel inputs are made from, besides its controller.
+PLANT_SECTIONS = ("robot", "gait", "simulation", "disturbances")
+
+
+def _controller_inputs(ctrl) -> tuple[dict, dict]:
+    """What the kernel takes from a controller: fields of :class:`KernelInputs`, and of its options."""
+    inputs = {
+        "scaling": np.ascontiguousarray(ctrl.design_matrix()),
+        "gains": np.array(ctrl.gains, dtype=float),
+        "table": ctrl.rule_table(),
+    }
+    return inputs, {"decoupled": ctrl.actuation == "decoupled"}
+
+
+def _same(section, other) -> bool:
+    """Whether two sections are the same objects (a list of them: item by item)."""
+    if isinstance(section, list) and isinstance(other, list):
+        return len(section) == len(other) and all(a is b for a, b in zip(section, other))
+    return section is other
+
+
+def kernel_inputs(experiment, like=None) -> KernelInputs:
     """Translate a validated experiment into the kernel's arrays.
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
+    like : tuple of (mlflc.config.Experiment, KernelInputs), optional
+        Another experiment and its inputs. Where ``experiment`` has that one's very sections but
+        its controller (:data:`PLANT_SECTIONS`: a variant :func:`mlflc.config.derive_experiment`
+        made by changing the controller alone), only the controller's part is made again.
     """
-    sim = experiment.simulation
     ctrl = experiment.controller
+    controller, controller_options = _controller_inputs(ctrl)
+    if like is not None and all(_same(getattr(experiment, s), getattr(like[0], s)) for s in PLANT_SECTIONS):
+        base = like[1]
+        return dataclasses.replace(base, **controller, options=base.options._replace(**controller_options))
+    sim = experiment.simulation
     motors, sensors = experiment.robot.motors, experiment.robot.sensors
     plant = plant_with_payload(experiment)
     omega = gait.stance_frequency(plant) if experiment.gait.omega == "model" else float(experiment.gait.omega)
@@ -144,9 +174,7 @@ def kernel_inputs(experiment) -> KernelInputs:
             pushes.append([d.start, d.duration, d.force])
     return KernelInputs(
         plant=plant,
-        scaling=np.ascontiguousarray(ctrl.design_matrix()),
-        gains=np.array(ctrl.gains, dtype=float),
-        table=ctrl.rule_table(),
+        **controller,
         schedule=schedule,
         omega=omega,
         options=KernelOptions(
@@ -156,7 +184,7 @@ def kernel_inputs(experiment) -> KernelInputs:
             record_every=int(sim.record_every),
             touchdown_fraction=float(sim.touchdown_fraction),
             rigid_impact=sim.impact == "rigid",
-            decoupled=ctrl.actuation == "decoupled",
+            **controller_options,
             fall_hip_height=float(sim.fall_hip_height),
             fall_angle=float(np.radians(sim.fall_angle_deg)),
             stop_after_touchdowns=0,

@@ -191,6 +191,9 @@ def run_batch(work: dict, tasks: list) -> dict:
     status = np.full(n, RunStatus.ERROR, dtype=np.int8)
     messages = [""] * n
     steps: list[dict] = [{} for _ in range(n)]
+    # Three passes over the batch (derive, run, measure) rather than one per variant: each
+    # pass's Python stays in the processor's caches, which a kernel run in between would evict.
+    prepared = []
     for i, (row, variant) in enumerate(tasks):
         where = variant.label or f"{work['source']}, row {row}"
         experiment = base
@@ -206,27 +209,42 @@ def run_batch(work: dict, tasks: list) -> dict:
             poles = np.array(experiment.controller.poles, dtype=complex)
             columns["poles_re"][i], columns["poles_im"][i] = poles.real, poles.imag
         try:
-            inputs = base_inputs if experiment is base else simulation.kernel_inputs(experiment)
-            inputs = _started(inputs, variant)
-            sink = simulation.MemorySink(series=False) if work["steps"] else None
-            # Falling and diverging variants overflow by nature; their status says so, warnings
-            # would only scroll over a progress bar.
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)
-                raw = simulation.run_kernel(inputs, sink)
-                if work["metrics"]:
-                    values = metrics.compute(raw, experiment, inputs.gains, inputs.plant)
-                    for metric in METRICS:
-                        columns[metric.name][i] = values[metric.name]
+            inputs = base_inputs if experiment is base else simulation.kernel_inputs(experiment, (base, base_inputs))
         except Exception as exc:  # a variant that raises is a result of the batch, not its end
             status[i], messages[i] = RunStatus.ERROR, f"{type(exc).__name__}: {exc}"
             continue
-        if sink is not None:
-            steps[i] = sink.steps()
-        columns["rk4_steps"][i] = raw["n_integrated"]
-        columns["t_end"][i] = raw["t_end"]
-        status[i] = RunStatus.from_label(raw["status"])
-        messages[i] = raw["reason"]
+        prepared.append((i, experiment, _started(inputs, variant)))
+    finished = []
+    # Falling and diverging variants overflow by nature; their status says so, warnings would
+    # only scroll over a progress bar.
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for i, experiment, inputs in prepared:
+            sink = simulation.MemorySink(series=False) if work["steps"] else None
+            try:
+                raw = simulation.run_kernel(inputs, sink)
+            except Exception as exc:
+                status[i], messages[i] = RunStatus.ERROR, f"{type(exc).__name__}: {exc}"
+                continue
+            if sink is not None:
+                steps[i] = sink.steps()
+            columns["rk4_steps"][i] = raw["n_integrated"]
+            columns["t_end"][i] = raw["t_end"]
+            status[i] = RunStatus.from_label(raw["status"])
+            messages[i] = raw["reason"]
+            finished.append((i, experiment, inputs, raw))
+        if work["metrics"] and finished:
+            rows, experiments, inputs_of, raws = (list(c) for c in zip(*finished))
+            try:
+                values = metrics.compute_columns(
+                    raws, experiments, [inputs.gains for inputs in inputs_of], [inputs.plant for inputs in inputs_of]
+                )
+            except Exception as exc:
+                for i in rows:
+                    status[i], messages[i] = RunStatus.ERROR, f"{type(exc).__name__}: {exc}"
+            else:
+                for metric in METRICS:
+                    columns[metric.name][rows] = values[metric.name]
     return {
         "rows": np.array([row for row, _ in tasks], dtype=np.int64),
         "status": status,

@@ -381,12 +381,43 @@ def derive_experiment(base: Experiment, base_data: dict, data: dict, source: str
     changed = {name: value for name, value in data.items() if name not in base_data or value != base_data[name]}
     if not changed and data.keys() == base_data.keys():
         return base
+    if data.keys() == base_data.keys():
+        try:
+            derived = _assigned(base, base_data, changed)
+        except (ValidationError, ValueError):
+            derived = None  # the whole sections' validation below gives the verdict, and its message
+        if derived is not None:
+            return derived
     kept = {name: getattr(base, name) for name in base_data if name in data and name not in changed}
     try:
         # Pydantic takes the kept sections, instances of their own models, as they are.
         return Experiment.model_validate({**kept, **changed})
     except ValidationError as exc:
         raise ConfigError(format_validation_error(source, exc)) from None
+
+
+def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | None:
+    """``base`` with the changed fields of its ``changed`` sections validated one at a time.
+
+    Pydantic's ``validate_assignment`` validates one field and runs its model's own checks, which
+    costs a fraction of a whole section's validation. None where a change is not a field of a
+    section (a list such as ``disturbances``, a key added or removed, a field with an alias).
+    """
+    experiment = base.model_copy()
+    for name, value in changed.items():
+        section, old = getattr(base, name), base_data[name]
+        if not isinstance(section, BaseModel) or not isinstance(value, dict) or value.keys() != old.keys():
+            return None
+        fields = type(section).model_fields
+        assigned = section.model_copy()
+        for field, field_value in value.items():
+            if field_value == old[field]:
+                continue
+            if field not in fields or fields[field].alias not in (None, field):
+                return None
+            type(section).__pydantic_validator__.validate_assignment(assigned, field, field_value)
+        Experiment.__pydantic_validator__.validate_assignment(experiment, name, assigned)
+    return experiment
 
 
 def load_config(path, overrides=()) -> Experiment:
