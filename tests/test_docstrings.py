@@ -254,7 +254,8 @@ def class_problems(cls: type, where: str) -> list[str]:
         if isinstance(member, staticmethod | classmethod):
             member = member.__func__
         member = unwrap(member)
-        if isinstance(member, types.FunctionType):
+        # A function a library sets on the class (pydantic's model_post_init) is the library's.
+        if isinstance(member, types.FunctionType) and member.__module__ == cls.__module__:
             problems.extend(parameter_problems(member, member.__doc__, f"{where}.{name}"))
     return problems
 

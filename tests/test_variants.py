@@ -155,3 +155,33 @@ def test_a_stability_walk_that_raises_stops_the_walks_with_its_reason(base, monk
     monkeypatch.setattr(simulation, "run_kernel", explode)
     with pytest.raises(RuntimeError, match=r"stability walk 0: ValueError: cannot allocate the step buffers"):
         gait.survives([gait.start], 1)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        (("robot.m2", 30.0),),
+        (("robot.l2", 0.2), ("robot.m2", 60.0)),
+        (("robot.l1", 0.9), ("controller.gains", [1, 2, 3])),
+    ],
+    ids=lambda c: "+".join(k for k, _ in c),
+)
+def test_a_variant_changes_the_experiment_as_written_so_its_defaults_follow(changes):
+    # Fig. 9's file leaves the inertias out: they follow the masses and lengths (E2), in a
+    # variant as in the file with the changed values written in it.
+    base = load_config(FIG09, ["simulation.duration=0.3"])
+    data = base.as_written()
+    apply_changes(data, changes, "test")
+    derived = derive_experiment(base, base.as_written(), data, "test")
+    written = load_config(FIG09, ["simulation.duration=0.3", *(f"{key}={value}" for key, value in changes)])
+    assert derived.to_dict() == written.to_dict()
+    assert derived.robot.I2 == written.robot.I2 != base.robot.I2 or derived.robot.I1 != base.robot.I1
+    out = run_variants(base, [Variant(changes)])
+    run = simulate(written, record=False)
+    assert out["columns"]["performance_index"][0] == run.metrics["performance_index"]
+
+
+def test_an_experiment_changed_since_it_was_read_is_written_as_it_is_now(base):
+    assert "robot" not in base.as_written()  # the file leaves the robot to its defaults
+    heavier = base.model_copy(update={"robot": base.robot.model_copy(update={"m2": 60.0})})
+    assert heavier.as_written() == heavier.to_dict()

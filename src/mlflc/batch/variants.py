@@ -7,8 +7,11 @@ exchanges. :class:`VariantRunner` sends batches of them to an executor of
 and hands back each batch's results as it finishes; :func:`run_variants` runs a list of
 variants to the end.
 
-The base experiment goes to each worker once (``executor.prepare``) and is validated there
-once. A variant is derived from it by validating only the sections its changes touch
+The base experiment goes to each worker once (``executor.prepare``), as written (its file
+with the overrides applied, :meth:`mlflc.config.Experiment.as_written`), and is validated
+there once. A variant's changes are made to that data, so the defaults that follow from a
+changed value (a torso's inertia from its mass, E2) follow it, as in the file with that value
+written. A variant is derived from it by validating only the sections its changes touch
 (:func:`mlflc.config.derive_experiment`), and a variant with no changes runs on the base's own
 kernel inputs. Each variant runs without stored series; its result is its status, why it fell
 (if it did), its metrics, its RK4 steps, its end time, its poles and, where asked for, its
@@ -22,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
 import pickle
 import warnings
@@ -154,10 +156,9 @@ def _base(work: dict):
     if key not in _BASES:
         if len(_BASES) >= _BASES_KEPT:
             _BASES.clear()
-        data = json.loads(work["experiment"])
-        experiment = experiment_from_data(data, work["source"], data.get("name", "variant"))
-        base_data = experiment.to_dict()
-        _BASES[key] = (experiment, base_data, pickle.dumps(base_data), simulation.kernel_inputs(experiment))
+        base_data = pickle.loads(work["experiment"])
+        experiment = experiment_from_data(pickle.loads(work["experiment"]), work["source"], base_data["name"])
+        _BASES[key] = (experiment, base_data, work["experiment"], simulation.kernel_inputs(experiment))
     return _BASES[key]
 
 
@@ -167,8 +168,8 @@ def run_batch(work: dict, tasks: list) -> dict:
     Parameters
     ----------
     work : dict
-        What :class:`VariantRunner` sends every worker once: the base experiment (JSON text), its
-        hash, what the variants are (for messages), how their changes are applied, and whether
+        What :class:`VariantRunner` sends every worker once: the base experiment as written
+        (pickled), its hash, what the variants are (for messages), how their changes are applied, and whether
         touchdown rows and metrics are wanted.
     tasks : list of (int, Variant)
         The variants and their rows (the caller's numbering).
@@ -295,10 +296,11 @@ class VariantRunner:
     """
 
     def __init__(self, base, executor=None, *, steps=False, metrics=True, apply=None, source="variants"):
-        text = json.dumps(base.to_dict(), sort_keys=True)
+        # The experiment as written: a variant's changes are made where the file would make them.
+        written = pickle.dumps(base.as_written())
         self.work: dict[str, Any] = {
-            "experiment": text,
-            "key": hashlib.sha256(text.encode()).hexdigest(),
+            "experiment": written,
+            "key": hashlib.sha256(written).hexdigest(),
             "source": source,
             "apply": apply,
             "steps": steps,

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import pickle
 from pathlib import Path
 from typing import Any, get_args
 
 import yaml
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, PrivateAttr, ValidationError, model_validator
 
 from .. import rawdata
 from ..rawdata import clip, key_text, parse_key, set_path, short_repr
@@ -39,6 +40,8 @@ class Experiment(Section):
     disturbances: list[Disturbance] = Field(default_factory=list, description="forces, torques and payloads")
     ensemble: Ensemble = Field(default_factory=Ensemble, description="several runs from perturbed starts (E14)")
     expect: list[Expectation] = Field(default_factory=list, description="what the runs must show")
+    # The data it was validated from (pickled) and what that gave (see as_written).
+    _written: tuple | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _steps_are_controlled(self):
@@ -53,6 +56,25 @@ class Experiment(Section):
                     "the controller must act at least once per step",
                 )
         return self
+
+    def as_written(self) -> dict:
+        """The data the experiment was validated from: its file with the overrides applied.
+
+        Defaults are left out, as the file leaves them: a variant that changes a value of this
+        data gets the defaults that follow from it (a torso's inertia from its mass, E2), as the
+        file with that value written would. :meth:`to_dict` where the experiment was not made
+        from data (:func:`experiment_from_data`) or has been changed since.
+
+        Returns
+        -------
+        dict
+            A copy, the caller's to change.
+        """
+        if self._written is not None:
+            pickled, resolved = self._written
+            if resolved == self.to_dict():
+                return pickle.loads(pickled)
+        return self.to_dict()
 
     def to_dict(self) -> dict:
         """The resolved experiment, every default filled in, as plain YAML-able data."""
@@ -334,10 +356,13 @@ def experiment_from_data(
         raise ConfigError(f"{source}: the file must be a mapping of sections (robot, gait, controller, ...)")
     apply_overrides(data, overrides, source)
     data.setdefault("name", default_name)
+    written = pickle.dumps(data)
     try:
-        return Experiment.model_validate(data)
+        experiment = Experiment.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(source, exc, overrides, text)) from None
+    experiment._written = (written, experiment.to_dict())
+    return experiment
 
 
 def derive_experiment(base: Experiment, base_data: dict, data: dict, source: str) -> Experiment:
@@ -353,6 +378,7 @@ def derive_experiment(base: Experiment, base_data: dict, data: dict, source: str
     base : Experiment
         A validated experiment.
     base_data : dict
+        The data ``base`` was validated from (:meth:`Experiment.as_written`), or
         ``base.to_dict()``.
     data : dict
         A copy of ``base_data`` with some values changed (it is not changed here).
@@ -381,7 +407,7 @@ def derive_experiment(base: Experiment, base_data: dict, data: dict, source: str
     changed = {name: value for name, value in data.items() if name not in base_data or value != base_data[name]}
     if not changed and data.keys() == base_data.keys():
         return base
-    if data.keys() == base_data.keys():
+    if data.keys() >= base_data.keys():
         try:
             derived = _assigned(base, base_data, changed)
         except (ValidationError, ValueError):
@@ -400,22 +426,33 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
     """``base`` with the changed fields of its ``changed`` sections validated one at a time.
 
     Pydantic's ``validate_assignment`` validates one field and runs its model's own checks, which
-    costs a fraction of a whole section's validation. None where a change is not a field of a
-    section (a list such as ``disturbances``, a key added or removed, a field with an alias).
+    costs a fraction of a whole section's validation. A field the section's data leaves out and
+    whose default is None is computed from the others (a rod's inertia): it is set back to None
+    first, so that the section's checks compute it again from the changed values. None where a
+    change is not a field of a section (a list such as ``disturbances``, a key taken away).
     """
     experiment = base.model_copy()
     for name, value in changed.items():
-        section, old = getattr(base, name), base_data[name]
-        if not isinstance(section, BaseModel) or not isinstance(value, dict) or value.keys() != old.keys():
+        section, old = getattr(base, name), base_data.get(name, {})
+        if not isinstance(section, BaseModel) or not isinstance(value, dict) or not isinstance(old, dict):
+            return None
+        if not value.keys() >= old.keys():
             return None
         fields = type(section).model_fields
-        assigned = section.model_copy()
-        for field, field_value in value.items():
-            if field_value == old[field]:
-                continue
-            if field not in fields or fields[field].alias not in (None, field):
-                return None
-            type(section).__pydantic_validator__.validate_assignment(assigned, field, field_value)
+        by_key = {info.alias or field: field for field, info in fields.items()}
+        if not value.keys() <= by_key.keys():
+            return None
+        computed = {
+            field: None
+            for key, field in by_key.items()
+            if key not in value and fields[field].default is None and getattr(section, field) is not None
+        }
+        assigned = section
+        for key, field_value in value.items():
+            if key not in old or field_value != old[key]:
+                # Computed again after each field: the section's checks compute them from the last.
+                assigned = assigned.model_copy(update=computed)
+                type(section).__pydantic_validator__.validate_assignment(assigned, by_key[key], field_value)
         Experiment.__pydantic_validator__.validate_assignment(experiment, name, assigned)
     return experiment
 
