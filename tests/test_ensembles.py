@@ -104,10 +104,21 @@ def test_a_fraction_of_members_may_suffice(tmp_path):
         ("expect=[{status: completed, metric: steps, min: 1}]", "either a status or a metric"),
         ("expect=[{status: flying}]", "expect[0].status"),
         ("ensemble.members=0", "ensemble.members: must be >= 1"),
+        ("ensemble.vary={controller.actuation: {std: 1}}", "ensemble.vary.controller.actuation: not a number"),
+        ("ensemble.vary={robot.m2: {std: -1}}", "ensemble.vary.robot.m2.std: must be >= 0"),
+        (
+            'ensemble.vary={"simulation.initial_offset_deg[0]": {relative_std: 0.1}}',
+            "ensemble.vary.simulation.initial_offset_deg[0]: a relative_std spread is relative to the nominal value",
+        ),
+        ("ensemble.vary={robot.m9: {std: 1}}", "ensemble.vary.robot.m9: no such key"),
+        ("ensemble.vary={robot.m2: {std: 1, uniform: [1, 2]}}", "give exactly one of std"),
+        ("ensemble.vary={robot.m2: {uniform: [3, 2]}}", "ensemble.vary.robot.m2.uniform: the lower bound"),
+        # Every draw negative: validation refuses them all, and nothing runs.
+        ("ensemble.vary={robot.m2: {relative: [-3, -2]}}", "robot.m2: must be > 0 (ensemble.vary: all 1000 draws"),
     ],
 )
 def test_bad_expectations_and_ensembles_exit_2(tmp_path, bad, message):
-    result = invoke("run", FIG09, bad, "--out", tmp_path / "runs")
+    result = invoke("run", FIG09, "ensemble.members=3", bad, "--out", tmp_path / "runs")
     assert result.exit_code == 2 and message in result.stderr, result.stderr
     assert not (tmp_path / "runs").exists()
 
@@ -122,3 +133,86 @@ def test_the_shipped_paper_configs_meet_their_own_expectations(tmp_path):
         assert experiment.expect, f"{path.name} has no expectations"
     result = invoke("run", PAPER / "table2_pole_1.0.yaml", PAPER / "fig09_small_error.yaml", "--out", tmp_path)
     assert result.exit_code == 0, result.output
+
+
+VARIED = (
+    '{robot.m2: {relative_std: 0.2}, "controller.gains[0]": {uniform: [1000, 2000]},'
+    " robot.sensors.seed: {uniform: [0, 50]}}"
+)
+
+
+def test_drawn_values_repeat_with_the_seed_are_stored_and_are_what_each_member_ran(tmp_path):
+    experiment = load_config(FIG09, ["simulation.duration=0.3", "ensemble.members=4", f"ensemble.vary={VARIED}"])
+    draws = ensemble.member_draws(experiment)
+    again = ensemble.member_draws(experiment)
+    other = ensemble.member_draws(
+        experiment.model_copy(update={"ensemble": experiment.ensemble.model_copy(update={"seed": 1})})
+    )
+    assert list(draws) == ["robot.m2", "controller.gains[0]", "robot.sensors.seed"]
+    for key in draws:
+        np.testing.assert_array_equal(draws[key], again[key])
+        assert not np.array_equal(draws[key][1:], other[key][1:])
+    assert [draws[key][0] for key in draws] == [49.0, 1500.0, 0.0]  # member 0 is the experiment as written
+    assert all(v == round(v) for v in draws["robot.sensors.seed"])  # an integer key draws integers
+    # The starts' perturbations come from a stream of their own: the same with or without draws.
+    plain = load_config(FIG09, ["simulation.duration=0.3", "ensemble.members=4"])
+    for ours, theirs in zip(ensemble.member_offsets(experiment), ensemble.member_offsets(plain)):
+        np.testing.assert_array_equal(ours, theirs)
+
+    result = invoke(
+        "run", FIG09, "simulation.duration=0.3", "ensemble.members=4", f"ensemble.vary={VARIED}", "--out", tmp_path
+    )
+    assert result.exit_code == 0, result.output
+    (run,) = [path for path in tmp_path.iterdir() if not path.is_symlink()]
+    with h5py.File(run / "result.h5") as f:
+        keys = [k.decode() if isinstance(k, bytes) else k for k in f["ensemble/varied_key"][()]]
+        stored = f["ensemble/varied"][()]
+        performance = f["ensemble/performance_index"][()]
+        angles, rates = f["ensemble/initial_offset_deg"][()], f["ensemble/initial_rate_offset_deg_s"][()]
+    assert keys == list(draws)
+    np.testing.assert_array_equal(stored, np.column_stack(list(draws.values())))
+    # Member 2, run alone with its drawn values given on the command line: the same walk.
+    from mlflc import simulate
+
+    member = load_config(
+        FIG09,
+        [
+            "simulation.duration=0.3",
+            "simulation.initial_offset_deg=[{:.17g},{:.17g},{:.17g}]".format(*angles[2]),
+            "simulation.initial_rate_offset_deg_s=[{:.17g},{:.17g},{:.17g}]".format(*rates[2]),
+            f"robot.m2={stored[2, 0]:.17g}",
+            f"controller.gains[0]={stored[2, 1]:.17g}",
+            f"robot.sensors.seed={int(stored[2, 2])}",
+        ],
+    )
+    assert simulate(member, record=False).metrics["performance_index"] == performance[2]
+
+
+def test_draws_outside_a_keys_range_are_drawn_again():
+    # A standard deviation near the nominal mass: about one draw in ten would be negative.
+    experiment = load_config(FIG09, ["ensemble.members=200", "ensemble.vary={robot.m2: {std: 38}}"])
+    masses = ensemble.member_draws(experiment)["robot.m2"][1:]
+    assert masses.min() > 0
+    # Truncation cuts the lower tail only: the mean rises above the nominal 49 kg, and the
+    # spread of what is left is that of a normal truncated at 0 (about 33 kg for σ = 38).
+    assert 49 < masses.mean() < 49 + 5 * 38 / np.sqrt(199) + 6
+    assert 28 < masses.std() < 38
+
+
+@pytest.mark.parametrize(
+    "law, expected_mean, expected_std",
+    [
+        ("{std: 2}", 49.0, 2.0),
+        ("{relative_std: 0.1}", 49.0, 4.9),
+        ("{uniform: [40, 60]}", 50.0, 20 / np.sqrt(12)),
+        ("{relative: [-0.1, 0.3]}", 49.0 * 1.1, 49.0 * 0.4 / np.sqrt(12)),
+        ("{log_std: 0.1}", 49.0 * np.exp(0.005), 49.0 * np.sqrt((np.exp(0.01) - 1) * np.exp(0.01))),
+    ],
+)
+def test_each_law_draws_its_distribution(law, expected_mean, expected_std):
+    n = 4000
+    experiment = load_config(FIG09, [f"ensemble.members={n + 1}", f"ensemble.vary={{robot.m2: {law}}}"])
+    values = ensemble.member_draws(experiment)["robot.m2"][1:]
+    # Within five standard errors of the mean, and of the standard deviation (≈ σ/√(2n) for these laws).
+    assert abs(values.mean() - expected_mean) < 5 * expected_std / np.sqrt(n)
+    assert abs(values.std() - expected_std) < 5 * expected_std / np.sqrt(2 * n) * 1.5

@@ -10,6 +10,11 @@ member after member (angles, then rates). A member's sensor noise, if any, uses 
 they run on the executor given (a local process pool or a Dask cluster) while member 0 runs
 here, or here after it; metrics and touchdown rows only.
 
+``ensemble.vary`` draws, for members 1 … N−1, any numeric config key from a distribution
+(:class:`mlflc.config.Variation`: normal, log-normal or uniform, absolute or relative to the
+nominal value), truncated to the key's valid range, from a stream of the seed of its own
+(:func:`member_draws`); each member's values are stored beside its metrics.
+
 The summary of each metric is its median, interquartile range, minimum and maximum over the
 members (NaN values left out), and the fraction of members that walked the whole duration.
 """
@@ -17,7 +22,8 @@ members (NaN values left out), and the fraction of members that walked the whole
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import pickle
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -49,8 +55,100 @@ def member_offsets(experiment) -> tuple[np.ndarray, np.ndarray]:
     return angles, rates
 
 
-def member_variants(experiment, angles: np.ndarray, rates: np.ndarray) -> list:
-    """Members 1 … N−1 as variants of the experiment: their initial offsets and sensor seeds (E14).
+#: The draws of ``ensemble.vary`` come from their own stream of the ensemble's seed,
+#: ``numpy.random.default_rng([seed, VARY_STREAM])``: the starts' perturbations stay as they were.
+VARY_STREAM = 1
+#: Draws of one member's values made at most before the ensemble is refused: a draw that
+#: validation refuses (outside its key's range) is drawn again.
+MAX_DRAWS = 1000
+
+
+def draw(variation, nominal: float, rng: np.random.Generator) -> float:
+    """One value of a key drawn by its ``ensemble.vary`` law (:class:`mlflc.config.Variation`).
+
+    Parameters
+    ----------
+    variation : mlflc.config.Variation
+    nominal : float
+        The key's value in the experiment.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    float
+        Not yet truncated to the key's valid range (see :func:`member_draws`).
+    """
+    law = variation.law
+    if law == "std":
+        return nominal + variation.std * rng.standard_normal()
+    if law == "relative_std":
+        return nominal * (1.0 + variation.relative_std * rng.standard_normal())
+    if law == "log_std":
+        return nominal * math.exp(variation.log_std * rng.standard_normal())
+    if law == "uniform":
+        return rng.uniform(*variation.uniform)
+    return nominal * (1.0 + rng.uniform(*variation.relative))
+
+
+def member_draws(experiment, source: str = "ensemble") -> dict:
+    """Every member's values of the ``ensemble.vary`` keys: member 0 the nominal ones.
+
+    Members 1 … N−1 draw every key in turn (in the order written) from
+    ``numpy.random.default_rng([ensemble.seed, VARY_STREAM])``; a member whose values the
+    experiment's validation refuses (a mass drawn negative) draws them all again, so each
+    distribution is truncated to its key's valid range and nothing invalid reaches the kernel.
+    A key whose nominal value is an integer draws integers (rounded).
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        Its ``ensemble`` (members, seed, vary).
+    source : str, optional
+        The ensemble, for the message.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (N,)
+        Key to every member's value, in the order of ``ensemble.vary``; empty without it.
+
+    Raises
+    ------
+    mlflc.config.ConfigError
+        A member whose :data:`MAX_DRAWS` draws were all refused: the last refusal's message.
+    """
+    from .batch.variants import apply_changes
+    from .config import ConfigError, derive_experiment, numeric_value
+
+    vary = experiment.ensemble.vary
+    if not vary:
+        return {}
+    base_data = experiment.as_written()
+    pickled = pickle.dumps(base_data)
+    nominal = {key: numeric_value(experiment.to_dict(), key) for key in vary}
+    members = experiment.ensemble.members
+    draws = {key: np.full(members, float(value)) for key, value in nominal.items()}
+    rng = np.random.default_rng([experiment.ensemble.seed, VARY_STREAM])
+    for m in range(1, members):
+        for _ in range(MAX_DRAWS):
+            values = {key: draw(variation, nominal[key], rng) for key, variation in vary.items()}
+            values = {key: round(v) if isinstance(nominal[key], int) else float(v) for key, v in values.items()}
+            data = pickle.loads(pickled)
+            try:
+                apply_changes(data, values.items(), f"{source}, member {m}")
+                derive_experiment(experiment, base_data, data, f"{source}, member {m}")
+            except ConfigError as exc:
+                refusal = exc
+                continue
+            for key, value in values.items():
+                draws[key][m] = value
+            break
+        else:
+            raise ConfigError(f"{refusal} (ensemble.vary: all {MAX_DRAWS} draws of this member's values were refused)")
+    return draws
+
+
+def member_variants(experiment, angles: np.ndarray, rates: np.ndarray, draws: dict | None = None) -> list:
+    """Members 1 … N−1 as variants of the experiment: their initial offsets, sensor seeds and drawn values (E14).
 
     Parameters
     ----------
@@ -58,6 +156,8 @@ def member_variants(experiment, angles: np.ndarray, rates: np.ndarray) -> list:
         The ensemble's experiment (member 0).
     angles, rates : ndarray, shape (N, 3)
         Every member's initial offsets, deg and deg/s (:func:`member_offsets`).
+    draws : dict of str to ndarray, optional
+        Every member's values of the ``ensemble.vary`` keys (:func:`member_draws`).
 
     Returns
     -------
@@ -65,13 +165,19 @@ def member_variants(experiment, angles: np.ndarray, rates: np.ndarray) -> list:
         Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``.
     """
     from .batch.variants import Variant
+    from .config import numeric_value
 
+    draws = draws or {}
+    nominal = experiment.to_dict() if draws else {}
+    # A draw goes in as the file holds the key's value: an int for an integer key.
+    kind = {key: int if isinstance(numeric_value(nominal, key), int) else float for key in draws}
     return [
         Variant(
             changes=(
                 ("simulation.initial_offset_deg", [float(v) for v in angles[m]]),
                 ("simulation.initial_rate_offset_deg_s", [float(v) for v in rates[m]]),
                 ("robot.sensors.seed", int(experiment.robot.sensors.seed + m) % (2**63)),
+                *((key, kind[key](values[m])) for key, values in draws.items()),
             ),
             label=f"member {m}",
         )
@@ -97,6 +203,8 @@ class EnsembleResult:
         Every metric of :data:`mlflc.metrics.METRICS`, shape (N,) or (N, 3).
     steps : list of dict
         Every member's touchdown rows (as :meth:`mlflc.simulation.MemorySink.steps` gives them).
+    varied : dict of str to ndarray, shape (N,)
+        Every member's value of each ``ensemble.vary`` key (:func:`member_draws`).
     """
 
     name: str
@@ -106,6 +214,7 @@ class EnsembleResult:
     reasons: list
     metrics: dict
     steps: list
+    varied: dict = field(default_factory=dict)
 
     @property
     def members(self) -> int:
@@ -145,6 +254,7 @@ class EnsembleResult:
             "walked_fraction": self.walked / self.members,
             "summary": {m.name: {k: json_value(v) for k, v in self.summary(m.name).items()} for m in METRICS},
             "status": [RunStatus(int(s)).label for s in self.status],
+            "varied": {key: values.tolist() for key, values in self.varied.items()},
         }
 
 
@@ -217,9 +327,11 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
     from . import simulation
     from .batch.variants import VariantRunner, gather
 
+    source = f"ensemble of {experiment.name}"
     angles, rates = member_offsets(experiment)
-    others = member_variants(experiment, angles, rates)
-    runner = VariantRunner(experiment, executor, steps=True, source=f"ensemble of {experiment.name}")
+    draws = member_draws(experiment, source)
+    others = member_variants(experiment, angles, rates, draws)
+    runner = VariantRunner(experiment, executor, steps=True, source=source)
     tasks = [(m + 1, variant) for m, variant in enumerate(others)]
     runner.submit(tasks)
     # With an executor the other members run while member 0 runs here; without one, after it.
@@ -237,7 +349,7 @@ def run_ensemble(experiment, sink=None, progress=None, executor=None):
     return (
         raw,
         values,
-        EnsembleResult(experiment.name, angles, rates, out["status"], out["message"], columns, out["steps"]),
+        EnsembleResult(experiment.name, angles, rates, out["status"], out["message"], columns, out["steps"], draws),
     )
 
 

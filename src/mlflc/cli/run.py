@@ -237,7 +237,12 @@ def experiments_from_items(command: str, paths: list[str], overrides: list[str])
     experiments, errors = [], []
     for file in files:
         try:
-            experiments.append((file, load_config(file, overrides)))
+            experiment = load_config(file, overrides)
+            if experiment.ensemble.vary:  # draws that validation refuses every time are an error of the file
+                from ..ensemble import member_draws
+
+                member_draws(experiment, str(file))
+            experiments.append((file, experiment))
         except ConfigError as exc:
             errors.append((file, str(exc)))
     single_file = len(paths) == 1 and not Path(paths[0]).is_dir()

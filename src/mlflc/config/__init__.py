@@ -52,6 +52,7 @@ from .experiment import (
     experiment_from_data,
     format_validation_error,
     load_config,
+    numeric_value,
     read_yaml,
 )
 from .sections import (
@@ -66,6 +67,7 @@ from .sections import (
     ScheduleSegment,
     Sensors,
     Simulation,
+    Variation,
 )
 from .types import (
     MAX_LABELS,
@@ -121,11 +123,13 @@ __all__ = [
     "Sensors",
     "Simulation",
     "Text",
+    "Variation",
     "apply_overrides",
     "derive_experiment",
     "experiment_from_data",
     "format_validation_error",
     "load_config",
+    "numeric_value",
     "parse_key",
     "read_yaml",
     "set_path",

@@ -57,6 +57,23 @@ class Experiment(Section):
                 )
         return self
 
+    @model_validator(mode="after")
+    def _variations_are_of_numbers(self):
+        if not self.ensemble.vary:
+            return self
+        data = self.to_dict()
+        for key, variation in self.ensemble.vary.items():
+            where = f"ensemble.vary.{key}"
+            if key.split(".")[0].split("[")[0] in ("ensemble", "expect", "name", "description"):
+                raise FieldError(where, "only the robot, gait, controller, simulation, metrics and disturbances vary")
+            try:
+                nominal = numeric_value(data, key)
+            except ValueError as exc:
+                raise FieldError(where, str(exc)) from None
+            if variation.is_relative and nominal == 0:
+                raise FieldError(where, f"a {variation.law} spread is relative to the nominal value, which is 0")
+        return self
+
     def as_written(self) -> dict:
         """The data the experiment was validated from: its file with the overrides applied.
 
@@ -93,6 +110,46 @@ class Experiment(Section):
     def sha256(self) -> str:
         """Hash of the resolved experiment: two files that mean the same run hash the same."""
         return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+
+
+def numeric_value(data: dict, key: str) -> int | float:
+    """The number at a dotted key (``robot.m2``, ``controller.gains[0]``) of an experiment's data.
+
+    Parameters
+    ----------
+    data : dict
+        An experiment's data (:meth:`Experiment.to_dict`).
+    key : str
+        A dotted key with optional list indices.
+
+    Returns
+    -------
+    int or float
+        The value there.
+
+    Raises
+    ------
+    ValueError
+        A malformed key, one that names nothing, or a value that is not a number (a list,
+        text, a boolean, nothing); the message does not repeat the key.
+
+    Examples
+    --------
+    >>> numeric_value({"controller": {"gains": [1500.0, 1000.0, 1500.0]}}, "controller.gains[1]")
+    1000.0
+    """
+    node: Any = data
+    for part in parse_key(key):
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise ValueError(f"index [{part}] does not exist")
+        elif not isinstance(node, dict) or part not in node:
+            raise ValueError(f"no such key ({short_repr(part)} is not there)")
+        node = node[part]
+    if isinstance(node, bool) or not isinstance(node, (int, float)):
+        kind = "nothing" if node is None else f"a {type(node).__name__}"
+        raise ValueError(f"not a number (it is {kind}: {short_repr(node)})")
+    return node
 
 
 # ----------------------------------------------------------------------------- errors

@@ -381,6 +381,48 @@ class Metrics(Section):
     )
 
 
+class Variation(Section):
+    """How ``ensemble.vary`` draws one key's value for each member: exactly one of the fields.
+
+    Draws outside the key's valid range are drawn again (:func:`mlflc.ensemble.member_draws`),
+    so the distribution is truncated to it.
+    """
+
+    std: NonNegativeFinite | None = Field(
+        None, description="normal about the nominal value, this std (the key's units)"
+    )
+    relative_std: NonNegativeFinite | None = Field(
+        None, description="normal about the nominal value, this std as a fraction of it"
+    )
+    log_std: NonNegativeFinite | None = Field(
+        None, description="log-normal: the nominal value times exp(σ·N(0, 1)), this σ"
+    )
+    uniform: list[Finite] | None = Field(None, min_length=2, max_length=2, description="uniform in [lo, hi]")
+    relative: list[Finite] | None = Field(
+        None, min_length=2, max_length=2, description="uniform in nominal·(1 + [lo, hi])"
+    )
+
+    @model_validator(mode="after")
+    def _one_law(self):
+        given = [name for name in type(self).model_fields if getattr(self, name) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of {', '.join(type(self).model_fields)} (got {len(given)})")
+        bounds = self.uniform if self.uniform is not None else self.relative
+        if bounds is not None and bounds[0] > bounds[1]:
+            raise FieldError(given[0], f"the lower bound {bounds[0]:g} is above the upper one {bounds[1]:g}")
+        return self
+
+    @property
+    def law(self) -> str:
+        """The field given: ``std``, ``relative_std``, ``log_std``, ``uniform`` or ``relative``."""
+        return next(name for name in type(self).model_fields if getattr(self, name) is not None)
+
+    @property
+    def is_relative(self) -> bool:
+        """Whether the spread is relative to the nominal value (which must then not be 0)."""
+        return self.law in ("relative_std", "log_std", "relative")
+
+
 class Ensemble(Section):
     """Several runs of the experiment from perturbed starts (E14, :mod:`mlflc.ensemble`)."""
 
@@ -392,6 +434,9 @@ class Ensemble(Section):
         [0.0, 0.0, 0.0], min_length=3, max_length=3, description="std of the start's rate perturbation, deg/s"
     )
     seed: Integer = Field(0, ge=0, lt=2**63, description="seed of the perturbations")
+    vary: dict[Text, Variation] = Field(
+        {}, description="numeric config keys drawn anew for members 1 … N−1, e.g. robot.m2: {relative_std: 0.2}"
+    )
 
 
 class Expectation(Section):
