@@ -702,3 +702,20 @@ def test_the_paper_design_axis_sets_each_rows_poles_before_pole_axes_move_them(t
 def test_bad_paper_design_axes_exit_2(tmp_path, grid, message):
     result = invoke("sweep-poles", write_spec(tmp_path, small_spec(grid=grid, designs=[])), "--out", tmp_path)
     assert result.exit_code == 2 and message in result.output, result.output
+
+
+def test_a_sweep_changes_its_base_as_written(tmp_path):
+    # The base leaves the poles to their default (Fig. 9's design) and the inertias to the rods
+    # of E2: pole axes move the default's poles, and a mass axis moves the torso's inertia with it.
+    base = write_spec(tmp_path, {"name": "b", "simulation": {"duration": 0.3}}, name="base.yaml")
+    spec = {"name": "written", "base": str(base), "grid": {"poles.real": [-0.5], "robot.m2": [30.0, 60.0]}}
+    plan = sweeps.load_spec(write_spec(tmp_path, spec))
+    result = run_batch(design_work(plan), [(r, plan.variant(r)) for r in range(plan.n_rows)])
+    assert list(result["status"]) == [RunStatus.COMPLETED] * 2
+    from mlflc import simulate
+    from mlflc.config import load_config
+
+    for row, mass in enumerate([30.0, 60.0]):
+        written = load_config(base, [f"robot.m2={mass}", 'controller.poles=[-0.5, "-6+5j", "-6-5j", "6+5j", "6-5j"]'])
+        alone = simulate(written, record=False).metrics
+        assert result["columns"]["performance_index"][row] == alone["performance_index"]

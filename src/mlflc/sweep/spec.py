@@ -393,6 +393,8 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         controller = base_data.get("controller") or {}
         controller["poles"] = [pole_text(z) for z in base.controller.poles]
         base_data["controller"] = controller
+        # The base as its rows change it (Experiment.as_written): with those poles written.
+        base = experiment_from_data(copy.deepcopy(base_data), base_source, base_name)
 
     random = spec.random
     if spec.grid is not None:
