@@ -165,11 +165,11 @@ def test_drawn_values_repeat_with_the_seed_are_stored_and_are_what_each_member_r
     assert result.exit_code == 0, result.output
     (run,) = [path for path in tmp_path.iterdir() if not path.is_symlink()]
     with h5py.File(run / "result.h5") as f:
-        keys = [k.decode() if isinstance(k, bytes) else k for k in f["ensemble/varied_key"][()]]
-        stored = f["ensemble/varied"][()]
+        keys = list(f["ensemble/varied"])
+        stored = np.column_stack([f["ensemble/varied"][key][()] for key in draws])
         performance = f["ensemble/performance_index"][()]
         angles, rates = f["ensemble/initial_offset_deg"][()], f["ensemble/initial_rate_offset_deg_s"][()]
-    assert keys == list(draws)
+    assert sorted(keys) == sorted(draws)
     np.testing.assert_array_equal(stored, np.column_stack(list(draws.values())))
     # Member 2, run alone with its drawn values given on the command line: the same walk.
     from mlflc import simulate

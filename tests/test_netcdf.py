@@ -41,7 +41,8 @@ def run_file(tmp_path_factory):
 def ensemble_file(tmp_path_factory):
     """An ensemble of four perturbed starts of a 0.6 s walk (member 0's series stored)."""
     out = tmp_path_factory.mktemp("ensemble")
-    return make_run(out, FIG09, "simulation.duration=0.6", "ensemble.members=4", "expect=[]") / "result.h5"
+    vary = 'ensemble.vary={robot.m2: {relative_std: 0.1}, "controller.gains[0]": {uniform: [1000, 2000]}}'
+    return make_run(out, FIG09, "simulation.duration=0.6", "ensemble.members=4", vary, "expect=[]") / "result.h5"
 
 
 @pytest.fixture(scope="module")
@@ -154,6 +155,10 @@ def test_xarray_reads_the_ensemble_group(ensemble_file):
         assert strings(ensemble["reason"].values) == strings(f["ensemble/reason"][()])
         assert list(ensemble["statistic"].values) == strings(f["ensemble/statistic"][()])
         assert_same_variables(summary, f["ensemble/summary"], [m.name for m in METRICS])
+        varied = open_quietly(ensemble_file, group="ensemble/varied")
+        assert sorted(varied.data_vars) == ["controller.gains[0]", "robot.m2"]
+        assert varied["robot.m2"].dims == ("member",) and varied["robot.m2"].values[0] == 49.0
+        assert_same_variables(varied, f["ensemble/varied"], ["robot.m2", "controller.gains[0]"])
     # As a tree, the summary inherits the statistic and member coordinates of /ensemble.
     tree = xr.open_datatree(ensemble_file, engine="h5netcdf")
     inherited = tree["ensemble/summary"].to_dataset()
@@ -232,7 +237,7 @@ def test_netcdf4_reads_the_ensemble_and_sweep_files(ensemble_file, sweep_file):
     with netCDF4.Dataset(ensemble_file) as nc, h5py.File(ensemble_file) as f:
         nc.set_auto_mask(False)
         ensemble = nc.groups["ensemble"]
-        assert set(ensemble.groups) == {"summary"} and len(ensemble.dimensions["member"]) == 4
+        assert set(ensemble.groups) == {"summary", "varied"} and len(ensemble.dimensions["member"]) == 4
         assert ensemble["peak_torque"].dimensions == ("member", "motor")
         np.testing.assert_array_equal(ensemble["rms_error_deg"][:], f["ensemble/rms_error_deg"][()])
         assert ensemble.groups["summary"]["steps"].dimensions == ("statistic",)

@@ -404,11 +404,12 @@ def write_ensemble(group, ensemble, scales: dict) -> None:
     _attach(ds, local, ("member",))
     ds.attrs["long_name"] = "why the member fell, diverged or raised"
     if ensemble.varied:
-        local["varied_key"] = _coordinate(group, "varied_key", list(ensemble.varied), "config key of ensemble.vary")
-        ds = group.create_dataset("varied", data=np.column_stack(list(ensemble.varied.values())))
-        _attach(ds, local, ("member", "varied_key"))
-        # No units attribute: each column has its key's own.
-        ds.attrs["long_name"] = "member's value of each ensemble.vary key (member 0: nominal), in that key's units"
+        varied = group.create_group("varied")
+        for key, values in ensemble.varied.items():
+            ds = varied.create_dataset(key, data=values)
+            _attach(ds, local, ("member",))
+            # As a sweep's axes: the key's units are the config's, which the file does not name.
+            _describe(ds, "", f"member's value of {key} (ensemble.vary; member 0: nominal)")
     summary = group.create_group("summary")
     for metric in METRICS_BY_NAME.values():
         dims = ("member", metric.shape) if metric.is_vector else ("member",)
