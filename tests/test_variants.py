@@ -181,7 +181,24 @@ def test_a_variant_changes_the_experiment_as_written_so_its_defaults_follow(chan
     assert out["columns"]["performance_index"][0] == run.metrics["performance_index"]
 
 
-def test_an_experiment_changed_since_it_was_read_is_written_as_it_is_now(base):
-    assert "robot" not in base.as_written()  # the file leaves the robot to its defaults
+def test_what_the_file_leaves_to_be_computed_is_left_out_unless_the_experiment_changed(base):
+    written, resolved = base.as_written(), base.to_dict()
+    # The file leaves the inertias and the legs' centres of mass to the rods of E2.
+    left_out = {key for key, value in written["robot"].items() if value is None}
+    assert left_out == {"la1", "la3", "I1", "I2", "I3"} and all(resolved["robot"][key] > 0 for key in left_out)
+    for data in (written, resolved):
+        for key in left_out:
+            data["robot"].pop(key)
+    assert written == resolved  # everything else, as the experiment resolves it
     heavier = base.model_copy(update={"robot": base.robot.model_copy(update={"m2": 60.0})})
     assert heavier.as_written() == heavier.to_dict()
+
+
+def test_a_variant_sets_a_list_item_the_file_leaves_to_its_default(base):
+    # Fig. 9's file leaves the motors' limits and the sensors out, but its gains are written;
+    # a value inside a list the file does not write is there to change all the same.
+    out = run_variants(base, [Variant((("metrics.state_weights[2]", 4.0),))])
+    run = simulate(
+        load_config(FIG09, ["simulation.duration=0.3", "metrics.state_weights=[1, 1, 4, 1, 1, 1]"]), record=False
+    )
+    assert out["columns"]["performance_index"][0] == run.metrics["performance_index"]

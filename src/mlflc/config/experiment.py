@@ -75,23 +75,26 @@ class Experiment(Section):
         return self
 
     def as_written(self) -> dict:
-        """The data the experiment was validated from: its file with the overrides applied.
+        """The experiment's data with the values its file leaves to be computed left out.
 
-        Defaults are left out, as the file leaves them: a variant that changes a value of this
-        data gets the defaults that follow from it (a torso's inertia from its mass, E2), as the
-        file with that value written would. :meth:`to_dict` where the experiment was not made
-        from data (:func:`experiment_from_data`) or has been changed since.
+        :meth:`to_dict`, but for the fields whose default is None and whose value the checks
+        compute from the others (a torso's inertia from its mass and length, E2; the default
+        design's poles), which are None where the data the experiment was validated from
+        (its file with the overrides applied) does not give them. A variant that changes a value
+        of this data gets what follows from it, as the file with that value written would;
+        every other value is there to change (``controller.gains[0]`` of a file that leaves the
+        gains out). :meth:`to_dict` itself where the experiment was not made from data
+        (:func:`experiment_from_data`) or has been changed since.
 
         Returns
         -------
         dict
-            A copy, the caller's to change.
+            A new dict, the caller's to change.
         """
-        if self._written is not None:
-            pickled, resolved = self._written
-            if resolved == self.to_dict():
-                return pickle.loads(pickled)
-        return self.to_dict()
+        resolved = self.to_dict()
+        if self._written is None or self._written[1] != resolved:
+            return resolved
+        return _computed_left_out(self, resolved, pickle.loads(self._written[0]))
 
     def to_dict(self) -> dict:
         """The resolved experiment, every default filled in, as plain YAML-able data."""
@@ -110,6 +113,24 @@ class Experiment(Section):
     def sha256(self) -> str:
         """Hash of the resolved experiment: two files that mean the same run hash the same."""
         return hashlib.sha256(self.to_yaml().encode()).hexdigest()
+
+
+def _computed_left_out(model: BaseModel, resolved: dict, written) -> dict:
+    """``resolved`` (a model's data) with its None-by-default fields that ``written`` leaves out set to None."""
+    written = written if isinstance(written, dict) else {}
+    for name, info in type(model).model_fields.items():
+        key, value = info.alias or name, getattr(model, name)
+        if key not in written and info.default is None:
+            resolved[key] = None
+        elif isinstance(value, BaseModel):
+            _computed_left_out(value, resolved[key], written.get(key))
+        elif isinstance(value, list) and any(isinstance(item, BaseModel) for item in value):
+            items = written.get(key)
+            items = items if isinstance(items, list) and len(items) == len(value) else [{}] * len(value)
+            for item, data, given in zip(value, resolved[key], items):
+                if isinstance(item, BaseModel):
+                    _computed_left_out(item, data, given)
+    return resolved
 
 
 def numeric_value(data: dict, key: str) -> int | float:
@@ -483,9 +504,10 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
     """``base`` with the changed fields of its ``changed`` sections validated one at a time.
 
     Pydantic's ``validate_assignment`` validates one field and runs its model's own checks, which
-    costs a fraction of a whole section's validation. A field the section's data leaves out and
-    whose default is None is computed from the others (a rod's inertia): it is set back to None
-    first, so that the section's checks compute it again from the changed values. None where a
+    costs a fraction of a whole section's validation. A field whose default is None and which
+    the section's data leaves out or gives as None is computed from the others (a rod's
+    inertia): it is set back to None first, so that the section's checks compute it again from
+    the changed values. None where a
     change is not a field of a section (a list such as ``disturbances``, a key taken away).
     """
     experiment = base.model_copy()
@@ -502,7 +524,7 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
         computed = {
             field: None
             for key, field in by_key.items()
-            if key not in value and fields[field].default is None and getattr(section, field) is not None
+            if value.get(key) is None and fields[field].default is None and getattr(section, field) is not None
         }
         assigned = section
         for key, field_value in value.items():
