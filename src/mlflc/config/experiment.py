@@ -120,7 +120,7 @@ def _computed_left_out(model: BaseModel, resolved: dict, written) -> dict:
     written = written if isinstance(written, dict) else {}
     for name, info in type(model).model_fields.items():
         key, value = info.alias or name, getattr(model, name)
-        if key not in written and info.default is None:
+        if written.get(key) is None and info.default is None:
             resolved[key] = None
         elif isinstance(value, BaseModel):
             _computed_left_out(value, resolved[key], written.get(key))
@@ -507,8 +507,8 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
     costs a fraction of a whole section's validation. A field whose default is None and which
     the section's data leaves out or gives as None is computed from the others (a rod's
     inertia): it is set back to None first, so that the section's checks compute it again from
-    the changed values. None where a
-    change is not a field of a section (a list such as ``disturbances``, a key taken away).
+    the changed values. None where a change is not a field of a section (a list such as
+    ``disturbances``, a key taken away).
     """
     experiment = base.model_copy()
     for name, value in changed.items():
