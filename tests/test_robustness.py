@@ -474,7 +474,11 @@ def test_two_exports_into_one_out_one_writes_and_the_other_says_the_files_exist(
         results = [finish(p) for p in pair]
         assert sorted(code for code, _ in results) == [0, 2], results
         refused = next(err for code, err in results if code == 2)
-        assert "exists (use --force to replace it)" in refused and len(refused.strip().splitlines()) == 1, refused
+        # One line of error; before it, where the first export took over WAIT_NOTICE_AFTER to
+        # write (a loaded machine), the notice that the second waited for it.
+        lines = refused.strip().splitlines()
+        errors = [line for line in lines if not (line.startswith("warning: ") and "waiting for it to end" in line)]
+        assert len(errors) == 1 and "exists (use --force to replace it)" in errors[0], refused
         assert sorted(p.name for p in out.iterdir()) == ["cascade.json", "fsc.fis", "fsc.fll"]
         assert json.loads((out / "cascade.json").read_text())
 
@@ -737,3 +741,33 @@ def test_every_exit_code_is_documented_in_help_and_the_guide():
     assert documented == {int(code) for code in ExitCode}
     for code in ExitCode:
         assert re.search(rf"\b{int(code)} ", EXIT_CODES_HELP), code
+
+
+@pytest.mark.parametrize("held, notice_after, warned", [(0.3, 2.0, False), (0.6, 0.1, True)])
+def test_a_writer_that_waits_says_so_only_when_the_wait_is_long(tmp_path, monkeypatch, held, notice_after, warned):
+    import threading
+    import warnings
+
+    from mlflc import storage
+
+    monkeypatch.setattr(storage, "WAIT_NOTICE_AFTER", notice_after)
+    final = tmp_path / "out"
+    taken, released = threading.Event(), []
+
+    def hold():
+        with storage.OutputLock(final, "export"):
+            taken.set()
+            time.sleep(held)
+            released.append(time.monotonic())
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    taken.wait()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with storage.OutputLock(final, "export", wait=True):
+            got = time.monotonic()
+    holder.join()
+    assert got >= released[0]  # it waited for the other writer to end
+    said = [str(w.message) for w in caught if "waiting for it to end" in str(w.message)]
+    assert len(said) == (1 if warned else 0), said

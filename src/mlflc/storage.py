@@ -256,6 +256,9 @@ def discard_hdf5(file, *holders) -> None:
 
 #: How long a writer waits for the workers of a dead client to release its outputs' lock, s.
 ORPHAN_WAIT = 3.0
+#: How long a writer that waits for another's lock waits before it says so (a warning), s: a
+#: wait the user would not notice (another export finishing its files) needs no word.
+WAIT_NOTICE_AFTER = 2.0
 
 
 class OutputLock:
@@ -343,17 +346,25 @@ class OutputLock:
         return self
 
     def _wait_for(self, fd: int, owner: dict | None) -> None:
-        """Say whom this process waits for (a warning), wait until it ends, then let go of ``fd``.
+        """Wait until the lock's owner ends, then let go of ``fd``; past :data:`WAIT_NOTICE_AFTER`,
+        say whom this process waits for (a warning).
 
         The lock is then taken again from the start: its owner removes the file it held.
         """
         import fcntl
 
-        warnings.warn(
-            f"{self.final}: another {self.writer} is writing it ({_owner_text(owner)}); waiting for it to end",
-            stacklevel=3,
-        )
+        deadline = time.monotonic() + WAIT_NOTICE_AFTER
         try:
+            while time.monotonic() < deadline:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    return
+                except BlockingIOError:
+                    time.sleep(0.02)
+            warnings.warn(
+                f"{self.final}: another {self.writer} is writing it ({_owner_text(owner)}); waiting for it to end",
+                stacklevel=3,
+            )
             fcntl.flock(fd, fcntl.LOCK_EX)
         except OSError as exc:
             raise OutputError(f"{self.path}: cannot lock it ({storage_reason(exc)}); use another --out") from None
