@@ -192,17 +192,15 @@ def argument_kinds(value):
     tuple or str
         A hashable description: equal for arguments the same extension module accepts.
     """
-    # Looked up by exact type first: a run computes this for every one of the kernel's values.
+    # Numbers looked up by exact type first: a run computes this for every one of the kernel's values.
     kind = type(value)
-    if kind is np.ndarray:
-        flags, dtype = value.flags, value.dtype
-        return (_DTYPE_TEXT.get(id(dtype)) or dtype.str, value.ndim, flags.c_contiguous, flags.writeable)
     if kind in _NUMBER_KINDS:
         return _NUMBER_KINDS[kind]
-    if isinstance(value, tuple):
-        return (kind.__name__, *[_NUMBER_KINDS.get(type(item)) or argument_kinds(item) for item in value])
     if isinstance(value, np.ndarray):
-        return (value.dtype.str, value.ndim, value.flags.c_contiguous, value.flags.writeable)
+        flags, dtype = value.flags, value.dtype
+        return (_DTYPE_TEXT.get(id(dtype)) or dtype.str, value.ndim, flags.c_contiguous, flags.writeable)
+    if isinstance(value, tuple):
+        return (kind.__name__, *map(argument_kinds, value))
     if isinstance(value, (bool, np.bool_)):
         return "bool"
     if isinstance(value, (int, np.integer)):

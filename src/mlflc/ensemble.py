@@ -109,7 +109,8 @@ def member_draws(experiment, source: str = "ensemble") -> dict:
     Returns
     -------
     dict of str to ndarray, shape (N,)
-        Key to every member's value, in the order of ``ensemble.vary``; empty without it.
+        Key to every member's value, in the order of ``ensemble.vary`` (int64 for an integer
+        key, else float64); empty without it.
 
     Raises
     ------
@@ -124,9 +125,11 @@ def member_draws(experiment, source: str = "ensemble") -> dict:
         return {}
     base_data = experiment.as_written()
     pickled = pickle.dumps(base_data)
-    nominal = {key: numeric_value(experiment.to_dict(), key) for key in vary}
+    resolved = experiment.to_dict()
+    nominal = {key: numeric_value(resolved, key) for key in vary}
     members = experiment.ensemble.members
-    draws = {key: np.full(members, float(value)) for key, value in nominal.items()}
+    # An integer key's column is of integers: a member's value goes in as the file holds it.
+    draws = {key: np.full(members, value) for key, value in nominal.items()}
     rng = np.random.default_rng([experiment.ensemble.seed, VARY_STREAM])
     for m in range(1, members):
         for _ in range(MAX_DRAWS):
@@ -165,19 +168,15 @@ def member_variants(experiment, angles: np.ndarray, rates: np.ndarray, draws: di
         Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``.
     """
     from .batch.variants import Variant
-    from .config import numeric_value
 
     draws = draws or {}
-    nominal = experiment.to_dict() if draws else {}
-    # A draw goes in as the file holds the key's value: an int for an integer key.
-    kind = {key: int if isinstance(numeric_value(nominal, key), int) else float for key in draws}
     return [
         Variant(
             changes=(
                 ("simulation.initial_offset_deg", [float(v) for v in angles[m]]),
                 ("simulation.initial_rate_offset_deg_s", [float(v) for v in rates[m]]),
                 ("robot.sensors.seed", int(experiment.robot.sensors.seed + m) % (2**63)),
-                *((key, kind[key](values[m])) for key, values in draws.items()),
+                *((key, values[m].item()) for key, values in draws.items()),
             ),
             label=f"member {m}",
         )
