@@ -165,17 +165,20 @@ def member_variants(experiment, angles: np.ndarray, rates: np.ndarray, draws: di
     Returns
     -------
     list of mlflc.batch.variants.Variant
-        Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``.
+        Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``, and on
+        drawn terrain it walks its own, of seed ``ground.terrain_seed + m``.
     """
     from .batch.variants import Variant
 
     draws = draws or {}
+    terrain = experiment.ground.terrain_std > 0
     return [
         Variant(
             changes=(
                 ("simulation.initial_offset_deg", [float(v) for v in angles[m]]),
                 ("simulation.initial_rate_offset_deg_s", [float(v) for v in rates[m]]),
                 ("robot.sensors.seed", int(experiment.robot.sensors.seed + m) % (2**63)),
+                *((("ground.terrain_seed", int(experiment.ground.terrain_seed + m) % (2**63)),) if terrain else ()),
                 *((key, values[m].item()) for key, values in draws.items()),
             ),
             label=f"member {m}",

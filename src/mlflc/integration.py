@@ -201,13 +201,15 @@ def rk4_substep(t, y, sincos, h, loop):
 
 
 @jit(inline=True)
-def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
+def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction, next_ground):
     """E8's touchdown test as one continuous function: touchdown is where it reaches 0 from below (E12).
 
-    min(θ1 − fraction·θm, swing-foot x, −swing-foot height), relative to the stance foot: the
-    ground counts once the stance leg has passed fraction·θm with the swing foot ahead, and
-    then a foot at or below the ground is down — also one that scuffed below it while the
-    ground did not count yet.
+    min(θ1 − fraction·θm, swing-foot x, −swing-foot height above the ground ahead), relative to
+    the stance foot: the ground counts once the stance leg has passed fraction·θm with the swing
+    foot ahead, and then a foot at or below the ground is down — also one that scuffed below it
+    while the ground did not count yet. The ground ahead is the line y = slope·x + rise through
+    the next touchdown point (steps are flat between touchdown points; on flat, level ground
+    both are 0 and the height is the swing foot's own, bit for bit).
 
     Parameters
     ----------
@@ -221,6 +223,9 @@ def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
         θm of the step, rad.
     fraction : float
         ``simulation.touchdown_fraction``: the part of θm the stance leg must pass first.
+    next_ground : tuple of 2 float
+        (slope, rise): tan of the ground's slope, uphill positive, and the height of the next
+        touchdown point's step above the stance foot's, m.
 
     Returns
     -------
@@ -233,13 +238,14 @@ def touchdown_function(stance_angle, sincos, lengths, theta_m, fraction):
     """
     s1, c1, _s2, _c2, s3, c3 = sincos
     l1, l3 = lengths
+    slope, rise = next_ground
     ahead = l1 * s1 - l3 * s3
-    height = l1 * c1 - l3 * c3
+    height = l1 * c1 - l3 * c3 - (slope * ahead + rise)
     return min(stance_angle - fraction * theta_m, ahead, -height)
 
 
 @jit(inline=True)
-def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m, fraction):
+def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m, fraction, next_ground):
     """Where inside the step (t, t + dt] the touchdown function crosses zero: Illinois iteration.
 
     Parameters
@@ -262,6 +268,8 @@ def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m,
         θm of the step, rad.
     fraction : float
         ``simulation.touchdown_fraction``.
+    next_ground : tuple of 2 float
+        The ground ahead (:func:`touchdown_function`).
 
     Returns
     -------
@@ -285,7 +293,7 @@ def locate_touchdown(t, y, sincos, dt, event_before, event_after, loop, theta_m,
         h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         y_event = rk4_substep(t, y, sincos, h, loop)
         sincos_event = model.angle_sincos(y_event[0], y_event[1], y_event[2])
-        f = touchdown_function(y_event[0], sincos_event, loop[2], theta_m, fraction)
+        f = touchdown_function(y_event[0], sincos_event, loop[2], theta_m, fraction, next_ground)
         if abs(f) < TOUCHDOWN_EVENT_TOLERANCE or hi - lo < TOUCHDOWN_TIME_TOLERANCE:
             break
         if f < 0.0:

@@ -37,6 +37,8 @@ STATE = Slots(
     step_start=1,  # time the current single-support step began, s
     last_touchdown=1,  # time of the last touchdown, s (−1: none yet)
     foot_x=1,  # world x of the stance foot, m
+    foot_y=1,  # world y of the stance foot, m
+    rise=1,  # height of the next touchdown point's step above the stance foot's, m
     event=1,  # touchdown function at the current state
     force=3,  # held generalized control forces of ideal motors, N·m
     target=3,  # motor torques the motors are driven towards (after limit and delay), N·m
@@ -59,6 +61,8 @@ STATE = Slots(
     ST_STEP_START,
     ST_LAST_TOUCHDOWN,
     ST_FOOT_X,
+    ST_FOOT_Y,
+    ST_RISE,
     ST_EVENT,
     ST_FORCE,
     ST_TARGET,
@@ -97,6 +101,7 @@ R_IN_BOUNDARY_LAYER = record_index("in_boundary_layer", "stability")
 S_TIME = step_index("time")
 S_DURATION = step_index("duration")
 S_LENGTH = step_index("length")
+S_RISE = step_index("rise")
 S_STANCE_ANGLE = step_index("stance_angle")
 S_HIP_HEIGHT = step_index("hip_height")
 S_STATE_AFTER = step_index("state_after")
@@ -109,9 +114,10 @@ class KernelOptions(NamedTuple):
 
     Attributes
     ----------
-    dt, touchdown_fraction, fall_hip_height, fall_angle, lag_factor : float
+    dt, touchdown_fraction, fall_hip_height, fall_angle, lag_factor, slope : float
         RK4 step, s; of θm, the angle the stance leg must pass before the ground counts (E8); the biped has fallen
-        with the hip below this height, m, or a link past ± this angle, rad; 1 − exp(−dt/τ) of the motors' lag.
+        with the hip below this height above the ground, m, or a link past ± this angle, rad; 1 − exp(−dt/τ) of
+        the motors' lag; tan of the ground's slope, uphill positive.
     n_total, control_every, record_every, stop_after_touchdowns, delay_periods : int
         Integration steps of the whole run, per control period (E9) and per stored sample; the touchdown that ends
         the run, just after the exchange (0: none); control periods from a command to the motors (E21).
@@ -141,6 +147,7 @@ class KernelOptions(NamedTuple):
     delay_periods: int
     ideal_sensors: bool
     sensors: tuple
+    slope: float
 
 
 #: Why a run fell (state slot ST_FALL).
@@ -154,13 +161,30 @@ FALL_REASONS = {
 
 
 @jit(inline=True)
+def hip_above_ground(lengths, stance_sin, stance_cos, slope):
+    """The hip's height above the ground beneath it, m: the stance foot's step, or its slope.
+
+    Parameters
+    ----------
+    lengths : tuple of 2 float
+        Leg lengths (ℓ1, ℓ3), m.
+    stance_sin, stance_cos : float
+        sin θ1 and cos θ1.
+    slope : float
+        tan of the ground's slope (0 on level ground, where this is ℓ1 cos θ1 bit for bit).
+    """
+    return lengths[0] * stance_cos - slope * (lengths[0] * stance_sin)
+
+
+@jit(inline=True)
 def fall_reason(y, hip_height, fall_hip_height, fall_angle):
     """0, or why the biped has fallen (``FALL_*``): hip below the fall height, or a link past ±fall_angle.
 
     Parameters
     ----------
     y, hip_height, fall_hip_height, fall_angle
-        The state (rad, rad/s), the hip's height above the stance foot and the fall height (m), the angle (rad).
+        The state (rad, rad/s), the hip's height above the ground (:func:`hip_above_ground`) and the fall height (m),
+        the angle (rad).
     """
     if hip_height < fall_hip_height:
         return FALL_HIP
@@ -188,16 +212,16 @@ def all_finite(y):
 
 
 @jit(inline=True)
-def record_sample(record, n, t, y, yref, torque, target, surface, foot_x, lemma):
+def record_sample(record, n, t, y, yref, torque, target, surface, foot, lemma):
     """Store sample n: state, its reference, the applied and commanded torques, surfaces, stance foot, Lemma 3.
 
     Parameters
     ----------
     record, n
         The buffers of :data:`mlflc.schema.RECORDED` and the row to write.
-    t, y, yref, torque, target, surface, foot_x, lemma
+    t, y, yref, torque, target, surface, foot, lemma
         Time (s), state [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3] and reference Y_d (the paper's ordering) in rad and rad/s,
-        applied and commanded motor torques (N·m), switching-surface values, stance foot's world x (m),
+        applied and commanded motor torques (N·m), switching-surface values, stance foot's world (x, y) (m),
         Lemma 3's held tuple.
     """
     record[R_TIME][n] = t
@@ -213,8 +237,8 @@ def record_sample(record, n, t, y, yref, torque, target, surface, foot_x, lemma)
         record[R_NEEDED_GAIN][n, i] = lemma[L_NEEDED + i]
         record[R_MARGIN][n, i] = lemma[L_MARGIN + i]
         record[R_IN_BOUNDARY_LAYER][n, i] = lemma[L_INSIDE + i]
-    record[R_STANCE_FOOT][n, 0] = foot_x
-    record[R_STANCE_FOOT][n, 1] = 0.0
+    record[R_STANCE_FOOT][n, 0] = foot[0]
+    record[R_STANCE_FOOT][n, 1] = foot[1]
     record[R_G_LOWER][n] = lemma[L_G_LOWER]
 
 
@@ -246,21 +270,25 @@ def lemma_record(g_lower, drift, needed, margin, inside):
 
 
 @jit(inline=True)
-def record_step(steps, n, t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition):
+def record_step(
+    steps, n, t_event, step_start, length, rise, stance_angle, hip_height, state_after, segment, transition
+):
     """Store touchdown n.
 
     Parameters
     ----------
     steps, n
         The buffers of :data:`mlflc.schema.STEP_RECORDED` and the row to write.
-    t_event, step_start, length, stance_angle, hip_height, state_after, segment, transition
-        Touchdown time and step start (s), step length (m), θ1 (rad) and hip height (m) at touchdown, the state
-        just after the exchange (rad, rad/s), the next step's schedule segment and 1.0 if it is a transition (E17).
+    t_event, step_start, length, rise, stance_angle, hip_height, state_after, segment, transition
+        Touchdown time and step start (s), step length and rise (m), θ1 (rad) and hip height above the ground (m)
+        at touchdown, the state just after the exchange (rad, rad/s), the next step's schedule segment and 1.0 if
+        it is a transition (E17).
     """
     steps[S_TIME][n] = t_event
     steps[S_DURATION][n] = t_event - step_start
     steps[S_LENGTH][n] = length
     steps[S_STANCE_ANGLE][n] = stance_angle
+    steps[S_RISE][n] = rise
     steps[S_HIP_HEIGHT][n] = hip_height
     for i in range(6):
         steps[S_STATE_AFTER][n, i] = state_after[i]
@@ -385,6 +413,7 @@ def run_segment(
     omega,
     options,
     disturbances,
+    heights,
     state,
     acc,
     delay_line,
@@ -408,6 +437,10 @@ def run_segment(
     options : KernelOptions
     disturbances : tuple of 3 ndarray
         See :func:`mlflc.integration.add_disturbance_forces`.
+    heights : ndarray, shape (k,)
+        Height of each touchdown point in turn above the slope's line through the first stance
+        foot, m; empty for heights of 0. A run with heights stops at the last one's touchdown
+        (``options.stop_after_touchdowns``).
     state, acc : ndarray
         The run's state (layout :data:`STATE`) and metric accumulators (:data:`mlflc.metrics.ACCUMULATORS`), in place.
     delay_line : ndarray, shape (max(1, delay), 3)
@@ -438,6 +471,8 @@ def run_segment(
     step_start = state[ST_STEP_START]
     last_touchdown = state[ST_LAST_TOUCHDOWN]
     foot_x = state[ST_FOOT_X]
+    foot_y = state[ST_FOOT_Y]
+    next_ground = (options.slope, state[ST_RISE])
     event_before = state[ST_EVENT]
     control_force = _load(state, ST_FORCE, 3)
     target = _load(state, ST_TARGET, 3)
@@ -478,10 +513,10 @@ def run_segment(
                 if not options.ideal_motors:
                     applied = control.driven(applied, target, options.lag_factor)
                 start_accumulators(acc, (y[0] - yref[0], y[1] - yref[2], y[2] - yref[4]), applied)
-                record_sample(record, 0, 0.0, y, yref, applied, target, surface, foot_x, lemma)
+                record_sample(record, 0, 0.0, y, yref, applied, target, surface, (foot_x, foot_y), lemma)
                 n_rec = 1
                 event_before = integration.touchdown_function(
-                    y[0], sincos, lengths, plan[1], options.touchdown_fraction
+                    y[0], sincos, lengths, plan[1], options.touchdown_fraction, next_ground
                 )
                 state[ST_STARTED] = 1.0
         update = False
@@ -500,11 +535,13 @@ def run_segment(
         loop = (control_force, dynamics, lengths, last_touchdown, disturbances)
         y_new = integration.rk4_step(t, y, sincos, dt, loop)
         sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
-        event_after = integration.touchdown_function(y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction)
+        event_after = integration.touchdown_function(
+            y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction, next_ground
+        )
 
         if event_before < 0.0 and event_after >= 0.0:
             h, y_event = integration.locate_touchdown(
-                t, y, sincos, dt, event_before, event_after, loop, plan[1], options.touchdown_fraction
+                t, y, sincos, dt, event_before, event_after, loop, plan[1], options.touchdown_fraction, next_ground
             )
             t_event = t + h
             stance_sin, stance_cos = elementary.sincos(y_event[0])
@@ -512,14 +549,16 @@ def run_segment(
             y = integration.exchange_support(y_event, plant, options.rigid_impact)
             measured = y if options.ideal_sensors else control.measure(y, options.sensors, rng)
             segment, plan = next_plan(schedule, omega, t_event, plan, segment, measured, options)
+            rise = options.slope * length + next_ground[1]
             record_step(
                 steps,
                 n_steps,
                 t_event,
                 step_start,
                 length,
+                rise,
                 y_event[0],
-                lengths[0] * stance_cos,
+                hip_above_ground(lengths, stance_sin, stance_cos, options.slope),
                 y,
                 segment,
                 plan[0],
@@ -527,6 +566,10 @@ def run_segment(
             n_steps += 1
             touchdowns += 1
             foot_x += length
+            foot_y += rise
+            # The step of the touchdown point after next; past the last height the run stops here.
+            if touchdowns < heights.shape[0]:
+                next_ground = (options.slope, heights[touchdowns] - heights[touchdowns - 1])
             step_start = t_event
             last_touchdown = t_event
             if touchdowns == options.stop_after_touchdowns:
@@ -549,7 +592,7 @@ def run_segment(
             )
             sincos_new = model.angle_sincos(y_new[0], y_new[1], y_new[2])
             event_after = integration.touchdown_function(
-                y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction
+                y_new[0], sincos_new, lengths, plan[1], options.touchdown_fraction, next_ground
             )
 
         event_before = event_after
@@ -563,17 +606,22 @@ def run_segment(
             status = DIVERGED
         else:
             accumulate(acc, control.tracking_error(y, yref), applied, (y[3], y[4], y[5]), t, dt, options.torque_limit)
-            reason = fall_reason(y, lengths[0] * sincos[1], options.fall_hip_height, options.fall_angle)
+            reason = fall_reason(
+                y,
+                hip_above_ground(lengths, sincos[0], sincos[1], options.slope),
+                options.fall_hip_height,
+                options.fall_angle,
+            )
             if reason:
                 state[ST_FALL] = reason
                 status = FELL
 
         if k == next_record:
             next_record += options.record_every
-            record_sample(record, n_rec, t, y, yref, applied, target, surface, foot_x, lemma)
+            record_sample(record, n_rec, t, y, yref, applied, target, surface, (foot_x, foot_y), lemma)
             n_rec += 1
         elif status != COMPLETED or k == options.n_total:
-            record_sample(record, n_rec, t, y, yref, applied, target, surface, foot_x, lemma)
+            record_sample(record, n_rec, t, y, yref, applied, target, surface, (foot_x, foot_y), lemma)
             n_rec += 1
         if k == next_control:
             update = True
@@ -585,6 +633,8 @@ def run_segment(
     state[ST_STEP_START] = step_start
     state[ST_LAST_TOUCHDOWN] = last_touchdown
     state[ST_FOOT_X] = foot_x
+    state[ST_FOOT_Y] = foot_y
+    state[ST_RISE] = next_ground[1]
     state[ST_EVENT] = event_before
     _store(state, ST_FORCE, control_force)
     _store(state, ST_TARGET, target)

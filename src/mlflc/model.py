@@ -393,8 +393,11 @@ def _unit_vectors(angle):
 
 
 @jit
-def total_energy(q, qd, plant):
-    """Kinetic plus potential energy in J, potential measured from the stance foot height.
+def total_energy(q, qd, plant, foot_height=0.0):
+    """Kinetic plus potential energy in J, potential measured from the height of the first stance foot.
+
+    On uneven or sloped ground the stance foot stands ``foot_height`` above where the walk began
+    (the ``y`` of ``/stance_foot``), and its weight's potential ``m g foot_height`` is counted.
 
     Parameters
     ----------
@@ -404,11 +407,13 @@ def total_energy(q, qd, plant):
         θ̇1, θ̇2, θ̇3 in rad/s.
     plant : ndarray, shape (N_PLANT,)
         Plant parameters (``P_*`` layout).
+    foot_height : float, optional
+        World height of the stance foot, m.
 
     Returns
     -------
     float
-        ½ q̇ᵀ M(q) q̇ plus g Σ m_i y_i over the three centres of mass, J.
+        ½ q̇ᵀ M(q) q̇ plus g Σ m_i y_i over the three centres of mass at world heights y_i, J.
 
     References
     ----------
@@ -430,7 +435,7 @@ def total_energy(q, qd, plant):
     l1, l2, la1, la3, g = plant[P_L1], plant[P_L2], plant[P_LA1], plant[P_LA3], plant[P_G]
     c1, c2, c3 = cos(q[0]), cos(q[1]), cos(q[2])
     potential = g * (m1 * (l1 - la1) * c1 + m2 * (l1 * c1 + l2 * c2) + m3 * (l1 * c1 - la3 * c3))
-    return kinetic + potential
+    return kinetic + potential + g * (m1 + m2 + m3) * foot_height
 
 
 @jit

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import aot, gait, metrics, model
 from ._jit import interpreted
-from .elementary import expm1, sin
+from .elementary import cos, expm1, sin
 from .kernel import (
     COMPLETED,
     FALL_REASONS,
@@ -28,6 +28,7 @@ from .kernel import (
     ST_FOOT_X,
     ST_LAST_TOUCHDOWN,
     ST_PLAN,
+    ST_RISE,
     ST_SEGMENT,
     ST_STATUS,
     ST_STEPS_TAKEN,
@@ -70,6 +71,8 @@ class KernelInputs:
         Initial state (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3), rad and rad/s.
     disturbances : tuple of 3 ndarray
         Touchdown forces, torque pulses, pushes (:func:`mlflc.integration.add_disturbance_forces`).
+    heights : ndarray, shape (k,)
+        Each touchdown point's height above the slope's line, m; empty on even ground (:func:`ground_heights`).
     seed : int
         Seed of the sensors' noise (E21).
     """
@@ -83,6 +86,7 @@ class KernelInputs:
     options: KernelOptions
     y0: np.ndarray
     disturbances: tuple
+    heights: np.ndarray
     seed: int = 0
 
     @property
@@ -113,7 +117,7 @@ def plant_with_payload(experiment):
 
 
 #: The sections an experiment's kernel inputs are made from, besides its controller.
-PLANT_SECTIONS = ("robot", "gait", "simulation", "disturbances")
+PLANT_SECTIONS = ("robot", "gait", "simulation", "ground", "disturbances")
 
 
 def _controller_inputs(ctrl) -> tuple[dict, dict]:
@@ -131,6 +135,27 @@ def _same(section, other) -> bool:
     if isinstance(section, list) and isinstance(other, list):
         return len(section) == len(other) and all(a is b for a, b in zip(section, other))
     return section is other
+
+
+def ground_heights(experiment) -> np.ndarray:
+    """Each touchdown point's height above the slope's line through the first stance foot, m.
+
+    ``ground.heights`` as given, or ``ground.terrain_std`` times standard normal draws of
+    ``numpy.random.default_rng(ground.terrain_seed)``, as many as four times the touchdowns
+    the schedule plans and eight more (a walk that takes more stops at the last); empty on
+    even ground.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    """
+    ground = experiment.ground
+    if ground.heights is not None:
+        return np.array(ground.heights, dtype=float)
+    if ground.terrain_std == 0:
+        return np.zeros(0)
+    count = 4 * experiment.planned_touchdowns + 8
+    return ground.terrain_std * np.random.default_rng(ground.terrain_seed).standard_normal(count)
 
 
 def kernel_inputs(experiment, like=None) -> KernelInputs:
@@ -152,6 +177,8 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
     sim = experiment.simulation
     motors, sensors = experiment.robot.motors, experiment.robot.sensors
     plant = plant_with_payload(experiment)
+    heights = ground_heights(experiment)
+    slope = math.radians(experiment.ground.slope_deg)
     omega = gait.stance_frequency(plant) if experiment.gait.omega == "model" else float(experiment.gait.omega)
     schedule = np.array([[s.start, np.radians(s.theta_m_deg), s.T_m] for s in experiment.gait.schedule], dtype=float)
     _, yref = gait.start_of_walk(schedule[0, 1], schedule[0, 2], omega)
@@ -187,7 +214,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
             **controller_options,
             fall_hip_height=float(sim.fall_hip_height),
             fall_angle=float(np.radians(sim.fall_angle_deg)),
-            stop_after_touchdowns=0,
+            stop_after_touchdowns=heights.size,
             nearest_touchdown=experiment.gait.switching == "nearest_touchdown",
             blend=experiment.gait.transition == "blend",
             ideal_motors=motors.ideal,
@@ -201,6 +228,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
                 float(np.radians(sensors.angle_resolution_deg)),
                 float(np.radians(sensors.rate_resolution_deg_s)),
             ),
+            slope=interpreted(sin)(slope) / interpreted(cos)(slope),
         ),
         seed=int(sensors.seed),
         y0=y0,
@@ -209,6 +237,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
             np.array(pulses, dtype=float).reshape(-1, 4),
             np.array(pushes, dtype=float).reshape(-1, 3),
         ),
+        heights=heights,
     )
 
 
@@ -222,6 +251,7 @@ def initial_state(inputs: KernelInputs) -> np.ndarray:
     state = np.zeros(N_STATE)
     state[ST_Y : ST_Y + 6] = inputs.y0
     state[ST_LAST_TOUCHDOWN] = -1.0
+    state[ST_RISE] = inputs.heights[0] if inputs.heights.size else 0.0
     plan, _ = gait.start_of_walk(inputs.schedule[0, 1], inputs.schedule[0, 2], inputs.omega)
     state[ST_PLAN : ST_PLAN + gait.PLAN_SIZE] = plan
     state[ST_SEGMENT] = 0
@@ -352,6 +382,7 @@ def kernel_arguments(inputs: KernelInputs, options: KernelOptions, record_rows: 
         inputs.omega,
         options,
         inputs.disturbances,
+        inputs.heights,
         initial_state(inputs),
         metrics.new_accumulators(),
         np.zeros((max(1, options.delay_periods), 3)),
@@ -392,10 +423,11 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     Returns
     -------
     dict
-        ``status`` (str), ``reason`` (why it fell or diverged, when, else ""), ``n_touchdowns``, ``n_integrated``
-        (RK4 steps; a located touchdown counts its step once), ``t_end`` (s), ``accumulators``, ``hip_x`` (first
-        and last world x of the hip, m), ``wall_time`` (the kernel's own time, s: compiling or loading the cached
-        machine code happens in a call before the clock starts), ``kernel_build`` (:func:`mlflc.aot.build_of`).
+        ``status`` (str), ``reason`` (why it fell, diverged or stopped on the ground's last height, when, else
+        ""), ``n_touchdowns``, ``n_integrated`` (RK4 steps; a located touchdown counts its step once), ``t_end``
+        (s), ``accumulators``, ``hip_x`` (first and last world x of the hip, m), ``wall_time`` (the kernel's own
+        time, s: compiling or loading the cached machine code happens in a call before the clock starts),
+        ``kernel_build`` (:func:`mlflc.aot.build_of`).
     """
     options = inputs.options
     recording = sink is not None and sink.records_series
@@ -406,7 +438,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     rows = per_segment // options.record_every + 2 if recording else 4
     step_rows = max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8)
     first_call = kernel_arguments(inputs, options, rows, step_rows)
-    arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:6], first_call[6:]
+    arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:7], first_call[7:]
     # Load (or compile and build) the machine code and run it on copies, before the clock starts;
     # a progress that can tell the user is told when that takes long (a compile, once per machine).
     notice = getattr(progress, "compiling", None)
@@ -449,6 +481,8 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         reason = f"fell at t = {state[ST_TIME]:.4g} s: {FALL_REASONS[int(state[ST_FALL])]}"
     elif status == RunStatus.DIVERGED:
         reason = f"diverged (non-finite state) at t = {state[ST_TIME]:.4g} s"
+    elif state[ST_STOPPED] != 0.0 and options.stop_after_touchdowns == inputs.heights.size:
+        reason = f"stopped at t = {state[ST_TIME]:.4g} s, on the last of the ground's {inputs.heights.size} heights"
     return {
         "status": status.label,
         "reason": reason,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import math
 import pickle
 from pathlib import Path
 from typing import Any, get_args
@@ -20,6 +21,7 @@ from .sections import (
     Ensemble,
     Expectation,
     Gait,
+    Ground,
     Metrics,
     RobotParameters,
     Simulation,
@@ -36,6 +38,7 @@ class Experiment(Section):
     gait: Gait = Field(default_factory=Gait, description="the reference gait and its speed schedule")
     controller: Controller = Field(default_factory=Controller, description="the MLFLC")
     simulation: Simulation = Field(default_factory=Simulation, description="integration, timing, events")
+    ground: Ground = Field(default_factory=Ground, description="a slope and uneven steps (flat and level by default)")
     metrics: Metrics = Field(default_factory=Metrics, description="weights and tolerances of the indices")
     disturbances: list[Disturbance] = Field(default_factory=list, description="forces, torques and payloads")
     ensemble: Ensemble = Field(default_factory=Ensemble, description="several runs from perturbed starts (E14)")
@@ -58,6 +61,25 @@ class Experiment(Section):
         return self
 
     @model_validator(mode="after")
+    def _heights_last_the_walk(self):
+        heights = self.ground.heights
+        if heights is not None and len(heights) < self.planned_touchdowns:
+            raise FieldError(
+                "ground.heights",
+                f"{len(heights)} heights, but {self.simulation.duration:g} s of the schedule's steps "
+                f"make {self.planned_touchdowns} touchdowns",
+            )
+        return self
+
+    @property
+    def planned_touchdowns(self) -> int:
+        """Touchdowns of the reference gait within the duration: each segment's time over its T_m."""
+        schedule, duration = self.gait.schedule, self.simulation.duration
+        ends = [s.start for s in schedule[1:]] + [duration]
+        steps = sum(max(0.0, min(end, duration) - s.start) / s.T_m for s, end in zip(schedule, ends))
+        return math.ceil(steps - 1e-9)  # 10 s of 0.5 s steps are 20, whatever the rounding of the quotient
+
+    @model_validator(mode="after")
     def _variations_are_of_numbers(self):
         if not self.ensemble.vary:
             return self
@@ -65,7 +87,9 @@ class Experiment(Section):
         for key, variation in self.ensemble.vary.items():
             where = f"ensemble.vary.{key}"
             if key.split(".")[0].split("[")[0] in ("ensemble", "expect", "name", "description"):
-                raise FieldError(where, "only the robot, gait, controller, simulation, metrics and disturbances vary")
+                raise FieldError(
+                    where, "only the robot, gait, controller, simulation, ground, metrics and disturbances vary"
+                )
             try:
                 nominal = numeric_value(data, key)
             except ValueError as exc:

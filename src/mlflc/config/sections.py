@@ -1,5 +1,5 @@
 """The sections of an experiment file: robot (with its motors and sensors), gait, controller,
-simulation, metrics, disturbances, ensemble and expectations."""
+simulation, ground, metrics, disturbances, ensemble and expectations."""
 
 from __future__ import annotations
 
@@ -360,6 +360,34 @@ class Simulation(Section):
         """Samples of the series a run stores unless it stops early: t = 0, every ``record_every``-th
         step, and the last step."""
         return self.n_steps // self.record_every + 1 + (self.n_steps % self.record_every != 0)
+
+
+class Ground(Section):
+    """The ground: a slope, and uneven steps flat between touchdown points (:mod:`mlflc.kernel`).
+
+    Heights are measured vertically from the slope's line through the first stance foot; the
+    n-th touchdown's foot lands at ``heights[n - 1]`` above that line, drawn or given.
+    """
+
+    slope_deg: Annotated[Finite, Field(gt=-30, lt=30)] = Field(0.0, description="deg, uphill positive")
+    terrain_std: NonNegativeFinite = Field(
+        0.0, description="m; std of each touchdown point's height, drawn from a normal distribution"
+    )
+    terrain_seed: Integer = Field(0, ge=0, lt=2**63, description="seed of the drawn heights")
+    heights: list[Finite] | None = Field(
+        None, min_length=1, description="m; each touchdown point's height in turn, instead of terrain_std"
+    )
+
+    @model_validator(mode="after")
+    def _one_kind_of_terrain(self):
+        if self.heights is not None and self.terrain_std > 0:
+            raise FieldError("heights", "give either heights or terrain_std, not both")
+        return self
+
+    @property
+    def is_flat(self) -> bool:
+        """Whether the ground is the flat, level ground of the paper."""
+        return self.slope_deg == 0 and self.terrain_std == 0 and self.heights is None
 
 
 class Metrics(Section):

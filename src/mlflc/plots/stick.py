@@ -9,6 +9,7 @@ on the ground, whichever of the two physical legs that is.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,63 @@ def footholds(run) -> np.ndarray:
     return x[0] + np.concatenate([[0.0], np.cumsum(run.steps["length"])])
 
 
+def foothold_heights(run) -> np.ndarray:
+    """World y of every foot placement, m, as :func:`footholds` has them: by the step rises (``/steps/rise``).
+
+    Parameters
+    ----------
+    run : mlflc.run.Run
+        The run (:func:`mlflc.plots.data.load_run`); one written before the ground could be uneven
+        has no rises, and walked on level ground.
+
+    Returns
+    -------
+    ndarray
+        The heights, m (empty for a run without samples).
+    """
+    y = run.series["stance_foot"][:, 1]
+    if y.size == 0:
+        return y
+    rises = run.steps.get("rise", np.zeros(len(run.steps["length"])))
+    return y[0] + np.concatenate([[0.0], np.cumsum(rises)])
+
+
+def ground_profile(run, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ground the run walked on, as a polyline: the slope, stepping at each touchdown point.
+
+    The ground through foothold k runs at the slope up to foothold k + 1, where it steps to
+    that foothold's height: the kernel's ground, flat between touchdown points (E24).
+
+    Parameters
+    ----------
+    run : mlflc.run.Run
+        The run.
+    margin : float
+        How far the ground reaches before the first foothold and past the last, m.
+
+    Returns
+    -------
+    x, y : ndarray
+        The polyline's vertices, m (world frame).
+    """
+    holds_x, holds_y = footholds(run), foothold_heights(run)
+    slope = math.tan(math.radians(run.experiment.ground.slope_deg))
+    if holds_x.size == 0:
+        return np.array([-margin, margin]), slope * np.array([-margin, margin])
+    ends = np.append(holds_x[1:], holds_x[-1] + margin)
+    x = np.concatenate([[holds_x[0] - margin], np.column_stack([holds_x, ends]).ravel()])
+    y = np.concatenate(
+        [[holds_y[0] - slope * margin], np.column_stack([holds_y, holds_y + slope * (ends - holds_x)]).ravel()]
+    )
+    return x, y
+
+
+def _draw_ground(ax, x: np.ndarray, y: np.ndarray, bottom: float) -> None:
+    """The ground line and the grey earth below it."""
+    ax.fill_between(x, y, bottom, color="0.9", zorder=0, linewidth=0)
+    ax.plot(x, y, color="black", linewidth=1.0, zorder=1, gid="ground")
+
+
 def _segments(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
     """The line segments from each point of ``a`` to the point of ``b`` at the same index, each (2, 2)."""
     return list(np.stack([a, b], axis=1))
@@ -208,20 +266,20 @@ def stick_figure(run, interval: float = DEFAULT_STICK_INTERVAL, row_length: floa
     # At least 10 in wide, so that the title and the legend fit beside a short walk.
     fig = new_figure(max(axes_w + 0.9, 10.0), len(rows) * (axes_h + 0.45) + 1.5)
     axes = np.atleast_1d(fig.subplots(len(rows), 1, squeeze=False)[:, 0])
-    holds = footholds(run)
+    holds, hold_heights = footholds(run), foothold_heights(run)
+    ground = ground_profile(run, width_m)
     for ax, idx in zip(axes, rows):
         x0 = float(s["hip"][idx[0], 0]) - reach if idx.size else -reach
         ax.set_xlim(x0, x0 + width_m)
         ax.set_ylim(y_low, y_high)
         ax.set_aspect("equal", adjustable="box")
         ax.grid(False)
-        ax.axhspan(y_low, 0.0, color="0.9", zorder=0, linewidth=0)
-        ax.axhline(0.0, color="black", linewidth=1.0, zorder=1)
+        _draw_ground(ax, *ground, y_low)
         ax.plot(s["hip"][:, 0], s["hip"][:, 1], zorder=2, gid="hip-path", **HIP_PATH_STYLE)
-        ax.plot(holds, np.zeros_like(holds), zorder=4, clip_on=True, gid="footholds", **FOOTHOLD_STYLE)
-        for x, t_down in zip(holds[1:], run.steps["time"]):
+        ax.plot(holds, hold_heights, zorder=4, clip_on=True, gid="footholds", **FOOTHOLD_STYLE)
+        for x, y, t_down in zip(holds[1:], hold_heights[1:], run.steps["time"]):
             if x0 <= x <= x0 + width_m:
-                ax.text(x, 0.5 * y_low, f"{t_down:.2f} s", ha="center", va="center", fontsize=7, color="0.25")
+                ax.text(x, 0.5 * (y_low + y), f"{t_down:.2f} s", ha="center", va="center", fontsize=7, color="0.25")
         ax.add_collection(
             LineCollection(_segments(s["stance_foot"][idx], s["hip"][idx]), gid="stance-leg", zorder=3, **STANCE_STYLE)
         )
@@ -271,8 +329,9 @@ def animation_frames(time: np.ndarray, fps: float, speed: float) -> np.ndarray:
 def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0):
     """The movie's figure and a function that shows one sample in it.
 
-    The view follows the hip: the x axis is the distance from the hip, x − x_hip, and the
-    world (ground, footholds, hip path) moves under the biped.
+    The view follows the hip: the x axis is the distance from the hip, x − x_hip, the y axis
+    the height above the stance foot, and the world (ground, footholds, hip path) moves under
+    the biped.
 
     Parameters
     ----------
@@ -293,6 +352,8 @@ def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0)
         ``show(k)`` puts the biped, the world and the clock at sample ``k`` and returns the
         moving artists, to be drawn over the figure.
     """
+    from matplotlib.patches import Polygon
+
     s = run.series
     robot = run.experiment.robot
     top = max(robot.l1 + robot.l2, float(np.nanmax(s["torso_com"][:, 1])) if run.time.size else 0.0) + 0.15
@@ -305,13 +366,14 @@ def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0)
     ax.set_ylim(bottom, top)
     ax.set_aspect("equal", adjustable="box")
     ax.grid(False)
-    ax.axhspan(bottom, 0.0, color="0.9", zorder=0, linewidth=0)
-    ax.axhline(0.0, color="black", linewidth=1.0)
     ax.set_xlabel(r"distance from the hip $x - x_\mathrm{hip}$ (m)")
-    ax.set_ylabel("height $y$ (m)")
+    ax.set_ylabel(r"height above the stance foot $y - y_\mathrm{foot}$ (m)")
     ax.set_title(f"{run.name} ({run.status}) — {speed:g}× real time", fontsize=9.5)
-    holds = footholds(run)
+    holds, hold_heights = footholds(run), foothold_heights(run)
+    ground_x, ground_y = ground_profile(run, window_m)
     moving = {
+        "earth": ax.add_patch(Polygon(np.zeros((3, 2)), color="0.9", zorder=0, linewidth=0)),
+        "ground": ax.plot([], [], color="black", linewidth=1.0, zorder=1)[0],
         "footholds": ax.plot([], [], **FOOTHOLD_STYLE)[0],
         "hip_path": ax.plot([], [], **HIP_PATH_STYLE)[0],
         "stance": ax.plot([], [], **(STANCE_STYLE | {"linewidth": 3.0}))[0],
@@ -325,13 +387,19 @@ def movie_figure(run, speed: float = 1.0, dpi: int = 100, window_m: float = 3.0)
 
     def show(k: int) -> list:
         foot, hip, com, swing_foot = (s[n][k] for n in ("stance_foot", "hip", "torso_com", "swing_foot"))
-        x0 = hip[0]
-        moving["footholds"].set_data(holds - x0, np.zeros_like(holds))
-        moving["hip_path"].set_data(s["hip"][: k + 1, 0] - x0, s["hip"][: k + 1, 1])
-        moving["stance"].set_data([foot[0] - x0, 0.0], [foot[1], hip[1]])
-        moving["torso"].set_data([0.0, com[0] - x0], [hip[1], com[1]])
-        moving["mass"].set_data([com[0] - x0], [com[1]])
-        moving["swing"].set_data([0.0, swing_foot[0] - x0], [hip[1], swing_foot[1]])
+        x0, y0 = hip[0], foot[1]
+        # The earth reaches well below the view, wherever the ground is relative to the foot.
+        depth = float(ground_y.min()) - y0 + bottom - 1.0
+        moving["earth"].set_xy(
+            np.column_stack([np.r_[ground_x[0], ground_x, ground_x[-1]] - x0, np.r_[depth, ground_y - y0, depth]])
+        )
+        moving["ground"].set_data(ground_x - x0, ground_y - y0)
+        moving["footholds"].set_data(holds - x0, hold_heights - y0)
+        moving["hip_path"].set_data(s["hip"][: k + 1, 0] - x0, s["hip"][: k + 1, 1] - y0)
+        moving["stance"].set_data([foot[0] - x0, 0.0], [0.0, hip[1] - y0])
+        moving["torso"].set_data([0.0, com[0] - x0], [hip[1] - y0, com[1] - y0])
+        moving["mass"].set_data([com[0] - x0], [com[1] - y0])
+        moving["swing"].set_data([0.0, swing_foot[0] - x0], [hip[1] - y0, swing_foot[1] - y0])
         moving["clock"].set_text(rf"$t$ = {run.time[k]:5.2f} s    hip at $x$ = {x0:5.2f} m")
         return list(moving.values())
 

@@ -322,13 +322,20 @@ def check_experiment(experiment, source: str) -> None:
     Raises
     ------
     StabilityError
-        Several schedule segments, or a push or torque pulse (disturbances at a fixed time).
+        Several schedule segments, uneven ground, or a push or torque pulse (disturbances at a fixed time).
     """
     segments = len(experiment.gait.schedule)
     if segments != 1:
         raise StabilityError(
             f"{source}: gait.schedule has {segments} segments; a stability analysis needs one periodic gait "
             "(one theta_m_deg/T_m segment)"
+        )
+    ground = experiment.ground
+    if ground.heights is not None or ground.terrain_std > 0:
+        field = "ground.heights" if ground.heights is not None else "ground.terrain_std"
+        raise StabilityError(
+            f"{source}: {field}: uneven ground makes the gait non-periodic; a stability analysis needs even "
+            "ground (a slope is allowed)"
         )
     for i, d in enumerate(experiment.disturbances):
         if d.type in ("push", "torque_pulse"):
