@@ -20,6 +20,7 @@ the other convention, the number of steps taken including the falling one (1/p).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Literal
 
@@ -152,7 +153,7 @@ def long_walk_estimate(steps: npt.ArrayLike, fell: npt.ArrayLike, level: float =
         raise ValueError(f"fell must have one entry per walk of steps ({completed.size}), got {fallen.size}")
     if completed.size == 0:
         raise ValueError("steps must hold at least one walk")
-    _check_level(level)
+    level = _level(level)
     falls, total = int(fallen.sum()), int(completed.sum())
     trials = total + falls
     if falls == 0:
@@ -321,7 +322,7 @@ def chain_estimate(
     """
     table = _count_table(counts)
     n = table.shape[0]
-    _check_level(level)
+    level = _level(level)
     if isinstance(draws, bool) or not isinstance(draws, int | np.integer) or draws < 1:
         raise ValueError(f"draws must be a positive integer, got {draws!r}")
     kept = _kept_states(table)
@@ -491,7 +492,8 @@ def _flags(values: npt.ArrayLike, name: str) -> npt.NDArray[np.bool_]:
     return array.astype(bool)
 
 
-def _check_level(level: float) -> None:
-    """A ValueError naming ``level`` unless it is a probability strictly between 0 and 1."""
-    if isinstance(level, bool) or not isinstance(level, int | float) or not 0 < level < 1:
+def _level(level: float) -> float:
+    """``level`` as a float, or a ValueError naming it unless it is a probability strictly between 0 and 1."""
+    if isinstance(level, bool) or not isinstance(level, numbers.Real) or not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
+    return float(level)
