@@ -243,9 +243,10 @@ def chain_estimate(
 
     The rows of ``counts``, normalised, are the transition matrix T (N × (N + 1)) of the mesh states and the
     fallen state N; Q = T[:, :N] is its transient block and f = T[:, N] the per-step fall probabilities. Let
-    λ be Q's largest eigenvalue and π its left eigenvector, normalised to sum to 1: the quasi-stationary
-    distribution, that of a walker which has not fallen yet, whatever it started from, after a few steps
-    (Byl & Tedrake's metastable distribution). From π the walker falls with probability 1 − λ = π·f on every
+    λ be Q's largest eigenvalue (the second largest of the whole chain's, after the fallen state's 1) and π
+    its left eigenvector, normalised to sum to 1: the quasi-stationary distribution, that of a walker which
+    has not fallen yet after enough steps, whatever it started from (Byl & Tedrake's metastable distribution;
+    for an irreducible, aperiodic Q). From π the walker falls with probability 1 − λ = π·f on every
     step and stays in π if it does not, so the steps it completes before the fall are geometric:
 
         value = λ / (1 − λ) = (1 − π·f) / (π·f)   (1 − λ computed as π·f, without cancellation near λ = 1),
@@ -264,11 +265,12 @@ def chain_estimate(
     M kept states and the fallen state, independently of the others; the figures of each drawn matrix give
     equal-tailed intervals at ``level`` (percentiles). The prior (Perks') weighs one observed step per row,
     whatever M: on a fine mesh with few steps from each state, Jeffreys' 1/2 per category would outweigh the
-    data and pull the fall probabilities up (on a 5-state chain with 50 steps from each state its 95 % intervals
-    covered the MFPT 89 % of the time, these 95 %). When some kept state cannot reach a fall
-    through the observed steps, T holds a closed class without falls and λ = 1: ``value`` and ``from_start``
-    are then NaN, their ``high`` is ``math.inf``, their ``low`` the one-sided lower percentile at ``level``,
-    ``eigenvalue`` and ``eigenvalue_high`` 1 and ``bounded`` False.
+    data and pull the fall probabilities up (on a 5-state chain with 50 steps from each state, over 1000 seeds,
+    its 95 % intervals covered the MFPT 89 % of the time, these 95 %).
+
+    When some kept state cannot reach a fall through the observed steps, T holds a closed class without falls
+    and λ = 1: ``value`` and ``from_start`` are then NaN, their ``high`` is ``math.inf``, their ``low`` the
+    one-sided lower percentile at ``level``, ``eigenvalue`` and ``eigenvalue_high`` 1 and ``bounded`` False.
 
     Each draw costs an eigendecomposition and a linear solve of the kept states' matrix (dense), O(N³): a mesh
     of a few thousand states wants fewer ``draws``.
