@@ -3,6 +3,7 @@ and wherever it cannot serve, numba's dispatcher does."""
 
 import hashlib
 import importlib.util
+import inspect
 import io
 import json
 import os
@@ -39,6 +40,10 @@ AGREEMENT_SECONDS = 0.02
 AGREEMENT_TOLERANCE = 1e-9
 
 
+#: Each of the kernel's parameters by name: its position among the arguments.
+POSITION = {name: i for i, name in enumerate(inspect.signature(kernel.run_segment.py_func).parameters)}
+
+
 def kernel_arguments(config, *overrides: str) -> tuple:
     """The arguments of a run's first kernel call, made as :func:`mlflc.simulation.run_kernel` makes
     them, to run the whole walk with every sample stored."""
@@ -71,10 +76,10 @@ def test_the_extension_runs_the_kernel(config):
     assert runner is not kernel.run_segment
     built, jitted = copied(arguments), copied(arguments)
     assert runner(*built) == kernel.run_segment(*jitted)
-    state, record = built[6], built[10]
-    assert state[kernel.ST_STEPS_TAKEN] == arguments[4].n_total
-    np.testing.assert_allclose(state, jitted[6], rtol=0, atol=AGREEMENT_TOLERANCE)
-    for ours, theirs in zip(record, jitted[10]):
+    state, record = built[POSITION["state"]], built[POSITION["record"]]
+    assert state[kernel.ST_STEPS_TAKEN] == arguments[POSITION["options"]].n_total
+    np.testing.assert_allclose(state, jitted[POSITION["state"]], rtol=0, atol=AGREEMENT_TOLERANCE)
+    for ours, theirs in zip(record, jitted[POSITION["record"]]):
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=AGREEMENT_TOLERANCE)
 
 

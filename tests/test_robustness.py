@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from conftest import FIG09, ROOT, invoke
-from mlflc import simulation, stability
+from mlflc import simulation, sinks, stability
 from mlflc import sweep as sweeps
 from mlflc.cli.app import EXIT_CODES_HELP, ExitCode
 from mlflc.config import ConfigError, load_config
@@ -336,7 +336,7 @@ def test_a_walk_at_the_smallest_dt_runs_in_short_kernel_calls(stored):
         FIG09, [f"simulation.dt={dt}", "simulation.duration=0.5", "simulation.record_every=1000000"]
     )
     reached: list[float] = []  # the simulated time after each kernel call, s
-    sink = simulation.MemorySink(series=True) if stored else None
+    sink = sinks.MemorySink(series=True) if stored else None
     raw, _ = simulation.run_experiment(experiment, sink, reached.append)
     assert raw["status"] == "completed" and raw["n_integrated"] == round(0.5 / dt)
     steps_per_call = np.diff([0.0, *reached]) / dt

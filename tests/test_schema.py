@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import FIG09
-from mlflc import kernel, lemma3, metrics, schema, simulation
+from mlflc import kernel, lemma3, metrics, recording, schema, simulation
 from mlflc.config import load_config
 from mlflc.metrics import BY_NAME as METRICS
 from plot_helpers import make_run
@@ -47,7 +47,7 @@ def test_the_arrays_the_kernel_gets_have_the_layouts_sizes():
 
 
 def test_the_held_lemma3_tuple_is_packed_in_the_layouts_order():
-    packed = kernel.lemma_record.py_func(0.5, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (7.0, 8.0, 9.0), (10.0, 11.0, 12.0))
+    packed = recording.lemma_record.py_func(0.5, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0), (7.0, 8.0, 9.0), (10.0, 11.0, 12.0))
     layout = lemma3.LEMMA
     assert len(packed) == layout.size
     assert packed[layout.slice("g_lower")] == (0.5,)
@@ -66,12 +66,12 @@ def test_a_layout_refuses_a_slot_without_width():
 
 def test_the_kernels_buffer_positions_are_the_registrys():
     recorded = {(v.group, v.name): i for i, v in enumerate(schema.RECORDED)}
-    constants = {name: value for name, value in vars(kernel).items() if name.startswith("R_") and name.isupper()}
+    constants = {name: value for name, value in vars(recording).items() if name.startswith("R_") and name.isupper()}
     assert sorted(constants.values()) == list(range(len(schema.RECORDED))), "a recorded series has no R_ constant"
     for constant, position in constants.items():
         group, name = next(key for key, i in recorded.items() if i == position)
         assert constant == "R_" + name.upper(), (constant, group, name)
-    steps = {name: value for name, value in vars(kernel).items() if name.startswith("S_") and name.isupper()}
+    steps = {name: value for name, value in vars(recording).items() if name.startswith("S_") and name.isupper()}
     assert steps == {"S_" + v.name.upper(): i for i, v in enumerate(schema.STEP_RECORDED)}
     rows = 5
     for variable, buffer in zip(schema.RECORDED, simulation.record_buffers(rows), strict=True):

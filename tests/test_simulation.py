@@ -12,7 +12,7 @@ import pytest
 import reference
 from conftest import ROOT, VARYING, paper_config, perturbed_offsets
 from conftest import run_paper as run
-from mlflc import model, simulate, simulation
+from mlflc import model, simulate, simulation, sinks
 from mlflc.config import load_config
 
 pytestmark = pytest.mark.end_to_end  # simulates whole walks or starts processes
@@ -135,7 +135,7 @@ def passive_touchdown_time(dt):
         [f"simulation.dt={dt}", f"simulation.control_period={dt}", "simulation.duration=0.2"],
     )
     inputs = replace(simulation.kernel_inputs(exp), gains=np.zeros(3), y0=np.array([0.3, 0.0, -0.5, 1.0, 0.0, 2.0]))
-    sink = simulation.MemorySink()
+    sink = sinks.MemorySink()
     raw = simulation.run_kernel(inputs, sink)
     assert raw["n_touchdowns"] >= 1
     return sink.steps()["time"][0]
@@ -246,7 +246,7 @@ def test_a_run_can_stop_just_after_a_touchdown(fig09):
     """``stop_after_touchdowns``: the run ends at that exchange, with the state the steps record gives."""
     inputs = simulation.kernel_inputs(fig09.experiment)
     inputs = replace(inputs, options=inputs.options._replace(stop_after_touchdowns=2))
-    sink = simulation.MemorySink(series=False)
+    sink = sinks.MemorySink(series=False)
     raw = simulation.run_kernel(inputs, sink)
     steps = sink.steps()
     assert raw["n_touchdowns"] == 2 and raw["status"] == "completed"
@@ -263,7 +263,7 @@ def test_growing_rows_equal_the_concatenated_chunks():
     rng = np.random.default_rng(3)
     sizes = [1, 5, 63, 1, 200, 7, 0, 1000, 3]
     chunks = [{"t": rng.normal(size=n), "q": rng.normal(size=(n, 3)), "k": rng.integers(0, 9, n)} for n in sizes]
-    rows = simulation.GrowingRows({"t": 0, "q": 3, "k": 0})
+    rows = sinks.GrowingRows({"t": 0, "q": 3, "k": 0})
     assert rows.arrays()["q"].shape == (0, 3)
     for chunk in chunks:
         rows.append(chunk)

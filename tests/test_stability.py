@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import FIG09, ROOT, VARYING, invoke, paper_config
-from mlflc import simulation, stability
+from mlflc import simulation, sinks, stability
 from mlflc.config import load_config
 from mlflc.ensemble import wilson_interval
 from mlflc.stability import estimators as est
@@ -298,7 +298,7 @@ def observed_gains(experiment, fixed, unit, scale, members, n_steps, seed):
         run = dataclasses.replace(
             inputs, y0=fixed + z[i] * unit, options=inputs.options._replace(stop_after_touchdowns=n_steps)
         )
-        sink = simulation.MemorySink(series=False)
+        sink = sinks.MemorySink(series=False)
         if simulation.run_kernel(run, sink)["status"] == "completed":
             states[i] = sink.steps()["state_after"][:n_steps]
     ok = np.isfinite(states).all(axis=(1, 2))

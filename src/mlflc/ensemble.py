@@ -204,7 +204,7 @@ class EnsembleResult:
     metrics : dict of str to ndarray
         Every metric of :data:`mlflc.metrics.METRICS`, shape (N,) or (N, 3).
     steps : list of dict
-        Every member's touchdown rows (as :meth:`mlflc.simulation.MemorySink.steps` gives them).
+        Every member's touchdown rows (as :meth:`mlflc.sinks.MemorySink.steps` gives them).
     varied : dict of str to ndarray, shape (N,)
         Every member's value of each ``ensemble.vary`` key (:func:`member_draws`).
     """
@@ -365,7 +365,7 @@ class StepsTee:
     """
 
     def __init__(self, sink=None):
-        from .simulation import MemorySink
+        from .sinks import MemorySink
 
         self._sink = sink
         self.kept = MemorySink(series=False)

@@ -10,6 +10,7 @@ integrals and extrema at every integration step, so thinning the stored series (
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import threading
 import time
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import aot, gait, metrics, model
+from . import aot, gait, kernel, metrics, model
 from ._jit import interpreted
 from .elementary import cos, expm1, sin
 from .kernel import (
@@ -41,6 +42,7 @@ from .kernel import (
 from .progress import COMPILE_NOTICE_AFTER
 from .run import Run
 from .schema import RECORDED, SERIES, STABILITY, STEP_RECORDED
+from .sinks import WORLD_POINTS, MemorySink
 from .status import MOTORS, RunStatus
 
 #: Simulated time per kernel call, s: short enough for a responsive Ctrl-C and progress bar
@@ -279,92 +281,6 @@ def step_buffers(rows: int) -> tuple:
     return tuple(np.zeros((rows, *v.trailing_shape)) for v in STEP_RECORDED)
 
 
-class GrowingRows:
-    """Rows appended a chunk at a time into arrays that double their capacity: memory grows with rows, not chunks.
-
-    Parameters
-    ----------
-    widths : dict of str to int
-        Each array's name and its width (0: one value per row).
-    """
-
-    def __init__(self, widths: dict):
-        self._widths = widths
-        self._arrays: dict = {}
-        self.rows = 0
-
-    def append(self, chunk: dict) -> None:
-        """Append a chunk of rows: every name of ``widths``, rows along the first axis.
-
-        Parameters
-        ----------
-        chunk : dict of str to ndarray
-        """
-        n = len(next(iter(chunk.values())))
-        if not self._arrays or self.rows + n > len(next(iter(self._arrays.values()))):
-            capacity = max(64, 2 * (self.rows + n))
-            for name in self._widths:
-                column = np.asarray(chunk[name])
-                grown = np.empty((capacity, *column.shape[1:]), dtype=column.dtype)
-                if name in self._arrays:
-                    grown[: self.rows] = self._arrays[name][: self.rows]
-                self._arrays[name] = grown
-        for name, array in self._arrays.items():
-            array[self.rows : self.rows + n] = chunk[name]
-        self.rows += n
-
-    def arrays(self) -> dict:
-        """The rows so far, one array per name (zero rows of the declared width when there are none)."""
-        if not self._arrays:
-            return {name: np.zeros((0,) if width == 0 else (0, width)) for name, width in self._widths.items()}
-        return {name: array[: self.rows].copy() for name, array in self._arrays.items()}
-
-
-class MemorySink:
-    """Collects the stored series and touchdown rows of a run in memory (for :func:`simulate`).
-
-    Parameters
-    ----------
-    series : bool, optional
-        Keep the series too; with False only the touchdown rows are kept (the kernel stores no samples).
-    """
-
-    def __init__(self, series: bool = True):
-        self.records_series = series
-        self._series = GrowingRows({v.name: v.width for v in (*RECORDED, *(SERIES[name] for name in WORLD_POINTS))})
-        self._steps = GrowingRows({v.name: v.width for v in STEP_RECORDED})
-
-    def append_series(self, chunk: dict) -> None:
-        """Keep a segment's stored samples (``time`` and :data:`mlflc.schema.SERIES`, along the first axis).
-
-        Parameters
-        ----------
-        chunk : dict of str to ndarray
-        """
-        self._series.append(chunk)
-
-    def append_steps(self, rows: dict) -> None:
-        """Keep a segment's touchdown rows (:data:`mlflc.schema.STEP_RECORDED`, one row per touchdown).
-
-        Parameters
-        ----------
-        rows : dict of str to ndarray
-        """
-        self._steps.append(rows)
-
-    def series(self) -> dict:
-        """The stored samples so far, name to array (time along the first axis)."""
-        return self._series.arrays()
-
-    def steps(self) -> dict:
-        """The touchdown rows so far, name to array (one row per touchdown)."""
-        return self._steps.arrays()
-
-
-#: World positions computed from each stored chunk (m), in the order :func:`mlflc.model.world_points` returns them.
-WORLD_POINTS = tuple(name for name, v in SERIES.items() if v.source == "sink")
-
-
 def kernel_arguments(inputs: KernelInputs, options: KernelOptions, record_rows: int, step_rows: int) -> tuple:
     """A run's first call of :func:`mlflc.kernel.run_segment`: state at t = 0, empty accumulators and buffers.
 
@@ -403,6 +319,8 @@ def _segment_steps(options: KernelOptions, recording: bool) -> int:
     return per_segment
 
 
+#: The kernel's arguments before ``state``: the run's inputs, which it only reads.
+GIVEN = list(inspect.signature(kernel.run_segment.py_func).parameters).index("state")
 #: The runners of :func:`mlflc.aot.segment_runner` called once in this process: their machine code is loaded.
 _LOADED: set = set()
 
@@ -415,7 +333,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     inputs : KernelInputs
     sink : object, optional
         Anything with ``append_series(chunk)``, ``append_steps(rows)`` and a ``records_series`` flag (a
-        :class:`MemorySink`, :class:`mlflc.results.RunWriter`); None keeps nothing (sweeps: metrics only).
+        :class:`mlflc.sinks.MemorySink`, :class:`mlflc.results.RunWriter`); None keeps nothing (sweeps: metrics only).
     progress : callable, optional
         Called after each segment with the simulated time reached, s; its ``compiling()`` method, if any, is
         called (from a timer thread) when the first call takes over :data:`mlflc.progress.COMPILE_NOTICE_AFTER` s.
@@ -438,7 +356,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     rows = per_segment // options.record_every + 2 if recording else 4
     step_rows = max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8)
     first_call = kernel_arguments(inputs, options, rows, step_rows)
-    arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:7], first_call[7:]
+    arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:GIVEN], first_call[GIVEN:]
     # Load (or compile and build) the machine code and run it on copies, before the clock starts;
     # a progress that can tell the user is told when that takes long (a compile, once per machine).
     notice = getattr(progress, "compiling", None)

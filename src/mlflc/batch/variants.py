@@ -182,7 +182,7 @@ def run_batch(work: dict, tasks: list) -> dict:
         or "") and ``columns`` (:func:`result_columns`), in the order of ``tasks``; ``steps``: each
         variant's touchdown rows (``{}`` unless asked for).
     """
-    from .. import metrics, simulation
+    from .. import metrics, simulation, sinks
     from ..config import ConfigError, derive_experiment
 
     base, base_data, pickled, base_inputs = _base(work)
@@ -221,7 +221,7 @@ def run_batch(work: dict, tasks: list) -> dict:
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for i, experiment, inputs in prepared:
-            sink = simulation.MemorySink(series=False) if work["steps"] else None
+            sink = sinks.MemorySink(series=False) if work["steps"] else None
             try:
                 raw = simulation.run_kernel(inputs, sink)
             except Exception as exc:
