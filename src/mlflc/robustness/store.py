@@ -1,0 +1,326 @@
+"""The robustness file and figure: MFPT against terrain spread and parameter margins, one netCDF-4 file each time.
+
+``<out>/<name>-robustness-<UTC time>.nc`` (``-k`` added where taken), written under a temporary
+name and renamed when complete, never replacing a file; ``xarray.open_dataset(path)`` reads it::
+
+    attrs: kind = "mlflc-robustness", name, mlflc_version, created_utc, config_yaml, members,
+           budget_steps, level, seed, estimates (what each estimate is)
+    /terrain_std (terrain_std) m;  /member (member)
+    /mfpt_{long_walks,chain}{,_low,_high} (terrain_std) steps completed before the fall
+    /bounded_{long_walks,chain} (terrain_std) int8: 0 where the figure is a lower bound only
+    /chain_eigenvalue{,_low,_high}, /chain_cells, /falls, /wall_time (terrain_std)
+    /steps (terrain_std, member) steps each walk completed;  /fell, /stalled (terrain_std, member) int8
+    /parameter (parameter) the keys of the margins;  /margin_holds, /margin_fails (parameter) 1
+    /probe_error, /probe_walked (parameter, probe) each ensemble of the bisection, NaN-padded
+
+The terrain variables are there when spreads were walked, the margins' when keys were given.
+"""
+
+from __future__ import annotations
+
+from contextlib import suppress
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..stability.intervals import CONFIDENCE
+from ..storage import atomic_write, utc_stamp
+from .margins import Margin
+from .mfpt import MFPTEstimate
+from .terrain import TerrainPoint
+
+KIND = "mlflc-robustness"
+#: What each estimate is, stored in the file.
+ESTIMATES = (
+    "long_walks: censored geometric MLE from the steps each walk completed, Clopper-Pearson interval; "
+    "chain: metastable Markov chain on a k-means mesh of the visited post-touchdown states and touchdown "
+    "heights, transitions counted from the same walks, Dirichlet posterior interval (Byl & Tedrake 2009)"
+)
+STEPS_UNITS = "steps completed before the fall"
+
+
+def dataset(
+    points: list[TerrainPoint], margins: list[Margin], experiment, members: int, steps: int, seed: int, created
+):
+    """The analysis as an :class:`xarray.Dataset` (module docstring).
+
+    Parameters
+    ----------
+    points : list of TerrainPoint
+        The terrain spreads walked (may be empty).
+    margins : list of Margin
+        The parameters' margins (may be empty).
+    experiment : mlflc.config.Experiment
+    members, steps, seed : int
+        Walks per spread, the budget in steps, the seed.
+    created : datetime.datetime
+        When the analysis started, UTC.
+    """
+    import xarray as xr
+
+    def estimates(name: str, of) -> dict:
+        figures: list[MFPTEstimate] = [of(p) for p in points]
+        out = {
+            f"mfpt_{name}{suffix}": (
+                "terrain_std",
+                np.array([getattr(e, field) for e in figures], dtype=float),
+                {"units": STEPS_UNITS, "long_name": f"MFPT ({name}){label}"},
+            )
+            for suffix, field, label in (
+                ("", "value", ""),
+                ("_low", "low", ", interval low"),
+                ("_high", "high", ", interval high"),
+            )
+        }
+        out[f"bounded_{name}"] = (
+            "terrain_std",
+            np.array([e.bounded for e in figures], dtype=np.int8),
+            {"units": "1", "long_name": f"1 where the {name} MFPT is bounded above (else a lower bound)"},
+        )
+        return out
+
+    data = (
+        {}
+        if not points
+        else {
+            **estimates("long_walks", lambda p: p.long_walks),
+            **estimates("chain", lambda p: p.chain),
+            **{
+                f"chain_eigenvalue{suffix}": (
+                    "terrain_std",
+                    np.array([getattr(p.chain, f"eigenvalue{suffix}") for p in points], dtype=float),
+                    {"units": "1", "long_name": "largest eigenvalue of the chain's transient block" + label},
+                )
+                for suffix, label in (("", ""), ("_low", ", interval low"), ("_high", ", interval high"))
+            },
+            "chain_cells": (
+                "terrain_std",
+                np.array([p.cells for p in points]),
+                {"units": "1", "long_name": "mesh cells"},
+            ),
+            "falls": (
+                "terrain_std",
+                np.array([int(p.fell.sum()) for p in points]),
+                {"units": "1", "long_name": "walks that failed: fell, diverged or stalled"},
+            ),
+            "wall_time": (
+                "terrain_std",
+                np.array([p.wall_time for p in points]),
+                {"units": "s", "long_name": "wall time"},
+            ),
+            "steps": (
+                ("terrain_std", "member"),
+                np.array([p.steps for p in points]),
+                {"units": "1", "long_name": "steps each walk completed"},
+            ),
+            "fell": (
+                ("terrain_std", "member"),
+                np.array([p.fell for p in points], dtype=np.int8),
+                {"units": "1", "long_name": "1 where the walk failed before the budget: fell, diverged or stalled"},
+            ),
+            "stalled": (
+                ("terrain_std", "member"),
+                np.array([p.stalled for p in points], dtype=np.int8),
+                {"units": "1", "long_name": "1 where the walk stopped stepping (counted as a failure)"},
+            ),
+        }
+    )
+    coords = (
+        {}
+        if not points
+        else {
+            "terrain_std": (
+                "terrain_std",
+                np.array([p.terrain_std for p in points]),
+                {"units": "m", "long_name": "std of the touchdown points' heights"},
+            ),
+            "member": ("member", np.arange(members), {"units": "1", "long_name": "walk"}),
+        }
+    )
+    if margins:
+        probes = max(len(m.probes) for m in margins)
+        padded = np.full((len(margins), probes, 2), np.nan)
+        for i, m in enumerate(margins):
+            padded[i, : len(m.probes)] = m.probes
+        coords["parameter"] = ("parameter", np.array([m.key for m in margins]), {"long_name": "config key"})
+        coords["probe"] = ("probe", np.arange(probes), {"units": "1", "long_name": "ensemble of the bisection"})
+        data |= {
+            "margin_holds": (
+                "parameter",
+                np.array([m.holds for m in margins]),
+                {"units": "1", "long_name": "largest relative error found to keep the walk fraction"},
+            ),
+            "margin_fails": (
+                "parameter",
+                np.array([m.fails for m in margins]),
+                {"units": "1", "long_name": "smallest relative error above it found not to (NaN: none)"},
+            ),
+            "probe_error": (
+                ("parameter", "probe"),
+                padded[..., 0],
+                {"units": "1", "long_name": "relative error of the ensemble"},
+            ),
+            "probe_walked": (
+                ("parameter", "probe"),
+                padded[..., 1],
+                {"units": "1", "long_name": "fraction of its members that walked the duration"},
+            ),
+        }
+    attrs = {
+        "kind": KIND,
+        "name": experiment.name,
+        "mlflc_version": __version__,
+        "created_utc": created.isoformat(),
+        "config_yaml": experiment.to_yaml(),
+        "members": members,
+        "budget_steps": steps,
+        "level": points[0].long_walks.level if points else CONFIDENCE,
+        "seed": seed,
+        "estimates": ESTIMATES,
+        "margin_threshold": margins[0].threshold if margins else np.nan,
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def free_path(out_dir, stem: str, suffix: str) -> Path:
+    """``out_dir/stem + suffix``, or with ``-2``, ``-3`` … added, the first name not taken.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+    stem, suffix : str
+    """
+    out_dir = Path(out_dir)
+    k = 1
+    while (path := out_dir / (f"{stem}{suffix}" if k == 1 else f"{stem}-{k}{suffix}")).exists():
+        k += 1
+    return path
+
+
+def write_robustness(ds, out_dir, name: str, created) -> Path:
+    """Write the dataset into ``out_dir`` under a new name (never replacing a file); returns the path.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        :func:`dataset`.
+    out_dir : str or pathlib.Path
+    name : str
+        The experiment's name, which starts the file's.
+    created : datetime.datetime
+    """
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    while True:
+        path = free_path(out_dir, f"{name}-robustness-{utc_stamp(created)}", ".nc")
+        with suppress(FileExistsError), atomic_write(path, replace=False) as tmp:  # taken meanwhile: the next
+            ds.to_netcdf(tmp, engine="h5netcdf")
+            return path
+
+
+def figure(datasets):
+    """MFPT against terrain spread, one colour per design: long walks solid, the chain dashed.
+
+    Each estimate with its interval; where no walk failed, its lower bound as a triangle.
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+        :func:`dataset` of each design, or the files read back.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from ..plots.style import new_figure
+
+    fig = new_figure(6.4, 4.2)
+    ax = fig.subplots()
+    for k, ds in enumerate(datasets):
+        color = f"C{k % 10}"
+        std_mm = 1000 * ds["terrain_std"].values
+        for name, marker, style, offset in (("long_walks", "o", "-", -0.015), ("chain", "s", "--", 0.015)):
+            value, low, high = (ds[f"mfpt_{name}{s}"].values for s in ("", "_low", "_high"))
+            bounded = ds[f"bounded_{name}"].values.astype(bool)
+            x = std_mm + offset * max(float(std_mm.max()), 1.0)
+            label = f"{ds.attrs.get('name', '?')}, " + {"long_walks": "long walks", "chain": "chain"}[name]
+            ax.errorbar(
+                x[bounded],
+                value[bounded],
+                yerr=[value[bounded] - low[bounded], high[bounded] - value[bounded]],
+                marker=marker,
+                linestyle=style,
+                color=color,
+                capsize=3,
+                label=label,
+                gid=f"mfpt-{k}-{name}",
+            )
+            if (~bounded).any():
+                ax.plot(x[~bounded], low[~bounded], marker="^", linestyle="none", color=color, gid=f"bound-{k}-{name}")
+    ax.set_yscale("log")
+    ax.set_xlabel("terrain std (mm)")
+    ax.set_ylabel("MFPT (steps before a failure)")
+    budgets = sorted({(int(ds.attrs["members"]), int(ds.attrs["budget_steps"])) for ds in datasets})
+    walks = ", ".join(f"{m} walks of up to {n} steps" for m, n in budgets)
+    ax.set_title(f"{walks} per point; ▲ lower bound (no failure)", fontsize=9)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def save_figure(datasets, path) -> Path:
+    """:func:`figure` of ``datasets`` as a PNG at ``path``, written whole or not at all; returns the path.
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+    path : str or pathlib.Path
+    """
+    path = Path(path)
+    with atomic_write(path, replace=False) as tmp:
+        figure(datasets).savefig(tmp, format="png", dpi=120)
+    return path
+
+
+def as_json(ds) -> dict:
+    """The dataset's figures as JSON-ready data (NaN and infinities as null), one entry per spread.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    """
+    from ..metrics import json_value
+
+    def estimate(i: int, name: str) -> dict:
+        return {
+            "value": json_value(float(ds[f"mfpt_{name}"][i])),
+            "low": json_value(float(ds[f"mfpt_{name}_low"][i])),
+            "high": json_value(float(ds[f"mfpt_{name}_high"][i])),
+            "bounded": bool(ds[f"bounded_{name}"][i]),
+        }
+
+    margins = ds["parameter"].values if "parameter" in ds.coords else []
+    return {
+        "members": int(ds.attrs["members"]),
+        "budget_steps": int(ds.attrs["budget_steps"]),
+        "level": float(ds.attrs["level"]),
+        "units": STEPS_UNITS,
+        "margins": [
+            {
+                "key": str(key),
+                "holds": float(ds["margin_holds"][i]),
+                "fails": json_value(float(ds["margin_fails"][i])),
+                "threshold": float(ds.attrs["margin_threshold"]),
+            }
+            for i, key in enumerate(margins)
+        ],
+        "points": [
+            {
+                "terrain_std_m": float(std),
+                "falls": int(ds["falls"][i]),
+                "long_walks": estimate(i, "long_walks"),
+                "chain": estimate(i, "chain"),
+                "wall_time_s": float(ds["wall_time"][i]),
+            }
+            for i, std in enumerate(ds["terrain_std"].values if "terrain_std" in ds.coords else [])
+        ],
+    }

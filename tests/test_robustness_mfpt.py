@@ -1,0 +1,180 @@
+"""``mlflc robustness``: MFPT on rough ground, from long walks and the metastable chain.
+
+The estimators themselves are tested against closed forms and synthetic chains in
+``tests/test_mfpt.py``; here, the command: what it walks, what it stores, what it refuses.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from conftest import FIG09, VARYING, invoke
+from mlflc.config import load_config
+from mlflc.robustness.terrain import budget_duration
+
+pytestmark = pytest.mark.end_to_end  # simulates whole walks
+
+
+@pytest.mark.parametrize("config, steps", [(FIG09, 37), (VARYING, 25), (VARYING, 3)])
+def test_the_budget_is_half_a_step_past_the_last_planned_touchdown(config, steps):
+    experiment = load_config(config)
+    duration = budget_duration(experiment, steps)
+    # The reference's touchdown times: each segment's steps, the last one going on.
+    times, t = [], 0.0
+    schedule = experiment.gait.schedule
+    while len(times) < steps + 1:
+        period = [s.T_m for s in schedule if s.start <= t + 1e-12][-1]
+        t += period
+        times.append(t)
+    assert times[steps - 1] < duration < times[steps]
+    assert duration - times[steps - 1] == pytest.approx(0.5 * (times[steps] - times[steps - 1]))
+
+
+def test_robustness_writes_a_netcdf_file_and_its_figure(tmp_path):
+    out = tmp_path / "rb"
+    result = invoke(
+        "robustness", FIG09, "--terrain-std", "0,0.03", "--members", "6", "--steps", "30", "--workers", "1",
+        "--out", out, "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    output = json.loads(result.stdout)
+    (report,) = output["designs"]
+    path = report["file"]
+    assert (out / path.split("/")[-1]).exists() and path.endswith(".nc")
+    assert (
+        output["figure"] == path[: -len(".nc")] + ".png"
+        and (out / output["figure"].split("/")[-1]).stat().st_size > 1000
+    )
+    ds = xr.open_dataset(path)
+    assert ds.attrs["kind"] == "mlflc-robustness"
+    assert list(ds["terrain_std"].values) == [0.0, 0.03] and ds["steps"].shape == (2, 6)
+    for i, point in enumerate(report["points"]):
+        assert point["falls"] == int(ds["fell"][i].sum())
+    # On flat ground the Fig. 9 design walks the whole budget every time: a lower bound only,
+    # that of no fall in the steps made (the one-sided Clopper-Pearson bound).
+    flat = report["points"][0]
+    assert flat["falls"] == 0 and not flat["long_walks"]["bounded"] and flat["long_walks"]["value"] is None
+    assert np.all(ds["steps"][0].values == 30)  # the budget
+    made = int(ds["steps"][0].sum())
+    p_high = 1 - 0.05 ** (1 / made)
+    assert flat["long_walks"]["low"] == pytest.approx((1 - p_high) / p_high, rel=1e-9)
+    # On 3 cm terrain walks fail: the estimate is bounded, and the walks are of their own terrain.
+    rough = report["points"][1]
+    assert rough["falls"] > 0 and rough["long_walks"]["bounded"]
+    assert rough["long_walks"]["low"] <= rough["long_walks"]["value"] <= rough["long_walks"]["high"]
+    assert len(set(ds["steps"][1].values.tolist())) > 1
+    # What the long-walk estimate is: steps completed over failures.
+    steps_made, failed = ds["steps"][1].values, ds["fell"][1].values
+    assert rough["long_walks"]["value"] == pytest.approx(steps_made.sum() / failed.sum())
+
+
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--terrain-std", "-0.01"], "--terrain-std: every spread must be a finite number >= 0 m"),
+        (["--terrain-std", "0.02,0.01"], "in increasing order"),
+        (["--terrain-std", "a"], "expected numbers in m"),
+        (["ground.heights=[0.0]"], "ground.heights"),
+        (["ground.terrain_std=-1"], "ground.terrain_std"),
+    ],
+)
+def test_bad_input_is_refused_with_exit_2_and_nothing_written(args, expected, tmp_path):
+    out = tmp_path / "rb"
+    result = invoke("robustness", FIG09, *args, "--out", out, "--steps", "4", "--members", "2")
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output and expected in result.stderr, result.stderr
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_spread_is_refused_when_the_file_gives_heights(tmp_path):
+    config = tmp_path / "stairs.yaml"
+    config.write_text(FIG09.read_text() + "\nground: {heights: [" + ", ".join(["0.01"] * 40) + "]}\n")
+    result = invoke("robustness", config, "--out", tmp_path / "rb")
+    assert result.exit_code == 2, result.output
+    assert "ground.heights: the terrain is drawn here" in result.stderr
+    assert math.isfinite(len(result.stderr))
+    assert not np.any([p.suffix == ".nc" for p in tmp_path.rglob("*")])
+
+
+@pytest.mark.parametrize("crossing", [0.0137, 0.21, 0.4999])
+def test_the_margin_bisection_brackets_where_walking_stops(crossing, monkeypatch):
+    from mlflc.robustness import margins
+
+    errors = []
+
+    def fraction(experiment, executor=None):
+        error = max((v.relative[1] for v in experiment.ensemble.vary.values()), default=0.0)
+        errors.append(error)
+        return 1.0 if error <= crossing else 0.5
+
+    monkeypatch.setattr(margins, "walk_fraction", fraction)
+    (found,) = margins.parameter_margins(load_config(FIG09), ["robot.m2"], members=2, tolerance=0.001)
+    assert found.holds <= crossing < found.fails and found.fails - found.holds <= 0.001
+    assert [e for e, _ in found.probes] == errors and len(errors) <= 12
+
+
+def test_margins_are_stored_with_every_probe(tmp_path):
+    out = tmp_path / "rb"
+    result = invoke(
+        "robustness", FIG09, "--margins", "robot.l1", "--members", "6", "--workers", "1", "--out", out, "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    output = json.loads(result.stdout)
+    (report,) = output["designs"]
+    assert report["points"] == [] and output["figure"] is None
+    (margin,) = report["margins"]
+    ds = xr.open_dataset(report["file"])
+    probes = dict(zip(ds["probe_error"][0].values, ds["probe_walked"][0].values))
+    # What the file says holds and fails is what its ensembles measured.
+    assert probes[margin["holds"]] >= 0.9
+    if margin["fails"] is not None:
+        assert probes[margin["fails"]] < 0.9 and margin["fails"] - margin["holds"] <= 0.01 + 1e-12
+    assert float(ds["margin_holds"][0]) == margin["holds"]
+
+
+@pytest.mark.parametrize(
+    "key, expected",
+    [
+        ("gait.switching", "ensemble.vary.gait.switching: not a number"),
+        ("simulation.initial_offset_deg[0]", "relative to the nominal value, which is 0"),
+        ("robot.m9", "robot.m9"),
+    ],
+)
+def test_a_margin_of_a_key_that_cannot_vary_is_refused(key, expected, tmp_path):
+    result = invoke("robustness", FIG09, "--margins", key, "--out", tmp_path / "rb")
+    assert result.exit_code == 2, result.output
+    assert str(FIG09) in result.stderr and expected in result.stderr, result.stderr
+    assert not (tmp_path / "rb").exists() or not any((tmp_path / "rb").iterdir())
+
+
+def test_several_designs_get_a_file_each_and_one_figure(tmp_path):
+    from mlflc.robustness import store
+
+    out = tmp_path / "rb"
+    result = invoke(
+        "robustness", FIG09, VARYING, "--terrain-std", "0.01,0.02", "--members", "3", "--steps", "6",
+        "--workers", "1", "--out", out, "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    output = json.loads(result.stdout)
+    files = [d["file"] for d in output["designs"]]
+    assert [xr.open_dataset(f).attrs["name"] for f in files] == ["fig09_small_error", "varying_speed"]
+    assert output["figure"].split("/")[-1].startswith("robustness-")
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [*(f.split("/")[-1] for f in files), output["figure"].split("/")[-1]]
+    )
+    # The figure draws each design's estimates where the files have them.
+    fig = store.figure([xr.open_dataset(f) for f in files])
+    for k, f in enumerate(files):
+        ds = xr.open_dataset(f)
+        for name in ("long_walks", "chain"):
+            bounded = ds[f"bounded_{name}"].values.astype(bool)
+            drawn = [line for line in fig.axes[0].lines if line.get_gid() == f"bound-{k}-{name}"]
+            expected = ds[f"mfpt_{name}_low"].values[~bounded]
+            if expected.size:
+                np.testing.assert_allclose(drawn[0].get_ydata(), expected)
+            else:
+                assert not drawn
