@@ -36,7 +36,7 @@ def test_the_budget_is_half_a_step_past_the_last_planned_touchdown(config, steps
 def test_robustness_writes_a_netcdf_file_and_its_figure(tmp_path):
     out = tmp_path / "rb"
     result = invoke(
-        "robustness", FIG09, "--terrain-std", "0,0.03", "--members", "6", "--steps", "30", "--workers", "1",
+        "robustness", FIG09, "--terrain-std", "0,0.04", "--members", "6", "--steps", "30", "--workers", "1",
         "--out", out, "--json",
     )  # fmt: skip
     assert result.exit_code == 0, result.output
@@ -50,7 +50,7 @@ def test_robustness_writes_a_netcdf_file_and_its_figure(tmp_path):
     )
     ds = xr.open_dataset(path)
     assert ds.attrs["kind"] == "mlflc-robustness"
-    assert list(ds["terrain_std"].values) == [0.0, 0.03] and ds["steps"].shape == (2, 6)
+    assert list(ds["terrain_std"].values) == [0.0, 0.04] and ds["steps"].shape == (2, 6)
     for i, point in enumerate(report["points"]):
         assert point["falls"] == int(ds["fell"][i].sum())
     # On flat ground the Fig. 9 design walks the whole budget every time: a lower bound only,
@@ -61,7 +61,8 @@ def test_robustness_writes_a_netcdf_file_and_its_figure(tmp_path):
     made = int(ds["steps"][0].sum())
     p_high = 1 - 0.05 ** (1 / made)
     assert flat["long_walks"]["low"] == pytest.approx((1 - p_high) / p_high, rel=1e-9)
-    # On 3 cm terrain walks fail: the estimate is bounded, and the walks are of their own terrain.
+    # On 4 cm terrain (an MFPT of about 13 steps) walks fail: the estimate is bounded, and each
+    # walk is on a terrain of its own.
     rough = report["points"][1]
     assert rough["falls"] > 0 and rough["long_walks"]["bounded"]
     assert rough["long_walks"]["low"] <= rough["long_walks"]["value"] <= rough["long_walks"]["high"]
