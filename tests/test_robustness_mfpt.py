@@ -13,7 +13,8 @@ import xarray as xr
 
 from conftest import FIG09, VARYING, invoke
 from mlflc.config import load_config
-from mlflc.robustness.terrain import budget_duration
+from mlflc.ensemble import member_offsets, member_variants
+from mlflc.robustness.walks import budget_duration
 
 pytestmark = pytest.mark.end_to_end  # simulates whole walks
 
@@ -75,7 +76,7 @@ def test_robustness_writes_a_netcdf_file_and_its_figure(tmp_path):
 @pytest.mark.parametrize(
     "args, expected",
     [
-        (["--terrain-std", "-0.01"], "--terrain-std: every spread must be a finite number >= 0 m"),
+        (["--terrain-std", "-0.01"], "--terrain-std: every size must be a finite number >= 0 m"),
         (["--terrain-std", "0.02,0.01"], "in increasing order"),
         (["--terrain-std", "a"], "expected numbers in m"),
         (["ground.heights=[0.0]"], "ground.heights"),
@@ -179,3 +180,88 @@ def test_several_designs_get_a_file_each_and_one_figure(tmp_path):
                 np.testing.assert_allclose(drawn[0].get_ydata(), expected)
             else:
                 assert not drawn
+
+
+def random_pushes_experiment(*overrides: str, **pushes):
+    from mlflc.config import experiment_from_data
+
+    experiment = load_config(FIG09, ["simulation.record_every=1", *overrides])
+    data = experiment.as_written()
+    data["disturbances"] = [{"type": "random_pushes", **pushes}]
+    return experiment_from_data(data, "random pushes", "random_pushes")
+
+
+def test_random_pushes_are_the_pushes_they_draw():
+    # The kernel finds the acting random push by bisection; the same pushes given one by one
+    # take the loop over every push: the walks are the same to the bit.
+    from mlflc import simulate
+    from mlflc.config import experiment_from_data
+    from mlflc.simulation import random_pushes
+
+    train = random_pushes_experiment("simulation.duration=4", impulse_std=150.0, interval=0.7, duration=0.1, seed=3)
+    rows = random_pushes(train.disturbances[0], 4.0)
+    data = train.as_written()
+    data["disturbances"] = [{"type": "push", "start": r[0], "duration": r[1], "force": r[2]} for r in rows.tolist()]
+    explicit = experiment_from_data(data, "pushes", "pushes")
+    ours, theirs = simulate(train), simulate(explicit)
+    for name in ("q", "qd", "torque"):
+        np.testing.assert_array_equal(ours.series[name], theirs.series[name], err_msg=name)
+    assert not np.array_equal(
+        ours.series["q"],
+        simulate(load_config(FIG09, ["simulation.duration=4", "simulation.record_every=1"])).series["q"],
+    )
+
+
+def test_random_pushes_come_one_in_each_interval_with_their_spread():
+    from mlflc.simulation import random_pushes
+
+    experiment = random_pushes_experiment(impulse_std=20.0, interval=0.4, duration=0.1, seed=5)
+    rows = random_pushes(experiment.disturbances[0], 2000.0)
+    slot = np.floor(rows[:, 0] / 0.4)
+    np.testing.assert_array_equal(slot, np.arange(len(rows)))
+    assert np.all(rows[:, 0] + rows[:, 1] <= 0.4 * (slot + 1) + 1e-12)
+    impulses = rows[:, 2] * rows[:, 1]
+    assert len(rows) == 5000 and abs(np.std(impulses) / 20.0 - 1) < 0.05 and abs(np.mean(impulses)) < 1.0
+    np.testing.assert_array_equal(rows, random_pushes(experiment.disturbances[0], 2000.0))
+    members = random_pushes_experiment("ensemble.members=3", impulse_std=20.0, seed=5)
+    seeds = [dict(v.changes)["disturbances[0].seed"] for v in member_variants(members, *member_offsets(members))]
+    assert seeds == [6, 7]
+
+
+def test_robustness_over_push_sizes(tmp_path):
+    out = tmp_path / "rb"
+    result = invoke(
+        "robustness", FIG09, "--push", "0,600", "--members", "6", "--steps", "20", "--workers", "1",
+        "--out", out, "--json",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    (report,) = json.loads(result.stdout)["designs"]
+    ds = xr.open_dataset(report["file"])
+    assert ds.attrs["axis"] == "push_impulse_std" and ds["push_impulse_std"].attrs["units"] == "N*s"
+    still, pushed = report["points"]
+    assert still["falls"] == 0 and not still["long_walks"]["bounded"]
+    # Pushes of 600 N*s spread: the design survives about 250 N*s (docs/stability.md).
+    assert pushed["falls"] == 6 and pushed["long_walks"]["bounded"]
+
+
+@pytest.mark.parametrize(
+    "disturbances, expected",
+    [
+        ([{"type": "random_pushes", "impulse_std": 10, "interval": 0.1, "duration": 0.1}], "disturbances[0].duration"),
+        ([{"type": "random_pushes", "impulse_std": -1}], "disturbances[0].impulse_std"),
+        (
+            [{"type": "random_pushes", "impulse_std": 1}, {"type": "random_pushes", "impulse_std": 2}],
+            "one random_pushes",
+        ),
+    ],
+)
+def test_bad_random_pushes_are_refused(disturbances, expected, tmp_path):
+    config = tmp_path / "pushed.yaml"
+    config.write_text(FIG09.read_text() + "\ndisturbances: " + json.dumps(disturbances) + "\n")
+    result = invoke("validate", config)
+    assert result.exit_code == 2 and expected in result.stderr, result.stderr
+
+
+def test_terrain_and_pushes_at_once_are_refused(tmp_path):
+    result = invoke("robustness", FIG09, "--terrain-std", "0.01", "--push", "10", "--out", tmp_path / "rb")
+    assert result.exit_code == 2 and "give --terrain-std or --push, not both" in result.stderr

@@ -6,9 +6,10 @@ seed: S}`` (or ``mlflc run --members N``) runs it N times: member 0 is the exper
 written (its series are the ones stored), members 1 … N−1 add to its initial offsets Gaussian
 perturbations of the given standard deviations, drawn from ``numpy.random.default_rng(S)``
 member after member (angles, then rates). A member's sensor noise, if any, uses seed
-``robot.sensors.seed + m``. Members 1 … N−1 are variants of member 0 (:mod:`mlflc.batch.variants`):
-they run on the executor given (a local process pool or a Dask cluster) while member 0 runs
-here, or here after it; metrics and touchdown rows only.
+``robot.sensors.seed + m``; its drawn terrain ``ground.terrain_seed + m`` and its random pushes
+their ``seed + m``: each member meets a world of its own. Members 1 … N−1 are variants of
+member 0 (:mod:`mlflc.batch.variants`): they run on the executor given (a local process pool
+or a Dask cluster) while member 0 runs here, or here after it; metrics and touchdown rows only.
 
 ``ensemble.vary`` draws, for members 1 … N−1, any numeric config key from a distribution
 (:class:`mlflc.config.Variation`: normal, log-normal or uniform, absolute or relative to the
@@ -165,20 +166,24 @@ def member_variants(experiment, angles: np.ndarray, rates: np.ndarray, draws: di
     Returns
     -------
     list of mlflc.batch.variants.Variant
-        Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``, and on
-        drawn terrain it walks its own, of seed ``ground.terrain_seed + m``.
+        Member m's at index m − 1; member m's sensors use seed ``robot.sensors.seed + m``, on
+        drawn terrain it walks its own, of seed ``ground.terrain_seed + m``, and its random
+        pushes are those of seed ``seed + m``.
     """
     from .batch.variants import Variant
 
     draws = draws or {}
-    terrain = experiment.ground.terrain_std > 0
+    own_seeds = [("ground.terrain_seed", experiment.ground.terrain_seed)] if experiment.ground.terrain_std > 0 else []
+    own_seeds += [
+        (f"disturbances[{i}].seed", d.seed) for i, d in enumerate(experiment.disturbances) if d.type == "random_pushes"
+    ]
     return [
         Variant(
             changes=(
                 ("simulation.initial_offset_deg", [float(v) for v in angles[m]]),
                 ("simulation.initial_rate_offset_deg_s", [float(v) for v in rates[m]]),
                 ("robot.sensors.seed", int(experiment.robot.sensors.seed + m) % (2**63)),
-                *((("ground.terrain_seed", int(experiment.ground.terrain_seed + m) % (2**63)),) if terrain else ()),
+                *((key, int(seed + m) % (2**63)) for key, seed in own_seeds),
                 *((key, values[m].item()) for key, values in draws.items()),
             ),
             label=f"member {m}",

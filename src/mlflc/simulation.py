@@ -71,8 +71,8 @@ class KernelInputs:
     options : KernelOptions
     y0 : ndarray, shape (6,)
         Initial state (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3), rad and rad/s.
-    disturbances : tuple of 3 ndarray
-        Touchdown forces, torque pulses, pushes (:func:`mlflc.integration.add_disturbance_forces`).
+    disturbances : tuple of 4 ndarray
+        Touchdown forces, torque pulses, pushes, random pushes (:func:`mlflc.integration.add_disturbance_forces`).
     heights : ndarray, shape (k,)
         Each touchdown point's height above the slope's line, m; empty on even ground (:func:`ground_heights`).
     seed : int
@@ -160,6 +160,27 @@ def ground_heights(experiment) -> np.ndarray:
     return ground.terrain_std * np.random.default_rng(ground.terrain_seed).standard_normal(count)
 
 
+def random_pushes(disturbance, duration: float) -> np.ndarray:
+    """A ``random_pushes`` disturbance's pushes over ``duration`` s: rows [start s, duration s, force N].
+
+    Push k in [k·interval, (k + 1)·interval), its start drawn uniformly so that it ends in
+    it, its impulse normal (``impulse_std``, N·s), from ``numpy.random.default_rng(seed)``:
+    the starts of all, then the impulses.
+
+    Parameters
+    ----------
+    disturbance : mlflc.config.sections.RandomPushes
+    duration : float
+        The run's duration, s.
+    """
+    count = math.ceil(duration / disturbance.interval)
+    rng = np.random.default_rng(disturbance.seed)
+    slack = disturbance.interval - disturbance.duration
+    starts = disturbance.interval * np.arange(count) + slack * rng.random(count)
+    forces = disturbance.impulse_std * rng.standard_normal(count) / disturbance.duration
+    return np.column_stack([starts, np.full(count, disturbance.duration), forces])
+
+
 def kernel_inputs(experiment, like=None) -> KernelInputs:
     """Translate a validated experiment into the kernel's arrays.
 
@@ -191,7 +212,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
         ]
     )
     g = experiment.robot.g
-    touchdown, pulses, pushes = [], [], []
+    touchdown, pulses, pushes, train = [], [], [], np.zeros((0, 3))
     for d in experiment.disturbances:
         if d.type == "touchdown_force":
             direction = np.array(d.direction if d.direction is not None else [0.0, 1.0], dtype=float)
@@ -201,6 +222,8 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
             pulses.append([MOTORS.index(d.joint), d.start, d.duration, d.torque])
         elif d.type == "push":
             pushes.append([d.start, d.duration, d.force])
+        elif d.type == "random_pushes":
+            train = random_pushes(d, float(sim.duration))
     return KernelInputs(
         plant=plant,
         **controller,
@@ -238,6 +261,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
             np.array(touchdown, dtype=float).reshape(-1, 3),
             np.array(pulses, dtype=float).reshape(-1, 4),
             np.array(pushes, dtype=float).reshape(-1, 3),
+            train,
         ),
         heights=heights,
     )

@@ -37,23 +37,27 @@ stdout: the file written (--json: the numbers as JSON); progress and the summary
 """
 
 
-def parse_spreads(text: str) -> list[float]:
-    """``--terrain-std``: comma-separated spreads, m, each finite and ≥ 0, in increasing order.
+def parse_sizes(text: str, option: str, units: str) -> list[float]:
+    """A sizes option (``--terrain-std``, ``--push``): comma-separated numbers, each finite and ≥ 0, increasing.
 
     Parameters
     ----------
     text : str
+    option, units : str
+        The option and its units, for the messages.
     """
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise UserError(f"robustness: --terrain-std: expected numbers in m separated by commas, got {text!r}") from None
+        raise UserError(
+            f"robustness: {option}: expected numbers in {units} separated by commas, got {text!r}"
+        ) from None
     if not values:
-        raise UserError("robustness: --terrain-std: give at least one spread, m")
+        raise UserError(f"robustness: {option}: give at least one size, {units}")
     if any(not (v >= 0 and v < float("inf")) for v in values):
-        raise UserError(f"robustness: --terrain-std: every spread must be a finite number >= 0 m, got {text!r}")
+        raise UserError(f"robustness: {option}: every size must be a finite number >= 0 {units}, got {text!r}")
     if values != sorted(set(values)):
-        raise UserError(f"robustness: --terrain-std: give each spread once, in increasing order, got {text!r}")
+        raise UserError(f"robustness: {option}: give each size once, in increasing order, got {text!r}")
     return values
 
 
@@ -68,6 +72,12 @@ def robustness_command(
         "--terrain-std",
         metavar="M,M,...",
         help=f"Spreads of the touchdown points' heights, m (default {TERRAIN_STDS}, none with --margins alone).",
+    ),
+    push: str | None = typer.Option(
+        None,
+        "--push",
+        metavar="NS,NS,...",
+        help="Instead of terrain: std of random pushes' impulses at the hip, one per step, N·s.",
     ),
     margins: str | None = typer.Option(
         None, "--margins", metavar="KEY,KEY,...", help="Numeric config keys whose relative-error margins to find."
@@ -96,12 +106,13 @@ def robustness_command(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the numbers as one JSON object on stdout."),
 ):
-    """Estimate the mean first-passage time (steps before a fall) on rough ground, and parameter margins.
+    """Estimate the mean first-passage time (steps before a failure) on rough ground or under pushes, and margins.
 
-    For each terrain spread, --members walks on terrain of their own (from perturbed starts) of at most
-    --steps steps give two estimates: from the long walks (censored at the budget), and from the
-    metastable chain on a mesh of the states they visited (Byl & Tedrake 2009). Where no walk fell, both
-    are lower bounds. With --margins: for each key, the largest relative error (members drawing it
+    For each terrain spread (or, with --push, each spread of random pushes' impulses), --members walks
+    on a world of their own (from perturbed starts) of at most --steps steps give two estimates: from
+    the long walks (censored at the budget), and from the metastable chain on a mesh of the states they
+    visited (Byl & Tedrake 2009). A walk fails when it falls, diverges or stops stepping. Where no walk
+    failed, both are lower bounds. With --margins: for each key, the largest relative error (members drawing it
     uniformly within ±error) at which --threshold of the walks still walk, by bisection. Writes
     OUT/<name>-robustness-<UTC>.nc (netCDF-4) per design and, with spreads, the figure of all of them
     (.png: beside the file for one design, OUT/robustness-<UTC>.png for several).
@@ -109,7 +120,7 @@ def robustness_command(
     from ..config import ConfigError
     from ..robustness import store
     from ..robustness.margins import parameter_margins, with_spread
-    from ..robustness.terrain import describe, terrain_mfpt
+    from ..robustness.walks import PUSH, TERRAIN, describe, mfpt_over
     from ..storage import OutputError, check_output_folder, storage_reason, utc_now, utc_stamp
     from .run import experiments_from_items
 
@@ -123,7 +134,15 @@ def robustness_command(
         for source, experiment in loaded:
             if experiment.ground.heights is not None:
                 raise UserError(f"robustness: {source}: ground.heights: the terrain is drawn here; remove the list")
-        spreads = [] if terrain_std is None and margins is not None else parse_spreads(terrain_std or TERRAIN_STDS)
+        if terrain_std is not None and push is not None:
+            raise UserError("robustness: give --terrain-std or --push, not both")
+        axis = PUSH if push is not None else TERRAIN
+        if push is not None:
+            sizes = parse_sizes(push, "--push", "N*s")
+        elif terrain_std is None and margins is not None:
+            sizes = []
+        else:
+            sizes = parse_sizes(terrain_std or TERRAIN_STDS, "--terrain-std", "m")
         keys = [k.strip() for k in (margins or "").split(",") if k.strip()]
         if margins is not None and not keys:
             raise UserError("robustness: --margins: give one or more config keys, e.g. robot.m2,robot.l1")
@@ -141,7 +160,7 @@ def robustness_command(
         for source, experiment in loaded:
             tell = lambda text, name=experiment.name: say(f"{name}: {text}")  # noqa: E731
             try:
-                points = terrain_mfpt(experiment, spreads, members, steps, seed=seed, executor=executor, progress=tell)
+                points = mfpt_over(experiment, axis, sizes, members, steps, seed, executor, tell)
                 found = parameter_margins(
                     experiment, keys, threshold, members, max_error, seed=seed, executor=executor, progress=tell,
                     source=f"{source} (--margins)",
@@ -149,14 +168,14 @@ def robustness_command(
             except ConfigError as exc:
                 fail(f"robustness: {source}: {exc}", ExitCode.INVALID)
             analyses.append((experiment, points, found))
-    datasets = [store.dataset(p, f, e, members, steps, seed, started) for e, p, f in analyses]
+    datasets = [store.dataset(p, f, e, members, steps, seed, started, axis) for e, p, f in analyses]
     written: list[Path] = []
     try:
         try:
             for (experiment, _, _), ds in zip(analyses, datasets):
                 written.append(store.write_robustness(ds, out, experiment.name, started))
             figure = None
-            if spreads:
+            if sizes:
                 stem = written[0].stem if len(written) == 1 else f"robustness-{utc_stamp(started)}"
                 figure = store.save_figure(datasets, store.free_path(out, stem, ".png"))
         except BaseException:
@@ -173,7 +192,7 @@ def robustness_command(
     for experiment, points, found in analyses:
         for p in points:
             say(
-                f"{experiment.name}: terrain std {1000 * p.terrain_std:g} mm: MFPT {describe(p.long_walks)} "
+                f"{experiment.name}: {axis.plot_label} {axis.plot_scale * p.size:g}: MFPT {describe(p.long_walks)} "
                 f"(long walks), {describe(p.chain)} (chain)"
             )
         for m in found:

@@ -61,6 +61,13 @@ class Experiment(Section):
         return self
 
     @model_validator(mode="after")
+    def _one_train_of_random_pushes(self):
+        trains = [i for i, d in enumerate(self.disturbances) if d.type == "random_pushes"]
+        if len(trains) > 1:
+            raise FieldError(f"disturbances[{trains[1]}]", "one random_pushes at most (give its impulse_std)")
+        return self
+
+    @model_validator(mode="after")
     def _heights_last_the_walk(self):
         heights = self.ground.heights
         if heights is not None and len(heights) < self.planned_touchdowns:

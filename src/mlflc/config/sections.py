@@ -541,6 +541,27 @@ class Push(Section):
     force: Finite = Field(description="N, positive forward")
 
 
+class RandomPushes(Section):
+    """A push at the hip at a random time in every ``interval``, of a random impulse (N·s, + forward).
+
+    Push k starts at k·interval plus a uniform draw within the interval (so that it ends
+    inside it), lasts ``duration`` s, and its impulse is normal of spread ``impulse_std``
+    (``numpy.random.default_rng(seed)``; member m of an ensemble: ``seed + m``).
+    """
+
+    type: Literal["random_pushes"] = Field(description="the kind of disturbance")
+    impulse_std: NonNegativeFinite = Field(description="N·s, std of each push's impulse")
+    interval: PositiveFinite = Field(1.0, description="s; one push in each")
+    duration: PositiveFinite = Field(0.1, description="s; shorter than interval")
+    seed: Integer = Field(0, ge=0, lt=2**63, description="seed of the times and impulses")
+
+    @model_validator(mode="after")
+    def _inside_the_interval(self):
+        if not self.duration < self.interval:
+            raise FieldError("duration", f"{self.duration:g} s must be shorter than interval ({self.interval:g} s)")
+        return self
+
+
 class Payload(Section):
     """Extra torso mass the controller was not designed for, at ``position`` m from the hip."""
 
@@ -549,5 +570,5 @@ class Payload(Section):
     position: NonNegativeFinite | None = Field(None, description="m from the hip along the torso; default its CoM")
 
 
-Disturbance = Annotated[TouchdownForce | TorquePulse | Push | Payload, Field(discriminator="type")]
-DISTURBANCE_TYPES = ("touchdown_force", "torque_pulse", "push", "payload")
+Disturbance = Annotated[TouchdownForce | TorquePulse | Push | RandomPushes | Payload, Field(discriminator="type")]
+DISTURBANCE_TYPES = ("touchdown_force", "torque_pulse", "push", "random_pushes", "payload")

@@ -1,19 +1,20 @@
-"""The robustness file and figure: MFPT against terrain spread and parameter margins, one netCDF-4 file each time.
+"""The robustness file and figure: MFPT against a disturbance's size and parameter margins, a netCDF-4 file each.
 
 ``<out>/<name>-robustness-<UTC time>.nc`` (``-k`` added where taken), written under a temporary
 name and renamed when complete, never replacing a file; ``xarray.open_dataset(path)`` reads it::
 
     attrs: kind = "mlflc-robustness", name, mlflc_version, created_utc, config_yaml, members,
-           budget_steps, level, seed, estimates (what each estimate is)
-    /terrain_std (terrain_std) m;  /member (member)
-    /mfpt_{long_walks,chain}{,_low,_high} (terrain_std) steps completed before the fall
-    /bounded_{long_walks,chain} (terrain_std) int8: 0 where the figure is a lower bound only
-    /chain_eigenvalue{,_low,_high}, /chain_cells, /falls, /wall_time (terrain_std)
-    /steps (terrain_std, member) steps each walk completed;  /fell, /stalled (terrain_std, member) int8
+           budget_steps, level, seed, estimates (what each estimate is), margin_threshold,
+           axis (SIZE's name), plot_scale, plot_label
+    /SIZE (SIZE): terrain_std, m, or push_impulse_std, N*s;  /member (member)
+    /mfpt_{long_walks,chain}{,_low,_high} (SIZE) steps completed before the failure
+    /bounded_{long_walks,chain} (SIZE) int8: 0 where the figure is a lower bound only
+    /chain_eigenvalue{,_low,_high}, /chain_cells, /falls, /wall_time (SIZE)
+    /steps (SIZE, member) steps each walk completed;  /fell, /stalled (SIZE, member) int8
     /parameter (parameter) the keys of the margins;  /margin_holds, /margin_fails (parameter) 1
     /probe_error, /probe_walked (parameter, probe) each ensemble of the bisection, NaN-padded
 
-The terrain variables are there when spreads were walked, the margins' when keys were given.
+The MFPT's variables are there when sizes were walked, the margins' when keys were given.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..stability.intervals import CONFIDENCE
 from ..storage import atomic_write, utc_stamp
 from .margins import Margin
 from .mfpt import MFPTEstimate
-from .terrain import TerrainPoint
+from .walks import Axis, MFPTPoint
 
 KIND = "mlflc-robustness"
 #: What each estimate is, stored in the file.
@@ -41,14 +42,21 @@ STEPS_UNITS = "steps completed before the fall"
 
 
 def dataset(
-    points: list[TerrainPoint], margins: list[Margin], experiment, members: int, steps: int, seed: int, created
+    points: list[MFPTPoint],
+    margins: list[Margin],
+    experiment,
+    members: int,
+    steps: int,
+    seed: int,
+    created,
+    axis: Axis,
 ):
     """The analysis as an :class:`xarray.Dataset` (module docstring).
 
     Parameters
     ----------
-    points : list of TerrainPoint
-        The terrain spreads walked (may be empty).
+    points : list of MFPTPoint
+        The sizes walked (may be empty).
     margins : list of Margin
         The parameters' margins (may be empty).
     experiment : mlflc.config.Experiment
@@ -63,7 +71,7 @@ def dataset(
         figures: list[MFPTEstimate] = [of(p) for p in points]
         out = {
             f"mfpt_{name}{suffix}": (
-                "terrain_std",
+                axis.name,
                 np.array([getattr(e, field) for e in figures], dtype=float),
                 {"units": STEPS_UNITS, "long_name": f"MFPT ({name}){label}"},
             )
@@ -74,7 +82,7 @@ def dataset(
             )
         }
         out[f"bounded_{name}"] = (
-            "terrain_std",
+            axis.name,
             np.array([e.bounded for e in figures], dtype=np.int8),
             {"units": "1", "long_name": f"1 where the {name} MFPT is bounded above (else a lower bound)"},
         )
@@ -88,39 +96,39 @@ def dataset(
             **estimates("chain", lambda p: p.chain),
             **{
                 f"chain_eigenvalue{suffix}": (
-                    "terrain_std",
+                    axis.name,
                     np.array([getattr(p.chain, f"eigenvalue{suffix}") for p in points], dtype=float),
                     {"units": "1", "long_name": "largest eigenvalue of the chain's transient block" + label},
                 )
                 for suffix, label in (("", ""), ("_low", ", interval low"), ("_high", ", interval high"))
             },
             "chain_cells": (
-                "terrain_std",
+                axis.name,
                 np.array([p.cells for p in points]),
                 {"units": "1", "long_name": "mesh cells"},
             ),
             "falls": (
-                "terrain_std",
+                axis.name,
                 np.array([int(p.fell.sum()) for p in points]),
                 {"units": "1", "long_name": "walks that failed: fell, diverged or stalled"},
             ),
             "wall_time": (
-                "terrain_std",
+                axis.name,
                 np.array([p.wall_time for p in points]),
                 {"units": "s", "long_name": "wall time"},
             ),
             "steps": (
-                ("terrain_std", "member"),
+                (axis.name, "member"),
                 np.array([p.steps for p in points]),
                 {"units": "1", "long_name": "steps each walk completed"},
             ),
             "fell": (
-                ("terrain_std", "member"),
+                (axis.name, "member"),
                 np.array([p.fell for p in points], dtype=np.int8),
                 {"units": "1", "long_name": "1 where the walk failed before the budget: fell, diverged or stalled"},
             ),
             "stalled": (
-                ("terrain_std", "member"),
+                (axis.name, "member"),
                 np.array([p.stalled for p in points], dtype=np.int8),
                 {"units": "1", "long_name": "1 where the walk stopped stepping (counted as a failure)"},
             ),
@@ -130,10 +138,10 @@ def dataset(
         {}
         if not points
         else {
-            "terrain_std": (
-                "terrain_std",
-                np.array([p.terrain_std for p in points]),
-                {"units": "m", "long_name": "std of the touchdown points' heights"},
+            axis.name: (
+                axis.name,
+                np.array([p.size for p in points]),
+                {"units": axis.units, "long_name": axis.long_name},
             ),
             "member": ("member", np.arange(members), {"units": "1", "long_name": "walk"}),
         }
@@ -178,6 +186,9 @@ def dataset(
         "level": points[0].long_walks.level if points else CONFIDENCE,
         "seed": seed,
         "estimates": ESTIMATES,
+        "axis": axis.name,
+        "plot_scale": axis.plot_scale,
+        "plot_label": axis.plot_label,
         "margin_threshold": margins[0].threshold if margins else np.nan,
     }
     return xr.Dataset(data, coords=coords, attrs=attrs)
@@ -219,7 +230,7 @@ def write_robustness(ds, out_dir, name: str, created) -> Path:
 
 
 def figure(datasets):
-    """MFPT against terrain spread, one colour per design: long walks solid, the chain dashed.
+    """MFPT against the disturbance's size, one colour per design: long walks solid, the chain dashed.
 
     Each estimate with its interval; where no walk failed, its lower bound as a triangle.
 
@@ -238,11 +249,11 @@ def figure(datasets):
     ax = fig.subplots()
     for k, ds in enumerate(datasets):
         color = f"C{k % 10}"
-        std_mm = 1000 * ds["terrain_std"].values
+        sizes = float(ds.attrs["plot_scale"]) * ds[ds.attrs["axis"]].values
         for name, marker, style, offset in (("long_walks", "o", "-", -0.015), ("chain", "s", "--", 0.015)):
             value, low, high = (ds[f"mfpt_{name}{s}"].values for s in ("", "_low", "_high"))
             bounded = ds[f"bounded_{name}"].values.astype(bool)
-            x = std_mm + offset * max(float(std_mm.max()), 1.0)
+            x = sizes + offset * max(float(sizes.max()), 1.0)
             label = f"{ds.attrs.get('name', '?')}, " + {"long_walks": "long walks", "chain": "chain"}[name]
             ax.errorbar(
                 x[bounded],
@@ -258,7 +269,7 @@ def figure(datasets):
             if (~bounded).any():
                 ax.plot(x[~bounded], low[~bounded], marker="^", linestyle="none", color=color, gid=f"bound-{k}-{name}")
     ax.set_yscale("log")
-    ax.set_xlabel("terrain std (mm)")
+    ax.set_xlabel(datasets[0].attrs["plot_label"] if datasets else "")
     ax.set_ylabel("MFPT (steps before a failure)")
     budgets = sorted({(int(ds.attrs["members"]), int(ds.attrs["budget_steps"])) for ds in datasets})
     walks = ", ".join(f"{m} walks of up to {n} steps" for m, n in budgets)
@@ -304,6 +315,8 @@ def as_json(ds) -> dict:
         "budget_steps": int(ds.attrs["budget_steps"]),
         "level": float(ds.attrs["level"]),
         "units": STEPS_UNITS,
+        "axis": ds.attrs["axis"],
+        "axis_units": ds[ds.attrs["axis"]].attrs["units"] if ds.attrs["axis"] in ds.coords else None,
         "margins": [
             {
                 "key": str(key),
@@ -315,12 +328,12 @@ def as_json(ds) -> dict:
         ],
         "points": [
             {
-                "terrain_std_m": float(std),
+                "size": float(size),
                 "falls": int(ds["falls"][i]),
                 "long_walks": estimate(i, "long_walks"),
                 "chain": estimate(i, "chain"),
                 "wall_time_s": float(ds["wall_time"][i]),
             }
-            for i, std in enumerate(ds["terrain_std"].values if "terrain_std" in ds.coords else [])
+            for i, size in enumerate(ds[ds.attrs["axis"]].values if ds.attrs["axis"] in ds.coords else [])
         ],
     }

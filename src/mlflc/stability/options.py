@@ -322,7 +322,7 @@ def check_experiment(experiment, source: str) -> None:
     Raises
     ------
     StabilityError
-        Several schedule segments, uneven ground, or a push or torque pulse (disturbances at a fixed time).
+        Several schedule segments, uneven ground, or pushes or torque pulses (at fixed or random times).
     """
     segments = len(experiment.gait.schedule)
     if segments != 1:
@@ -338,8 +338,8 @@ def check_experiment(experiment, source: str) -> None:
             "ground (a slope is allowed)"
         )
     for i, d in enumerate(experiment.disturbances):
-        if d.type in ("push", "torque_pulse"):
+        if d.type in ("push", "torque_pulse", "random_pushes"):
             raise StabilityError(
-                f"{source}: disturbances[{i}]: a {d.type} at a fixed time makes the gait non-periodic; "
+                f"{source}: disturbances[{i}]: a {d.type} at fixed or random times makes the gait non-periodic; "
                 "remove it (push recovery is --push)"
             )

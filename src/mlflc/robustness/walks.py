@@ -1,19 +1,20 @@
-"""The mean first-passage time of a design over a range of terrain roughness (``mlflc robustness``).
+"""The mean first-passage time of a design over the size of a disturbance (``mlflc robustness``).
 
-For each terrain spread σ the experiment walks ``members`` times on its own drawn terrain
-(``ground.terrain_std`` = σ, member m on ``terrain_seed + m``, a perturbed start as in any
-ensemble) for at most ``steps`` steps. Two estimates of the MFPT come from those walks
-(:mod:`mlflc.robustness.mfpt`, steps completed before the fall):
+For each size (a terrain spread σ, or the spread of random pushes' impulses) the experiment
+walks ``members`` times, each walk meeting a world of its own (drawn terrain of seed
+``terrain_seed + m``, pushes of seed ``seed + m``) from a perturbed start as in any ensemble,
+for at most ``steps`` steps. Two estimates of the MFPT come from those walks
+(:mod:`mlflc.robustness.mfpt`, steps completed before the failure):
 
-- *long walks*: the censored geometric estimate from the steps each walk made and whether it fell
-  (or stalled: stopped stepping, :data:`STALL_PERIODS`);
+- *long walks*: the censored geometric estimate from the steps each walk made and whether it
+  failed: fell, diverged or stalled (stopped stepping, :data:`STALL_PERIODS`);
 - *chain*: Byl & Tedrake's metastable chain, on a mesh of the states the walks visited (the
   post-touchdown state and the height of the touchdown point, standardised, k-means cells),
-  with the transitions the walks made between cells and into the fall. It extrapolates past
-  the budget from per-cell fall rates; it is built from the same walks, not from a sampling of
-  the whole mesh, so cells the walks never reached are not in it.
+  with the transitions the walks made between cells and into the failure. It extrapolates past
+  the budget from per-cell failure rates; it is built from the same walks, not from a sampling
+  of the whole mesh, so cells the walks never reached are not in it.
 
-Where no walk fell, both are lower bounds only (``bounded`` False).
+Where no walk failed, both are lower bounds only (``bounded`` False).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
+from ..stability.intervals import CONFIDENCE
 from ..status import RunStatus
 from .mfpt import MFPTEstimate, chain_estimate, long_walk_estimate, transition_counts
 
@@ -59,14 +61,45 @@ def budget_duration(experiment, steps: int) -> float:
     raise AssertionError("the last segment goes on for ever")  # pragma: no cover
 
 
-@dataclass
-class TerrainPoint:
-    """The walks on one terrain spread and their MFPT estimates.
+@dataclass(frozen=True)
+class Axis:
+    """A disturbance whose size the MFPT is measured over.
 
     Attributes
     ----------
-    terrain_std : float
-        The spread of the touchdown points' heights, m.
+    name, units, long_name : str
+        Its coordinate in the file.
+    plot_scale : float
+        Its figure's unit per file unit.
+    plot_label : str
+        Its figure's axis label.
+    """
+
+    name: str
+    units: str
+    long_name: str
+    plot_scale: float
+    plot_label: str
+
+
+#: Uneven ground: ``ground.terrain_std``, m.
+TERRAIN = Axis("terrain_std", "m", "std of the touchdown points' heights", 1000.0, "terrain std (mm)")
+#: Random pushes at the hip, one in each reference step of the first segment: their impulses' std, N·s.
+PUSH = Axis(
+    "push_impulse_std", "N*s", "std of the random pushes' impulses, one per step", 1.0, "push impulse std (N·s)"
+)
+#: Duration of each random push, s (at most half a step).
+PUSH_DURATION = 0.1
+
+
+@dataclass
+class MFPTPoint:
+    """The walks at one size of the disturbance and their MFPT estimates.
+
+    Attributes
+    ----------
+    size : float
+        The disturbance's size, in its axis' units.
     steps : ndarray of int, shape (members,)
         Steps each walk completed.
     fell : ndarray of bool, shape (members,)
@@ -81,7 +114,7 @@ class TerrainPoint:
         Seconds the walks took.
     """
 
-    terrain_std: float
+    size: float
     steps: np.ndarray
     fell: np.ndarray
     stalled: np.ndarray
@@ -127,8 +160,9 @@ def chain_from_walks(states: list[np.ndarray], fell: np.ndarray, seed: int) -> t
         Mesh cells.
     """
     visited = np.concatenate([s for s in states if len(s)]) if any(len(s) for s in states) else np.zeros((0, 7))
-    if len(visited) < 2:
-        raise ValueError("the walks made fewer than two steps: there is no chain to estimate")
+    if len(visited) < 2:  # no walk made two steps: there is no chain to estimate
+        nothing = math.nan
+        return MFPTEstimate(nothing, nothing, nothing, CONFIDENCE, "chain", False, int(fell.sum()), 0), 0
     spread = visited.std(axis=0)
     scale = np.where(spread > 0, spread, 1.0)
     cells = int(min(MAX_CELLS, max(1, len(visited) // STATES_PER_CELL)))
@@ -147,30 +181,74 @@ def chain_from_walks(states: list[np.ndarray], fell: np.ndarray, seed: int) -> t
     return chain_estimate(counts, seed=seed), cells
 
 
-def terrain_mfpt(experiment, terrain_stds, members: int, steps: int, seed: int = 0, executor=None, progress=None):
-    """Walk the experiment on each terrain spread and estimate its MFPT (module docstring).
+def with_size(experiment, axis: Axis, size: float, members: int, steps: int, seed: int):
+    """The experiment as the ensemble of long walks at one size of the disturbance.
 
     Parameters
     ----------
     experiment : mlflc.config.Experiment
-        The design; its ``ground.slope_deg`` is kept, its terrain is replaced.
-    terrain_stds : sequence of float
-        Spreads of the touchdown points' heights, m.
+    axis : Axis
+        :data:`TERRAIN` (the ground's drawn terrain replaced) or :data:`PUSH` (any random pushes
+        replaced by one per reference step of the first segment, of :data:`PUSH_DURATION`).
+    size : float
+        In the axis' units.
+    members, steps, seed : int
+        Walks, the budget in steps, the seed of the starts, the terrains or pushes.
+    """
+    from ..config import experiment_from_data, parse_key, set_path
+
+    data = experiment.as_written()
+    changes: list[tuple[str, object]] = [
+        ("ensemble.members", int(members)),
+        ("ensemble.seed", int(seed)),
+        ("simulation.duration", budget_duration(experiment, steps)),
+    ]
+    if axis is TERRAIN:
+        changes += [("ground.terrain_std", float(size)), ("ground.terrain_seed", int(seed))]
+    else:
+        period = experiment.gait.schedule[0].T_m
+        pushes = {
+            "type": "random_pushes",
+            "impulse_std": float(size),
+            "interval": period,
+            "duration": min(PUSH_DURATION, period / 2),
+            "seed": int(seed),
+        }
+        kept = [d for d in data.get("disturbances", []) if d.get("type") != "random_pushes"]
+        changes.append(("disturbances", [*kept, pushes]))
+    for key, value in changes:
+        set_path(data, parse_key(key), value, key)
+    return experiment_from_data(data, f"robustness of {experiment.name}", experiment.name)
+
+
+def mfpt_over(
+    experiment, axis: Axis, sizes, members: int, steps: int, seed: int = 0, executor=None, progress=None
+) -> list[MFPTPoint]:
+    """Walk the experiment at each size of the disturbance and estimate its MFPT (module docstring).
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+        The design; everything but the disturbance under test is kept (a slope, other disturbances).
+    axis : Axis
+        :data:`TERRAIN` or :data:`PUSH`.
+    sizes : sequence of float
+        The disturbance's sizes, in the axis' units.
     members : int
-        Walks per spread.
+        Walks per size.
     steps : int
         The budget of each walk, in steps (its duration: :func:`budget_duration`).
     seed : int, optional
-        Seed of the starts' perturbations (``ensemble.seed``), the terrains (``terrain_seed``), the mesh and
+        Seed of the starts' perturbations (``ensemble.seed``), the terrains or pushes, the mesh and
         the posterior draws.
     executor : optional
         From :func:`mlflc.batch.make_executor`.
     progress : callable, optional
-        Called with a line of text after each spread.
+        Called with a line of text after each size.
 
     Returns
     -------
-    list of TerrainPoint
+    list of MFPTPoint
 
     Raises
     ------
@@ -181,24 +259,13 @@ def terrain_mfpt(experiment, terrain_stds, members: int, steps: int, seed: int =
     ----------
     K. Byl and R. Tedrake, "Metastable walking machines", IJRR 28(8), 2009.
     """
-    from ..config import experiment_from_data, parse_key, set_path
     from ..ensemble import run_ensemble
 
-    written = experiment.as_written()
     slope = math.tan(math.radians(experiment.ground.slope_deg))
     stall_after = STALL_PERIODS * max(s.T_m for s in experiment.gait.schedule)
     points = []
-    for std in terrain_stds:
-        data = {**written}
-        for key, value in (
-            ("ground.terrain_std", float(std)),
-            ("ground.terrain_seed", int(seed)),
-            ("ensemble.members", int(members)),
-            ("ensemble.seed", int(seed)),
-            ("simulation.duration", budget_duration(experiment, steps)),
-        ):
-            set_path(data, parse_key(key), value, key)
-        variant = experiment_from_data(data, f"robustness of {experiment.name}", experiment.name)
+    for size in sizes:
+        variant = with_size(experiment, axis, size, members, steps, seed)
         started = time.perf_counter()
         _, _, ensemble = run_ensemble(variant, executor=executor)
         failed = np.flatnonzero(np.isin(ensemble.status, (RunStatus.ERROR, RunStatus.INVALID)))
@@ -209,8 +276,8 @@ def terrain_mfpt(experiment, terrain_stds, members: int, steps: int, seed: int =
         stalled = (ensemble.status == RunStatus.COMPLETED) & (variant.simulation.duration - last > stall_after)
         fell = (ensemble.status != RunStatus.COMPLETED) | stalled
         chain, cells = chain_from_walks(mesh_states(ensemble.steps, slope), fell, seed)
-        point = TerrainPoint(
-            float(std),
+        point = MFPTPoint(
+            float(size),
             made,
             fell,
             stalled,
@@ -222,9 +289,9 @@ def terrain_mfpt(experiment, terrain_stds, members: int, steps: int, seed: int =
         points.append(point)
         if progress is not None:
             progress(
-                f"terrain std {1000 * std:g} mm: {int(fell.sum())} of {members} walks fell or stalled "
-                f"({int(stalled.sum())}); MFPT "
-                f"{describe(point.long_walks)} (long walks), {describe(point.chain)} (chain)"
+                f"{axis.plot_label} {axis.plot_scale * size:g}: {int(fell.sum())} of {members} walks fell or "
+                f"stalled ({int(stalled.sum())}); MFPT {describe(point.long_walks)} (long walks), "
+                f"{describe(point.chain)} (chain)"
             )
     return points
 
@@ -237,5 +304,5 @@ def describe(estimate: MFPTEstimate) -> str:
     estimate : MFPTEstimate
     """
     if not estimate.bounded:
-        return f"> {estimate.low:.4g} steps"
+        return "none" if math.isnan(estimate.low) else f"> {estimate.low:.4g} steps"
     return f"{estimate.value:.4g} [{estimate.low:.4g}, {estimate.high:.4g}] steps"
