@@ -153,7 +153,7 @@ def test_a_margin_of_a_key_that_cannot_vary_is_refused(key, expected, tmp_path):
 
 
 def test_several_designs_get_a_file_each_and_one_figure(tmp_path):
-    from mlflc.robustness import store
+    from mlflc.plots.mfpt import mfpt_figure
 
     out = tmp_path / "rb"
     result = invoke(
@@ -169,7 +169,7 @@ def test_several_designs_get_a_file_each_and_one_figure(tmp_path):
         [*(f.split("/")[-1] for f in files), output["figure"].split("/")[-1]]
     )
     # The figure draws each design's estimates where the files have them.
-    fig = store.figure([xr.open_dataset(f) for f in files])
+    fig = mfpt_figure([xr.open_dataset(f) for f in files])
     for k, f in enumerate(files):
         ds = xr.open_dataset(f)
         for name in ("long_walks", "chain"):
@@ -180,6 +180,10 @@ def test_several_designs_get_a_file_each_and_one_figure(tmp_path):
                 np.testing.assert_allclose(drawn[0].get_ydata(), expected)
             else:
                 assert not drawn
+    # mlflc plot draws the files the same way.
+    plotted = invoke("plot", *files, "--out", tmp_path / "figures")
+    assert plotted.exit_code == 0, plotted.output
+    assert (tmp_path / "figures" / "mfpt.png").stat().st_size > 1000
 
 
 def random_pushes_experiment(*overrides: str, **pushes):

@@ -65,7 +65,8 @@ def plot_command(
     Several runs each get their own figures; compare overlays them, into --out or a folder
     compare-HASH beside the runs (never into one run's folder).
 
-    A sweep file is drawn as its metric map, a stability file as its multipliers and basin slice.
+    A sweep file is drawn as its metric map, a stability file as its multipliers and basin slice,
+    robustness files as one MFPT figure (a curve per file's design).
     Exit 2 for a missing, partial, damaged or non-run file, checked for every file before anything
     is written, or for an --out that cannot be written.
     """
@@ -76,11 +77,13 @@ def plot_command(
     from ..config import ConfigError
     from ..progress import progress_for
     from ..results import ResultFileError
+    from ..robustness.store import is_robustness_file, read_robustness
     from ..storage import OutputError, check_output_folder
 
     sweep_files = [p for p in paths if plots.is_sweep_file(p)]
     stability_files = [p for p in paths if plots.is_stability_file(p)]
-    run_paths = [p for p in paths if p not in sweep_files and p not in stability_files]
+    robustness_files = [p for p in paths if is_robustness_file(p)]
+    run_paths = [p for p in paths if p not in (*sweep_files, *stability_files, *robustness_files)]
     written: list[Path] = []
     clock = time.perf_counter()
     try:
@@ -89,6 +92,7 @@ def plot_command(
         runs = [plots.load_run(p) for p in run_paths]
         sweeps = [plots.read_sweep(p, metric) for p in sweep_files]
         stabilities = [plots.read_stability(p) for p in stability_files]
+        robustness = [read_robustness(p) for p in robustness_files]
         if runs:
             plots.check_render(runs, kinds or ["all"], fmt, dpi, stick_interval, video)
         if out is not None:
@@ -110,6 +114,8 @@ def plot_command(
             written += plots.write_sweep_plot(sweep, plots.sweep_output_dir(sweep, out, len(sweeps)), fmt, dpi)
         for stability_file, stability in zip(stability_files, stabilities):
             written += plots.write_stability_plot(stability, stability_file, out, fmt, dpi)
+        if robustness:
+            written += plots.write_mfpt_plot(robustness, robustness_files, out, fmt, dpi)
     except (ResultFileError, ConfigError, OutputError, ValueError) as exc:
         fail(f"plot: {exc}", ExitCode.INVALID)
     except KeyboardInterrupt:

@@ -21,6 +21,8 @@ from .app import (
     split_items,
 )
 
+#: Resolution of the figure, dots per inch.
+FIGURE_DPI = 120
 #: Defaults of the command's options.
 TERRAIN_STDS = "0.005,0.01,0.02"
 MEMBERS = 16
@@ -111,13 +113,16 @@ def robustness_command(
     For each terrain spread (or, with --push, each spread of random pushes' impulses), --members walks
     on a world of their own (from perturbed starts) of at most --steps steps give two estimates: from
     the long walks (censored at the budget), and from the metastable chain on a mesh of the states they
-    visited (Byl & Tedrake 2009). A walk fails when it falls, diverges or stops stepping. Where no walk
-    failed, both are lower bounds. With --margins: for each key, the largest relative error (members drawing it
-    uniformly within ±error) at which --threshold of the walks still walk, by bisection. Writes
-    OUT/<name>-robustness-<UTC>.nc (netCDF-4) per design and, with spreads, the figure of all of them
-    (.png: beside the file for one design, OUT/robustness-<UTC>.png for several).
+    visited (Byl & Tedrake 2009). A walk fails when it falls, diverges or stops stepping.
+
+    Where no walk failed, both are lower bounds. With --margins: for each key, the largest relative
+    error (members drawing it uniformly within ±error) at which --threshold of the walks still walk.
+
+    Writes OUT/<name>-robustness-<UTC>.nc (netCDF-4) per design and, with sizes, the figure of all
+    of them (.png: beside the file for one design, OUT/robustness-<UTC>.png for several).
     """
     from ..config import ConfigError
+    from ..plots import mfpt_figure, save_figure
     from ..robustness import store
     from ..robustness.margins import parameter_margins, with_spread
     from ..robustness.walks import PUSH, TERRAIN, describe, mfpt_over
@@ -177,7 +182,7 @@ def robustness_command(
             figure = None
             if sizes:
                 stem = written[0].stem if len(written) == 1 else f"robustness-{utc_stamp(started)}"
-                figure = store.save_figure(datasets, store.free_path(out, stem, ".png"))
+                figure = save_figure(mfpt_figure(datasets), store.free_path(out, stem, ".png"), FIGURE_DPI)
         except BaseException:
             for path in written:  # the files and their figure are kept together or not at all
                 path.unlink()

@@ -50,6 +50,7 @@ from .basin import plot_stability, stability_figure, write_stability_plot
 from .compare import TABLE_COLUMNS, compare_figure, table_rows
 from .data import is_sweep_file, load_run
 from .fsc_surface import fsc_figure
+from .mfpt import mfpt_figure
 from .phase import default_phase_step, phase_figure, step_window
 from .report import write_index, write_shared_index
 from .stick import (
@@ -90,6 +91,7 @@ __all__ = [
     "is_sweep_file",
     "lemma3_figure",
     "load_run",
+    "mfpt_figure",
     "phase_figure",
     "plot_stability",
     "plot_sweep",
@@ -107,6 +109,7 @@ __all__ = [
     "table_rows",
     "torques_figure",
     "trajectories_figure",
+    "write_mfpt_plot",
     "write_stability_plot",
     "write_sweep_plot",
 ]
@@ -410,6 +413,34 @@ def check_render(runs, kinds, fmt="png", dpi=150, stick_interval=DEFAULT_STICK_I
 PLOT_LOCK = ".mlflc-plot.lock"
 #: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
 PNG_COMPRESS_LEVEL = 3
+
+
+def write_mfpt_plot(datasets, paths, out: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
+    """The MFPT figure of robustness files, one curve per file's design, into ``<out>/mfpt.<fmt>``.
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+        The files read (:func:`mlflc.robustness.store.read_robustness`).
+    paths : sequence of pathlib.Path
+        The files (the default folder is ``<first file>.plots/``).
+    out : pathlib.Path, optional
+        The output folder.
+    fmt : str, optional
+        The image format.
+    dpi : int, optional
+        Resolution of raster formats.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The image written; none when no file has MFPT estimates (margins alone).
+    """
+    drawn = [ds for ds in datasets if ds.attrs.get("axis") in ds.coords]
+    if not drawn:
+        return []
+    folder = out if out is not None else Path(paths[0]).with_name(Path(paths[0]).name + ".plots")
+    return [save_figure(mfpt_figure(drawn), folder / f"mfpt.{fmt}", dpi)]
 
 
 def save_figure(fig, path: Path, dpi: int) -> Path:

@@ -1,4 +1,4 @@
-"""The robustness file and figure: MFPT against a disturbance's size and parameter margins, a netCDF-4 file each.
+"""The robustness file: MFPT against a disturbance's size and parameter margins, one netCDF-4 file per design.
 
 ``<out>/<name>-robustness-<UTC time>.nc`` (``-k`` added where taken), written under a temporary
 name and renamed when complete, never replacing a file; ``xarray.open_dataset(path)`` reads it::
@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import __version__
 from ..stability.intervals import CONFIDENCE
-from ..storage import atomic_write, utc_stamp
+from ..storage import atomic_write, file_kind, utc_stamp
 from .margins import Margin
 from .mfpt import MFPTEstimate
 from .walks import Axis, MFPTPoint
@@ -229,69 +229,6 @@ def write_robustness(ds, out_dir, name: str, created) -> Path:
             return path
 
 
-def figure(datasets):
-    """MFPT against the disturbance's size, one colour per design: long walks solid, the chain dashed.
-
-    Each estimate with its interval; where no walk failed, its lower bound as a triangle.
-
-    Parameters
-    ----------
-    datasets : sequence of xarray.Dataset
-        :func:`dataset` of each design, or the files read back.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    from ..plots.style import new_figure
-
-    fig = new_figure(6.4, 4.2)
-    ax = fig.subplots()
-    for k, ds in enumerate(datasets):
-        color = f"C{k % 10}"
-        sizes = float(ds.attrs["plot_scale"]) * ds[ds.attrs["axis"]].values
-        for name, marker, style, offset in (("long_walks", "o", "-", -0.015), ("chain", "s", "--", 0.015)):
-            value, low, high = (ds[f"mfpt_{name}{s}"].values for s in ("", "_low", "_high"))
-            bounded = ds[f"bounded_{name}"].values.astype(bool)
-            x = sizes + offset * max(float(sizes.max()), 1.0)
-            label = f"{ds.attrs.get('name', '?')}, " + {"long_walks": "long walks", "chain": "chain"}[name]
-            ax.errorbar(
-                x[bounded],
-                value[bounded],
-                yerr=[value[bounded] - low[bounded], high[bounded] - value[bounded]],
-                marker=marker,
-                linestyle=style,
-                color=color,
-                capsize=3,
-                label=label,
-                gid=f"mfpt-{k}-{name}",
-            )
-            if (~bounded).any():
-                ax.plot(x[~bounded], low[~bounded], marker="^", linestyle="none", color=color, gid=f"bound-{k}-{name}")
-    ax.set_yscale("log")
-    ax.set_xlabel(datasets[0].attrs["plot_label"] if datasets else "")
-    ax.set_ylabel("MFPT (steps before a failure)")
-    budgets = sorted({(int(ds.attrs["members"]), int(ds.attrs["budget_steps"])) for ds in datasets})
-    walks = ", ".join(f"{m} walks of up to {n} steps" for m, n in budgets)
-    ax.set_title(f"{walks} per point; ▲ lower bound (no failure)", fontsize=9)
-    ax.legend(fontsize=8)
-    return fig
-
-
-def save_figure(datasets, path) -> Path:
-    """:func:`figure` of ``datasets`` as a PNG at ``path``, written whole or not at all; returns the path.
-
-    Parameters
-    ----------
-    datasets : sequence of xarray.Dataset
-    path : str or pathlib.Path
-    """
-    path = Path(path)
-    with atomic_write(path, replace=False) as tmp:
-        figure(datasets).savefig(tmp, format="png", dpi=120)
-    return path
-
-
 def as_json(ds) -> dict:
     """The dataset's figures as JSON-ready data (NaN and infinities as null), one entry per spread.
 
@@ -337,3 +274,36 @@ def as_json(ds) -> dict:
             for i, size in enumerate(ds[ds.attrs["axis"]].values if ds.attrs["axis"] in ds.coords else [])
         ],
     }
+
+
+def is_robustness_file(path) -> bool:
+    """Whether ``path`` is a robustness file (its root attribute ``kind``).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+    """
+    return file_kind(path) == KIND
+
+
+def read_robustness(path):
+    """A robustness file as an :class:`xarray.Dataset`, loaded into memory (the file is closed).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+
+    Raises
+    ------
+    ValueError
+        Not a robustness file, or one that cannot be read.
+    """
+    import xarray as xr
+
+    if not is_robustness_file(path):
+        raise ValueError(f"{path}: not a robustness file (mlflc robustness writes them)")
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return ds.load()
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{path}: cannot be read as a robustness file ({exc})") from None
