@@ -56,6 +56,13 @@ class ExitCode(IntEnum):
 #: Most worker processes of one command (``--workers``): each is a Python process with the kernel
 #: loaded, so memory bounds them long before cores do.
 MAX_WORKERS = 256
+#: ``--workers`` and ``--scheduler`` of the commands that run their walks on an executor (:func:`executor_for`).
+WORKERS_OPTION = typer.Option(
+    None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
+)
+SCHEDULER_OPTION = typer.Option(
+    None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
+)
 
 #: For a batch of runs, the worst code by this order wins.
 SEVERITY = {ExitCode.OK: 0, ExitCode.FELL: 1, ExitCode.EXPECTATION: 2, ExitCode.ERROR: 3}

@@ -9,7 +9,8 @@ from pathlib import Path
 import typer
 
 from .app import (
-    MAX_WORKERS,
+    SCHEDULER_OPTION,
+    WORKERS_OPTION,
     Command,
     ExitCode,
     UserError,
@@ -54,12 +55,8 @@ def reproduce_command(
     ),
     junit: Path | None = typer.Option(None, "--junit", metavar="FILE", help="JUnit XML: one test case per claim."),
     as_json: bool = typer.Option(False, "--json", help="Print the report's JSON on stdout."),
-    workers: int | None = typer.Option(
-        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
-    ),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
-    ),
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
 ):
     """Run the experiments the paper's claims need as ensembles and say which claims hold.
 

@@ -10,7 +10,8 @@ import typer
 from ..robustness.margins import MAX_ERROR, THRESHOLD
 from .app import (
     AFTER_SEPARATOR,
-    MAX_WORKERS,
+    SCHEDULER_OPTION,
+    WORKERS_OPTION,
     Command,
     ExitCode,
     UserError,
@@ -97,12 +98,8 @@ def robustness_command(
         BUDGET_STEPS, "--steps", min=2, max=1_000_000, metavar="N", help="Steps each walk may take at most."
     ),
     seed: int = typer.Option(0, "--seed", min=0, metavar="N", help="Seed of the starts, terrains and mesh."),
-    workers: int | None = typer.Option(
-        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
-    ),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
-    ),
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
     out: Path = typer.Option(
         Path("robustness"), "--out", metavar="DIR", help="Folder of the file and figure (new names every time)."
     ),

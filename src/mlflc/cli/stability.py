@@ -11,7 +11,8 @@ import typer
 from ..stability import defaults
 from .app import (
     AFTER_SEPARATOR,
-    MAX_WORKERS,
+    SCHEDULER_OPTION,
+    WORKERS_OPTION,
     Command,
     ExitCode,
     UserError,
@@ -102,12 +103,8 @@ def stability_command(
         None, "--basin-steps", metavar="N", help=f"Steps walked from each basin start ({defaults.BASIN_STEPS})."
     ),
     seed: int = typer.Option(defaults.SEED, "--seed", metavar="N", help="Seed of every random draw."),
-    workers: int | None = typer.Option(
-        None, "--workers", min=1, max=MAX_WORKERS, metavar="N", help="Worker processes (default: one per core)."
-    ),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", metavar="ADDR", help="tcp://HOST:PORT of a Dask scheduler, or local-dask."
-    ),
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
     out: Path = typer.Option(
         Path("stability"), "--out", metavar="DIR", help="Folder of the stability file (a new file every time)."
     ),

@@ -109,6 +109,14 @@ def stick_sample_indices(time: np.ndarray, interval: float) -> np.ndarray:
     return np.unique(np.where(nearer_before, before, idx))
 
 
+def _placements(run, axis: int, moves: np.ndarray) -> np.ndarray:
+    """The first stance foot's world coordinate ``axis`` (0: x, 1: y), then one per touchdown by ``moves``."""
+    first = run.series["stance_foot"][:, axis]
+    if first.size == 0:
+        return first
+    return first[0] + np.concatenate([[0.0], np.cumsum(moves)])
+
+
 def footholds(run) -> np.ndarray:
     """World x of every foot placement, m: the initial stance foot, then one per touchdown.
 
@@ -124,10 +132,7 @@ def footholds(run) -> np.ndarray:
     ndarray
         The positions, m (empty for a run without samples).
     """
-    x = run.series["stance_foot"][:, 0]
-    if x.size == 0:
-        return x
-    return x[0] + np.concatenate([[0.0], np.cumsum(run.steps["length"])])
+    return _placements(run, 0, run.steps["length"])
 
 
 def foothold_heights(run) -> np.ndarray:
@@ -144,11 +149,7 @@ def foothold_heights(run) -> np.ndarray:
     ndarray
         The heights, m (empty for a run without samples).
     """
-    y = run.series["stance_foot"][:, 1]
-    if y.size == 0:
-        return y
-    rises = run.steps.get("rise", np.zeros(len(run.steps["length"])))
-    return y[0] + np.concatenate([[0.0], np.cumsum(rises)])
+    return _placements(run, 1, run.steps.get("rise", np.zeros(len(run.steps["length"]))))
 
 
 def ground_profile(run, margin: float) -> tuple[np.ndarray, np.ndarray]:
