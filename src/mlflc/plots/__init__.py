@@ -45,12 +45,12 @@ from ..batch import available_cores
 from ..batch.workers import watch_client
 from ..run import Run
 from ..stability import is_stability_file, read_stability
-from ..storage import OutputLock, atomic_write
+from ..storage import OutputLock
 from .basin import plot_stability, stability_figure, write_stability_plot
 from .compare import TABLE_COLUMNS, compare_figure, table_rows
 from .data import is_sweep_file, load_run
 from .fsc_surface import fsc_figure
-from .mfpt import mfpt_figure
+from .mfpt import mfpt_figure, write_mfpt_plot
 from .phase import default_phase_step, phase_figure, step_window
 from .report import write_index, write_shared_index
 from .stick import (
@@ -63,7 +63,7 @@ from .stick import (
     movie_suffix,
     stick_figure,
 )
-from .style import RC
+from .style import RC, save_figure
 from .sweep import SweepPlot, plot_sweep, read_sweep, sweep_figure, write_sweep_plot
 from .time_series import lemma3_figure, steps_figure, surfaces_figure, torques_figure, trajectories_figure
 
@@ -411,62 +411,6 @@ def check_render(runs, kinds, fmt="png", dpi=150, stick_interval=DEFAULT_STICK_I
 
 #: The lock file of a folder of figures, held while one plot writes into it (:class:`mlflc.storage.OutputLock`).
 PLOT_LOCK = ".mlflc-plot.lock"
-#: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
-PNG_COMPRESS_LEVEL = 3
-
-
-def write_mfpt_plot(datasets, paths, out: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
-    """The MFPT figure of robustness files, one curve per file's design, into ``<out>/mfpt.<fmt>``.
-
-    Parameters
-    ----------
-    datasets : sequence of xarray.Dataset
-        The files read (:func:`mlflc.robustness.store.read_robustness`).
-    paths : sequence of pathlib.Path
-        The files (the default folder is ``<first file>.plots/``).
-    out : pathlib.Path, optional
-        The output folder.
-    fmt : str, optional
-        The image format.
-    dpi : int, optional
-        Resolution of raster formats.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The image written; none when no file has MFPT estimates (margins alone).
-    """
-    drawn = [ds for ds in datasets if ds.attrs.get("axis") in ds.coords]
-    if not drawn:
-        return []
-    folder = out if out is not None else Path(paths[0]).with_name(Path(paths[0]).name + ".plots")
-    return [save_figure(mfpt_figure(drawn), folder / f"mfpt.{fmt}", dpi)]
-
-
-def save_figure(fig, path: Path, dpi: int) -> Path:
-    """Save under a temporary name, then rename: a reader never sees a half-written image.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure.
-    path : pathlib.Path
-        The image file; its suffix gives the format.
-    dpi : int
-        Resolution, dots per inch.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = path.suffix[1:]
-    with atomic_write(path) as tmp:
-        fig.savefig(
-            tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {})
-        )
-    return path
 
 
 def _draw_and_save(task) -> Path:

@@ -6,7 +6,9 @@ Drawn from robustness files (:mod:`mlflc.robustness.store`) by ``mlflc robustnes
 
 from __future__ import annotations
 
-from .style import new_figure
+from pathlib import Path
+
+from .style import new_figure, save_figure
 
 
 def mfpt_figure(datasets):
@@ -54,3 +56,31 @@ def mfpt_figure(datasets):
     ax.set_title(f"{walks} per point; ▲ lower bound (no failure)", fontsize=9)
     ax.legend(fontsize=8)
     return fig
+
+
+def write_mfpt_plot(datasets, paths, out: Path | None = None, fmt: str = "png", dpi: int = 150) -> list[Path]:
+    """The MFPT figure of robustness files, one curve per file's design, into ``<out>/mfpt.<fmt>``.
+
+    Parameters
+    ----------
+    datasets : sequence of xarray.Dataset
+        The files read (:func:`mlflc.robustness.store.read_robustness`).
+    paths : sequence of pathlib.Path
+        The files (the default folder is ``<first file>.plots/``).
+    out : pathlib.Path, optional
+        The output folder.
+    fmt : str, optional
+        The image format.
+    dpi : int, optional
+        Resolution of raster formats.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The image written; none when no file has MFPT estimates (margins alone).
+    """
+    drawn = [ds for ds in datasets if ds.attrs.get("axis") in ds.coords]
+    if not drawn:
+        return []
+    folder = out if out is not None else Path(paths[0]).with_name(Path(paths[0]).name + ".plots")
+    return [save_figure(mfpt_figure(drawn), folder / f"mfpt.{fmt}", dpi)]

@@ -9,11 +9,13 @@ The desired trajectory is dotted and dark, the actual one solid in the joint's c
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from matplotlib import patheffects
 
 from .. import design
+from ..storage import atomic_write
 
 if TYPE_CHECKING:
     from matplotlib.typing import RcKeyType
@@ -383,3 +385,33 @@ def schedule_legend_entries(run):
     if change_times(run).size:
         entries.append(("change takes effect (touchdown)", "line", CHANGE_STYLE))
     return entries
+
+
+#: PNG compression level: 3 writes in about half the time of the default 6 for ~10 % larger files.
+PNG_COMPRESS_LEVEL = 3
+
+
+def save_figure(fig, path: Path, dpi: int) -> Path:
+    """Save under a temporary name, then rename: a reader never sees a half-written image.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : pathlib.Path
+        The image file; its suffix gives the format.
+    dpi : int
+        Resolution, dots per inch.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fmt = path.suffix[1:]
+    with atomic_write(path) as tmp:
+        fig.savefig(
+            tmp, dpi=dpi, format=fmt, **({"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if fmt == "png" else {})
+        )
+    return path

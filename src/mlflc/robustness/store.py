@@ -64,6 +64,8 @@ def dataset(
         Walks per spread, the budget in steps, the seed.
     created : datetime.datetime
         When the analysis started, UTC.
+    axis : Axis
+        The disturbance whose sizes ``points`` walked (:data:`mlflc.robustness.walks.TERRAIN` or ``PUSH``).
     """
     import xarray as xr
 
