@@ -3,8 +3,9 @@
 :func:`run_segment` reads as the algorithm it runs, over the helpers of :mod:`mlflc.integration`,
 :mod:`mlflc.control` and :mod:`mlflc.lemma3`: update the controller every control period (measure, compute
 u = −G_u Γ, evaluate Lemma 3, command the motors through the delay line), take an RK4 step with the motors' applied
-torque, locate a touchdown inside it, exchange support and plan the next step (a transition step where the speed
-changes, E17), accumulate the metrics (:func:`mlflc.metrics.accumulate`), check for a fall, store a sample. It
+torque, locate a touchdown inside it (on the ground's next step, E24), exchange support and plan the next step (a
+transition step where the speed changes, E17), accumulate the metrics (:func:`mlflc.metrics.accumulate`), check for
+a fall (the hip's height above the ground), store a sample. It
 takes plain arrays and tuples, and everything a run needs to go on is in its ``state`` vector (layout ``ST_*``),
 its accumulators, its delay line and its random generator, so a run cut into segments is the same run as one call.
 """

@@ -262,7 +262,9 @@ def _started(inputs, variant: Variant):
     options = inputs.options
     if variant.exchanges is not None:
         budget = (variant.exchanges + 1) * STEP_TIME_BUDGET * float(inputs.schedule[0, 2])
-        options = options._replace(stop_after_touchdowns=int(variant.exchanges), n_total=math.ceil(budget / options.dt))
+        # A walk on a list of heights stops at the last of them even so.
+        stop = min(int(variant.exchanges), inputs.heights.size) if inputs.heights.size else int(variant.exchanges)
+        options = options._replace(stop_after_touchdowns=stop, n_total=math.ceil(budget / options.dt))
     y0 = inputs.y0 if variant.start is None else np.asarray(variant.start, dtype=float)
     return dataclasses.replace(inputs, y0=y0, options=options)
 
