@@ -111,6 +111,13 @@ def test_the_extension_releases_the_gil_around_the_kernel():
     assert b"PyEval_SaveThread\x00" in aot.extension_path(aot.argument_kinds(arguments)).read_bytes()
 
 
+def test_a_runs_kinds_are_those_of_its_arguments():
+    # run_kernel looks at what the kernel writes once per process: it is made the same way every time.
+    for config, overrides in ((FIG09, ()), (VARYING, ("robot.motors.delay_periods=3",))):
+        arguments = kernel_arguments(config, "simulation.duration=0.01", *overrides)
+        assert simulation.argument_kinds(arguments) == aot.argument_kinds(arguments)
+
+
 def test_runs_make_their_arguments_of_one_kind():
     # Every shipped experiment (walks, speed changes, an impact, motors and sensors) gets the
     # module built for the first: one build serves a machine's runs.

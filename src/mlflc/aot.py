@@ -210,7 +210,7 @@ def argument_kinds(value):
     return type(value).__name__
 
 
-def segment_runner(arguments: tuple, progress=None):
+def segment_runner(arguments: tuple, progress=None, kinds=None):
     """The function that runs the kernel on ``arguments``, those of :func:`mlflc.kernel.run_segment`.
 
     The extension module's, built first if this machine has none for their kinds, or numba's
@@ -224,6 +224,8 @@ def segment_runner(arguments: tuple, progress=None):
     progress : object, optional
         A :class:`mlflc.progress.RunProgress` or anything with its ``building`` and ``built``
         methods; None to say nothing.
+    kinds : tuple, optional
+        :func:`argument_kinds` of ``arguments``, where the caller knows them.
 
     Returns
     -------
@@ -231,7 +233,7 @@ def segment_runner(arguments: tuple, progress=None):
         The runner, called with ``*arguments``; the same one for every later call with
         arguments of the same kinds.
     """
-    kinds = argument_kinds(arguments)
+    kinds = argument_kinds(arguments) if kinds is None else kinds
     runner = _runners.get(kinds)
     if runner is None:
         runner, build = _extension_runner(arguments, kinds, progress) if ENABLED else _dispatcher(None)

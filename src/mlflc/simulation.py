@@ -10,6 +10,7 @@ integrals and extrema at every integration step, so thinning the stored series (
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
 import threading
@@ -345,6 +346,32 @@ def _segment_steps(options: KernelOptions, recording: bool) -> int:
 
 #: The kernel's arguments before ``state``: the run's inputs, which it only reads.
 GIVEN = list(inspect.signature(kernel.run_segment.py_func).parameters).index("state")
+#: :func:`mlflc.aot.argument_kinds` of the arguments :func:`kernel_arguments` makes for the kernel to write.
+_WRITTEN_KINDS: list = []
+
+
+def argument_kinds(first_call: tuple) -> tuple:
+    """:func:`mlflc.aot.argument_kinds` of a run's first call (:func:`kernel_arguments`).
+
+    What the kernel writes (state, accumulators, buffers) is made by :func:`kernel_arguments`,
+    always of the same kinds: those are looked at once per process. The options' kinds are
+    remembered by their value (the variants of a sweep share a few), the other inputs' are
+    looked at every call.
+
+    Parameters
+    ----------
+    first_call : tuple
+    """
+    if not _WRITTEN_KINDS:
+        _WRITTEN_KINDS.append(tuple(map(aot.argument_kinds, first_call[GIVEN:])))
+    given = (_options_kinds(a) if type(a) is KernelOptions else aot.argument_kinds(a) for a in first_call[:GIVEN])
+    return ("tuple", *given, *_WRITTEN_KINDS[0])
+
+
+#: :func:`mlflc.aot.argument_kinds` of options, by value: a number's kind is its type's, and the
+#: extension module converts a number to the type it expects.
+_options_kinds = functools.lru_cache(maxsize=256)(aot.argument_kinds)
+
 #: The runners of :func:`mlflc.aot.segment_runner` called once in this process: their machine code is loaded.
 _LOADED: set = set()
 
@@ -381,6 +408,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
     step_rows = max(64, int(4 * per_segment * options.dt / float(inputs.schedule[:, 2].min())) + 8)
     first_call = kernel_arguments(inputs, options, rows, step_rows)
     arguments, (state, acc, delay_line, rng, record, steps, _) = first_call[:GIVEN], first_call[GIVEN:]
+    kinds = argument_kinds(first_call)
     # Load (or compile and build) the machine code and run it on copies, before the clock starts;
     # a progress that can tell the user is told when that takes long (a compile, once per machine).
     notice = getattr(progress, "compiling", None)
@@ -389,7 +417,7 @@ def run_kernel(inputs: KernelInputs, sink=None, progress=None) -> dict:
         timer.daemon = True
         timer.start()
     try:
-        run_segment = aot.segment_runner(first_call, progress)
+        run_segment = aot.segment_runner(first_call, progress, kinds)
         if run_segment not in _LOADED:
             run_segment(*arguments, state.copy(), acc.copy(), delay_line.copy(), rng.copy(), record, steps, 0)
             _LOADED.add(run_segment)

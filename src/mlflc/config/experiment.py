@@ -47,7 +47,19 @@ class Experiment(Section):
     _written: tuple | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
-    def _steps_are_controlled(self):
+    def _across_sections(self):
+        self._check_across_sections()
+        return self
+
+    def _check_across_sections(self) -> None:
+        # The checks that read more than one section: run by validation, and by derive_experiment
+        # after it validated only the fields that changed.
+        self._steps_are_controlled()
+        self._one_train_of_random_pushes()
+        self._heights_last_the_walk()
+        self._variations_are_of_numbers()
+
+    def _steps_are_controlled(self) -> None:
         # A step shorter than a control period is never controlled, and the kernel's touchdown
         # buffer grows as 1 / T_m.
         period = self.simulation.control_period
@@ -58,17 +70,13 @@ class Experiment(Section):
                     f"{segment.T_m:g} s is shorter than simulation.control_period ({period:g} s): "
                     "the controller must act at least once per step",
                 )
-        return self
 
-    @model_validator(mode="after")
-    def _one_train_of_random_pushes(self):
+    def _one_train_of_random_pushes(self) -> None:
         trains = [i for i, d in enumerate(self.disturbances) if d.type == "random_pushes"]
         if len(trains) > 1:
             raise FieldError(f"disturbances[{trains[1]}]", "one random_pushes at most (give its impulse_std)")
-        return self
 
-    @model_validator(mode="after")
-    def _heights_last_the_walk(self):
+    def _heights_last_the_walk(self) -> None:
         heights = self.ground.heights
         if heights is not None and len(heights) < self.planned_touchdowns:
             raise FieldError(
@@ -76,7 +84,6 @@ class Experiment(Section):
                 f"{len(heights)} heights, but {self.simulation.duration:g} s of the schedule's steps "
                 f"make {self.planned_touchdowns} touchdowns",
             )
-        return self
 
     @property
     def planned_touchdowns(self) -> int:
@@ -86,10 +93,9 @@ class Experiment(Section):
         steps = sum(max(0.0, min(end, duration) - s.start) / s.T_m for s, end in zip(schedule, ends))
         return math.ceil(steps - 1e-9)  # 10 s of 0.5 s steps are 20, whatever the rounding of the quotient
 
-    @model_validator(mode="after")
-    def _variations_are_of_numbers(self):
+    def _variations_are_of_numbers(self) -> None:
         if not self.ensemble.vary:
-            return self
+            return
         data = self.to_dict()
         for key, variation in self.ensemble.vary.items():
             where = f"ensemble.vary.{key}"
@@ -103,7 +109,6 @@ class Experiment(Section):
                 raise FieldError(where, str(exc)) from None
             if variation.is_relative and nominal == 0:
                 raise FieldError(where, f"a {variation.law} spread is relative to the nominal value, which is 0")
-        return self
 
     def as_written(self) -> dict:
         """The experiment's data with the values its file leaves to be computed left out.
@@ -563,7 +568,9 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
                 # Computed again after each field: the section's checks compute them from the last.
                 assigned = assigned.model_copy(update=computed)
                 type(section).__pydantic_validator__.validate_assignment(assigned, by_key[key], field_value)
-        Experiment.__pydantic_validator__.validate_assignment(experiment, name, assigned)
+        # The section is valid: set as it is (an assignment through pydantic would validate it again).
+        experiment.__dict__[name] = assigned
+    experiment._check_across_sections()
     return experiment
 
 
