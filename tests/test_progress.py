@@ -59,11 +59,11 @@ def test_the_compile_notice_comes_only_when_the_first_call_takes_long(monkeypatc
     monkeypatch.setattr(simulation, "COMPILE_NOTICE_AFTER", 0.0)
     runner = aot.segment_runner
 
-    def slower(arguments, progress=None):
+    def slower(arguments, progress=None, kinds=None):
         import time
 
         time.sleep(0.2)
-        return runner(arguments, progress)
+        return runner(arguments, progress, kinds)
 
     monkeypatch.setattr(aot, "segment_runner", slower)
     run_with(Reporter(), 0.01)

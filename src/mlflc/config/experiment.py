@@ -52,8 +52,7 @@ class Experiment(Section):
         return self
 
     def _check_across_sections(self) -> None:
-        # The checks that read more than one section: run by validation, and by derive_experiment
-        # after it validated only the fields that changed.
+        # Run by validation, and by derive_experiment after it validated only the changed fields.
         self._steps_are_controlled()
         self._one_train_of_random_pushes()
         self._heights_last_the_walk()
@@ -568,8 +567,7 @@ def _assigned(base: Experiment, base_data: dict, changed: dict) -> Experiment | 
                 # Computed again after each field: the section's checks compute them from the last.
                 assigned = assigned.model_copy(update=computed)
                 type(section).__pydantic_validator__.validate_assignment(assigned, by_key[key], field_value)
-        # The section is valid: set as it is (an assignment through pydantic would validate it again).
-        experiment.__dict__[name] = assigned
+        experiment.__dict__[name] = assigned  # valid: an assignment through pydantic validates it again
     experiment._check_across_sections()
     return experiment
 
