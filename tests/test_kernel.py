@@ -10,7 +10,7 @@ from mlflc.config import RobotParameters
 PLANT = RobotParameters().to_array()
 DYNAMICS = model.dynamics_constants(PLANT)
 LENGTHS = (PLANT[model.P_L1], PLANT[model.P_L3])
-NO_DISTURBANCES = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)), np.zeros((0, 3)))
+NO_DISTURBANCES = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
 
 
 def kernel_rk4(y, h, force, t=0.0, last_touchdown=-1.0, disturbances=NO_DISTURBANCES):
@@ -92,13 +92,12 @@ def virtual_work_forces(point, q, force, h=1e-7):
     return jac.T @ force
 
 
-def disturbance_forces(t, q, last_touchdown, touchdown=None, pulses=None, pushes=None, random_pushes=None):
+def disturbance_forces(t, q, last_touchdown, touchdown=None, pulses=None, pushes=None):
     empty3, empty4 = np.zeros((0, 3)), np.zeros((0, 4))
     disturbances = (
         empty3 if touchdown is None else touchdown,
         empty4 if pulses is None else pulses,
         empty3 if pushes is None else pushes,
-        empty3 if random_pushes is None else random_pushes,
     )
     return integration.add_disturbance_forces(
         (0.0, 0.0, 0.0), t, model.angle_sincos(*q), LENGTHS, last_touchdown, disturbances
@@ -120,12 +119,12 @@ def test_disturbance_forces_are_virtual_work():
         push = np.array([[1.0, 0.1, fx]])
         got = disturbance_forces(1.05, q, -1.0, pushes=push)
         np.testing.assert_allclose(got, virtual_work_forces(hip, q, np.array([fx, 0.0])), rtol=1e-6, atol=1e-6)
-        # Random pushes: the one acting, found among others by bisection, and none between them.
+        # A train of pushes (random pushes are pushes): the one acting among others, none between them.
         train = np.array([[0.3, 0.1, 9.0], [1.0, 0.1, fx], [1.7, 0.1, -4.0], [2.9, 0.1, 2.0]])
-        got = disturbance_forces(1.05, q, -1.0, random_pushes=train)
+        got = disturbance_forces(1.05, q, -1.0, pushes=train)
         np.testing.assert_allclose(got, virtual_work_forces(hip, q, np.array([fx, 0.0])), rtol=1e-6, atol=1e-6)
-        assert disturbance_forces(1.2, q, -1.0, random_pushes=train) == (0, 0, 0)
-        assert disturbance_forces(0.2, q, -1.0, random_pushes=train) == (0, 0, 0)
+        assert disturbance_forces(1.2, q, -1.0, pushes=train) == (0, 0, 0)
+        assert disturbance_forces(0.2, q, -1.0, pushes=train) == (0, 0, 0)
     for joint in range(3):
         pulse = np.array([[joint, 0.0, 1.0, 7.0]])
         got = disturbance_forces(0.5, np.array([0.1, 0.0, -0.1]), -1.0, pulses=pulse)

@@ -69,7 +69,7 @@ def mujoco():
 
 def rk4_step(y, h, force, plant):
     """One step of the kernel's RK4 (no disturbances), as the kernel calls it."""
-    no_disturbances = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)), np.zeros((0, 3)))
+    no_disturbances = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
     return np.array(
         integration.rk4_step(
             0.0,

@@ -5,7 +5,6 @@ The estimators themselves are tested against closed forms and synthetic chains i
 """
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -97,7 +96,7 @@ def test_a_spread_is_refused_when_the_file_gives_heights(tmp_path):
     result = invoke("robustness", config, "--out", tmp_path / "rb")
     assert result.exit_code == 2, result.output
     assert "ground.heights: the terrain is drawn here" in result.stderr
-    assert math.isfinite(len(result.stderr))
+    assert len(result.stderr.strip().splitlines()) == 1
     assert not np.any([p.suffix == ".nc" for p in tmp_path.rglob("*")])
 
 

@@ -31,9 +31,8 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
 
     ``disturbances`` is (touchdown forces (k, 3): [Fx, Fy, duration] on the swing foot after
     each touchdown; torque pulses (k, 4): [motor, start, duration, torque]; pushes (k, 3):
-    [start, duration, Fx] at the hip; random pushes (k, 3), as pushes, in order of start and
-    none overlapping the next, so that the one acting is found by bisection). Forces enter by
-    virtual work, Jᵀ F; a motor torque through the column of B (E1).
+    [start, duration, Fx] at the hip, random pushes among them). Forces enter by virtual work,
+    Jᵀ F; a motor torque through the column of B (E1).
 
     Parameters
     ----------
@@ -47,9 +46,9 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
         Leg lengths (ℓ1, ℓ3), m.
     last_touchdown : float
         Time of the last touchdown, s; negative before the first, when no touchdown force acts.
-    disturbances : tuple of 4 ndarray
-        (touchdown forces, torque pulses, pushes, random pushes) as above; times and durations
-        in s, forces in N, torques in N·m, ``motor`` 0, 1, 2 for ankle, hip–torso, hip–swing.
+    disturbances : tuple of 3 ndarray
+        (touchdown forces, torque pulses, pushes) as above; times and durations in s, forces
+        in N, torques in N·m, ``motor`` 0, 1, 2 for ankle, hip–torso, hip–swing.
 
     Returns
     -------
@@ -60,7 +59,7 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
     ----------
     docs/paper-notes.md E1 (B) and E15 (the touchdown force).
     """
-    touchdown_forces, pulses, pushes, random_pushes = disturbances
+    touchdown_forces, pulses, pushes = disturbances
     s1, c1, _s2, _c2, s3, c3 = sincos
     l1, l3 = lengths
     f1, f2, f3 = force
@@ -73,10 +72,6 @@ def add_disturbance_forces(force, t, sincos, lengths, last_touchdown, disturbanc
     for k in range(pushes.shape[0]):
         if pushes[k, 0] <= t < pushes[k, 0] + pushes[k, 1]:
             f1 += l1 * c1 * pushes[k, 2]
-    if random_pushes.shape[0]:
-        k = np.searchsorted(random_pushes[:, 0], t, side="right") - 1
-        if k >= 0 and t < random_pushes[k, 0] + random_pushes[k, 1]:
-            f1 += l1 * c1 * random_pushes[k, 2]
     for k in range(pulses.shape[0]):
         if pulses[k, 1] <= t < pulses[k, 1] + pulses[k, 2]:
             tau = pulses[k, 3]

@@ -72,8 +72,9 @@ class KernelInputs:
     options : KernelOptions
     y0 : ndarray, shape (6,)
         Initial state (θ1, θ2, θ3, θ̇1, θ̇2, θ̇3), rad and rad/s.
-    disturbances : tuple of 4 ndarray
-        Touchdown forces, torque pulses, pushes, random pushes (:func:`mlflc.integration.add_disturbance_forces`).
+    disturbances : tuple of 3 ndarray
+        Touchdown forces, torque pulses, pushes with any random pushes among them
+        (:func:`mlflc.integration.add_disturbance_forces`).
     heights : ndarray, shape (k,)
         Each touchdown point's height above the slope's line, m; empty on even ground (:func:`ground_heights`).
     seed : int
@@ -213,7 +214,7 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
         ]
     )
     g = experiment.robot.g
-    touchdown, pulses, pushes, train = [], [], [], np.zeros((0, 3))
+    touchdown, pulses, pushes = [], [], []
     for d in experiment.disturbances:
         if d.type == "touchdown_force":
             direction = np.array(d.direction if d.direction is not None else [0.0, 1.0], dtype=float)
@@ -224,7 +225,8 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
         elif d.type == "push":
             pushes.append([d.start, d.duration, d.force])
         elif d.type == "random_pushes":
-            train = random_pushes(d, float(sim.duration))
+            # Among the pushes: a lookup of its own in the RK4 stages slowed every run by a sixth.
+            pushes.extend(random_pushes(d, float(sim.duration)).tolist())
     return KernelInputs(
         plant=plant,
         **controller,
@@ -262,7 +264,6 @@ def kernel_inputs(experiment, like=None) -> KernelInputs:
             np.array(touchdown, dtype=float).reshape(-1, 3),
             np.array(pulses, dtype=float).reshape(-1, 4),
             np.array(pushes, dtype=float).reshape(-1, 3),
-            train,
         ),
         heights=heights,
     )

@@ -98,6 +98,29 @@ def apply_changes(data: dict, changes, where: str) -> None:
             raise ConfigError(f"{where}: {exc}") from None
 
 
+def experiment_with(experiment, changes, source: str):
+    """The experiment with ``changes`` set in its data as written, validated as a file is.
+
+    Parameters
+    ----------
+    experiment : mlflc.config.Experiment
+    changes : sequence of (str, object)
+        Dotted keys and their values.
+    source : str
+        What the new experiment is, for the messages.
+
+    Raises
+    ------
+    mlflc.config.ConfigError
+        A key that cannot be set, or data that validation refuses.
+    """
+    from ..config import experiment_from_data
+
+    data = experiment.as_written()
+    apply_changes(data, changes, source)
+    return experiment_from_data(data, source, experiment.name)
+
+
 def result_columns(n: int) -> dict:
     """NaN result columns of ``n`` variants: every metric, ``t_end`` and the poles NaN, ``rk4_steps`` zero.
 

@@ -133,9 +133,6 @@ def robustness_command(
             raise UserError("\n".join(message for _, message in errors))
         if not loaded:
             raise UserError("robustness: give one or more experiment files, then KEY=VALUE overrides")
-        for source, experiment in loaded:
-            if experiment.ground.heights is not None:
-                raise UserError(f"robustness: {source}: ground.heights: the terrain is drawn here; remove the list")
         if terrain_std is not None and push is not None:
             raise UserError("robustness: give --terrain-std or --push, not both")
         axis = PUSH if push is not None else TERRAIN
@@ -145,6 +142,9 @@ def robustness_command(
             sizes = []
         else:
             sizes = parse_sizes(terrain_std or TERRAIN_STDS, "--terrain-std", "m")
+            for source, experiment in loaded:
+                if experiment.ground.heights is not None:
+                    raise UserError(f"robustness: {source}: ground.heights: the terrain is drawn here; remove the list")
         keys = [k.strip() for k in (margins or "").split(",") if k.strip()]
         if margins is not None and not keys:
             raise UserError("robustness: --margins: give one or more config keys, e.g. robot.m2,robot.l1")

@@ -87,10 +87,8 @@ class Experiment(Section):
     @property
     def planned_touchdowns(self) -> int:
         """Touchdowns of the reference gait within the duration: each segment's time over its T_m."""
-        schedule, duration = self.gait.schedule, self.simulation.duration
-        ends = [s.start for s in schedule[1:]] + [duration]
-        steps = sum(max(0.0, min(end, duration) - s.start) / s.T_m for s, end in zip(schedule, ends))
-        return math.ceil(steps - 1e-9)  # 10 s of 0.5 s steps are 20, whatever the rounding of the quotient
+        # 10 s of 0.5 s steps are 20, whatever the rounding of the quotient.
+        return math.ceil(self.gait.steps_by(self.simulation.duration) - 1e-9)
 
     def _variations_are_of_numbers(self) -> None:
         if not self.ensemble.vary:

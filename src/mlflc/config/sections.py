@@ -173,6 +173,31 @@ class Gait(Section):
             raise ValueError(f"must be a finite number > 0 or 'model', got {short_repr(v)}")
         return float(v)
 
+    def steps_by(self, t: float) -> float:
+        """Reference steps the schedule plans by time ``t``, s: each segment's time over its T_m (a fraction too).
+
+        Parameters
+        ----------
+        t : float
+        """
+        ends = [s.start for s in self.schedule[1:]] + [math.inf]
+        return sum(max(0.0, min(end, t) - s.start) / s.T_m for s, end in zip(self.schedule, ends))
+
+    def time_of_step(self, steps: float) -> tuple[float, float]:
+        """When the schedule has planned ``steps`` steps (:meth:`steps_by`'s inverse), s, and T_m then, s.
+
+        Parameters
+        ----------
+        steps : float
+        """
+        planned = 0.0
+        for segment, following in zip(self.schedule, [*self.schedule[1:], None]):
+            span = math.inf if following is None else following.start - segment.start
+            if planned + span / segment.T_m >= steps:
+                return segment.start + (steps - planned) * segment.T_m, segment.T_m
+            planned += span / segment.T_m
+        raise AssertionError("the last segment goes on for ever")  # pragma: no cover
+
     @field_validator("schedule")
     @classmethod
     def _ordered(cls, v):

@@ -67,13 +67,12 @@ def with_spread(experiment, key: str, error: float, members: int, seed: int, sou
     mlflc.config.ConfigError
         ``key`` is not a numeric key, or its nominal value is 0 (``ensemble.vary``'s checks).
     """
-    from ..config import experiment_from_data, parse_key, set_path
+    from ..batch.variants import experiment_with
 
-    data = experiment.as_written()
     vary = {key: {"relative": [-error, error]}} if error > 0 else {}
-    for name, value in (("ensemble.members", members), ("ensemble.seed", seed), ("ensemble.vary", vary)):
-        set_path(data, parse_key(name), value, name)
-    return experiment_from_data(data, source, experiment.name)
+    return experiment_with(
+        experiment, (("ensemble.members", members), ("ensemble.seed", seed), ("ensemble.vary", vary)), source
+    )
 
 
 def walk_fraction(experiment, executor=None) -> float:

@@ -51,14 +51,8 @@ def budget_duration(experiment, steps: int) -> float:
     steps : int
         Touchdowns of the budget.
     """
-    schedule = experiment.gait.schedule
-    planned = 0.0
-    for segment, following in zip(schedule, [*schedule[1:], None]):
-        span = math.inf if following is None else following.start - segment.start
-        if planned + span / segment.T_m >= steps:
-            return segment.start + (steps - planned + 0.5) * segment.T_m
-        planned += span / segment.T_m
-    raise AssertionError("the last segment goes on for ever")  # pragma: no cover
+    at, period = experiment.gait.time_of_step(steps)
+    return at + 0.5 * period
 
 
 @dataclass(frozen=True)
@@ -195,9 +189,8 @@ def with_size(experiment, axis: Axis, size: float, members: int, steps: int, see
     members, steps, seed : int
         Walks, the budget in steps, the seed of the starts, the terrains or pushes.
     """
-    from ..config import experiment_from_data, parse_key, set_path
+    from ..batch.variants import experiment_with
 
-    data = experiment.as_written()
     changes: list[tuple[str, object]] = [
         ("ensemble.members", int(members)),
         ("ensemble.seed", int(seed)),
@@ -214,11 +207,9 @@ def with_size(experiment, axis: Axis, size: float, members: int, steps: int, see
             "duration": min(PUSH_DURATION, period / 2),
             "seed": int(seed),
         }
-        kept = [d for d in data.get("disturbances", []) if d.get("type") != "random_pushes"]
+        kept = [d for d in experiment.as_written().get("disturbances", []) if d.get("type") != "random_pushes"]
         changes.append(("disturbances", [*kept, pushes]))
-    for key, value in changes:
-        set_path(data, parse_key(key), value, key)
-    return experiment_from_data(data, f"robustness of {experiment.name}", experiment.name)
+    return experiment_with(experiment, changes, f"robustness of {experiment.name}")
 
 
 def mfpt_over(
