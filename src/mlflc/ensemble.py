@@ -248,7 +248,7 @@ class EnsembleResult:
             vector metric; NaN where no member has a finite value.
         """
         values = np.asarray(self.metrics[name], dtype=float)
-        return {stat: _statistic(values, stat) for stat in STATISTICS}
+        return {stat: statistic(values, stat) for stat in STATISTICS}
 
     def as_json(self) -> dict:
         """The ensemble as JSON-ready data: members, walked (count and fraction), every metric's summary
@@ -297,7 +297,21 @@ def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def _statistic(values: np.ndarray, stat: str):
+def statistic(values: np.ndarray, stat: str):
+    """A statistic of :data:`mlflc.schema.STATISTICS` over rows, NaN left out (NaN where none is finite).
+
+    Parameters
+    ----------
+    values : ndarray, shape (n,) or (n, 3)
+        One row per member.
+    stat : str
+        ``median``, ``q25``, ``q75``, ``min`` or ``max``.
+
+    Returns
+    -------
+    float or ndarray (3,)
+        Per component for a vector.
+    """
     finite = np.isfinite(values)
     if values.ndim == 1:
         kept = values[finite]

@@ -369,10 +369,11 @@ class VariantRunner:
             self._queued.popleft()
         return None
 
-    def _fill(self) -> None:
-        """Keep ``executor.slots`` batches in flight while any are queued."""
+    def _fill(self, slots: int | None = None) -> None:
+        """Keep ``slots`` (default ``executor.slots``) batches in flight while any are queued."""
         executor = self.executor
-        while len(self._in_flight) < executor.slots and (batch := self._next_batch()) is not None:
+        slots = executor.slots if slots is None else slots
+        while len(self._in_flight) < slots and (batch := self._next_batch()) is not None:
             self._in_flight[executor.submit(run_batch, batch)] = (batch, executor.generation)
 
     def results(self, wait_seconds: float = 0.2) -> Iterator[dict]:
@@ -388,22 +389,8 @@ class VariantRunner:
         dict
             One batch's result; a batch lost with its workers gives :func:`lost_result`.
         """
-        from ..storage import raise_if_stopped
-
-        executor = self.executor
-        if executor is None:
-            while (batch := self._next_batch()) is not None:
-                yield run_batch(self.work, batch)
-            return
-        while True:
-            raise_if_stopped()  # a Ctrl-C that Python lost acts here
-            self._fill()
-            if not self._in_flight:
-                return
-            for future in executor.wait(list(self._in_flight), timeout=wait_seconds):
-                result = self._outcome(future, retry=True)
-                if result is not None:
-                    yield result
+        for _, result in results_of([self], wait_seconds):
+            yield result
 
     def finished(self) -> Iterator[dict]:
         """The results of the batches in flight that have finished already, without waiting or starting others.
@@ -447,6 +434,49 @@ class VariantRunner:
                 f"the worker running this variant was lost {self._losses[key]} time(s) "
                 f"({type(exc).__name__}): killed, or out of memory?",
             )
+
+
+def results_of(runners, wait_seconds: float = 0.2) -> Iterator[tuple[int, dict]]:
+    """Run the queued batches of several runners that share one executor; yield each result as it finishes.
+
+    The runners keep ``executor.slots`` batches in flight between them, taken from their queues
+    in turn; batches queued while this runs (between two results) are run too.
+
+    Parameters
+    ----------
+    runners : sequence of VariantRunner
+        Runners of one executor (or all of none: then every batch runs here, runner by runner).
+    wait_seconds : float, optional
+        How long to wait for a batch before looking again (a stop signal acts between looks).
+
+    Yields
+    ------
+    tuple of (int, dict)
+        The runner's index in ``runners`` and one batch's result (:func:`run_batch`); a batch
+        lost with its workers gives :func:`lost_result`.
+    """
+    from ..storage import raise_if_stopped
+
+    executor = runners[0].executor if runners else None
+    if executor is None:
+        while True:
+            pending = [(i, batch) for i, r in enumerate(runners) if (batch := r._next_batch()) is not None]
+            if not pending:
+                return
+            for i, batch in pending:
+                yield i, run_batch(runners[i].work, batch)
+    while True:
+        raise_if_stopped()  # a Ctrl-C that Python lost acts here
+        for runner in runners:
+            others = sum(len(r._in_flight) for r in runners if r is not runner)
+            runner._fill(executor.slots - others)
+        owner = {future: i for i, r in enumerate(runners) for future in r._in_flight}
+        if not owner:
+            return
+        for future in executor.wait(list(owner), timeout=wait_seconds):
+            result = runners[owner[future]]._outcome(future, retry=True)
+            if result is not None:
+                yield owner[future], result
 
 
 def batch_size(n: int, workers: int, per_worker: int = 4, at_most: int | None = None) -> int:

@@ -27,7 +27,7 @@ from concurrent.futures import InvalidStateError
 from contextlib import suppress
 
 from .. import storage
-from . import check, design, export, plot, reproduce, robustness, run, stability, sweep  # noqa: F401  (each registers its commands)
+from . import check, design, export, plot, reproduce, robustness, run, stability, sweep, tune  # noqa: F401  (each registers its commands)
 from .app import ExitCode, app
 
 __all__ = ["ExitCode", "app", "main"]

@@ -1,0 +1,365 @@
+"""The search: an Optuna study, resumed to its total, whose trials walk on the variants engine.
+
+* **Storage.** The study lives in a SQLite file in the output folder by default, or at
+  ``--storage``: a database URL (``postgresql://…``, ``mysql://…``, ``sqlite:///…``) or
+  ``journal:PATH``, Optuna's journal file. Several processes, on several machines, cooperate on
+  one study: each asks for trials while the study has fewer than the total finished or running.
+* **Resume.** The study stores the spec's fingerprint (:attr:`mlflc.tune.spec.TuneSpec.fingerprint`);
+  a spec that differs is refused with what differs. A database storage keeps a heartbeat of
+  every running trial: a trial whose heartbeat stopped (its process was killed) is marked failed
+  and its parameters are queued again, so they are evaluated first. A stop signal fails the
+  trials in flight and queues them again the same way. A journal file has no heartbeat: there a
+  killed process's trials stay running until a later process finds them older than
+  :data:`JOURNAL_STALE_SECONDS`.
+* **Samplers.** TPE with constraints for one objective, NSGA-II for several, CMA-ES on request
+  (it takes no constraints: an infeasible trial is told a value worse than any feasible one, by
+  its violation). A sampler is made afresh for each trial, seeded by the search's seed and the
+  number of trials finished: with one trial at a time, a resumed search samples what a search
+  never stopped would have.
+* **Concurrency.** With one worker, trials run one after another; with more, enough trials are
+  in flight that the workers have the next batches of members queued when a batch ends.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .spec import TuneError, TuneSpec
+
+#: The study's SQLite file in the output folder.
+STUDY_FILE = "study.db"
+#: Seconds between a running trial's heartbeats, and after which a silent trial is stale.
+HEARTBEAT_SECONDS = 1
+GRACE_SECONDS = 10
+#: A journal file's running trial older than this (s) is taken for a killed process's.
+JOURNAL_STALE_SECONDS = 600
+#: CMA-ES, which takes no constraints, is told this (times one plus the violation) for an infeasible trial.
+CMAES_INFEASIBLE = 1e12
+
+
+def storage_url(storage: str | None, out: Path) -> str:
+    """The study's storage: ``--storage`` as given, or the SQLite file in ``out``."""
+    return storage or f"sqlite:///{(Path(out) / STUDY_FILE).resolve()}"
+
+
+def open_storage(url: str):
+    """Connect to a study storage, before any simulation.
+
+    Parameters
+    ----------
+    url : str
+        A database URL or ``journal:PATH``.
+
+    Returns
+    -------
+    optuna.storages.BaseStorage
+
+    Raises
+    ------
+    TuneError
+        The storage cannot be reached or created (the message names it).
+    """
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        if url.startswith("journal:"):
+            from optuna.storages.journal import JournalFileBackend
+
+            return optuna.storages.JournalStorage(JournalFileBackend(url.removeprefix("journal:")))
+        if "://" not in url:
+            raise TuneError(f"--storage {url}: give a database URL (sqlite:///F, postgresql://…) or journal:PATH")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(
+                url,
+                heartbeat_interval=HEARTBEAT_SECONDS,
+                grace_period=GRACE_SECONDS,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(),
+                engine_kwargs={"connect_args": {"timeout": 30}} if url.startswith("sqlite") else None,
+            )
+    except TuneError:
+        raise
+    except Exception as exc:  # the drivers raise their own errors for an unreachable server
+        raise TuneError(f"--storage {_without_password(url)}: cannot open the study's storage ({_first_line(exc)})") from None
+
+
+def _without_password(url: str) -> str:
+    if "@" in url and "://" in url:
+        scheme, rest = url.split("://", 1)
+        return f"{scheme}://***@{rest.rsplit('@', 1)[1]}"
+    return url
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"
+
+
+def open_study(spec: TuneSpec, storage, directions: list[str] | None = None):
+    """The spec's study in ``storage``: created, or loaded when its fingerprint matches.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    storage : optuna.storages.BaseStorage
+        From :func:`open_storage`.
+    directions : list of str, optional
+        ``minimize`` / ``maximize`` per objective (default the spec's).
+
+    Returns
+    -------
+    optuna.Study
+
+    Raises
+    ------
+    TuneError
+        The stored study was made from another spec: the message lists what differs.
+    """
+    import optuna
+
+    directions = directions or [o.direction for o in spec.objectives]
+    study = optuna.create_study(storage=storage, study_name=spec.name, directions=directions, load_if_exists=True)
+    stored = study.user_attrs.get("fingerprint")
+    if stored is None:
+        study.set_user_attr("fingerprint", spec.fingerprint)
+        study.set_user_attr("description", spec.description)
+    elif stored != spec.fingerprint:
+        raise TuneError(f"{spec.source}: the study {spec.name!r} was made from another spec: {differences(stored, spec.fingerprint)}")
+    if [d.name.lower() for d in study.directions] != directions:
+        raise TuneError(f"{spec.source}: the study {spec.name!r} has other objective directions")
+    return study
+
+
+def differences(old, new, path: str = "") -> str:
+    """The first few paths where two fingerprints differ, as one line."""
+    found: list[str] = []
+
+    def walk(a, b, where):
+        if len(found) >= 4:
+            return
+        if isinstance(a, dict) and isinstance(b, dict):
+            for key in sorted(set(a) | set(b), key=str):
+                walk(a.get(key), b.get(key), f"{where}.{key}" if where else str(key))
+        elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+            for i, (x, y) in enumerate(zip(a, b)):
+                walk(x, y, f"{where}[{i}]")
+        elif a != b:
+            found.append(f"{where}: stored {a!r}, now {b!r}")
+
+    walk(old, new, path)
+    return "; ".join(found) or "the stored fingerprint differs"
+
+
+def make_sampler(name: str, seed: int):
+    """A fresh Optuna sampler (TPE and NSGA-II read the constraints a trial was told, ``Trial.set_constraint``).
+
+    Parameters
+    ----------
+    name : str
+        ``tpe``, ``nsga2`` or ``cmaes``.
+    seed : int
+    """
+    import optuna
+
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed)
+    if name == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=seed)
+    return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+
+
+@dataclass
+class Told:
+    """What a finished trial is told: its objective values, constraint violations and attributes."""
+
+    values: list
+    violations: list
+    attrs: dict
+
+
+class Search:
+    """Trials asked of a study and told their outcome, until it holds ``total`` finished trials.
+
+    Parameters
+    ----------
+    study : optuna.Study
+        From :func:`open_study`.
+    space : sequence of mlflc.tune.spec.Parameter
+    total : int
+        The finished trials the study is to hold (``--trials``), whoever ran them.
+    sampler : str
+    seed : int
+    checks : sequence of str
+        Names of the constraint checks, in the order of :attr:`Told.violations`.
+    """
+
+    def __init__(self, study, space, total: int, sampler: str, seed: int, checks=()):
+        self.study = study
+        self.space = list(space)
+        self.total = total
+        self.sampler = sampler
+        self.seed = seed
+        self.checks = list(checks)
+        self.active: dict = {}  # trial number -> (trial, params)
+        self._beats = 0.0
+
+    def counts(self) -> tuple[int, int, int]:
+        """Trials finished, running and queued (enqueued to run again), in the whole study."""
+        import optuna
+
+        state = optuna.trial.TrialState
+        trials = self.study.get_trials(deepcopy=False, states=(state.COMPLETE, state.RUNNING, state.WAITING))
+        finished = sum(t.state == state.COMPLETE for t in trials)
+        waiting = sum(t.state == state.WAITING for t in trials)
+        return finished, len(trials) - finished - waiting, waiting
+
+    def ask(self):
+        """The next trial and its parameters, or None while the study holds its total (finished or running).
+
+        A queued trial (one that was failed, to run again) is asked first, whatever the count.
+        """
+        import optuna
+
+        finished, running, waiting = self.counts()
+        if not waiting and finished + running >= self.total:
+            return None
+        # Seeded by the trials before it: one at a time, a resumed search samples as one never stopped.
+        self.study.sampler = make_sampler(self.sampler, (self.seed + finished + running) % 2**32)
+        with warnings.catch_warnings():  # "heartbeat … supposed to be used with Study.optimize": kept here
+            warnings.simplefilter("ignore", UserWarning)
+            trial = self.study.ask()
+        state = optuna.trial.TrialState
+        numbers = sorted(t.number for t in self.study.get_trials(deepcopy=False, states=(state.COMPLETE, state.RUNNING)))
+        if numbers.index(trial.number) >= self.total:  # another process asked for the last one first
+            trial.set_user_attr("surplus", True)
+            self.study.tell(trial, state=state.FAIL)
+            return None
+        params = {}
+        for p in self.space:
+            if p.integer:
+                params[p.key] = trial.suggest_int(p.key, int(p.low), int(p.high), log=p.log)
+            else:
+                params[p.key] = trial.suggest_float(p.key, p.low, p.high, log=p.log)
+        trial.set_user_attr("pid", os.getpid())
+        self.active[trial.number] = (trial, params, time.perf_counter())
+        return trial, params
+
+    def tell(self, number: int, told: Told) -> None:
+        """Tell a trial its outcome (state COMPLETE)."""
+        trial, _, started = self.active.pop(number)
+        attrs = dict(told.attrs, constraints=list(told.violations), seconds=time.perf_counter() - started)
+        for key, value in attrs.items():
+            trial.set_user_attr(key, value)
+        if self.sampler != "cmaes":
+            for name, value in zip(self.checks, told.violations):
+                trial.set_constraint(name, value)
+        values = list(told.values)
+        if self.sampler == "cmaes" and any(v > 0 for v in told.violations):
+            sign = 1.0 if self.study.direction.name == "MINIMIZE" else -1.0
+            values = [sign * CMAES_INFEASIBLE * (1 + sum(max(v, 0) for v in told.violations if math.isfinite(v)))]
+        self.study.tell(trial, values)
+
+    def abandon(self) -> None:
+        """Fail the trials in flight and queue their parameters again (a stop signal, an error)."""
+        import optuna
+
+        for trial, params, _ in list(self.active.values()):
+            with _quietly():
+                self.study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                self.study.enqueue_trial(params)
+        self.active.clear()
+
+    def heartbeat(self) -> None:
+        """Keep the running trials' heartbeats (a database storage), at most once a second."""
+        now = time.monotonic()
+        if now - self._beats < HEARTBEAT_SECONDS:
+            return
+        self._beats = now
+        storage = self.study._storage  # Optuna gives no public handle to a trial's heartbeat
+        if hasattr(storage, "record_heartbeat"):
+            for trial, _, _ in self.active.values():
+                storage.record_heartbeat(trial._trial_id)
+
+    def fail_stale(self) -> None:
+        """Fail trials left running by processes that died (and queue them again)."""
+        import optuna
+
+        if hasattr(self.study._storage, "record_heartbeat"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                optuna.storages.fail_stale_trials(self.study)
+            return
+        now = time.time()
+        for t in self.study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            started = t.datetime_start.timestamp() if t.datetime_start else now
+            if t.number not in self.active and now - started > JOURNAL_STALE_SECONDS:
+                self.study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+                self.study.enqueue_trial(t.params)
+
+    def finished(self) -> bool:
+        """The study holds its total of finished trials."""
+        return self.counts()[0] >= self.total
+
+    def wait_for_others(self) -> None:
+        """Nothing to ask, nothing here in flight: wait for the other processes' trials (or their staleness)."""
+        time.sleep(HEARTBEAT_SECONDS)
+        self.fail_stale()
+
+
+class _quietly:
+    """Ignore an error of the storage while abandoning trials (the process is stopping)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        return exc_info[0] is not None and issubclass(exc_info[0], Exception)
+
+
+def optimize(search: Search, evaluate: Callable[[dict], Told], progress=None) -> None:
+    """Run trials one after another, each evaluated here by ``evaluate(params)``, to the study's total.
+
+    What the walks' search does with one worker, for objectives that are not walks (a test's).
+
+    Parameters
+    ----------
+    search : Search
+    evaluate : callable
+        ``evaluate(params) -> Told``.
+    progress : callable, optional
+        Called with the study after each trial.
+    """
+    search.fail_stale()
+    try:
+        while not search.finished():
+            asked = search.ask()
+            if asked is None:
+                search.wait_for_others()
+                continue
+            trial, params = asked
+            search.tell(trial.number, evaluate(params))
+            if progress is not None:
+                progress(search.study)
+    except BaseException:
+        search.abandon()
+        raise
+
+
+def best_values(study) -> np.ndarray:
+    """The best objective values so far (the first objective's, or NaN before any finished trial)."""
+    import optuna
+
+    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if not done:
+        return np.array([math.nan])
+    values = np.array([t.values[0] for t in done])
+    return np.array([values.min() if study.directions[0].name == "MINIMIZE" else values.max()])
