@@ -223,7 +223,7 @@ def test_the_pre_commit_hooks_pin_the_lint_extras_versions():
 
 def test_runs_reach_an_executor_only_through_the_variants_engine():
     """Ensembles, sweeps and stability probes hand their runs to ``mlflc.batch.variants``: no other module
-    sends work to an executor itself (``executor.submit(fn, tasks)``, ``executor.prepare(work)``)."""
+    sends work to an executor itself (``executor.submit(fn, work, tasks)``, ``executor.prepare(work)``)."""
     offences = []
     for name in MODULES:
         if name.startswith("mlflc.batch"):
@@ -231,9 +231,9 @@ def test_runs_reach_an_executor_only_through_the_variants_engine():
         for node in ast.walk(ast.parse(MODULES[name].read_text(encoding="utf-8"))):
             if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
                 continue
-            if (node.func.attr == "submit" and len(node.args) >= 2) or node.func.attr == "prepare":
+            if (node.func.attr == "submit" and len(node.args) >= 3) or node.func.attr == "prepare":
                 offences.append(f"{name}:{node.lineno} calls .{node.func.attr}")
     assert not offences, offences
     # The reader's sanity: the engine itself does.
     engine = ast.unparse(ast.parse(MODULES["mlflc.batch.variants"].read_text(encoding="utf-8")))
-    assert "executor.submit(run_batch, batch)" in engine and "executor.prepare(self.work)" in engine
+    assert "executor.submit(run_batch, self._prepared, batch)" in engine and "executor.prepare(self.work)" in engine

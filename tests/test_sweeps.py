@@ -457,13 +457,13 @@ class AllAtOnce:
     workers, slots, label, generation = 1, 4, "in process, all at once", 0
 
     def prepare(self, work):
-        self.work = work
+        return work
 
-    def submit(self, fn, tasks):
+    def submit(self, fn, work, tasks):
         from concurrent.futures import Future
 
         future = Future()
-        future.set_result(fn(self.work, tasks))
+        future.set_result(fn(work, tasks))
         return future
 
     def wait(self, futures, timeout):

@@ -2,7 +2,9 @@
 processes, or a Dask cluster.
 
 Both executors run module-level functions ``fn(work, tasks)`` on batches of tasks: ``work``
-is shared by every batch (sent once, :meth:`prepare`), ``tasks`` is the batch. A local pool
+is shared by the batches of one base (:meth:`prepare` gives the handle ``submit`` takes: for
+Dask, the work sent to every worker once), ``tasks`` is the batch; several bases can be in
+flight on one executor at once. A local pool
 (one process per core by default) is started once with the kernel loaded and single-threaded
 numerics (see :func:`_start_method`); a Dask cluster is an existing scheduler
 (``tcp://HOST:PORT``) or a LocalCluster on 127.0.0.1 (``local-dask``), and its workers need
@@ -108,18 +110,18 @@ class _LocalExecutor:
         self._processes = [p for p in multiprocessing.active_children() if p.pid not in before]
         return pool
 
-    def prepare(self, work: dict) -> None:
-        self._work = work
+    def prepare(self, work: dict) -> dict:
+        return work
 
-    def submit(self, fn, tasks):
+    def submit(self, fn, work, tasks):
         from concurrent.futures.process import BrokenProcessPool
 
         try:
-            return self._pool.submit(fn, self._work, tasks)
+            return self._pool.submit(fn, work, tasks)
         except BrokenProcessPool:
             # A worker died since the last look; the batches it took down are retried as they report.
             self.recover()
-            return self._pool.submit(fn, self._work, tasks)
+            return self._pool.submit(fn, work, tasks)
 
     def wait(self, futures, timeout: float):
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -196,11 +198,11 @@ class _DaskExecutor:
         self.workers = sum(self._client.nthreads().values())
         self.slots = 2 * self.workers
 
-    def prepare(self, work: dict) -> None:
-        self._work = self._client.scatter(work, broadcast=True, hash=False)
+    def prepare(self, work: dict):
+        return self._client.scatter(work, broadcast=True, hash=False)
 
-    def submit(self, fn, tasks):
-        return self._client.submit(fn, self._work, tasks, pure=False)
+    def submit(self, fn, work, tasks):
+        return self._client.submit(fn, work, tasks, pure=False)
 
     def wait(self, futures, timeout: float):
         with suppress(TimeoutError):

@@ -335,8 +335,8 @@ class VariantRunner:
         self._queued: deque = deque()
         self._in_flight: dict = {}
         self._losses: dict = {}
-        if executor is not None:
-            executor.prepare(self.work)
+        # What the executor sends its workers for this base (several runners may share one executor).
+        self._prepared = executor.prepare(self.work) if executor is not None else None
 
     def submit(self, tasks: list) -> None:
         """Queue ``(row, Variant)`` tasks, cut into about four batches per worker (:func:`batch_size`).
@@ -374,7 +374,7 @@ class VariantRunner:
         executor = self.executor
         slots = executor.slots if slots is None else slots
         while len(self._in_flight) < slots and (batch := self._next_batch()) is not None:
-            self._in_flight[executor.submit(run_batch, batch)] = (batch, executor.generation)
+            self._in_flight[executor.submit(run_batch, self._prepared, batch)] = (batch, executor.generation)
 
     def results(self, wait_seconds: float = 0.2) -> Iterator[dict]:
         """Run the queued batches; yield each one's result (:func:`run_batch`) as it finishes.
@@ -427,7 +427,7 @@ class VariantRunner:
             if action == "retry" and self._losses[key] <= MAX_RETRIES:
                 if generation == executor.generation:  # the first loss of this pool restarts it
                     executor.recover()
-                self._in_flight[executor.submit(run_batch, batch)] = (batch, executor.generation)
+                self._in_flight[executor.submit(run_batch, self._prepared, batch)] = (batch, executor.generation)
                 return None
             return lost_result(
                 batch,

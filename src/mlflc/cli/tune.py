@@ -74,9 +74,11 @@ def tune_command(
         spec = specs.load_spec(spec_path)
         folder = out if out is not None else Path("tune") / spec.name
         check_output_folder(folder)
-        folder.mkdir(parents=True, exist_ok=True)
+        if storage is None:  # the study's file goes in it
+            folder.mkdir(parents=True, exist_ok=True)
         url = search.storage_url(storage, folder)
         study = search.open_study(spec, search.open_storage(url))
+        folder.mkdir(parents=True, exist_ok=True)
     except ConfigError as exc:
         fail(str(exc), ExitCode.INVALID)
     except OutputError as exc:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -75,11 +76,13 @@ def importance_figure(study, direction: str):
     """
     import optuna
 
-    importances = optuna.importance.get_param_importances(
-        study,
-        evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
-        target=lambda t: t.values[0] if direction == "minimize" else -t.values[0],
-    )
+    with warnings.catch_warnings():  # that it looks for low values: the target is turned so
+        warnings.simplefilter("ignore", UserWarning)
+        importances = optuna.importance.get_param_importances(
+            study,
+            evaluator=optuna.importance.PedAnovaImportanceEvaluator(),
+            target=lambda t: t.values[0] if direction == "minimize" else -t.values[0],
+        )
     names = list(importances)[::-1]
     fig = new_figure(7, 0.4 * max(3, len(names)) + 1.5)
     ax = fig.subplots()

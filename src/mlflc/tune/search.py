@@ -41,6 +41,8 @@ HEARTBEAT_SECONDS = 1
 GRACE_SECONDS = 10
 #: A journal file's running trial older than this (s) is taken for a killed process's.
 JOURNAL_STALE_SECONDS = 600
+#: Tries at opening a SQLite study that another process is creating.
+OPEN_ATTEMPTS = 5
 #: CMA-ES, which takes no constraints, is told this (times one plus the violation) for an infeasible trial.
 CMAES_INFEASIBLE = 1e12
 
@@ -77,15 +79,22 @@ def open_storage(url: str):
             return optuna.storages.JournalStorage(JournalFileBackend(url.removeprefix("journal:")))
         if "://" not in url:
             raise TuneError(f"--storage {url}: give a database URL (sqlite:///F, postgresql://…) or journal:PATH")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(
-                url,
-                heartbeat_interval=HEARTBEAT_SECONDS,
-                grace_period=GRACE_SECONDS,
-                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(),
-                engine_kwargs={"connect_args": {"timeout": 30}} if url.startswith("sqlite") else None,
-            )
+        for attempt in range(OPEN_ATTEMPTS):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                    return optuna.storages.RDBStorage(
+                        url,
+                        heartbeat_interval=HEARTBEAT_SECONDS,
+                        grace_period=GRACE_SECONDS,
+                        heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(),
+                        engine_kwargs={"connect_args": {"timeout": 30}} if url.startswith("sqlite") else None,
+                    )
+            except Exception:  # two processes creating the same new database's tables: one of them waits
+                if attempt == OPEN_ATTEMPTS - 1 or not url.startswith("sqlite"):
+                    raise
+                time.sleep(0.2 * (attempt + 1))
+        raise AssertionError("unreachable")
     except TuneError:
         raise
     except Exception as exc:  # the drivers raise their own errors for an unreachable server
@@ -251,6 +260,7 @@ class Search:
                 params[p.key] = trial.suggest_float(p.key, p.low, p.high, log=p.log)
         trial.set_user_attr("pid", os.getpid())
         self.active[trial.number] = (trial, params, time.perf_counter())
+        self._beat(trial)  # at once: a trial without a heartbeat would never be found stale
         return trial, params
 
     def tell(self, number: int, told: Told) -> None:
@@ -284,10 +294,13 @@ class Search:
         if now - self._beats < HEARTBEAT_SECONDS:
             return
         self._beats = now
+        for trial, _, _ in self.active.values():
+            self._beat(trial)
+
+    def _beat(self, trial) -> None:
         storage = self.study._storage  # Optuna gives no public handle to a trial's heartbeat
         if hasattr(storage, "record_heartbeat"):
-            for trial, _, _ in self.active.values():
-                storage.record_heartbeat(trial._trial_id)
+            storage.record_heartbeat(trial._trial_id)
 
     def fail_stale(self) -> None:
         """Fail trials left running by processes that died (and queue them again)."""
