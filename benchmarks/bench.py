@@ -396,6 +396,58 @@ print(json.dumps({"outside_ms": (total - kernel[0]) / len(tasks) * 1e3, "kernel_
 """
 
 
+#: Run in a fresh process of the current version: a search of ``trials`` trials of 16 members of
+#: 10 s walks on every core, and the single-core kernel on one member's walk. The share outside the
+#: simulations is what the workers' cores did not spend in the kernel over the search's wall time
+#: (after two trials that start the workers).
+TUNE_PROBE = r"""
+import json, os, statistics, sys, tempfile, time
+from pathlib import Path
+import optuna
+from mlflc import simulation
+from mlflc.batch import make_executor
+from mlflc.tune import load_spec
+from mlflc.tune.runner import run_trials
+from mlflc.tune.search import Search, open_storage, open_study, outcome
+spec_path, trials = sys.argv[1], int(sys.argv[2])
+spec = load_spec(spec_path)
+workers = len(os.sched_getaffinity(0))
+inputs = simulation.kernel_inputs(spec.scenarios[0].experiment)
+rates = [(raw := simulation.run_kernel(inputs))["n_integrated"] / raw["wall_time"] for _ in range(4)][1:]
+with tempfile.TemporaryDirectory() as folder:
+    executor = make_executor(workers)
+    # The workers' start-up and a first trial apart: a search of hundreds of trials pays them once.
+    warm = open_study(spec, open_storage(f"sqlite:///{folder}/warm.db"))
+    run_trials(spec, Search(warm, spec.space, 2, spec.sampler, spec.search_seed, spec.checks), executor)
+    study = open_study(spec, open_storage(f"sqlite:///{folder}/study.db"))
+    try:
+        start = time.perf_counter()
+        run_trials(spec, Search(study, spec.space, trials, spec.sampler, spec.search_seed, spec.checks), executor)
+        wall = time.perf_counter() - start
+    finally:
+        executor.close(cancel=True)
+    steps = sum(outcome(t)["rk4_steps"] for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
+kernel_seconds = steps / statistics.median(rates)
+print(json.dumps({"wall": wall, "workers": workers, "kernel_seconds": kernel_seconds,
+                  "outside_share": 1.0 - kernel_seconds / (wall * workers), "trials": trials}))
+"""
+
+
+def tune_spec(walk: Path, folder: Path) -> Path:
+    """A tune spec around Fig. 9 (``walk``, 10 s): 16 members per trial, designs that all walk."""
+    spec = {
+        "name": "bench",
+        "scenarios": [{"experiment": str(walk), "overrides": {"simulation.duration": 10.0}}],
+        "space": {"poles.real": {"low": -0.5, "high": -0.1}, "controller.gains[0]": {"low": 1400.0, "high": 1600.0}},
+        "objectives": [{"metric": "absolute_index"}],
+        "constraints": [{"metric": "walk_fraction", "min": 0.9375}],
+        "protocol": {"members": 16},
+    }
+    path = folder / "tune.yaml"
+    path.write_text(json.dumps(spec))
+    return path
+
+
 def sweep_spec(walk: Path, duration: float, n: int) -> str:
     """A sweep spec of ``n`` random designs around Fig. 9 (``walk``) of ``duration`` s, as JSON for a probe."""
     axes = {
@@ -449,7 +501,7 @@ def help_seconds(versions, rounds: int) -> dict:
     return interleaved(versions, lambda v: v.timed("-c", CLI, "--help")[0], rounds)
 
 
-PARTS = ("kernel", "run", "walk", "help", "designs", "sweeps")
+PARTS = ("kernel", "run", "walk", "help", "designs", "sweeps", "tune")
 
 
 def main(argv=None) -> int:
@@ -576,6 +628,14 @@ def main(argv=None) -> int:
                 for name, runs in row["runs"].items():
                     shares = [r["share"] for r in runs]
                     print(f"    {name:<20} share of the kernel times the cores: {summary(shares)}")
+        if "tune" in parts:
+            spec = tune_spec(walk, scratch_dir)
+            runs = [json.loads(current.python("-c", TUNE_PROBE, str(spec), "24").stdout) for _ in range(args.rounds)]
+            figures["tune_outside_share"] = [r["outside_share"] for r in runs]
+            print(
+                f"\nmlflc tune, 24 trials of 16 members x 10 s walks on {runs[0]['workers']} cores (current version):"
+            )
+            print(f"  time outside the simulations, share of the search: {summary(figures['tune_outside_share'])}")
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=1))
     return 0

@@ -121,7 +121,9 @@ def test_a_runs_kinds_are_those_of_its_arguments():
 def test_runs_make_their_arguments_of_one_kind():
     # Every shipped experiment (walks, speed changes, an impact, motors and sensors) gets the
     # module built for the first: one build serves a machine's runs.
-    experiments = [p for p in CONFIGS.rglob("*.yaml") if "sweeps" not in p.parts and p.name != "claims.yaml"]
+    experiments = [
+        p for p in CONFIGS.rglob("*.yaml") if not {"sweeps", "tune"} & set(p.parts) and p.name != "claims.yaml"
+    ]
     assert len(experiments) >= 8
     kinds = {aot.argument_kinds(kernel_arguments(path, "simulation.duration=0.01")) for path in experiments}
     assert len(kinds) == 1

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import CONFIGS, FIG09, invoke
 
+from conftest import CONFIGS, FIG09, invoke
 from mlflc.tune import TuneError, load_spec
 
 
@@ -180,7 +180,7 @@ def test_each_scenario_of_a_trial_walks_its_own_experiment_on_a_pool(tmp_path):
     from mlflc.sweep.axes import apply_assignment
     from mlflc.tune.evaluate import search_members
     from mlflc.tune.runner import run_trials
-    from mlflc.tune.search import Search, open_storage
+    from mlflc.tune.search import Search, open_storage, outcome
 
     spec = load_spec(
         write_spec(
@@ -207,7 +207,7 @@ def test_each_scenario_of_a_trial_walks_its_own_experiment_on_a_pool(tmp_path):
                 [Variant(changes=(*trial.params.items(), *m.changes)) for m in members],
                 apply=apply_assignment,
             )
-            assert trial.user_attrs["walked"][scenario.name] == int(np.sum(out["status"] == 0))
+            assert outcome(trial)["walked"][scenario.name] == int(np.sum(out["status"] == 0))
         direct = np.median(out["columns"]["distance"])  # the long scenario, the objective's
         assert trial.values[0] == pytest.approx(direct, rel=1e-12)
 
@@ -252,7 +252,15 @@ def test_held_out_starts_share_none_with_the_search(tmp_path):
     spec = load_spec(write_spec(tmp_path, protocol={"members": 16, "seed": 0}))
     scenario = spec.scenarios[0]
     searched = {
-        tuple(np.round([*dict(v.changes)["simulation.initial_offset_deg"], *dict(v.changes)["simulation.initial_rate_offset_deg_s"]], 12))
+        tuple(
+            np.round(
+                [
+                    *dict(v.changes)["simulation.initial_offset_deg"],
+                    *dict(v.changes)["simulation.initial_rate_offset_deg_s"],
+                ],
+                12,
+            )
+        )
         for v in search_members(scenario, spec.members, spec.seed)
     }
     held = experiment_from_data(design_data(spec, scenario.name, {}), "held", "held")
@@ -347,3 +355,9 @@ def test_bad_input_exits_2_before_anything_runs(tmp_path):
     assert unreachable.exit_code == 2 and "--storage" in unreachable.output
     dask = invoke("tune", good, "--out", tmp_path / "d", "--dask", "not-an-address")
     assert dask.exit_code == 2 and "scheduler" in dask.output.lower()
+
+
+@pytest.mark.parametrize("name", ["human_torque", "paper_gait"])
+def test_the_shipped_specs_load(name):
+    spec = load_spec(CONFIGS / "tune" / f"{name}.yaml")
+    assert spec.constraints and spec.certify_members >= 64 and spec.certify_seed != spec.seed

@@ -1,7 +1,7 @@
 # A design for a real robot: the motors and sensors of configs/realistic_motors.yaml (180 / 250 /
 # 250 N·m, 10 ms lag, one period of delay, 14-bit encoders, rate noise) on two gaits: that file's
 # 30 deg / 0.5 s gait, and the varying-speed schedule of Figs. 13-14. A design must walk both in at
-# least 15 of 16 starts during the search (62 of 64 held-out); among those, the lowest absolute
+# least 15 of 16 starts during the search (the goal: 62 of 64 held-out); among those, the lowest absolute
 # index of the worse scenario wins.
 #
 #   mlflc tune configs/tune/human_torque.yaml --trials 500

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from .app import (
-    SCHEDULER_OPTION,
     WORKERS_OPTION,
     Command,
     ExitCode,
@@ -57,17 +57,21 @@ def tune_command(
     """Search designs that pass every scenario of SPEC with Optuna, then walk the best from held-out starts.
 
     Each trial walks every scenario from protocol.members perturbed starts, on every core; a trial
-    stops at the member that makes a constraint impossible. The study is kept in OUT/study.db (or
-    --storage, which several processes can share): the same command again continues it to --trials
-    in all. Afterwards the best designs walk certify.members held-out starts of another seed, and
-    their gaits' Floquet multipliers and push recovery are measured where a scenario is periodic.
+    stops at the member that makes a constraint impossible.
+
+    The study is kept in OUT/study.db (or --storage, which several processes can share): the same
+    command again continues it to --trials in all.
+
+    Afterwards the best designs walk certify.members held-out starts of another seed, and their
+    gaits' Floquet multipliers and push recovery are measured where a scenario is periodic.
 
     Writes OUT/best.yaml (the winner, with its held-out ensemble), OUT/tune.h5 (every trial,
     netCDF-4), OUT/report.md and OUT/report.html with their figures.
     """
     from ..config import ConfigError
     from ..storage import OutputError, OutputLock, check_output_folder
-    from ..tune import certify, report, runner, search, spec as specs, store
+    from ..tune import certify, report, runner, search, store
+    from ..tune import spec as specs
 
     started_at = time.perf_counter()
     try:
@@ -110,13 +114,15 @@ def tune_command(
 def _summary(study, spec, certified, told: int, summary: dict, written) -> dict:
     import optuna
 
+    from ..tune.search import is_feasible
+
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     winner = certified[0] if certified else None
     return {
         "name": spec.name,
         "trials": len(done),
         "trials_run_here": told,
-        "feasible": sum(bool(t.user_attrs.get("feasible")) for t in done),
+        "feasible": sum(is_feasible(t) for t in done),
         "seconds": summary["seconds"],
         "winner": None
         if winner is None
@@ -143,7 +149,7 @@ class _Progress:
     def __init__(self, total: int, spec):
         self.total = total
         self.spec = spec
-        self.bar = None
+        self.bar: Any = None
 
     def __enter__(self):
         if says(Verbosity.NORMAL):
@@ -163,8 +169,10 @@ class _Progress:
             return
         import optuna
 
+        from ..tune.search import is_feasible
+
         done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-        feasible = [t.values[0] for t in done if t.user_attrs.get("feasible")]
+        feasible = [t.values[0] for t in done if is_feasible(t)]
         best = (min if self.spec.objectives[0].direction == "minimize" else max)(feasible) if feasible else None
         text = f"feasible {len(feasible)}" + (f", best {best:.4g}" if best is not None else "")
         self.bar.update(self.task, completed=len(done), description=text)

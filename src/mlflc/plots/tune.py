@@ -16,7 +16,7 @@ def _finished(study):
     return study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
 
 
-def history_figure(study, labels: list[str], directions: list[str]):
+def history_figure(study, labels: list[str], directions: list[str], feasible):
     """Each trial's first objective, feasible or not, and the best feasible value so far.
 
     Parameters
@@ -26,18 +26,20 @@ def history_figure(study, labels: list[str], directions: list[str]):
         The objectives' labels.
     directions : list of str
         ``minimize`` or ``maximize`` per objective.
+    feasible : callable
+        ``feasible(trial)``: whether a finished trial met every constraint.
     """
     fig = new_figure(8, 4.5)
     ax = fig.subplots()
     trials = _finished(study)
     numbers = np.array([t.number for t in trials])
     values = np.array([t.values[0] if t.values else math.nan for t in trials], dtype=float)
-    feasible = np.array([bool(t.user_attrs.get("feasible")) for t in trials])
+    ok = np.array([bool(feasible(t)) for t in trials])
     shown = np.isfinite(values)
-    ax.scatter(numbers[shown & ~feasible], values[shown & ~feasible], s=10, color="0.65", label="infeasible")
-    ax.scatter(numbers[shown & feasible], values[shown & feasible], s=14, color="C0", label="feasible")
-    if feasible.any():
-        best = np.where(feasible, values, math.inf if directions[0] == "minimize" else -math.inf)
+    ax.scatter(numbers[shown & ~ok], values[shown & ~ok], s=10, color="0.65", label="infeasible")
+    ax.scatter(numbers[shown & ok], values[shown & ok], s=14, color="C0", label="feasible")
+    if ok.any():
+        best = np.where(ok, values, math.inf if directions[0] == "minimize" else -math.inf)
         running = np.minimum.accumulate(best) if directions[0] == "minimize" else np.maximum.accumulate(best)
         ok = np.isfinite(running)
         ax.step(numbers[ok], running[ok], where="post", color="C3", label="best feasible so far")
@@ -48,8 +50,17 @@ def history_figure(study, labels: list[str], directions: list[str]):
     return fig
 
 
-def pareto_figure(study, labels: list[str]):
-    """The first two objectives of every finished trial, the feasible Pareto front marked."""
+def pareto_figure(study, labels: list[str], feasible):
+    """The first two objectives of every finished trial, the feasible Pareto front marked.
+
+    Parameters
+    ----------
+    study : optuna.Study
+    labels : list of str
+        The objectives' labels.
+    feasible : callable
+        ``feasible(trial)``: whether a finished trial met every constraint.
+    """
     fig = new_figure(6.5, 5)
     ax = fig.subplots()
     trials = _finished(study)
@@ -57,7 +68,7 @@ def pareto_figure(study, labels: list[str]):
     for t in trials:
         if not t.values or not all(math.isfinite(v) for v in t.values[:2]):
             continue
-        on_front = t.number in front and t.user_attrs.get("feasible")
+        on_front = t.number in front and feasible(t)
         ax.scatter(*t.values[:2], s=24 if on_front else 10, color="C3" if on_front else "0.6")
     ax.set_xlabel(labels[0])
     ax.set_ylabel(labels[1])

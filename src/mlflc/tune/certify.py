@@ -24,6 +24,7 @@ from ..ensemble import run_ensemble, wilson_interval
 from ..sweep.axes import apply_assignment
 from .evaluate import TrialWalks
 from .runner import trial_told
+from .search import is_feasible, outcome
 from .spec import TuneSpec
 
 
@@ -59,14 +60,22 @@ class Certified:
         return bool(self.held_out["feasible"])
 
     def rank(self, directions: list[str]) -> tuple:
-        """Sort key: feasible first, then the first objective (held-out), then the violation."""
+        """Sort key: feasible first, then the first objective (held-out), then the violation.
+
+        Parameters
+        ----------
+        directions : list of str
+            ``minimize`` or ``maximize`` per objective.
+        """
         violation = sum(max(v, 0.0) for v in self.held_out["violations"])
         value = self.held_out["values"][0]
         value = value if directions[0] == "minimize" else -value
         return (not self.feasible, violation if not self.feasible else 0.0, value)
 
 
-def design_data(spec: TuneSpec, scenario: str, params: dict, members: int | None = None, seed: int | None = None) -> dict:
+def design_data(
+    spec: TuneSpec, scenario: str, params: dict, members: int | None = None, seed: int | None = None
+) -> dict:
     """A scenario's experiment data with a design's parameters set (and the held-out ensemble).
 
     Parameters
@@ -97,14 +106,16 @@ def design_data(spec: TuneSpec, scenario: str, params: dict, members: int | None
 
 
 def candidates(study, spec: TuneSpec) -> list:
-    """The trials to certify: feasible, best first (module docstring)."""
+    """The trials to certify: feasible, best first (module docstring).
+
+    Parameters
+    ----------
+    study : optuna.Study
+    spec : TuneSpec
+    """
     import optuna
 
-    done = [
-        t
-        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-        if t.user_attrs.get("feasible")
-    ]
+    done = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)) if is_feasible(t)]
     if len(spec.objectives) > 1:
         front = {t.number for t in study.best_trials}
         chosen = [t for t in done if t.number in front]
@@ -148,14 +159,13 @@ def certify(study, spec: TuneSpec, executor=None, progress=None) -> list[Certifi
             if spec.certify_stability:
                 stability[scenario.name] = _stability(experiment, executor)
         told = trial_told(spec, walks)
+        walked: dict[str, int] = told.attrs["walked"]
         held_out = dict(told.attrs, values=told.values, violations=told.violations)
-        held_out["wilson"] = {
-            name: list(wilson_interval(walked, spec.certify_members)) for name, walked in held_out["walked"].items()
-        }
-        search = dict(trial.user_attrs, values=list(trial.values))
+        held_out["wilson"] = {name: list(wilson_interval(n, spec.certify_members)) for name, n in walked.items()}
+        search = dict(outcome(trial), values=list(trial.values))
         out.append(Certified(trial.number, params, search, held_out, stability))
         if progress is not None:
-            fractions = ", ".join(f"{k} {v}/{spec.certify_members}" for k, v in held_out["walked"].items())
+            fractions = ", ".join(f"{k} {v}/{spec.certify_members}" for k, v in walked.items())
             progress(f"trial {trial.number}: held-out {fractions}")
     return sorted(out, key=lambda c: c.rank(directions))
 

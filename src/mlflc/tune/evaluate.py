@@ -106,7 +106,12 @@ class TrialWalks:
         return int(sum(np.count_nonzero(s != RunStatus.PENDING) for s in self.status.values()))
 
     def walked(self, scenario: str) -> np.ndarray:
-        """Whether each member of the scenario walked the whole duration (False while pending)."""
+        """Whether each member of the scenario walked the whole duration (False while pending).
+
+        Parameters
+        ----------
+        scenario : str
+        """
         return self.status[scenario] == RunStatus.COMPLETED
 
     def value(self, measure: Measure, scenario: str) -> float:
@@ -114,10 +119,17 @@ class TrialWalks:
 
         The walk fraction of a stopped trial counts its members still to run as walking: the
         most it could have reached.
+
+        Parameters
+        ----------
+        measure : Measure
+        scenario : str
         """
         status = self.status[scenario]
         if measure.metric == WALK_FRACTION:
-            return float(np.count_nonzero((status == RunStatus.COMPLETED) | (status == RunStatus.PENDING))) / status.size
+            return (
+                float(np.count_nonzero((status == RunStatus.COMPLETED) | (status == RunStatus.PENDING))) / status.size
+            )
         walked = self.walked(scenario)
         if not walked.any():
             return NO_VALUE
@@ -127,11 +139,21 @@ class TrialWalks:
         return NO_VALUE if math.isnan(result) else result
 
     def scenarios_of(self, measure: Measure) -> list[str]:
-        """The scenarios a measure is taken in: its own, or all."""
+        """The scenarios a measure is taken in: its own, or all.
+
+        Parameters
+        ----------
+        measure : Measure
+        """
         return [measure.scenario] if measure.scenario is not None else [s.name for s in self.spec.scenarios]
 
     def objective(self, objective: Objective) -> float:
-        """An objective's value: its worst scenario's (infinitely bad where no member walked)."""
+        """An objective's value: its worst scenario's (infinitely bad where no member walked).
+
+        Parameters
+        ----------
+        objective : Objective
+        """
         values = [self.value(objective, s) for s in self.scenarios_of(objective)]
         sign = 1.0 if objective.direction == "minimize" else -1.0
         if any(math.isinf(v) for v in values):
@@ -142,13 +164,32 @@ class TrialWalks:
         """Each constraint's violation in each of its scenarios, relative to its bound (≤ 0: it holds).
 
         In the order of ``spec.constraints``, then of their scenarios; +inf where the measure has
-        no value.
+        no value. A walk fraction below its bound adds the share of the walks' time its members
+        did not walk (:meth:`unwalked_time`): among designs that fall, those that fall later rank
+        closer to feasible, which the sampler learns from.
         """
         out = []
         for constraint in self.spec.constraints:
             for scenario in self.scenarios_of(constraint):
-                out.append(violation(constraint, self.value(constraint, scenario)))
+                v = violation(constraint, self.value(constraint, scenario))
+                if constraint.metric == WALK_FRACTION and v > 0:
+                    v += self.unwalked_time(scenario)
+                out.append(v)
         return out
+
+    def unwalked_time(self, scenario: str) -> float:
+        """The share of the scenario's duration its members that ran did not walk, in [0, 1].
+
+        Parameters
+        ----------
+        scenario : str
+        """
+        ran = self.status[scenario] != RunStatus.PENDING
+        if not ran.any():
+            return 1.0
+        duration = self.spec.scenario(scenario).experiment.simulation.duration
+        walked = np.where(self.walked(scenario), 1.0, np.clip(self.columns[scenario]["t_end"] / duration, 0.0, 1.0))
+        return float(1.0 - np.mean(np.nan_to_num(walked[ran], nan=0.0)))
 
     @property
     def feasible(self) -> bool:
@@ -163,7 +204,8 @@ class TrialWalks:
                 if constraint.metric == WALK_FRACTION:
                     if constraint.low is not None and self.value(constraint, scenario) < constraint.low:
                         fell = int(np.count_nonzero((status != RunStatus.COMPLETED) & (status != RunStatus.PENDING)))
-                        return f"{fell} of {status.size} members did not walk {scenario} ({constraint.label} >= {constraint.low:g})"
+                        bound = f"{constraint.label} >= {constraint.low:g}"
+                        return f"{fell} of {status.size} members did not walk {scenario} ({bound})"
                     continue
                 walked = self.walked(scenario)
                 if not walked.any() or constraint.stat not in ("min", "max"):

@@ -5,10 +5,12 @@ from __future__ import annotations
 import html
 import math
 from collections import Counter
+from contextlib import suppress
 from pathlib import Path
 
 from ..storage import write_text
 from .certify import Certified
+from .search import is_feasible, outcome
 from .spec import TuneSpec
 
 #: Figures' resolution, dots per inch.
@@ -23,26 +25,45 @@ def _number(value, digits: int = 4) -> str:
     return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
 
 
-def binding_constraint(study) -> str | None:
-    """The reason that stopped or failed the most trials (what binds when nothing is feasible)."""
+def binding_constraint(study, checks: list[str]) -> str | None:
+    """The constraint check that most finished trials violate (what binds when nothing is feasible).
+
+    Parameters
+    ----------
+    study : optuna.Study
+    checks : list of str
+        The constraint checks' names, in the order of each trial's violations.
+    """
     import optuna
 
-    reasons = Counter()
+    violated: Counter[str] = Counter()
     for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
-        if not t.user_attrs.get("feasible"):
-            stopped = t.user_attrs.get("stopped") or ""
-            reasons[stopped.split(" (")[-1].rstrip(")") if "(" in stopped else "a bound over the finished members"] += 1
-    return f"{reasons.most_common(1)[0][0]} ({reasons.most_common(1)[0][1]} trials)" if reasons else None
+        for name, value in zip(checks, outcome(t).get("violations") or []):
+            if value > 0:
+                violated[name] += 1
+    if not violated:
+        return None
+    return ", ".join(f"{name} ({n} trials)" for name, n in violated.most_common(3))
 
 
 def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -> list[tuple[str, list]]:
-    """The report as (heading, blocks): a block is text, or a table (a list of rows, the first the header)."""
+    """The report as (heading, blocks): a block is text, or a table (a list of rows, the first the header).
+
+    Parameters
+    ----------
+    study : optuna.Study
+    spec : TuneSpec
+    certified : list of Certified
+        Best held-out first.
+    summary : dict
+        ``seconds`` and ``workers`` of this run.
+    """
     import optuna
 
     labels = [o.label for o in spec.objectives]
     scenarios = [s.name for s in spec.scenarios]
     done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    feasible = [t for t in done if t.user_attrs.get("feasible")]
+    feasible = [t for t in done if is_feasible(t)]
     sign = 1.0 if spec.objectives[0].direction == "minimize" else -1.0
     best = sorted(feasible, key=lambda t: sign * t.values[0])[:BEST_ROWS]
     out: list[tuple[str, list]] = []
@@ -55,8 +76,11 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
                 f"{spec.members} members per scenario (seed {spec.seed}); held-out: {spec.certify_members} members "
                 f"(seed {spec.certify_seed}). This run: {summary['seconds']:.0f} s on {summary['workers']} worker(s).",
                 "Scenarios: " + ", ".join(f"{s.name} ({s.source})" for s in spec.scenarios) + ".",
-                "Objectives: " + ", ".join(f"{o.direction} {o.label}" for o in spec.objectives) + ". Constraints: "
-                + (", ".join(_constraint_text(c) for c in spec.constraints) or "none") + ".",
+                "Objectives: "
+                + ", ".join(f"{o.direction} {o.label}" for o in spec.objectives)
+                + ". Constraints: "
+                + (", ".join(_constraint_text(c) for c in spec.constraints) or "none")
+                + ".",
             ],
         )
     )
@@ -65,15 +89,17 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
             (
                 "Nothing feasible",
                 [
-                    "No trial met every constraint in every scenario. The constraint that bound most often: "
-                    f"{binding_constraint(study) or 'none recorded'}. The history below shows every trial."
+                    "No trial met every constraint in every scenario. The constraints violated most often: "
+                    f"{binding_constraint(study, spec.checks) or 'none recorded'}. The closest trials (least "
+                    "total violation) and the history below show how near the search came.",
+                    _closest(done, spec, scenarios),
                 ],
             )
         )
     header = ["trial", *[p.key for p in spec.space], *labels, *[f"walked {s}" for s in scenarios]]
     rows = [header]
     for t in best:
-        walked = t.user_attrs.get("walked", {})
+        walked = outcome(t).get("walked", {})
         rows.append(
             [
                 str(t.number),
@@ -85,8 +111,16 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
     if best:
         out.append(("The search's best feasible trials", [rows]))
     if certified:
-        header = ["trial", "scenario", "walked (search)", "walked (held-out)", "95 % interval",
-                  *[f"{label} search / held-out" for label in labels], "max multiplier", "push fwd / back, N·s"]
+        header = [
+            "trial",
+            "scenario",
+            "walked (search)",
+            "walked (held-out)",
+            "95 % interval",
+            *[f"{label} search / held-out" for label in labels],
+            "max multiplier",
+            "push fwd / back, N·s",
+        ]
         rows = [header]
         for c in certified:
             for s in scenarios:
@@ -102,7 +136,8 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
                         *[f"{_number(a)} / {_number(b)}" for a, b in zip(c.search["values"], c.held_out["values"])],
                         _number(stability.get("max_multiplier")) if "reason" not in stability else "n/a",
                         f"{_number(stability.get('push_forward'))} / {_number(stability.get('push_backward'))}"
-                        if "reason" not in stability else stability["reason"][:60],
+                        if "reason" not in stability
+                        else stability["reason"][:60],
                     ]
                 )
         winner = certified[0]
@@ -123,9 +158,30 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
     return out
 
 
+def _closest(done: list, spec: TuneSpec, scenarios: list[str]) -> list:
+    """A table of the finished trials of least total violation."""
+
+    def total(t) -> float:
+        return sum(max(v, 0.0) for v in outcome(t).get("violations") or [math.inf])
+
+    rows = [["trial", *[p.key for p in spec.space], "total violation", *[f"walked {s}" for s in scenarios]]]
+    for t in sorted(done, key=total)[:BEST_ROWS]:
+        walked = outcome(t).get("walked", {})
+        rows.append(
+            [
+                str(t.number),
+                *[_number(t.params[p.key]) for p in spec.space],
+                _number(total(t)),
+                *[f"{walked.get(s, '–')}/{spec.members}" for s in scenarios],
+            ]
+        )
+    return rows
+
+
 def _constraint_text(c) -> str:
     bounds = " and ".join(
-        part for part in (f">= {c.low:g}" if c.low is not None else "", f"<= {c.high:g}" if c.high is not None else "")
+        part
+        for part in (f">= {c.low:g}" if c.low is not None else "", f"<= {c.high:g}" if c.high is not None else "")
         if part
     )
     return f"{c.label} {bounds}" + ("" if c.scenario else " in every scenario")
@@ -143,8 +199,22 @@ def _html_table(rows: list) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def write_figures(study, spec: TuneSpec, certified: list[Certified], out: Path, executor=None) -> list[Path]:
-    """The history, the Pareto front (several objectives), the importances and the winner's torques."""
+def write_figures(study, spec: TuneSpec, certified: list[Certified], out: Path) -> list[Path]:
+    """The history, the Pareto front (several objectives), the importances and the winner's torques.
+
+    Parameters
+    ----------
+    study : optuna.Study
+    spec : TuneSpec
+    certified : list of Certified
+        Best held-out first; the first one's walk is drawn.
+    out : pathlib.Path
+        The folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     from ..config import experiment_from_data
     from ..plots import save_figure
     from ..plots.time_series import torques_figure
@@ -153,13 +223,18 @@ def write_figures(study, spec: TuneSpec, certified: list[Certified], out: Path, 
     from .certify import design_data
 
     labels = [o.label for o in spec.objectives]
-    paths = [save_figure(history_figure(study, labels, [o.direction for o in spec.objectives]), out / "history.png", FIGURE_DPI)]
+    paths = [
+        save_figure(
+            history_figure(study, labels, [o.direction for o in spec.objectives], is_feasible),
+            out / "history.png",
+            FIGURE_DPI,
+        )
+    ]
     if len(spec.objectives) > 1:
-        paths.append(save_figure(pareto_figure(study, labels), out / "pareto.png", FIGURE_DPI))
-    try:
-        paths.append(save_figure(importance_figure(study, spec.objectives[0].direction), out / "importance.png", FIGURE_DPI))
-    except (RuntimeError, ValueError):  # too few finished trials, or parameters that never varied
-        pass
+        paths.append(save_figure(pareto_figure(study, labels, is_feasible), out / "pareto.png", FIGURE_DPI))
+    with suppress(RuntimeError, ValueError):  # too few finished trials, or parameters that never varied
+        figure = importance_figure(study, spec.objectives[0].direction)
+        paths.append(save_figure(figure, out / "importance.png", FIGURE_DPI))
     if certified:
         scenario = spec.scenarios[0]
         data = design_data(spec, scenario.name, certified[0].params)
@@ -170,7 +245,19 @@ def write_figures(study, spec: TuneSpec, certified: list[Certified], out: Path, 
 
 
 def write_report(study, spec: TuneSpec, certified: list[Certified], summary: dict, out: Path, figures: list[Path]):
-    """Write ``report.md`` and ``report.html`` into ``out``; returns their paths."""
+    """Write ``report.md`` and ``report.html`` into ``out``; returns their paths.
+
+    Parameters
+    ----------
+    study : optuna.Study
+    spec : TuneSpec
+    certified : list of Certified
+    summary : dict
+        ``seconds`` and ``workers`` of this run.
+    out : pathlib.Path
+    figures : list of pathlib.Path
+        The figures to show, in ``out``.
+    """
     parts = sections(study, spec, certified, summary)
     md, body = [], []
     for i, (heading, blocks) in enumerate(parts):

@@ -23,7 +23,14 @@ TRIALS_PER_WORKER = 1
 
 
 def trial_told(spec: TuneSpec, walks: TrialWalks) -> Told:
-    """What a trial's walks tell the study: objectives, violations and the figures the report shows."""
+    """What a trial's walks tell the study: objectives, violations and the figures the report shows.
+
+    Parameters
+    ----------
+    spec : TuneSpec
+    walks : TrialWalks
+        Complete, or stopped.
+    """
     measures = {}
     for measure in (*spec.objectives, *spec.constraints):
         for scenario in walks.scenarios_of(measure):
@@ -75,7 +82,7 @@ def run_trials(spec: TuneSpec, search: Search, executor=None, progress=None) -> 
     workers = executor.workers if executor is not None else 1
     size = batch_size(spec.members, workers, per_worker=2)
     in_flight_trials = 1 if workers == 1 else TRIALS_PER_WORKER * workers
-    rows: dict[int, tuple[int, int, list]] = {}  # row -> (trial, scenario, members)
+    rows: dict[int, tuple[int, list]] = {}  # row -> (trial, the members of its batch)
     walks: dict[int, TrialWalks] = {}
     next_row = 0
     told = 0
@@ -91,8 +98,10 @@ def run_trials(spec: TuneSpec, search: Search, executor=None, progress=None) -> 
             tasks = []
             for m in chunk:
                 variant = members[scenario][m]
-                tasks.append((next_row, Variant(changes=(*changes, *variant.changes), label=f"trial {number}, {variant.label}")))
-                rows[next_row] = (number, scenario, chunk)
+                tasks.append(
+                    (next_row, Variant(changes=(*changes, *variant.changes), label=f"trial {number}, {variant.label}"))
+                )
+                rows[next_row] = (number, chunk)
                 next_row += 1
             yield tasks
 
@@ -112,7 +121,7 @@ def run_trials(spec: TuneSpec, search: Search, executor=None, progress=None) -> 
                 continue
             for index, result in results_of(runners):
                 search.heartbeat()
-                number, scenario, chunk = rows[int(result["rows"][0])]
+                number, chunk = rows[int(result["rows"][0])]
                 for row in result["rows"]:
                     rows.pop(int(row), None)
                 trial_walks = walks.get(number)

@@ -30,8 +30,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from .spec import TuneError, TuneSpec
 
 #: The study's SQLite file in the output folder.
@@ -41,14 +39,46 @@ HEARTBEAT_SECONDS = 1
 GRACE_SECONDS = 10
 #: A journal file's running trial older than this (s) is taken for a killed process's.
 JOURNAL_STALE_SECONDS = 600
+#: The trial attribute that holds its outcome (:func:`outcome`).
+OUTCOME = "outcome"
+#: Trials in flight over every process of a study at most: only this close to the total can two
+#: processes both ask for the last trials, so only then does a process check its trial's rank.
+RACE_MARGIN = 64
 #: Tries at opening a SQLite study that another process is creating.
 OPEN_ATTEMPTS = 5
 #: CMA-ES, which takes no constraints, is told this (times one plus the violation) for an infeasible trial.
 CMAES_INFEASIBLE = 1e12
 
 
+def outcome(trial) -> dict:
+    """What a finished trial was told besides its values (:class:`Told`'s ``attrs``, its ``violations``,
+    ``seconds`` and the ``pid`` that ran it); empty for a trial not finished.
+
+    Parameters
+    ----------
+    trial : optuna.trial.FrozenTrial
+    """
+    return trial.user_attrs.get(OUTCOME, {})
+
+
+def is_feasible(trial) -> bool:
+    """Whether a finished trial met every constraint in every scenario.
+
+    Parameters
+    ----------
+    trial : optuna.trial.FrozenTrial
+    """
+    return bool(outcome(trial).get("feasible"))
+
+
 def storage_url(storage: str | None, out: Path) -> str:
-    """The study's storage: ``--storage`` as given, or the SQLite file in ``out``."""
+    """The study's storage: ``--storage`` as given, or the SQLite file in ``out``.
+
+    Parameters
+    ----------
+    storage : str or None
+    out : pathlib.Path
+    """
     return storage or f"sqlite:///{(Path(out) / STUDY_FILE).resolve()}"
 
 
@@ -83,13 +113,16 @@ def open_storage(url: str):
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                    return optuna.storages.RDBStorage(
+                    storage = optuna.storages.RDBStorage(
                         url,
                         heartbeat_interval=HEARTBEAT_SECONDS,
                         grace_period=GRACE_SECONDS,
                         heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(),
                         engine_kwargs={"connect_args": {"timeout": 30}} if url.startswith("sqlite") else None,
                     )
+                if url.startswith("sqlite"):
+                    _write_ahead(storage.engine)
+                return storage
             except Exception:  # two processes creating the same new database's tables: one of them waits
                 if attempt == OPEN_ATTEMPTS - 1 or not url.startswith("sqlite"):
                     raise
@@ -98,7 +131,24 @@ def open_storage(url: str):
     except TuneError:
         raise
     except Exception as exc:  # the drivers raise their own errors for an unreachable server
-        raise TuneError(f"--storage {_without_password(url)}: cannot open the study's storage ({_first_line(exc)})") from None
+        raise TuneError(
+            f"--storage {_without_password(url)}: cannot open the study's storage ({_first_line(exc)})"
+        ) from None
+
+
+def _write_ahead(engine) -> None:
+    """SQLite in write-ahead mode, synced at checkpoints: a trial's few commits cost microseconds,
+    not a disk flush each, and a killed process still loses no committed trial."""
+    from sqlalchemy import event
+
+    def on_connect(connection, _record):
+        cursor = connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA synchronous=NORMAL")
+        cursor.close()
+
+    event.listen(engine, "connect", on_connect)
+    engine.dispose()  # the connections made before the listener
 
 
 def _without_password(url: str) -> str:
@@ -136,20 +186,34 @@ def open_study(spec: TuneSpec, storage, directions: list[str] | None = None):
     import optuna
 
     directions = directions or [o.direction for o in spec.objectives]
-    study = optuna.create_study(storage=storage, study_name=spec.name, directions=directions, load_if_exists=True)
+    study = optuna.create_study(
+        storage=storage,
+        study_name=spec.name,
+        directions=[optuna.study.StudyDirection[d.upper()] for d in directions],
+        load_if_exists=True,
+    )
     stored = study.user_attrs.get("fingerprint")
     if stored is None:
         study.set_user_attr("fingerprint", spec.fingerprint)
         study.set_user_attr("description", spec.description)
     elif stored != spec.fingerprint:
-        raise TuneError(f"{spec.source}: the study {spec.name!r} was made from another spec: {differences(stored, spec.fingerprint)}")
+        what = differences(stored, spec.fingerprint)
+        raise TuneError(f"{spec.source}: the study {spec.name!r} was made from another spec: {what}")
     if [d.name.lower() for d in study.directions] != directions:
         raise TuneError(f"{spec.source}: the study {spec.name!r} has other objective directions")
     return study
 
 
 def differences(old, new, path: str = "") -> str:
-    """The first few paths where two fingerprints differ, as one line."""
+    """The first few paths where two fingerprints differ, as one line.
+
+    Parameters
+    ----------
+    old, new : object
+        The stored fingerprint and the spec's.
+    path : str, optional
+        Where they sit.
+    """
     found: list[str] = []
 
     def walk(a, b, where):
@@ -188,7 +252,17 @@ def make_sampler(name: str, seed: int):
 
 @dataclass
 class Told:
-    """What a finished trial is told: its objective values, constraint violations and attributes."""
+    """What a finished trial is told.
+
+    Attributes
+    ----------
+    values : list of float
+        Its objectives.
+    violations : list of float
+        Each constraint check's relative violation (≤ 0 holds).
+    attrs : dict
+        What the study keeps of it besides (user attributes).
+    """
 
     values: list
     violations: list
@@ -247,28 +321,39 @@ class Search:
             warnings.simplefilter("ignore", UserWarning)
             trial = self.study.ask()
         state = optuna.trial.TrialState
-        numbers = sorted(t.number for t in self.study.get_trials(deepcopy=False, states=(state.COMPLETE, state.RUNNING)))
-        if numbers.index(trial.number) >= self.total:  # another process asked for the last one first
-            trial.set_user_attr("surplus", True)
-            self.study.tell(trial, state=state.FAIL)
-            return None
+        if finished + running + RACE_MARGIN >= self.total:
+            numbers = sorted(
+                t.number for t in self.study.get_trials(deepcopy=False, states=(state.COMPLETE, state.RUNNING))
+            )
+            if numbers.index(trial.number) >= self.total:  # another process asked for the last one first
+                trial.set_user_attr("surplus", True)
+                self.study.tell(trial, state=state.FAIL)
+                return None
         params = {}
         for p in self.space:
             if p.integer:
                 params[p.key] = trial.suggest_int(p.key, int(p.low), int(p.high), log=p.log)
             else:
                 params[p.key] = trial.suggest_float(p.key, p.low, p.high, log=p.log)
-        trial.set_user_attr("pid", os.getpid())
         self.active[trial.number] = (trial, params, time.perf_counter())
         self._beat(trial)  # at once: a trial without a heartbeat would never be found stale
         return trial, params
 
     def tell(self, number: int, told: Told) -> None:
-        """Tell a trial its outcome (state COMPLETE)."""
+        """Tell a trial its outcome (state COMPLETE).
+
+        Parameters
+        ----------
+        number : int
+            The trial's number.
+        told : Told
+        """
         trial, _, started = self.active.pop(number)
-        attrs = dict(told.attrs, constraints=list(told.violations), seconds=time.perf_counter() - started)
-        for key, value in attrs.items():
-            trial.set_user_attr(key, value)
+        # One attribute, one write: each is a round trip to the storage.
+        trial.set_user_attr(
+            OUTCOME,
+            dict(told.attrs, violations=list(told.violations), seconds=time.perf_counter() - started, pid=os.getpid()),
+        )
         if self.sampler != "cmaes":
             for name, value in zip(self.checks, told.violations):
                 trial.set_constraint(name, value)
@@ -365,14 +450,3 @@ def optimize(search: Search, evaluate: Callable[[dict], Told], progress=None) ->
     except BaseException:
         search.abandon()
         raise
-
-
-def best_values(study) -> np.ndarray:
-    """The best objective values so far (the first objective's, or NaN before any finished trial)."""
-    import optuna
-
-    done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    if not done:
-        return np.array([math.nan])
-    values = np.array([t.values[0] for t in done])
-    return np.array([values.min() if study.directions[0].name == "MINIMIZE" else values.max()])

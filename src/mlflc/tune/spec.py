@@ -38,7 +38,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -157,8 +156,13 @@ class Parameter:
     integer: bool = False
 
     def value(self, sampled):
-        """A sampled value as an experiment file holds it (an int for an integer parameter)."""
-        return int(round(sampled)) if self.integer else float(sampled)
+        """A sampled value as an experiment file holds it (an int for an integer parameter).
+
+        Parameters
+        ----------
+        sampled : float
+        """
+        return round(sampled) if self.integer else float(sampled)
 
 
 @dataclass(frozen=True)
@@ -188,14 +192,30 @@ class Measure:
 
 @dataclass(frozen=True)
 class Objective(Measure):
-    """A measure to minimize or maximize; over several scenarios, its worst one counts."""
+    """A measure to minimize or maximize; over several scenarios, its worst one counts.
+
+    Attributes
+    ----------
+    metric, stat, scenario : str
+        As :class:`Measure`'s.
+    direction : str
+        ``minimize`` or ``maximize``.
+    """
 
     direction: str = "minimize"
 
 
 @dataclass(frozen=True)
 class Constraint(Measure):
-    """Bounds a measure must keep in its scenario (or in each one)."""
+    """Bounds a measure must keep in its scenario (or in each one).
+
+    Attributes
+    ----------
+    metric, stat, scenario : str
+        As :class:`Measure`'s.
+    low, high : float or None
+        The bounds (at least one).
+    """
 
     low: float | None = None
     high: float | None = None
@@ -282,7 +302,12 @@ class TuneSpec:
         ]
 
     def scenario(self, name: str) -> Scenario:
-        """The scenario of that name."""
+        """The scenario of that name.
+
+        Parameters
+        ----------
+        name : str
+        """
         return next(s for s in self.scenarios if s.name == name)
 
 
@@ -414,15 +439,22 @@ def _scenario(item: _Scenario, i: int, source: str, base_dir: Path | None, text:
         if not path.is_absolute() and base_dir is not None:
             path = base_dir / path
         if not path.is_file():
-            raise TuneError(_where(source, text, ["scenarios", i, "experiment"], f"scenarios[{i}].experiment: "
-                                   f"no file {str(path)!r}"))
+            raise TuneError(
+                _where(
+                    source, text, ["scenarios", i, "experiment"], f"scenarios[{i}].experiment: no file {str(path)!r}"
+                )
+            )
         data, scenario_source, name = read_yaml(path), str(path), path.stem
     elif isinstance(item.experiment, dict):
         data, scenario_source, name = copy.deepcopy(item.experiment), where, f"scenario-{i}"
     else:
         raise TuneError(
-            _where(source, text, ["scenarios", i, "experiment"],
-                   f"scenarios[{i}].experiment: give an experiment file's path or a mapping")
+            _where(
+                source,
+                text,
+                ["scenarios", i, "experiment"],
+                f"scenarios[{i}].experiment: give an experiment file's path or a mapping",
+            )
         )
     if not isinstance(data, dict):
         raise TuneError(f"{scenario_source}: an experiment is a mapping of sections")
@@ -430,7 +462,8 @@ def _scenario(item: _Scenario, i: int, source: str, base_dir: Path | None, text:
         try:
             set_path(data, parse_key(key), value, key)
         except ValueError as exc:
-            raise TuneError(_where(source, text, ["scenarios", i, "overrides", key], f"{where}.overrides: {exc}"))
+            loc = ["scenarios", i, "overrides", key]
+            raise TuneError(_where(source, text, loc, f"{where}.overrides: {exc}")) from None
     name = item.name or name
     data.setdefault("name", name)
     experiment = experiment_from_data(copy.deepcopy(data), scenario_source, name)
@@ -471,25 +504,25 @@ def _parameter(key: str, p: _Parameter, source: str, text: str | None, scenarios
     return parameter
 
 
-def _metric(key: str, source: str, text: str | None, loc: list) -> tuple[str, str]:
+def _metric(key: str, source: str, text: str | None, loc: list) -> tuple[str, str | None]:
     """The metric key as given and whether higher or lower is better."""
     if key.strip() == WALK_FRACTION:
         return WALK_FRACTION, "higher"
     try:
         metric, _ = parse_metric_key(key)
     except ValueError as exc:
-        raise TuneError(_where(source, text, loc, f"{key_text('.'.join(map(str, loc[:2])))}: {exc} or {WALK_FRACTION}"))
+        field_name = f"{loc[0]}[{loc[1]}].metric"
+        raise TuneError(_where(source, text, loc, f"{field_name}: {exc} or {WALK_FRACTION}")) from None
     return key.strip(), metric.better
 
 
 def _known_scenario(name: str | None, names: list, source: str, text: str | None, loc: list) -> None:
     if name is not None and name not in names:
-        raise TuneError(_where(source, text, loc, f"{loc[0]}[{loc[1]}].scenario: no scenario {name!r}; "
-                               f"the scenarios are {', '.join(names)}"))
-
-
-def is_better(direction: str, a: float, b: float) -> bool:
-    """Whether value ``a`` is better than ``b`` for the direction."""
-    if math.isnan(b):
-        return not math.isnan(a)
-    return a < b if direction == "minimize" else a > b
+        raise TuneError(
+            _where(
+                source,
+                text,
+                loc,
+                f"{loc[0]}[{loc[1]}].scenario: no scenario {name!r}; the scenarios are {', '.join(names)}",
+            )
+        )

@@ -31,6 +31,7 @@ import yaml
 from .. import __version__
 from ..storage import atomic_write, utc_stamp, write_text
 from .certify import Certified, design_data
+from .search import is_feasible, outcome
 from .spec import TuneSpec
 
 KIND = "mlflc-tune"
@@ -81,17 +82,19 @@ def dataset(study, spec: TuneSpec, certified: list[Certified], created, storage:
             ),
             "violation": (
                 ("trial", "check"),
-                column(lambda t: t.user_attrs.get("constraints") or None, len(checks)),
+                column(lambda t: outcome(t).get("violations") or None, len(checks)),
             ),
-            "feasible": ("trial", np.array([int(bool(t.user_attrs.get("feasible"))) for t in trials], dtype=np.int8)),
-            "stopped": ("trial", np.array([int(bool(t.user_attrs.get("stopped"))) for t in trials], dtype=np.int8)),
-            "members_run": ("trial", column(lambda t: t.user_attrs.get("members_run"))),
-            "rk4_steps": ("trial", column(lambda t: t.user_attrs.get("rk4_steps"))),
-            "seconds": ("trial", column(lambda t: t.user_attrs.get("seconds")), {"units": "s"}),
+            "feasible": ("trial", np.array([int(is_feasible(t)) for t in trials], dtype=np.int8)),
+            "stopped": ("trial", np.array([int(bool(outcome(t).get("stopped"))) for t in trials], dtype=np.int8)),
+            "members_run": ("trial", column(lambda t: outcome(t).get("members_run"))),
+            "rk4_steps": ("trial", column(lambda t: outcome(t).get("rk4_steps"))),
+            "seconds": ("trial", column(lambda t: outcome(t).get("seconds")), {"units": "s"}),
             "walked": (
                 ("trial", "scenario"),
-                column(lambda t: [t.user_attrs["walked"][s] for s in scenarios] if "walked" in t.user_attrs else None,
-                       len(scenarios)),
+                column(
+                    lambda t: [outcome(t)["walked"][s] for s in scenarios] if "walked" in outcome(t) else None,
+                    len(scenarios),
+                ),
             ),
         },
         coords={
@@ -134,7 +137,14 @@ def dataset(study, spec: TuneSpec, certified: list[Certified], created, storage:
 
 
 def write_dataset(ds, out: Path) -> Path:
-    """Write ``tune.h5`` into ``out`` (replacing the previous one: the study is the record)."""
+    """Write ``tune.h5`` into ``out`` (replacing the previous one: the study is the record).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        :func:`dataset`.
+    out : pathlib.Path
+    """
     path = Path(out) / TUNE_FILE
     with atomic_write(path) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf")
