@@ -297,6 +297,66 @@ def _named_designs(items, source: str) -> list:
     return out
 
 
+def spec_experiment(entry, overrides: dict, where: str, overrides_where: str, base_dir: Path | None, name: str):
+    """The experiment a spec names (a sweep's base, a tune scenario), its poles written out.
+
+    With explicit poles, pole keys (:func:`mlflc.sweep.axes.apply_assignment`) move what the
+    experiment resolves to; changes are made to its data as written (``as_written``).
+
+    Parameters
+    ----------
+    entry : str or dict
+        An experiment file's path (relative to ``base_dir``) or an inline mapping.
+    overrides : dict
+        ``KEY: VALUE`` changes, applied to the data first.
+    where, overrides_where : str
+        The entry and its overrides, for the messages.
+    base_dir : pathlib.Path or None
+        The folder a relative path is read from.
+    name : str
+        An inline experiment's name, where it gives none.
+
+    Returns
+    -------
+    experiment : mlflc.config.Experiment
+    data : dict
+        Its data, with its poles written.
+    source : str
+        The file, or ``where``.
+    name : str
+        Its name by default (the file's stem).
+
+    Raises
+    ------
+    SweepError
+        A missing path, a mapping that is not one, an override that cannot be set, an invalid experiment.
+    """
+    if not isinstance(entry, (str, dict)) or not entry:
+        raise SweepError(f"{where}: give the path of an experiment file or an inline experiment mapping")
+    if isinstance(entry, str):
+        path = Path(entry)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        data, source, name = read_yaml(path), str(path), path.stem
+    else:
+        data, source = copy.deepcopy(entry), where
+    if not isinstance(data, dict):
+        raise SweepError(f"{source}: the experiment must be a mapping of sections")
+    for key, value in overrides.items():
+        try:
+            set_path(data, parse_key(key), value, key)
+        except ValueError as exc:
+            raise SweepError(f"{overrides_where}: {exc}") from None
+    data.setdefault("name", name)
+    experiment = experiment_from_data(copy.deepcopy(data), source, name)
+    if experiment.controller.poles is not None and experiment.controller.scaling_factors is None:
+        controller = data.get("controller") or {}
+        controller["poles"] = [pole_text(z) for z in experiment.controller.poles]
+        data["controller"] = controller
+        experiment = experiment_from_data(copy.deepcopy(data), source, name)
+    return experiment, data, source, name
+
+
 def _sha256(data) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()
 
@@ -369,32 +429,9 @@ def plan_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         raise SweepError(f"{source}: name: the sweep needs a name of letters, digits, '.', '_' and '-'")
     name = name[:80]
 
-    if not isinstance(spec.base, (str, dict)) or not spec.base:
-        raise SweepError(f"{source}: base: give the path of an experiment file or an inline experiment mapping")
-    if isinstance(spec.base, str):
-        base_path = Path(spec.base)
-        if not base_path.is_absolute() and base_dir is not None:
-            base_path = base_dir / base_path
-        base_data = read_yaml(base_path)
-        base_source, base_name = str(base_path), base_path.stem
-    else:
-        base_data, base_source, base_name = copy.deepcopy(spec.base), f"{source}: base", name
-    if not isinstance(base_data, dict):
-        raise SweepError(f"{base_source}: the base experiment must be a mapping of sections")
-    for key, value in spec.overrides.items():
-        try:
-            set_path(base_data, parse_key(key), value, key)
-        except ValueError as exc:
-            raise SweepError(f"{source}: overrides: {exc}") from None
-    base_data.setdefault("name", base_name)
-    base = experiment_from_data(copy.deepcopy(base_data), base_source, base_name)
-    if base.controller.poles is not None and base.controller.scaling_factors is None:
-        # Explicit poles, so that pole axes and named designs start from what the base resolves to.
-        controller = base_data.get("controller") or {}
-        controller["poles"] = [pole_text(z) for z in base.controller.poles]
-        base_data["controller"] = controller
-        # The base as its rows change it (Experiment.as_written): with those poles written.
-        base = experiment_from_data(copy.deepcopy(base_data), base_source, base_name)
+    base, base_data, _, base_name = spec_experiment(
+        spec.base, spec.overrides, f"{source}: base", f"{source}: overrides", base_dir, name
+    )
 
     random = spec.random
     if spec.grid is not None:

@@ -44,8 +44,9 @@ class Certified:
         As :func:`mlflc.tune.runner.trial_told` gives them for the held-out ensembles, with
         ``values``, ``violations`` and, per scenario, ``wilson`` (the walk fraction's 95 % interval).
     stability : dict of str to dict
-        Per scenario: ``max_multiplier`` and ``push_forward`` / ``push_backward`` (N·s), or ``reason``
-        where it was not measured.
+        Per scenario: ``max_multiplier`` (least squares), the analysis's ``verdict`` (``orbitally
+        stable``, ``unstable``, ``undecided`` where its two estimates disagree) and ``push_forward`` /
+        ``push_backward`` (N·s), or ``reason`` where it was not measured.
     """
 
     number: int
@@ -186,6 +187,7 @@ def _stability(experiment, executor) -> dict:
     push = result.push
     return {
         "max_multiplier": float(result.multipliers_fit.max_modulus),
+        "verdict": result.verdict,
         "push_forward": _finite(push.forward.survived) if push is not None else None,
         "push_backward": _finite(push.backward.survived) if push is not None else None,
     }

@@ -134,7 +134,9 @@ def sections(study, spec: TuneSpec, certified: list[Certified], summary: dict) -
                         f"{c.held_out['walked'][s]}/{spec.certify_members}",
                         f"{low:.3f}–{high:.3f}",
                         *[f"{_number(a)} / {_number(b)}" for a, b in zip(c.search["values"], c.held_out["values"])],
-                        _number(stability.get("max_multiplier")) if "reason" not in stability else "n/a",
+                        f"{_number(stability.get('max_multiplier'))} ({stability.get('verdict', '?')})"
+                        if "reason" not in stability
+                        else "n/a",
                         f"{_number(stability.get('push_forward'))} / {_number(stability.get('push_backward'))}"
                         if "reason" not in stability
                         else stability["reason"][:60],

@@ -57,11 +57,11 @@ from ..config import (
     read_yaml,
 )
 from ..config.types import MAX_MEMBERS
-from ..design import pole_text
 from ..metrics import parse_metric_key
-from ..rawdata import key_line, key_text, parse_key, read_text, set_path, short_repr
+from ..rawdata import key_line, key_text, read_text, short_repr
 from ..schema import STATISTICS
 from ..sweep.axes import Axis, apply_assignment, check_axes
+from ..sweep.spec import spec_experiment
 
 #: The metric every constraint on walking uses: the fraction of members that walk the whole duration.
 WALK_FRACTION = "walk_fraction"
@@ -374,7 +374,10 @@ def spec_from_data(data, source: str, base_dir: Path | None, default_name: str, 
         more = f" (and {len(exc.errors()) - 1} more errors)" if len(exc.errors()) > 1 else ""
         raise TuneError(_where(source, text, loc, f"{where or 'spec'}: {err['msg']}{more}")) from None
 
-    scenarios = [_scenario(s, i, source, base_dir, text) for i, s in enumerate(spec.scenarios)]
+    try:
+        scenarios = [_scenario(s, i, source, base_dir) for i, s in enumerate(spec.scenarios)]
+    except ConfigError as exc:
+        raise TuneError(str(exc)) from None
     names = [s.name for s in scenarios]
     if len(set(names)) < len(names):
         raise TuneError(f"{source}: scenarios: two scenarios are named {max(names, key=names.count)!r}; name them")
@@ -431,46 +434,23 @@ def spec_from_data(data, source: str, base_dir: Path | None, default_name: str, 
     )
 
 
-def _scenario(item: _Scenario, i: int, source: str, base_dir: Path | None, text: str | None) -> Scenario:
+def _scenario(item: _Scenario, i: int, source: str, base_dir: Path | None) -> Scenario:
     """A scenario validated as an experiment file is, its poles written out."""
     where = f"{source}: scenarios[{i}]"
     if isinstance(item.experiment, str) and item.experiment:
         path = Path(item.experiment)
-        if not path.is_absolute() and base_dir is not None:
-            path = base_dir / path
+        path = path if path.is_absolute() or base_dir is None else base_dir / path
         if not path.is_file():
-            raise TuneError(
-                _where(
-                    source, text, ["scenarios", i, "experiment"], f"scenarios[{i}].experiment: no file {str(path)!r}"
-                )
-            )
-        data, scenario_source, name = read_yaml(path), str(path), path.stem
-    elif isinstance(item.experiment, dict):
-        data, scenario_source, name = copy.deepcopy(item.experiment), where, f"scenario-{i}"
-    else:
-        raise TuneError(
-            _where(
-                source,
-                text,
-                ["scenarios", i, "experiment"],
-                f"scenarios[{i}].experiment: give an experiment file's path or a mapping",
-            )
-        )
-    if not isinstance(data, dict):
-        raise TuneError(f"{scenario_source}: an experiment is a mapping of sections")
-    for key, value in item.overrides.items():
-        try:
-            set_path(data, parse_key(key), value, key)
-        except ValueError as exc:
-            loc = ["scenarios", i, "overrides", key]
-            raise TuneError(_where(source, text, loc, f"{where}.overrides: {exc}")) from None
-    name = item.name or name
-    data.setdefault("name", name)
-    experiment = experiment_from_data(copy.deepcopy(data), scenario_source, name)
-    if experiment.controller.poles is not None and experiment.controller.scaling_factors is None:
-        data.setdefault("controller", {})["poles"] = [pole_text(z) for z in experiment.controller.poles]
-        experiment = experiment_from_data(copy.deepcopy(data), scenario_source, name)
-    return Scenario(name=name, experiment=experiment, source=scenario_source)
+            raise TuneError(f"{where}.experiment: no file {str(path)!r}")
+    experiment, _, scenario_source, name = spec_experiment(
+        item.experiment,
+        item.overrides,
+        f"{where}.experiment",
+        f"{where}.overrides",
+        base_dir,
+        item.name or f"scenario-{i}",
+    )
+    return Scenario(name=item.name or name, experiment=experiment, source=scenario_source)
 
 
 def _parameter(key: str, p: _Parameter, source: str, text: str | None, scenarios: list) -> Parameter:
