@@ -164,7 +164,10 @@ def test_a_search_killed_with_sigkill_resumes_to_exactly_its_total_as_if_never_k
     assert set(before) <= set(complete)
     assert json.loads(resumed.stdout)["trials_run_here"] == total - len(before)
     # A killed trial was sampled again: its parameters are among the finished ones.
-    assert all(any(f[2] == c[2] for c in complete) for f in failed)
+    # A killed trial that had its parameters was sampled again (one killed while it was asked for
+    # was never walked, and is not).
+    walked = [f for f in failed if len(json.loads(f[2])) == 2]
+    assert all(any(f[2] == c[2] for c in complete) for f in walked), (failed, complete)
     # One trial at a time: the same evaluations, in the same order, as a search never killed.
     assert [c[2] for c in complete] == [c[2] for c in finished_trials(whole) if c[1] == "COMPLETE"]
     assert json.loads(resumed.stdout)["winner"]["params"] == json.loads(never.stdout)["winner"]["params"]
@@ -361,3 +364,28 @@ def test_bad_input_exits_2_before_anything_runs(tmp_path):
 def test_the_shipped_specs_load(name):
     spec = load_spec(CONFIGS / "tune" / f"{name}.yaml")
     assert spec.constraints and spec.certify_members >= 64 and spec.certify_seed != spec.seed
+
+
+@pytest.mark.end_to_end
+def test_sigterm_ends_the_search_with_143_and_leaves_it_resumable(tmp_path):
+    spec = write_spec(tmp_path, protocol={"members": 4, "seed": 0})
+    out, total = tmp_path / "out", 40
+    process = mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", out)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        try:
+            with sqlite3.connect(out / "study.db") as db:
+                if db.execute("SELECT COUNT(*) FROM trials WHERE state = 'COMPLETE'").fetchone()[0] >= 3:
+                    break
+        except sqlite3.OperationalError:
+            pass
+        time.sleep(0.02)
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=30) == 143
+    assert "Traceback" not in process.stderr.read().decode()
+    assert len([t for t in finished_trials(out) if t[1] == "COMPLETE"]) < total
+    resumed = subprocess.run(
+        [MLFLC, *map(str, ("tune", spec, "--trials", total, "--workers", 1, "--out", out))], capture_output=True
+    )
+    assert resumed.returncode == 0, resumed.stderr.decode()[-2000:]
+    assert len([t for t in finished_trials(out) if t[1] == "COMPLETE"]) == total

@@ -310,10 +310,10 @@ class OutputLock:
                     self._wait_for(fd, owner)
                     continue
                 os.close(fd)
-                if _orphaned(owner) and time.monotonic() < deadline:
+                if orphaned(owner) and time.monotonic() < deadline:
                     time.sleep(0.05)  # its client died; its workers end within a moment and release the lock
                     continue
-                gone = " (its client is gone, its workers still run)" if _orphaned(owner) else ""
+                gone = " (its client is gone, its workers still run)" if orphaned(owner) else ""
                 raise OutputBusy(
                     f"{self.final}: another {self.writer} is writing it ({_owner_text(owner)}{gone}); "
                     "wait for it to end, or use another --out"
@@ -392,8 +392,14 @@ class OutputLock:
         )
 
 
-def _orphaned(owner: dict | None) -> bool:
-    """Whether the lock's recorded owner was a process of this host that no longer runs."""
+def orphaned(owner: dict | None) -> bool:
+    """Whether a recorded owner (a lock's, a tune trial's) was a process of this host that no longer runs.
+
+    Parameters
+    ----------
+    owner : dict or None
+        ``{"host": ..., "pid": ...}``.
+    """
     if owner is None or owner.get("host") != socket.gethostname() or not isinstance(owner.get("pid"), int):
         return False
     try:

@@ -5,12 +5,12 @@
   ``journal:PATH``, Optuna's journal file. Several processes, on several machines, cooperate on
   one study: each asks for trials while the study has fewer than the total finished or running.
 * **Resume.** The study stores the spec's fingerprint (:attr:`mlflc.tune.spec.TuneSpec.fingerprint`);
-  a spec that differs is refused with what differs. A database storage keeps a heartbeat of
-  every running trial: a trial whose heartbeat stopped (its process was killed) is marked failed
-  and its parameters are queued again, so they are evaluated first. A stop signal fails the
-  trials in flight and queues them again the same way. A journal file has no heartbeat: there a
-  killed process's trials stay running until a later process finds them older than
-  :data:`JOURNAL_STALE_SECONDS`.
+  a spec that differs is refused with what differs. A running trial records its process: one
+  whose process is gone (seen from its host), or whose heartbeat stopped (a database storage,
+  seen from any host), is marked failed and its parameters are queued again, so they are
+  evaluated first. A stop signal fails the trials in flight and queues them again the same way.
+  A journal file has no heartbeat: there another host's killed trials stay running until a later
+  process finds them older than :data:`JOURNAL_STALE_SECONDS`.
 * **Samplers.** TPE with constraints for one objective, NSGA-II for several, CMA-ES on request
   (it takes no constraints: an infeasible trial is told a value worse than any feasible one, by
   its violation). A sampler is made afresh for each trial, seeded by the search's seed and the
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 import time
 import warnings
 from collections.abc import Callable
@@ -41,6 +42,8 @@ GRACE_SECONDS = 10
 JOURNAL_STALE_SECONDS = 600
 #: The trial attribute that holds its outcome (:func:`outcome`).
 OUTCOME = "outcome"
+#: The trial attribute naming the process that runs it (``host``, ``pid``).
+OWNER = "owner"
 #: Trials in flight over every process of a study at most: only this close to the total can two
 #: processes both ask for the last trials, so only then does a process check its trial's rank.
 RACE_MARGIN = 64
@@ -320,6 +323,11 @@ class Search:
         with warnings.catch_warnings():  # "heartbeat … supposed to be used with Study.optimize": kept here
             warnings.simplefilter("ignore", UserWarning)
             trial = self.study.ask()
+        # Held, owned and beating at once: a stop from here on fails it (abandon); after a kill, a
+        # process of this host fails it at once (its owner is gone), one of another host when it is stale.
+        self.active[trial.number] = (trial, {}, time.perf_counter())
+        trial.set_user_attr(OWNER, {"host": socket.gethostname(), "pid": os.getpid()})
+        self._beat(trial)
         state = optuna.trial.TrialState
         if finished + running + RACE_MARGIN >= self.total:
             numbers = sorted(
@@ -328,6 +336,7 @@ class Search:
             if numbers.index(trial.number) >= self.total:  # another process asked for the last one first
                 trial.set_user_attr("surplus", True)
                 self.study.tell(trial, state=state.FAIL)
+                del self.active[trial.number]
                 return None
         params = {}
         for p in self.space:
@@ -335,8 +344,7 @@ class Search:
                 params[p.key] = trial.suggest_int(p.key, int(p.low), int(p.high), log=p.log)
             else:
                 params[p.key] = trial.suggest_float(p.key, p.low, p.high, log=p.log)
-        self.active[trial.number] = (trial, params, time.perf_counter())
-        self._beat(trial)  # at once: a trial without a heartbeat would never be found stale
+        self.active[trial.number] = (trial, params, self.active[trial.number][2])
         return trial, params
 
     def tell(self, number: int, told: Told) -> None:
@@ -370,7 +378,8 @@ class Search:
         for trial, params, _ in list(self.active.values()):
             with _quietly():
                 self.study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                self.study.enqueue_trial(params)
+                if len(params) == len(self.space):  # one stopped while it was asked was never walked
+                    self.study.enqueue_trial(params)
         self.active.clear()
 
     def heartbeat(self) -> None:
@@ -388,19 +397,33 @@ class Search:
             storage.record_heartbeat(trial._trial_id)
 
     def fail_stale(self) -> None:
-        """Fail trials left running by processes that died (and queue them again)."""
+        """Fail trials left running by processes that died (and queue them again).
+
+        A trial whose owner was a process of this host that no longer runs is failed at once; one
+        of another host, when its heartbeat stopped (:data:`GRACE_SECONDS`). A trial a process died
+        asking for (with some of its parameters unsampled) was never walked: it is failed, not
+        queued again.
+        """
         import optuna
 
-        if hasattr(self.study._storage, "record_heartbeat"):
+        from ..storage import orphaned
+
+        state = optuna.trial.TrialState
+        beating = hasattr(self.study._storage, "record_heartbeat")
+        if beating:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 optuna.storages.fail_stale_trials(self.study)
-            return
         now = time.time()
-        for t in self.study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-            started = t.datetime_start.timestamp() if t.datetime_start else now
-            if t.number not in self.active and now - started > JOURNAL_STALE_SECONDS:
-                self.study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+        for t in self.study.get_trials(deepcopy=False, states=(state.RUNNING,)):
+            age = now - (t.datetime_start.timestamp() if t.datetime_start else now)
+            if t.number in self.active:
+                continue
+            dead = orphaned(t.user_attrs.get(OWNER))
+            if len(t.params) < len(self.space) and (dead or age > GRACE_SECONDS):
+                self.study.tell(t.number, state=state.FAIL)
+            elif dead or (not beating and age > JOURNAL_STALE_SECONDS):
+                self.study.tell(t.number, state=state.FAIL)
                 self.study.enqueue_trial(t.params)
 
     def finished(self) -> bool:
