@@ -389,3 +389,69 @@ def test_sigterm_ends_the_search_with_143_and_leaves_it_resumable(tmp_path):
     )
     assert resumed.returncode == 0, resumed.stderr.decode()[-2000:]
     assert len([t for t in finished_trials(out) if t[1] == "COMPLETE"]) == total
+
+
+def _postgres_tools() -> tuple[str | None, str | None]:
+    """``initdb`` and ``pg_ctl`` from PATH or Debian's ``postgresql`` package, or why not."""
+    import glob
+    import shutil
+
+    for folder in [None, *sorted(glob.glob("/usr/lib/postgresql/*/bin"), reverse=True)]:
+        initdb, pg_ctl = (shutil.which(tool, path=folder) for tool in ("initdb", "pg_ctl"))
+        if initdb and pg_ctl:
+            return initdb, pg_ctl
+    return None, None
+
+
+@pytest.fixture
+def postgres_url():
+    """A PostgreSQL server of its own, on a Unix socket, for the test's duration (as the postgres user under root)."""
+    import shutil
+    import tempfile
+
+    pytest.importorskip("psycopg2", reason="no psycopg2: the PostgreSQL driver is a test extra")
+    initdb, pg_ctl = _postgres_tools()
+    if initdb is None:
+        pytest.skip("no PostgreSQL server here (Debian's postgresql package, which .ci/run installs)")
+    as_user: list[str] = []
+    folder = Path(tempfile.mkdtemp(prefix="mlflc-pg-"))
+    if os.geteuid() == 0:  # the server refuses to run as root
+        if shutil.which("runuser") is None:
+            pytest.skip("running as root without runuser: cannot start PostgreSQL as another user")
+        as_user = ["runuser", "-u", "postgres", "--"]
+        shutil.chown(folder, "postgres")
+    data, port = folder / "data", 54000 + os.getpid() % 1000
+    options = f"-p {port} -k {folder} -c listen_addresses=''"
+    for command in (
+        [*as_user, initdb, "-D", data, "-A", "trust", "-U", "postgres"],
+        [*as_user, pg_ctl, "-D", data, "-o", options, "-w", "-l", folder / "log", "start"],
+    ):
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:  # the machine's, not mlflc's: said, and skipped
+            shutil.rmtree(folder, ignore_errors=True)
+            pytest.skip(f"could not start PostgreSQL: {(done.stderr or done.stdout).strip()[-300:]}")
+    try:
+        yield f"postgresql+psycopg2://postgres@/postgres?host={folder}&port={port}"
+    finally:
+        subprocess.run([*as_user, pg_ctl, "-D", data, "-m", "immediate", "stop"], capture_output=True)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.mark.end_to_end
+def test_two_processes_share_one_study_on_a_postgresql_server(tmp_path, postgres_url):
+    spec = write_spec(tmp_path)
+    total = 16
+    runs = [
+        mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", tmp_path / f"out{k}", "--storage", postgres_url,
+              "--json")
+        for k in range(2)
+    ]  # fmt: skip
+    results = [p.communicate(timeout=300) for p in runs]
+    assert all(p.returncode == 0 for p in runs), [r[1].decode()[-2000:] for r in results]
+    import optuna
+
+    study = optuna.load_study(study_name="small", storage=postgres_url)
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == total
+    ran = [json.loads(r[0])["trials_run_here"] for r in results]
+    assert sum(ran) == total and min(ran) > 0

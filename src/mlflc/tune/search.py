@@ -47,7 +47,7 @@ OWNER = "owner"
 #: Trials in flight over every process of a study at most: only this close to the total can two
 #: processes both ask for the last trials, so only then does a process check its trial's rank.
 RACE_MARGIN = 64
-#: Tries at opening a SQLite study that another process is creating.
+#: Tries at opening a study whose tables another process is creating (a new SQLite file or database).
 OPEN_ATTEMPTS = 5
 #: CMA-ES, which takes no constraints, is told this (times one plus the violation) for an infeasible trial.
 CMAES_INFEASIBLE = 1e12
@@ -126,8 +126,8 @@ def open_storage(url: str):
                 if url.startswith("sqlite"):
                     _write_ahead(storage.engine)
                 return storage
-            except Exception:  # two processes creating the same new database's tables: one of them waits
-                if attempt == OPEN_ATTEMPTS - 1 or not url.startswith("sqlite"):
+            except Exception:  # two processes creating a new database's tables at once: one of them waits
+                if attempt == OPEN_ATTEMPTS - 1:
                     raise
                 time.sleep(0.2 * (attempt + 1))
         raise AssertionError("unreachable")
