@@ -134,6 +134,8 @@ def run_trials(spec: TuneSpec, search: Search, executor=None, progress=None) -> 
                     if progress is not None:
                         progress(search.study)
                 break
+            else:  # nothing in flight nor queued, yet trials untold: their members were lost
+                raise RuntimeError(f"tune: trials {sorted(walks)} have members that were never run")
     except BaseException:
         search.abandon()
         raise
