@@ -215,20 +215,60 @@ def test_each_scenario_of_a_trial_walks_its_own_experiment_on_a_pool(tmp_path):
         assert trial.values[0] == pytest.approx(direct, rel=1e-12)
 
 
+def share_one_study(spec: Path, folder: Path, total: int, storage: str | None = None) -> list[int]:
+    """Two ``mlflc tune`` processes on one study, the second started once the first has finished a
+    trial (so that both have trials left to run): how many trials each ran."""
+    storage_args = ("--storage", storage) if storage else ()
+
+    def start(k: int):
+        out = folder / ("shared" if storage is None else f"out{k}")
+        return mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", out, *storage_args, "--json")
+
+    first = start(0)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and first.poll() is None:
+        if "COMPLETE" in [t[1] for t in trials_of(first_study(folder, storage))]:
+            break
+        time.sleep(0.05)
+    second = start(1)
+    results = [p.communicate(timeout=600) for p in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0, [r[1].decode()[-2000:] for r in results]
+    return [json.loads(r[0])["trials_run_here"] for r in results]
+
+
+def first_study(folder: Path, storage: str | None):
+    return storage or folder / "shared" / "study.db"
+
+
+def trials_of(study) -> list[tuple]:
+    """(number, state) of the study's trials, from its SQLite file or database URL; [] before it exists."""
+    import optuna
+
+    try:
+        if isinstance(study, Path):
+            with sqlite3.connect(study) as db:
+                return db.execute("SELECT number, state FROM trials").fetchall()
+        return [(t.number, t.state.name) for t in optuna.load_study(study_name="small", storage=study).trials]
+    except Exception:  # not created yet
+        return []
+
+
+#: Trials of the shared studies: enough that the first process is still asking when the second starts.
+SHARED_TRIALS = 60
+#: Their walks: longer than the others', so that a trial is mostly walking.
+SHARED_SPEC = {
+    "scenarios": [{"experiment": str(FIG09), "name": "fig09", "overrides": {"simulation.duration": 2.0}}],
+    "protocol": {"members": 6, "seed": 0},
+}
+
+
 @pytest.mark.end_to_end
 def test_two_processes_share_one_study_without_a_lost_or_duplicated_trial(tmp_path):
-    spec = write_spec(tmp_path)
-    out, total = tmp_path / "shared", 16
-    out.mkdir()
-    first = mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", out, "--json")
-    second = mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", out, "--json")
-    results = [p.communicate(timeout=300) for p in (first, second)]
-    assert first.returncode == 0 and second.returncode == 0, [r[1].decode()[-2000:] for r in results]
-    trials = finished_trials(out)
-    complete = [t for t in trials if t[1] == "COMPLETE"]
-    assert len(complete) == total
-    ran = [json.loads(r[0])["trials_run_here"] for r in results]
-    assert sum(ran) == total and min(ran) > 0  # both worked on it, neither ran a trial twice
+    spec = write_spec(tmp_path, **SHARED_SPEC)
+    ran = share_one_study(spec, tmp_path, SHARED_TRIALS)
+    complete = [t for t in finished_trials(tmp_path / "shared") if t[1] == "COMPLETE"]
+    assert len(complete) == SHARED_TRIALS
+    assert sum(ran) == SHARED_TRIALS and min(ran) > 0  # both worked on it, neither ran a trial twice
 
 
 @pytest.mark.end_to_end
@@ -439,19 +479,8 @@ def postgres_url():
 
 @pytest.mark.end_to_end
 def test_two_processes_share_one_study_on_a_postgresql_server(tmp_path, postgres_url):
-    spec = write_spec(tmp_path)
-    total = 16
-    runs = [
-        mlflc("tune", spec, "--trials", total, "--workers", 1, "--out", tmp_path / f"out{k}", "--storage", postgres_url,
-              "--json")
-        for k in range(2)
-    ]  # fmt: skip
-    results = [p.communicate(timeout=300) for p in runs]
-    assert all(p.returncode == 0 for p in runs), [r[1].decode()[-2000:] for r in results]
-    import optuna
-
-    study = optuna.load_study(study_name="small", storage=postgres_url)
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert len(complete) == total
-    ran = [json.loads(r[0])["trials_run_here"] for r in results]
-    assert sum(ran) == total and min(ran) > 0
+    spec = write_spec(tmp_path, **SHARED_SPEC)
+    ran = share_one_study(spec, tmp_path, SHARED_TRIALS, postgres_url)
+    complete = [t for t in trials_of(postgres_url) if t[1] == "COMPLETE"]
+    assert len(complete) == SHARED_TRIALS
+    assert sum(ran) == SHARED_TRIALS and min(ran) > 0
