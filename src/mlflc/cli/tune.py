@@ -69,7 +69,7 @@ def tune_command(
     netCDF-4), OUT/report.md and OUT/report.html with their figures.
     """
     from ..config import ConfigError
-    from ..storage import OutputError, OutputLock, check_output_folder
+    from ..storage import OutputError, OutputLock, check_output_folder, utc_now
     from ..tune import certify, report, runner, search, store
     from ..tune import spec as specs
 
@@ -99,8 +99,6 @@ def tune_command(
             written = []
             if certified:
                 written += store.write_best(spec, certified[0], folder)
-            from ..storage import utc_now
-
             written.append(store.write_dataset(store.dataset(study, spec, certified, utc_now(), url), folder))
             figures = report.write_figures(study, spec, certified, folder)
             written += report.write_report(study, spec, certified, summary, folder, figures)

@@ -15,7 +15,6 @@ objective's held-out value (infeasible ones by their total violation).
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 
 from ..config import experiment_from_data
@@ -23,7 +22,7 @@ from ..design import pole_text
 from ..ensemble import run_ensemble, wilson_interval
 from ..sweep.axes import apply_assignment
 from .evaluate import TrialWalks
-from .runner import trial_told
+from .runner import finite_or_none, trial_told
 from .search import is_feasible, outcome
 from .spec import TuneSpec
 
@@ -188,10 +187,6 @@ def _stability(experiment, executor) -> dict:
     return {
         "max_multiplier": float(result.multipliers_fit.max_modulus),
         "verdict": result.verdict,
-        "push_forward": _finite(push.forward.survived) if push is not None else None,
-        "push_backward": _finite(push.backward.survived) if push is not None else None,
+        "push_forward": finite_or_none(push.forward.survived) if push is not None else None,
+        "push_backward": finite_or_none(push.backward.survived) if push is not None else None,
     }
-
-
-def _finite(value: float):
-    return float(value) if math.isfinite(value) else None

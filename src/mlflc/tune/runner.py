@@ -34,7 +34,7 @@ def trial_told(spec: TuneSpec, walks: TrialWalks) -> Told:
     measures = {}
     for measure in (*spec.objectives, *spec.constraints):
         for scenario in walks.scenarios_of(measure):
-            measures[f"{measure.label} @ {scenario}" if measure.scenario is None else measure.label] = _finite(
+            measures[f"{measure.label} @ {scenario}" if measure.scenario is None else measure.label] = finite_or_none(
                 walks.value(measure, scenario)
             )
     walked = {s.name: int(walks.walked(s.name).sum()) for s in spec.scenarios}
@@ -53,8 +53,14 @@ def trial_told(spec: TuneSpec, walks: TrialWalks) -> Told:
     )
 
 
-def _finite(value: float):
-    return value if math.isfinite(value) else None
+def finite_or_none(value: float) -> float | None:
+    """A figure as the study and the JSON keep it: None for an infinite or NaN one.
+
+    Parameters
+    ----------
+    value : float
+    """
+    return float(value) if math.isfinite(value) else None
 
 
 def run_trials(spec: TuneSpec, search: Search, executor=None, progress=None) -> int:
